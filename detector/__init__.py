@@ -1,0 +1,1 @@
+"""Torch door detector: model, synthetic data set from the embedded renderer, training, inference."""

@@ -1,0 +1,1 @@
+"""Offline room segmenters (morphological, distance, Voronoi) and exploration baselines (WFD, FFD)."""

@@ -1,0 +1,1 @@
+"""Sub-commands of the `roomseg` CLI: one module each, with add_arguments(parser) and main(args) -> int."""

@@ -1,0 +1,1 @@
+"""Host-side controller: door extraction, frontiers, topology map, policy, batch runner."""

@@ -1,0 +1,47 @@
+"""Pinhole camera shared by the renderer and the depth projection.
+
+Pixel ``(i, j)`` (row, column of the image) looks along the camera-frame direction
+``(forward, right, up) = (1, x_j, y_i)`` with ``x_j = (j + 0.5 - W/2) / f`` and
+``y_i = (H/2 - i - 0.5) / f``, ``f = (W/2) / tan(hfov/2)`` (Active Neural SLAM's convention).
+Depth is planar z-depth in metres along ``forward``.  In the map, ``forward`` is the heading
+direction ``(sin a, cos a)`` in ``(row, col)`` and ``right`` is ``(cos a, -sin a)``, so image column
+``j`` sees the world direction ``a + atan(x_j)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+
+@dataclasses.dataclass(frozen=True)
+class CameraIntrinsics:
+    """Static camera parameters (hashable: pass as a static argument to jitted functions)."""
+
+    width: int = 128           # pixels
+    height: int = 128          # pixels
+    hfov_deg: float = 90.0     # horizontal field of view, degrees
+    height_m: float = 1.25     # camera height above the floor, metres
+    max_depth_m: float = 10.0  # depth is clipped to this, metres
+
+    def __post_init__(self):
+        if self.width <= 0 or self.height <= 0:
+            raise ValueError(f"camera size must be positive, got {self.width}x{self.height}")
+        if not 0.0 < self.hfov_deg < 180.0:
+            raise ValueError(f"hfov_deg must be in (0, 180), got {self.hfov_deg}")
+        if self.height_m <= 0 or self.max_depth_m <= 0:
+            raise ValueError("height_m and max_depth_m must be positive")
+
+    @property
+    def focal_px(self) -> float:
+        return (self.width / 2.0) / math.tan(math.radians(self.hfov_deg) / 2.0)
+
+    def column_tangents(self) -> np.ndarray:
+        """float32[W]: ``x_j``, the rightward tangent of each image column."""
+        return ((np.arange(self.width) + 0.5 - self.width / 2.0) / self.focal_px).astype(np.float32)
+
+    def row_tangents(self) -> np.ndarray:
+        """float32[H]: ``y_i``, the upward tangent of each image row (positive above the horizon)."""
+        return ((self.height / 2.0 - np.arange(self.height) - 0.5) / self.focal_px).astype(np.float32)

@@ -1,0 +1,1 @@
+"""NumPy / SciPy reference implementations of every device kernel (parity tests and benchmarks)."""

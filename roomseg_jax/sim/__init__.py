@@ -1,0 +1,1 @@
+"""The embedded world that stands in for Habitat + Gibson: scenes, generator, loaders, environment."""
