@@ -1,8 +1,10 @@
 """2.5-D egocentric RGB-D renderer with per-pixel surface ids (stands in for Habitat's sensors).
 
 Geometry (per column, exact): image column ``j`` looks along the map direction
-``a_j = heading + atan(x_j)`` (camera.py). Its 2-D ray is traversed cell by cell (Amanatides-Woo
-grid traversal, K steps in one ``lax.scan``); cell ``k`` spans planar depths ``[z_in, z_out]``.
+``a_j = heading + atan(x_j)`` (camera.py). Its 2-D ray is traversed cell by cell, exactly: one
+step per cell along the ray's major axis visits one or two cells (closed form, no loop carry), in
+chunks of ``_CHUNK`` steps inside a ``while_loop`` that stops once every column is resolved (a
+full-height wall ends a column). Event ``k`` (a visited cell) spans planar depths ``[z_in, z_out]``.
 A pixel row with upward tangent ``y`` is at height ``h + y z`` at planar depth ``z``. Every occupied
 cell stands on the floor or hangs from the ceiling (scene rule), so for one column:
 
@@ -26,6 +28,7 @@ from typing import NamedTuple
 import chex
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from roomseg_jax.kernels.camera import CameraIntrinsics
 
@@ -48,11 +51,14 @@ class RenderArrays(NamedTuple):
     style: chex.Array          # float32[3] texture amplitude, noise amplitude, falloff per metre
 
 
-def n_steps(camera: CameraIntrinsics, cell_m: float) -> int:
-    """Grid-traversal steps that cover ``max_depth_m`` of planar depth in every column."""
+_CHUNK = 16          # major-axis steps per while_loop iteration
+
+
+def n_major_steps(camera: CameraIntrinsics, cell_m: float) -> int:
+    """Major-axis steps that cover ``max_depth_m`` of planar depth in every column."""
     x_max = float(abs(camera.column_tangents()).max())
     horizontal_cells = camera.max_depth_m / cell_m * math.sqrt(1.0 + x_max * x_max)
-    return int(math.ceil(horizontal_cells * math.sqrt(2.0))) + 2
+    return int(math.ceil(horizontal_cells)) + 2
 
 
 def _hash01(a: chex.Array, b: chex.Array, c: chex.Array) -> chex.Array:
@@ -65,51 +71,136 @@ def _hash01(a: chex.Array, b: chex.Array, c: chex.Array) -> chex.Array:
     return (x >> 8).astype(jnp.float32) / float(1 << 24)
 
 
-def _traverse(arrays: RenderArrays, origin: chex.Array, d_row: chex.Array, d_col: chex.Array, k: int):
-    """Walks K cells along each column's ray. Returns per step ``[K, W]``: t_in, t_out (cells),
-    top, bottom, surface, entry side (0: crossed a row boundary, 1: a column boundary)."""
+class _Rays(NamedTuple):
+    """Per-column ray constants, float32[w] (major axis u, minor axis v)."""
+
+    col_major: chex.Array  # bool: |d_col| >= |d_row|
+    u0: chex.Array
+    v0: chex.Array
+    dv: chex.Array         # minor-axis step per cell of ray length
+    su: chex.Array         # +-1 along the major axis
+    inv_u: chex.Array      # ray length per major-axis cell
+    first_u: chex.Array    # ray length to the first major-axis boundary
+
+
+@functools.lru_cache(maxsize=8)
+def _noise_pattern(camera: CameraIntrinsics) -> np.ndarray:
+    """float32[2, h, w] fixed uniform noise images in [-0.5, 0.5) (mixed per view by the pose)."""
+    return np.random.default_rng(0).uniform(-0.5, 0.5, (2, camera.height, camera.width)).astype(np.float32)
+
+
+def _rays(origin: chex.Array, d_row: chex.Array, d_col: chex.Array) -> _Rays:
+    col_major = jnp.abs(d_col) >= jnp.abs(d_row)
+    u0 = jnp.where(col_major, origin[1], origin[0])
+    du = jnp.where(col_major, d_col, d_row)
+    inv_u = 1.0 / jnp.maximum(jnp.abs(du), 1e-9)
+    first_u = jnp.where(du >= 0, jnp.floor(u0) + 1.0 - u0, u0 - jnp.floor(u0)) * inv_u
+    return _Rays(col_major, u0, jnp.where(col_major, origin[0], origin[1]), jnp.where(col_major, d_row, d_col),
+                 jnp.where(du >= 0, 1.0, -1.0), inv_u, first_u)
+
+
+def _step_cells(rays: _Rays, k: chex.Array):
+    """Both cells visited at major step ``k`` (float32[..., w]) of each column.
+
+    Returns (row_a, col_a, t_a_in, t_a_out), (row_b, col_b, t_b_in, t_b_out) in cells of ray length
+    (cell b is empty, t_b_out == t_b_in, when the step crosses no minor boundary) and the entry
+    side of cell a (0: a row boundary, 1: a column boundary; cell b has the other one)."""
+    t_enter = jnp.where(k == 0, 0.0, rays.first_u + (k - 1.0) * rays.inv_u)
+    t_exit = rays.first_u + k * rays.inv_u
+    iu = jnp.floor(rays.u0) + rays.su * k
+    a_v = jnp.floor(rays.v0 + t_enter * rays.dv)
+    b_v = jnp.floor(rays.v0 + t_exit * rays.dv - 1e-6 * jnp.sign(rays.dv))   # the cell just before the exit
+    b_v = jnp.clip(b_v, a_v - 1.0, a_v + 1.0)
+    crosses = b_v != a_v
+    t_cross = jnp.where(crosses, (jnp.maximum(a_v, b_v) - rays.v0) / jnp.where(rays.dv == 0, 1e-9, rays.dv), t_exit)
+    t_cross = jnp.clip(t_cross, t_enter, t_exit)
+    iu = iu.astype(jnp.int32)
+    a_v, b_v = a_v.astype(jnp.int32), b_v.astype(jnp.int32)
+    rc = lambda v: (jnp.where(rays.col_major, v, iu), jnp.where(rays.col_major, iu, v))  # noqa: E731
+    side_a = jnp.where(rays.col_major, 1, 0)
+    return (*rc(a_v), t_enter, t_cross), (*rc(b_v), t_cross, jnp.where(crosses, t_exit, t_cross)), side_a
+
+
+def _events(rays: _Rays, k: chex.Array, is_b: chex.Array):
+    """The cell of event (major step ``k``, second cell ``is_b``): row, col, t_in, side."""
+    (ra, ca, ta, _), (rb, cb, tb, _), side_a = _step_cells(rays, k)
+    pick = lambda u, v: jnp.where(is_b, v, u)  # noqa: E731
+    return pick(ra, rb), pick(ca, cb), pick(ta, tb), pick(side_a, 1 - side_a)
+
+
+def _lookup(arrays: RenderArrays, row: chex.Array, col: chex.Array):
+    """top, bottom, surface of cells; off the grid is a floor-to-ceiling wall of surface 0."""
     H, W = arrays.top_m.shape
-    r0, c0 = origin[0], origin[1]
-    step_r = jnp.where(d_row >= 0, 1, -1).astype(jnp.int32)
-    step_c = jnp.where(d_col >= 0, 1, -1).astype(jnp.int32)
-    inv_r = 1.0 / jnp.maximum(jnp.abs(d_row), 1e-9)
-    inv_c = 1.0 / jnp.maximum(jnp.abs(d_col), 1e-9)
-    ir = jnp.floor(r0).astype(jnp.int32) * jnp.ones_like(step_r)
-    ic = jnp.floor(c0).astype(jnp.int32) * jnp.ones_like(step_c)
-    next_r = jnp.where(d_row >= 0, jnp.floor(r0) + 1.0 - r0, r0 - jnp.floor(r0)) * inv_r
-    next_c = jnp.where(d_col >= 0, jnp.floor(c0) + 1.0 - c0, c0 - jnp.floor(c0)) * inv_c
-    top_flat, bottom_flat, surf_flat = (a.reshape(-1) for a in (arrays.top_m, arrays.bottom_m, arrays.surface))
-    ceiling = arrays.ceiling_m
-
-    def body(carry, _):
-        ir, ic, next_r, next_c, t_in, side = carry
-        inside = (ir >= 0) & (ir < H) & (ic >= 0) & (ic < W)
-        flat = jnp.clip(ir, 0, H - 1) * W + jnp.clip(ic, 0, W - 1)
-        top = jnp.where(inside, top_flat[flat], ceiling)        # off the grid: a wall
-        bottom = jnp.where(inside, bottom_flat[flat], 0.0)
-        surf = jnp.where(inside, surf_flat[flat], NO_SURFACE)
-        row_first = next_r < next_c
-        t_out = jnp.minimum(next_r, next_c)
-        out = (t_in, t_out, top, bottom, surf, side)
-        carry = (jnp.where(row_first, ir + step_r, ir), jnp.where(row_first, ic, ic + step_c),
-                 jnp.where(row_first, next_r + inv_r, next_r), jnp.where(row_first, next_c, next_c + inv_c),
-                 t_out, jnp.where(row_first, 0, 1).astype(jnp.int32))
-        return carry, out
-
-    init = (ir, ic, next_r, next_c, jnp.zeros_like(next_r), jnp.zeros_like(step_r))
-    _, steps = jax.lax.scan(body, init, None, length=k)
-    return steps
+    inside = (row >= 0) & (row < H) & (col >= 0) & (col < W)
+    flat = jnp.clip(row, 0, H - 1) * W + jnp.clip(col, 0, W - 1)
+    top = jnp.where(inside, arrays.top_m.reshape(-1)[flat], arrays.ceiling_m)
+    bottom = jnp.where(inside, arrays.bottom_m.reshape(-1)[flat], 0.0)
+    surf = jnp.where(inside, arrays.surface.reshape(-1)[flat], NO_SURFACE)
+    return top, bottom, surf
 
 
-def _first_hits(hi: chex.Array, lo: chex.Array, y: chex.Array):
-    """Per column, first step whose running max of ``hi`` >= y and whose running min of ``lo`` <= y.
+def _blocking(arrays: RenderArrays, z_per_cell, h_cam: float, row, col, t_in, t_out):
+    """hi, lo of events: standing cells block rows with tangent <= hi, hanging ones rows >= lo."""
+    top, bottom, _ = _lookup(arrays, row, col)
+    top = jnp.where(t_out > t_in, top, 0.0)                   # empty second cells block nothing
+    z_in = jnp.maximum(t_in * z_per_cell, 1e-6)
+    z_out = jnp.maximum(t_out * z_per_cell, 1e-6)
+    occupied = top > 0.0
+    standing = occupied & (bottom <= 0.0)
+    hanging = occupied & (top >= arrays.ceiling_m - 1e-4)
+    hi = jnp.where(standing, (top - h_cam) / jnp.where(top >= h_cam, z_in, z_out), -_FAR)
+    lo = jnp.where(hanging, (bottom - h_cam) / jnp.where(bottom <= h_cam, z_in, z_out), _FAR)
+    return hi, lo
 
-    hi, lo: float32[K, W]; y: float32[h] row tangents. Returns int32[h, W] twice (K: none).
-    """
-    run_hi = jax.lax.associative_scan(jnp.maximum, hi, axis=0)
-    run_lo = jax.lax.associative_scan(jnp.minimum, lo, axis=0)
+
+def _running_bounds(arrays: RenderArrays, rays: _Rays, z_per_cell, camera: CameraIntrinsics, cell_m: float):
+    """Running max of hi and running min of lo over each column's events, float32[E, w].
+
+    Chunks of ``_CHUNK`` major steps; stops when every column is resolved: its running max of hi
+    reaches the tangent of the ceiling at the current depth (a full-height wall), or max depth."""
+    n_chunks = -(-n_major_steps(camera, cell_m) // _CHUNK)
+    w = z_per_cell.shape[0]
+    n_ev = 2 * _CHUNK
+    lift = arrays.ceiling_m - camera.height_m
+    step = jnp.arange(_CHUNK, dtype=jnp.float32)[:, None]
+
+    def cond(c):
+        i, _, _, cur_hi, _ = c
+        z_cur = jnp.maximum(rays.first_u + (i * _CHUNK - 1.0) * rays.inv_u, 0.0) * z_per_cell
+        done = (cur_hi * z_cur >= lift) | (z_cur > camera.max_depth_m)
+        return (i < n_chunks) & ~jnp.all(done)
+
+    def body(c):
+        i, buf_hi, buf_lo, cur_hi, cur_lo = c
+        cell_a, cell_b, _ = _step_cells(rays, step + (i * _CHUNK).astype(jnp.float32))
+        hi_a, lo_a = _blocking(arrays, z_per_cell, camera.height_m, *cell_a)
+        hi_b, lo_b = _blocking(arrays, z_per_cell, camera.height_m, *cell_b)
+        hi, lo = jnp.stack([hi_a, hi_b], axis=1), jnp.stack([lo_a, lo_b], axis=1)   # ray order: a, b
+        hi = jnp.maximum(jax.lax.cummax(hi.reshape(n_ev, w), axis=0), cur_hi)
+        lo = jnp.minimum(jax.lax.cummin(lo.reshape(n_ev, w), axis=0), cur_lo)
+        buf_hi = jax.lax.dynamic_update_slice(buf_hi, hi, (i * n_ev, 0))
+        buf_lo = jax.lax.dynamic_update_slice(buf_lo, lo, (i * n_ev, 0))
+        return i + 1, buf_hi, buf_lo, hi[-1], lo[-1]
+
+    init = (jnp.int32(0), jnp.full((n_chunks * n_ev, w), -_FAR), jnp.full((n_chunks * n_ev, w), _FAR),
+            jnp.full((w,), -_FAR), jnp.full((w,), _FAR))
+    n_done, run_hi, run_lo, last_hi, last_lo = jax.lax.while_loop(cond, body, init)
+    unvisited = jnp.arange(n_chunks * n_ev)[:, None] >= n_done * n_ev     # keep the arrays monotone
+    return jnp.where(unvisited, last_hi, run_hi), jnp.where(unvisited, last_lo, run_lo)
+
+
+def _first_hits(run_hi: chex.Array, run_lo: chex.Array, y: np.ndarray):
+    """First event per column with running max of hi >= y (every row) and with running min of lo
+    <= y (rows above the horizon only: hanging cells start above the camera).
+
+    run_hi, run_lo: float32[E, w]; y: float32[h] row tangents (descending). Returns int32[h, w]
+    twice (E: no hit)."""
     search = jax.vmap(lambda a, v: jnp.searchsorted(a, v, side="left", method="scan"), in_axes=(1, None), out_axes=1)
-    return search(run_hi, y), search(-run_lo, -y)
+    n_up = int((y > 0).sum())
+    k_std = search(run_hi, jnp.asarray(y))
+    k_up = search(-run_lo, -jnp.asarray(y[:n_up]))
+    k_hang = jnp.concatenate([k_up, jnp.full((y.shape[0] - n_up, run_lo.shape[1]), run_lo.shape[0], jnp.int32)])
+    return k_std, k_hang
 
 
 @functools.partial(jax.jit, static_argnames=("camera", "cell_m"))
@@ -121,54 +212,57 @@ def render_rgbd(arrays: RenderArrays, pose: chex.Array, camera: CameraIntrinsics
     pose: float32[3] (row, col, heading) in cells and radians (camera at ``camera.height_m``).
     Returns ``rgb uint8[h, w, 3]``, ``depth float32[h, w]`` (planar z-depth, metres, clipped at
     ``camera.max_depth_m``) and ``surface int32[h, w]`` (surface row hit; the floor's material row
-    for floor pixels, ``CEILING_SURFACE`` for the ceiling). Batch with ``jax.vmap`` over poses
-    (agents, the 12 views of a scan) and over scenes.
+    for floor pixels, ``CEILING_SURFACE`` for the ceiling). Batch with ``jax.vmap`` (any axes) or,
+    faster on CPU, with ``render_batch``.
     """
     chex.assert_shape(pose, (3,))
     h_cam = camera.height_m
     x = jnp.asarray(camera.column_tangents())                 # [w]
-    y = jnp.asarray(camera.row_tangents())                    # [h]
+    y_np = camera.row_tangents()                              # [h], descending
+    y = jnp.asarray(y_np)
     angle = pose[2] + jnp.arctan(x)
     d_row, d_col = jnp.sin(angle), jnp.cos(angle)
-    z_per_cell = cell_m / jnp.sqrt(1.0 + x * x)               # planar metres per horizontal cell
-    t_in, t_out, top, bottom, surf, side = _traverse(arrays, pose[:2], d_row, d_col, n_steps(camera, cell_m))
-    z_in = jnp.maximum(t_in * z_per_cell, 1e-6)
-    z_out = t_out * z_per_cell
-    ceiling = arrays.ceiling_m
-    occupied = top > 0.0
-    standing = occupied & (bottom <= 0.0)
-    hanging = occupied & (top >= ceiling - 1e-4)
-    hi = jnp.where(standing, (top - h_cam) / jnp.where(top >= h_cam, z_in, z_out), -_FAR)
-    lo = jnp.where(hanging, (bottom - h_cam) / jnp.where(bottom <= h_cam, z_in, z_out), _FAR)
-    k_std, k_hang = _first_hits(hi, lo, y)                    # [h, w]
-
-    n_k = t_in.shape[0]
-    cols = jnp.arange(x.shape[0])[None, :]
+    z_per_cell = cell_m / jnp.sqrt(1.0 + x * x)               # planar metres per cell of ray length
+    rays = _rays(pose[:2], d_row, d_col)
+    run_hi, run_lo = _running_bounds(arrays, rays, z_per_cell, camera, cell_m)
+    k_std, k_hang = _first_hits(run_hi, run_lo, y_np)        # [h, w] event indices
+    n_ev = run_hi.shape[0]
     yy = y[:, None]
+    H, W = arrays.top_m.shape
+    ceiling = arrays.ceiling_m
 
-    def at(a, k):
-        return a[jnp.clip(k, 0, n_k - 1), cols]
+    def event(k_ev):
+        """Geometry of the hit event of each pixel: z_in, top, bottom, surface, side."""
+        k_ev = jnp.minimum(k_ev, n_ev - 1)
+        row, col, t_in, side = _events(rays, (k_ev // 2).astype(jnp.float32), (k_ev % 2) == 1)
+        top, bottom, surf = _lookup(arrays, row, col)
+        return jnp.maximum(t_in * z_per_cell, 1e-6), top, bottom, surf, side
 
-    z_std = jnp.where(yy < 0, jnp.maximum(at(z_in, k_std), (at(top, k_std) - h_cam) / jnp.minimum(yy, -1e-9)), at(z_in, k_std))
-    z_std = jnp.where(k_std < n_k, z_std, _FAR)
-    z_hang = jnp.where(yy > 0, jnp.maximum(at(z_in, k_hang), (at(bottom, k_hang) - h_cam) / jnp.maximum(yy, 1e-9)), at(z_in, k_hang))
-    z_hang = jnp.where(k_hang < n_k, z_hang, _FAR)
+    zs_in, top_s, _, surf_s, side_s = event(k_std)
+    zh_in, _, bottom_h, surf_h, side_h = event(k_hang)
+    z_std = jnp.where(yy < 0, jnp.maximum(zs_in, (top_s - h_cam) / jnp.minimum(yy, -1e-9)), zs_in)
+    z_std = jnp.where(k_std < n_ev, z_std, _FAR)
+    z_hang = jnp.where(yy > 0, jnp.maximum(zh_in, (bottom_h - h_cam) / jnp.maximum(yy, 1e-9)), zh_in)
+    z_hang = jnp.where(k_hang < n_ev, z_hang, _FAR)
     z_floor = jnp.where(yy < 0, h_cam / jnp.maximum(-yy, 1e-9), _FAR) * jnp.ones_like(z_std)
     z_ceil = jnp.where(yy > 0, (ceiling - h_cam) / jnp.maximum(yy, 1e-9), _FAR) * jnp.ones_like(z_std)
     cand = jnp.stack([z_std, z_hang, z_floor, z_ceil])        # [4, h, w]
     which = jnp.argmin(cand, axis=0)
     z = jnp.min(cand, axis=0)
+    cols = jnp.arange(x.shape[0])[None, :]
+    is_std = which == 0
+    z_ev_in = jnp.where(is_std, zs_in, zh_in)
+    surf_ev = jnp.where(is_std, surf_s, surf_h)
+    side_ev = jnp.where(is_std, side_s, side_h)
 
     # hit point in the map (cells) and height (metres)
     t_hit = z / z_per_cell[None, :]
     pr = pose[0] + t_hit * d_row[None, :]
     pc = pose[1] + t_hit * d_col[None, :]
     hgt = h_cam + yy * z
-    H, W = arrays.top_m.shape
     cell_r = jnp.clip(jnp.floor(pr), 0, H - 1).astype(jnp.int32)
     cell_c = jnp.clip(jnp.floor(pc), 0, W - 1).astype(jnp.int32)
-    k_obj = jnp.where(which == 0, k_std, k_hang)
-    s_obj = at(surf, k_obj)
+    s_obj = surf_ev
     band = arrays.band_m[s_obj]
     s_obj = jnp.where((hgt < band[..., 0]) | (hgt > band[..., 1]), arrays.band_surface[s_obj], s_obj)
     s_floor = arrays.floor_surface[cell_r, cell_c]
@@ -176,19 +270,41 @@ def render_rgbd(arrays: RenderArrays, pose: chex.Array, camera: CameraIntrinsics
     sid = jnp.where(z >= _FAR, NO_SURFACE, sid).astype(jnp.int32)
 
     # shading: face orientation, distance falloff, world texture, pixel noise
-    face_in = z <= at(z_in, k_obj) + 1e-6
-    vertical = jnp.where(at(side, k_obj) == 0, 1.0, 0.8)
+    face_in = z <= z_ev_in + 1e-6
+    vertical = jnp.where(side_ev == 0, 1.0, 0.8)
     object_shade = jnp.where(face_in, vertical, jnp.where(which == 0, 1.1, 0.7))
     shade = jnp.select([which <= 1, which == 2], [object_shade, 0.9], 0.97)
     falloff = 1.0 / (1.0 + arrays.style[2] * jnp.minimum(z, camera.max_depth_m))
     tex = _hash01(jnp.floor(pr * 0.5).astype(jnp.int32), jnp.floor(pc * 0.5).astype(jnp.int32),
                   jnp.floor(hgt * 8.0).astype(jnp.int32)) - 0.5
-    seed = jnp.floor(pose[0] * 131.0 + pose[1] * 17.0 + pose[2] * 1e4).astype(jnp.int32)
-    rows = jnp.arange(y.shape[0])[:, None]
-    noise = _hash01(rows * jnp.ones_like(cols), cols * jnp.ones_like(rows), seed * jnp.ones_like(z, jnp.int32)) - 0.5
+    phase = pose[0] * 1.7 + pose[1] * 2.3 + pose[2] * 5.0      # varies the noise from view to view
+    pattern = _noise_pattern(camera)
+    noise = pattern[0] * jnp.cos(phase) + pattern[1] * jnp.sin(phase)
     base = arrays.surface_rgb[sid]                            # [h, w, 3]
     lum = shade * falloff * (1.0 + arrays.style[0] * tex)
     rgb = base * lum[..., None] + arrays.style[1] * noise[..., None]
     rgb = jnp.round(jnp.clip(rgb, 0.0, 1.0) * 255.0).astype(jnp.uint8)
     depth = jnp.minimum(z, camera.max_depth_m).astype(jnp.float32)
     return rgb, depth, sid
+
+
+@functools.partial(jax.jit, static_argnames=("camera", "cell_m"))
+def render_batch(arrays: RenderArrays, poses: chex.Array, camera: CameraIntrinsics = CameraIntrinsics(),
+                 cell_m: float = 0.05):
+    """``render_rgbd`` over poses float32[B, ..., 3] with ``lax.map`` (one frame at a time keeps a
+    frame's working set in cache: ~2x faster than vmap on CPU). ``arrays`` is one scene shared by
+    all poses, or batched with the same leading axis B. Returns rgb [B, ..., h, w, 3], depth, surface."""
+    batched = arrays.top_m.ndim == 3
+    lead = poses.shape[:-1]
+    if batched:
+        per = int(np.prod(lead[1:])) if len(lead) > 1 else 1
+        flat_poses = poses.reshape(lead[0], per, 3)
+
+        def one_scene(item):
+            a, ps = item
+            return jax.lax.map(lambda p: render_rgbd(a, p, camera, cell_m), ps)
+
+        out = jax.lax.map(one_scene, (arrays, flat_poses))
+    else:
+        out = jax.lax.map(lambda p: render_rgbd(arrays, p, camera, cell_m), poses.reshape(-1, 3))
+    return tuple(o.reshape(lead + o.shape[(2 if batched else 1):]) for o in out)
