@@ -1,0 +1,243 @@
+"""Depth image + pose -> per-agent 2-D map (height-band point counts and free-space carving).
+
+The map builder of Active Neural SLAM as the paper uses it (Sec. III-A; constants in
+``shared/notes/original_implementation.md``), with two defects of the released code fixed:
+
+* invalid depth (``<= 0``, NaN, inf, or masked out) is *ignored*; it never projects onto the robot's
+  own cell;
+* free space is carved along every image column's ray up to the column's nearest obstacle point,
+  so "explored" means *seen free*, not only "a point landed here" (the floor next to the robot,
+  which the camera cannot see, is explored once the robot has looked around).
+
+Geometry (``camera.py``): pixel ``(i, j)`` with planar depth ``z`` metres is the camera-frame point
+``(forward, right, up) = z * (1, x_j, y_i)``; its height above the floor is ``height_m + z * y_i``;
+on the map it lies at ``pose[:2] + (forward * (sin a, cos a) + right * (cos a, -sin a)) / cell_m``
+(``a = pose[2]``), in the cell ``floor`` of that. Height bands: ``< 0.25 m | 0.25-1.5 m | >= 1.5 m``.
+A pixel whose depth is beyond ``sensor_range_m`` is not a point (not an obstacle) but still says
+"nothing closer": its column is carved up to the range.
+
+Carving (per image column, all columns and rows of the image, ``pixel_mask`` respected): column
+``j`` carves the cells whose centre lies in the column's angular sector, in front of the camera, at
+a forward distance ``<= limit_j``, where ``limit_j`` is the nearest planar depth of the column's
+obstacle-band points (0.25-1.5 m), or ``sensor_range_m`` when the column has a valid pixel but no
+obstacle point in range, or 0 (nothing) when the column has no valid pixel. The robot's own cell is
+carved too (the robot stands on it). Points in the low band (floor, < 25 cm) and the high band
+(lintels, ceiling) do not stop the carving. The carving is evaluated on a window of
+``(2K+1)^2`` cells around the robot, ``K = ceil(range / cell) + 1``, not on the whole map.
+"""
+
+from __future__ import annotations
+
+import math
+
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from roomseg_jax.kernels.camera import CameraIntrinsics
+
+BAND_EDGES_M = (0.25, 1.5)   # height-band edges above the floor, metres: [<0.25 | 0.25-1.5 | >=1.5]
+OBSTACLE_BAND = 1            # the band that makes a cell an obstacle (original: 25-150 cm)
+
+
+@chex.dataclass
+class AgentMap:
+    """One agent's accumulated map (batch with a leading axis ``B``)."""
+
+    hits: chex.Array        # float32[H, W, 3]: depth points per cell and height band (<0.25, 0.25-1.5, >=1.5 m)
+    seen_free: chex.Array   # bool[H, W]: cells carved free along a depth ray up to its hit
+
+
+def init_agent_map(H: int, W: int) -> AgentMap:
+    """An empty ``H x W`` map: no points, nothing seen."""
+    if H <= 0 or W <= 0:
+        raise ValueError(f"init_agent_map: map size must be positive, got {H}x{W}")
+    return AgentMap(hits=jnp.zeros((H, W, 3), jnp.float32), seen_free=jnp.zeros((H, W), bool))
+
+
+def obstacle_map(amap: AgentMap, min_hits: int = 1) -> jax.Array:
+    """bool[H, W]: cells with at least ``min_hits`` points in the obstacle band (25-150 cm)."""
+    return amap.hits[..., OBSTACLE_BAND] >= min_hits
+
+
+def explored_map(amap: AgentMap) -> jax.Array:
+    """bool[H, W]: cells that received any point or were carved free."""
+    return amap.seen_free | (jnp.sum(amap.hits, axis=-1) > 0)
+
+
+def free_map(amap: AgentMap, min_hits: int = 1) -> jax.Array:
+    """bool[H, W]: cells seen free and not obstacles."""
+    return amap.seen_free & ~obstacle_map(amap, min_hits)
+
+
+# ----------------------------------------------------------------------------- input checks
+
+def _check_inputs(fn: str, depth_m, pose, camera, pixel_mask=None) -> None:
+    """Raises a clear error on wrong types / shapes (static information, so it works under jit)."""
+    if not isinstance(camera, CameraIntrinsics):
+        raise TypeError(f"{fn}: camera must be a CameraIntrinsics, got {type(camera).__name__}")
+    want = (camera.height, camera.width)
+    if jnp.shape(depth_m) != want:
+        raise ValueError(f"{fn}: depth_m must have shape (h, w) = {want} of the camera, got {jnp.shape(depth_m)}")
+    if not jnp.issubdtype(jnp.result_type(depth_m), jnp.floating):
+        raise TypeError(f"{fn}: depth_m must be floating point metres, got dtype {jnp.result_type(depth_m)}")
+    if jnp.shape(pose) != (3,):
+        raise ValueError(f"{fn}: pose must be float[3] (row, col, heading), got shape {jnp.shape(pose)}")
+    if pixel_mask is not None:
+        if jnp.shape(pixel_mask) != want:
+            raise ValueError(f"{fn}: mask must have shape {want}, got {jnp.shape(pixel_mask)}")
+        if jnp.result_type(pixel_mask) != jnp.bool_:
+            raise TypeError(f"{fn}: mask must be bool, got dtype {jnp.result_type(pixel_mask)}")
+
+
+def _check_params(fn: str, sensor_range_m: float, cell_m: float, stride: int) -> None:
+    if not (sensor_range_m > 0 and cell_m > 0):
+        raise ValueError(f"{fn}: sensor_range_m and cell_m must be positive, got {sensor_range_m}, {cell_m}")
+    if int(stride) != stride or stride < 1:
+        raise ValueError(f"{fn}: stride must be a positive integer, got {stride}")
+
+
+# ----------------------------------------------------------------------------- geometry
+
+def _valid_depth(depth_m, pixel_mask):
+    """bool[h, w]: finite, positive depth (and inside the mask)."""
+    ok = jnp.isfinite(depth_m) & (depth_m > 0)
+    return ok if pixel_mask is None else ok & pixel_mask
+
+
+def _world_points(depth_m, pose, camera: CameraIntrinsics, cell_m: float):
+    """(row_cells, col_cells, height_m), each float32 of the image's shape: every pixel's point."""
+    z = depth_m.astype(jnp.float32)
+    xs = jnp.asarray(camera.column_tangents())[None, :]
+    ys = jnp.asarray(camera.row_tangents())[:, None]
+    fwd, right = z, z * xs
+    height = camera.height_m + z * ys
+    s, c = jnp.sin(pose[2]), jnp.cos(pose[2])
+    row = pose[0] + (fwd * s + right * c) / cell_m
+    col = pose[1] + (fwd * c - right * s) / cell_m
+    return row, col, height
+
+
+def _band(height_m):
+    """int32: height band index 0, 1, 2 of each point."""
+    return (height_m >= BAND_EDGES_M[0]).astype(jnp.int32) + (height_m >= BAND_EDGES_M[1]).astype(jnp.int32)
+
+
+def _flat_cells(row, col, keep, H: int, W: int):
+    """int32 flat index ``r * W + c`` of each point, or ``H * W`` (dropped) where not kept / off the map."""
+    r = jnp.floor(row).astype(jnp.int32)
+    c = jnp.floor(col).astype(jnp.int32)
+    inside = keep & (r >= 0) & (r < H) & (c >= 0) & (c < W) & jnp.isfinite(row) & jnp.isfinite(col)
+    return jnp.where(inside, r * W + c, H * W)
+
+
+def _column_limits(depth_m, valid, height_m, camera: CameraIntrinsics, sensor_range_m: float):
+    """float32[w]: how far (planar depth, metres) each image column carves free space."""
+    in_range = valid & (depth_m <= sensor_range_m)
+    obstacle = in_range & (_band(height_m) == OBSTACLE_BAND)
+    nearest = jnp.min(jnp.where(obstacle, depth_m, jnp.float32(sensor_range_m)), axis=0)
+    return jnp.where(jnp.any(valid, axis=0), nearest, jnp.float32(0.0))
+
+
+def _carve(seen_free, pose, limits, camera: CameraIntrinsics, sensor_range_m: float, cell_m: float):
+    """bool[H, W]: ``seen_free`` OR the cells carved by the column limits (window around the robot)."""
+    H, W = seen_free.shape
+    K = int(math.ceil(sensor_range_m / cell_m)) + 1
+    Sr, Sc = min(2 * K + 1, H), min(2 * K + 1, W)
+    r0 = jnp.clip(jnp.floor(pose[0]).astype(jnp.int32) - K, 0, H - Sr)
+    c0 = jnp.clip(jnp.floor(pose[1]).astype(jnp.int32) - K, 0, W - Sc)
+    dr = ((r0 + jnp.arange(Sr, dtype=jnp.float32))[:, None] + 0.5 - pose[0]) * cell_m
+    dc = ((c0 + jnp.arange(Sc, dtype=jnp.float32))[None, :] + 0.5 - pose[1]) * cell_m
+    s, c = jnp.sin(pose[2]), jnp.cos(pose[2])
+    fwd = dr * s + dc * c
+    right = dr * c - dc * s
+    ahead = fwd > 1e-6
+    x = right / jnp.where(ahead, fwd, 1.0)
+    j = jnp.floor(x * camera.focal_px + camera.width / 2.0)
+    in_view = ahead & (j >= 0) & (j < camera.width)
+    limit = limits[jnp.clip(j, 0, camera.width - 1).astype(jnp.int32)]
+    carved = in_view & (fwd <= limit)
+    own = (jnp.floor(pose[0]) == r0 + jnp.arange(Sr)[:, None]) & (jnp.floor(pose[1]) == c0 + jnp.arange(Sc)[None, :])
+    window = jax.lax.dynamic_slice(seen_free, (r0, c0), (Sr, Sc))
+    return jax.lax.dynamic_update_slice(seen_free, window | carved | own, (r0, c0))
+
+
+# ----------------------------------------------------------------------------- public kernels
+
+def project_depth(amap: AgentMap, depth_m, pose, camera: CameraIntrinsics, *, sensor_range_m: float = 3.0,
+                  cell_m: float = 0.05, stride: int = 2, pixel_mask=None) -> AgentMap:
+    """Adds one depth frame to an agent's map (paper Sec. III-A map building; module docstring).
+
+    Args:
+      amap: the agent's map, ``hits float32[H, W, 3]``, ``seen_free bool[H, W]``.
+      depth_m: float32[h, w], planar depth in metres; ``<= 0``, NaN or inf = invalid (ignored).
+      pose: float32[3], ``(row, col, heading)`` of the camera in cells and radians.
+      camera: static ``CameraIntrinsics`` (``h x w`` must match ``depth_m``).
+      sensor_range_m: depth beyond this is no point, but carves free space up to it.
+      cell_m: map cell size in metres.
+      stride: every ``stride``-th pixel row and column becomes a point (carving uses all pixels).
+      pixel_mask: optional bool[h, w]; pixels outside it are invalid (for points and carving).
+
+    Returns:
+      The updated ``AgentMap`` (points added to ``hits``; carved cells OR-ed into ``seen_free``).
+    """
+    _check_inputs("project_depth", depth_m, pose, camera, pixel_mask)
+    _check_params("project_depth", sensor_range_m, cell_m, stride)
+    if amap.hits.ndim != 3 or amap.hits.shape[-1] != 3 or amap.seen_free.shape != amap.hits.shape[:2]:
+        raise ValueError(f"project_depth: amap must hold hits[H, W, 3] and seen_free[H, W], got "
+                         f"{amap.hits.shape} and {amap.seen_free.shape} (vmap over a batch of maps)")
+    H, W = amap.seen_free.shape
+    pose = jnp.asarray(pose, jnp.float32)
+    depth = jnp.asarray(depth_m, jnp.float32)
+    valid = _valid_depth(depth, pixel_mask)
+    row, col, height = _world_points(depth, pose, camera, cell_m)
+
+    sub = (slice(None, None, stride), slice(None, None, stride))
+    keep = valid[sub] & (depth[sub] <= sensor_range_m)
+    flat = _flat_cells(row[sub], col[sub], keep, H, W)
+    idx = jnp.where(flat < H * W, flat * 3 + _band(height[sub]), H * W * 3).ravel()
+    hits = amap.hits.reshape(-1).at[idx].add(1.0, mode="drop").reshape(H, W, 3)
+
+    limits = _column_limits(depth, valid, height, camera, sensor_range_m)
+    seen_free = _carve(amap.seen_free, pose, limits, camera, sensor_range_m, cell_m)
+    return AgentMap(hits=hits, seen_free=seen_free)
+
+
+def project_masked_depth(mask, depth_m, pose, camera: CameraIntrinsics, map_shape: tuple[int, int], *,
+                         sensor_range_m: float = 3.0, cell_m: float = 0.05, stride: int = 1) -> jax.Array:
+    """Paper Eq. 2: detection mask x depth -> points per map cell, all heights.
+
+    Args:
+      mask: bool[h, w], the detection's pixels; pixels outside it are *invalid* (not zero depth).
+      depth_m: float32[h, w] planar depth in metres (``<= 0``, NaN, inf or beyond range: no point).
+      pose: float32[3] ``(row, col, heading)`` in cells and radians.
+      camera: static ``CameraIntrinsics``.
+      map_shape: static ``(H, W)`` of the output map.
+
+    Returns:
+      float32[H, W]: the number of masked depth points that fall in each cell.
+    """
+    _check_inputs("project_masked_depth", depth_m, pose, camera, mask)
+    _check_params("project_masked_depth", sensor_range_m, cell_m, stride)
+    H, W = (int(v) for v in map_shape)
+    if H <= 0 or W <= 0:
+        raise ValueError(f"project_masked_depth: map_shape must be positive, got {map_shape}")
+    depth = jnp.asarray(depth_m, jnp.float32)
+    row, col, _ = _world_points(depth, jnp.asarray(pose, jnp.float32), camera, cell_m)
+    sub = (slice(None, None, stride), slice(None, None, stride))
+    keep = _valid_depth(depth, mask)[sub] & (depth[sub] <= sensor_range_m)
+    flat = _flat_cells(row[sub], col[sub], keep, H, W).ravel()
+    return jnp.zeros(H * W, jnp.float32).at[flat].add(1.0, mode="drop").reshape(H, W)
+
+
+def check_depth_values(depth_m) -> None:
+    """Host helper: raises ``ValueError`` if a *concrete* depth image holds NaN or negative values.
+
+    The kernels themselves treat such pixels as invalid (documented, tested); call this at a data
+    boundary where NaN or negative depth means a broken sensor or loader.
+    """
+    d = np.asarray(depth_m)
+    n_nan, n_neg = int(np.isnan(d).sum()), int((d < 0).sum())
+    if n_nan or n_neg:
+        raise ValueError(f"depth image has {n_nan} NaN and {n_neg} negative values (expected finite metres >= 0)")
