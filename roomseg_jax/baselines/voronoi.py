@@ -44,7 +44,7 @@ def voronoi_graph(work: np.ndarray) -> np.ndarray:
     """bool[H, W] pruned generalised Voronoi graph of ``work uint8[H, W]`` (255 free, 0 not)."""
     opened = cv2.dilate(cv2.erode(work, _K3), _K3)  # the source's "closing" of the free space
     inner = cv2.erode(opened, _K3, iterations=2) > 0  # graph only away from the boundary
-    graph = medial_axis(work > 0) & inner
+    graph = medial_axis(work > 0, rng=0) & inner  # seeded: skimage breaks ties at random
     nodes = graph & (_neighbour_count(graph) > 2)
     while True:  # prune spurs down to the nodes
         ends = graph & (_neighbour_count(graph) <= 1) & ~nodes

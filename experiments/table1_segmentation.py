@@ -1,0 +1,145 @@
+"""Table I of the paper: room-segmentation precision / recall per map and on average.
+
+    python -m experiments.table1_segmentation [--maps NAME ...] [--methods M ...] [--out results] [--seed 0] [--quick]
+
+For every real ipa map (../shared/data/ipa_maps, see roomseg_jax.shared_data) and both variants --
+``plain`` (NAME.png) and ``furnished`` (NAME_furnitures.png) -- each method segments the map and is
+scored against NAME_gt_segmentation.png with ``roomseg_jax.metrics.segmentation_scores`` (Bormann et
+al. definitions; per-room mean precision / recall, area-weighted variants in the CSV).
+
+Offline methods (morphological, distance, voronoi) run on the complete map. A method is a callable
+``(gray uint8[H, W], resolution_m, seed) -> labels int32[H, W]``; ``METHODS`` is the registry, so the
+active method (the episode runner) can be added as one more column.
+
+Writes ``OUT/table1_offline.md`` (furnished vs plain side by side, the command and seed at the top)
+and ``OUT/table1_offline.csv`` (one row per map x variant x method).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from roomseg_jax import shared_data
+from roomseg_jax.baselines._maps import IPA_RESOLUTION_M, free_mask, read_gray
+from roomseg_jax.baselines.offline import SEGMENTER_NAMES, get_segmenter
+from roomseg_jax.metrics import ipa_gt_labels, segmentation_scores
+
+VARIANTS = {"plain": "{}.png", "furnished": "{}_furnitures.png"}
+ALL_MAPS = ("NLB", "lab_a_scan", "lab_b_scan", "lab_c_scan", "lab_f_scan", "lab_ipa", "office_a",
+            "office_b", "office_c", "office_d", "office_f", "office_g", "office_i")
+QUICK_MAPS = ("lab_ipa", "lab_c_scan")  # the smoke configuration: two small maps
+SCORE_KEYS = ("precision", "recall", "precision_area", "recall_area", "iou", "n_segments", "n_rooms")
+
+
+def _offline(name):
+    segment = get_segmenter(name)
+    return lambda gray, resolution_m, seed: segment(free_mask(gray), resolution_m)
+
+
+METHODS = {name: _offline(name) for name in SEGMENTER_NAMES}
+
+
+def evaluate(maps_dir: Path, maps, methods, seed: int = 0, progress: bool = True) -> list[dict]:
+    """One dict per (map, variant, method): the scores, the segment count and the wall time (s)."""
+    from tqdm import tqdm
+
+    jobs = [(m, v, meth) for m in maps for v in VARIANTS for meth in methods]
+    rows, gt_cache = [], {}
+    for m, variant, meth in tqdm(jobs, desc="table1", unit="seg", disable=not progress):
+        if m not in gt_cache:
+            gt_cache[m] = ipa_gt_labels(read_gray(maps_dir / f"{m}_gt_segmentation.png"))
+        gray = read_gray(maps_dir / VARIANTS[variant].format(m))
+        t0 = time.perf_counter()
+        labels = METHODS[meth](gray, IPA_RESOLUTION_M, seed)
+        wall_s = time.perf_counter() - t0
+        scores = segmentation_scores(labels, gt_cache[m])
+        rows.append(dict(map=m, variant=variant, method=meth, **{k: scores[k] for k in SCORE_KEYS},
+                         time_s=round(wall_s, 3)))
+    return rows
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.1f}"
+
+
+def markdown(rows: list[dict], methods, maps, command: str, seed: int) -> str:
+    """Per map: P / R of every method, plain and furnished side by side; then the mean over maps."""
+    idx = {(r["map"], r["variant"], r["method"]): r for r in rows}
+    head = ["map"] + [f"{meth} {v} P / R" for meth in methods for v in VARIANTS]
+    lines = [
+        "# Table I (offline part): room segmentation on the real ipa maps",
+        "",
+        f"Command: `{command}`  ",
+        f"Seed: {seed} (the offline segmenters are deterministic). Resolution {IPA_RESOLUTION_M} m/px.  ",
+        "Scores: per-room mean precision P and recall R in % (Bormann et al.; segments and rooms <= 100 px",
+        "ignored). `plain` = NAME.png, `furnished` = NAME_furnitures.png, both against NAME_gt_segmentation.png.",
+        "Published reference for context (ROSE2, offline, complete furnished maps, 20 maps): P 93.5, R 91.0.",
+        "",
+        "| " + " | ".join(head) + " |",
+        "|" + "---|" * len(head),
+    ]
+    for m in maps:
+        cells = [m] + [f"{_pct(idx[m, v, meth]['precision'])} / {_pct(idx[m, v, meth]['recall'])}"
+                       for meth in methods for v in VARIANTS]
+        lines.append("| " + " | ".join(cells) + " |")
+    mean = ["**mean**"]
+    for meth in methods:
+        for v in VARIANTS:
+            p = np.mean([idx[m, v, meth]["precision"] for m in maps])
+            r = np.mean([idx[m, v, meth]["recall"] for m in maps])
+            mean.append(f"**{_pct(p)} / {_pct(r)}**")
+    lines.append("| " + " | ".join(mean) + " |")
+    lines += ["", "Furnished minus plain (mean over maps, points):", "",
+              "| method | dP | dR | dP area | dR area |", "|---|---|---|---|---|"]
+    for meth in methods:
+        d = {k: np.mean([idx[m, "furnished", meth][k] - idx[m, "plain", meth][k] for m in maps])
+             for k in ("precision", "recall", "precision_area", "recall_area")}
+        lines.append(f"| {meth} | {100 * d['precision']:+.1f} | {100 * d['recall']:+.1f} | "
+                     f"{100 * d['precision_area']:+.1f} | {100 * d['recall_area']:+.1f} |")
+    return "\n".join(lines) + "\n"
+
+
+def write_csv(rows: list[dict], path: Path) -> None:
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--maps", nargs="+", help=f"map names (default: all 13; --quick: {' '.join(QUICK_MAPS)})")
+    ap.add_argument("--methods", nargs="+", choices=sorted(METHODS), default=list(METHODS))
+    ap.add_argument("--out", type=Path, default=Path("results"))
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--quick", action="store_true", help="smoke configuration: two small maps")
+    ap.add_argument("--no-progress", action="store_true")
+    args = ap.parse_args(argv)
+    maps_dir = shared_data.ipa_maps_dir()
+    if maps_dir is None:
+        print(f"table1_segmentation: {shared_data.missing_message()}", file=sys.stderr)
+        return 2
+    maps = args.maps or (QUICK_MAPS if args.quick else ALL_MAPS)
+    missing = [m for m in maps if not (maps_dir / f"{m}_gt_segmentation.png").is_file()]
+    if missing:
+        print(f"table1_segmentation: no ground truth for {missing} in {maps_dir}", file=sys.stderr)
+        return 2
+    rows = evaluate(maps_dir, maps, args.methods, args.seed, progress=not args.no_progress)
+    args.out.mkdir(parents=True, exist_ok=True)
+    command = "python -m experiments.table1_segmentation " + shlex.join(argv)
+    (args.out / "table1_offline.md").write_text(markdown(rows, args.methods, maps, command.strip(), args.seed))
+    write_csv(rows, args.out / "table1_offline.csv")
+    print(f"wrote {args.out / 'table1_offline.md'} and {args.out / 'table1_offline.csv'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
