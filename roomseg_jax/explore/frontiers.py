@@ -1,0 +1,143 @@
+"""Within-room exploration (paper Sec. III-B): the room's region, its frontiers and the next frontier goal.
+
+Device part (batched over the episodes that just finished a scan, one call each):
+:func:`room_regions` runs the bounded wavefront (``roomseg_jax.kernels.bounded_wavefront``) from each
+robot on its own map with every known door drawn as a 3-cell virtual wall: the cells it reaches are
+the room's Map Close List (MCL), the unknown cells bordering them its frontier;
+:func:`robot_distances` gives the geodesic distance (cells) from each robot through region + frontier.
+
+Host part (per episode, NumPy + scikit-learn): :func:`cluster_frontiers` groups frontier cells with
+DBSCAN (eps 10 cells, min_samples 15), :func:`best_frontier` scores each cluster with
+``cost = w_dist * geodesic distance - w_size * cluster size`` (cells; 1.0 and 2.0 as the authors) on
+its reachable cell nearest to the centroid. The room is finished when no cluster is left.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable
+
+import numpy as np
+from scipy import ndimage
+from sklearn.cluster import DBSCAN
+
+
+@dataclasses.dataclass(frozen=True)
+class FrontierParams:
+    eps_cells: float = 10.0        # DBSCAN neighbourhood radius (cells)
+    min_samples: int = 15          # DBSCAN core-point size
+    w_dist: float = 1.0            # cost weight of the geodesic distance (per cell)
+    w_size: float = 2.0            # cost weight of the cluster size (per cell)
+    door_thickness: int = 3        # virtual wall thickness of a known door (cells)
+    inflate_cells: int = 1         # obstacles dilated by this many cells (3x3 for 1) before the wavefront
+    blacklist_radius: int = 10     # cells around a tried goal whose frontier is ignored afterwards
+
+
+@dataclasses.dataclass(frozen=True)
+class Cluster:
+    cells: np.ndarray    # int[n, 2] (row, col) frontier cells
+    centroid: np.ndarray  # float[2] (row, col)
+
+    @property
+    def size(self) -> int:
+        return int(len(self.cells))
+
+
+def wavefront_inputs(free: np.ndarray, obstacle: np.ndarray, explored: np.ndarray,
+                     door_walls: np.ndarray, inflate_cells: int = 1):
+    """Host inputs of the bounded wavefront for one map (all bool[H, W]) -> (free, blocked, unknown).
+
+    Obstacles are dilated by ``inflate_cells`` first (the authors' 3x3), and door walls block.
+    """
+    if inflate_cells > 0:
+        obstacle = ndimage.binary_dilation(obstacle, iterations=inflate_cells, structure=np.ones((3, 3), bool))
+    blocked = obstacle | door_walls
+    return free & ~blocked, blocked, ~explored & ~blocked
+
+
+def _default_wavefront() -> Callable:
+    from roomseg_jax.kernels import bounded_wavefront
+    return bounded_wavefront
+
+
+_JITTED: dict = {}
+
+
+def room_regions(free: np.ndarray, blocked: np.ndarray, unknown: np.ndarray, seeds: np.ndarray,
+                 wavefront: Callable | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Batched bounded wavefront: bool[B, H, W] x 3, seeds int32[B, 2] -> (region, frontier) bool[B, H, W].
+
+    One device call for the whole batch (``jax.vmap`` of the kernel, compiled once per shape).
+    """
+    import jax
+    fn = wavefront or _default_wavefront()
+    key = ("wave", fn)
+    if key not in _JITTED:
+        _JITTED[key] = jax.jit(jax.vmap(fn))
+    region, frontier = _JITTED[key](free, blocked, unknown, np.asarray(seeds, np.int32))
+    return np.asarray(region), np.asarray(frontier)
+
+
+def robot_distances(traversable: np.ndarray, seeds: np.ndarray, distance: Callable | None = None) -> np.ndarray:
+    """Geodesic distance (cells) from each robot cell: traversable bool[B, H, W], seeds int[B, 2] -> float32[B, H, W]."""
+    import jax
+    if distance is None:
+        from roomseg_jax.kernels import geodesic_distance as distance
+    key = ("dist", distance)
+    if key not in _JITTED:
+        _JITTED[key] = jax.jit(jax.vmap(distance))
+    b, h, w = traversable.shape
+    sources = np.zeros((b, h, w), bool)
+    sources[np.arange(b), seeds[:, 0], seeds[:, 1]] = True
+    trav = traversable | sources
+    return np.asarray(_JITTED[key](trav, sources))
+
+
+def cluster_frontiers(frontier: np.ndarray, params: FrontierParams = FrontierParams(),
+                      ignore: np.ndarray | None = None) -> list[Cluster]:
+    """DBSCAN over the frontier cells of one map (bool[H, W]); noise points are dropped.
+
+    ``ignore`` bool[H, W]: cells not to consider (the blacklist of goals already tried).
+    Clusters come sorted by their first cell, so the result is deterministic.
+    """
+    if ignore is not None:
+        frontier = frontier & ~ignore
+    cells = np.argwhere(frontier)
+    if len(cells) < params.min_samples:
+        return []
+    labels = DBSCAN(eps=params.eps_cells, min_samples=params.min_samples).fit_predict(cells.astype(np.float64))
+    out = []
+    for k in range(labels.max() + 1):
+        pts = cells[labels == k]
+        out.append(Cluster(cells=pts, centroid=pts.mean(0)))
+    return out
+
+
+def best_frontier(clusters: list[Cluster], dist: np.ndarray,
+                  params: FrontierParams = FrontierParams()) -> tuple[np.ndarray, float] | None:
+    """The lowest-cost cluster's goal cell (row, col float[2], cell centre) and its cost, or None.
+
+    The goal of a cluster is its reachable cell (finite ``dist`` float[H, W]) nearest to its centroid;
+    clusters with no reachable cell are skipped. Ties go to the earlier cluster.
+    """
+    best = None
+    for cl in clusters:
+        d = dist[cl.cells[:, 0], cl.cells[:, 1]]
+        ok = np.isfinite(d)
+        if not ok.any():
+            continue
+        cells, d = cl.cells[ok], d[ok]
+        i = int(np.argmin(((cells - cl.centroid) ** 2).sum(1)))
+        cost = params.w_dist * float(d[i]) - params.w_size * cl.size
+        if best is None or cost < best[1]:
+            best = (cells[i].astype(np.float64) + 0.5, cost)
+    return best
+
+
+def blacklist_disk(mask: np.ndarray, rc: np.ndarray, radius: int) -> None:
+    """Marks a disk of ``radius`` cells around ``rc`` in ``mask`` bool[H, W], in place."""
+    h, w = mask.shape
+    r, c = int(rc[0]), int(rc[1])
+    r0, r1, c0, c1 = max(r - radius, 0), min(r + radius + 1, h), max(c - radius, 0), min(c + radius + 1, w)
+    rr, cc = np.ogrid[r0:r1, c0:c1]
+    mask[r0:r1, c0:c1] |= (rr - r) ** 2 + (cc - c) ** 2 <= radius * radius

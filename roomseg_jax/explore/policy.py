@@ -1,0 +1,140 @@
+"""The overall exploration policy (paper Sec. III-D) and the goal-selection protocol of the runner.
+
+After every 360-degree scan the runner asks each episode's :class:`GoalSelector` for its next goal in
+two phases, so that the grid work of all episodes runs batched on the device in between:
+
+1. ``walls(ctx) -> bool[H, W]``: the virtual walls the wavefront must not cross (room-bounded
+   exploration: every known door; a plain frontier explorer: nothing);
+2. the runner computes, batched, the wavefront ``region`` / ``frontier`` and the geodesic distance
+   ``dist`` from the robot through region + frontier;
+3. ``select(ctx, region, frontier, dist) -> Goal``.
+
+:class:`RoomPolicy` is the paper's method; its four rules are in :func:`decide`:
+escape (go back to the nearest waypoint of the room being explored), keep exploring (best frontier
+cluster in the room), head for the next room (least metric route along waypoints), done (every room
+explored). Baselines (WFD / FFD in ``roomseg_jax.baselines``) implement the same protocol.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+from typing import Callable, Protocol, Sequence
+
+import numpy as np
+
+from roomseg_jax.explore import frontiers as fr
+from roomseg_jax.explore.topology import Door, TopologyMap, UpdateResult, draw_segment
+
+
+class GoalKind(str, enum.Enum):
+    FRONTIER = "frontier"    # keep exploring the current room
+    ESCAPE = "escape"        # robot left the room through a door: go back
+    NEXT_ROOM = "next_room"  # current room finished: go to the next room's entry waypoint
+    DONE = "done"            # every room explored
+
+
+@dataclasses.dataclass(frozen=True)
+class Goal:
+    kind: GoalKind
+    target_rc: np.ndarray | None = None   # float[2] (row, col) cells; None for DONE
+    waypoints: tuple = ()                 # float[2] each: the route's door waypoints (NEXT_ROOM)
+    node: int = -1                        # topology node the goal belongs to (-1: none)
+
+
+@dataclasses.dataclass
+class ScanContext:
+    """What a selector sees of one episode after a scan (host NumPy arrays, the agent's own map)."""
+
+    free: np.ndarray        # bool[H, W] seen free and not obstacle
+    obstacle: np.ndarray    # bool[H, W] obstacle (25-150 cm band) incl. collision marks
+    explored: np.ndarray    # bool[H, W] any observation
+    robot_rc: np.ndarray    # float[2] (row, col) cells
+    new_doors: Sequence[Door] = ()   # doors extracted from this scan (cells)
+    step: int = 0                     # agent steps so far
+
+
+class GoalSelector(Protocol):
+    """Per-episode goal selection used by :class:`roomseg_jax.explore.runner.BatchRunner`."""
+
+    def walls(self, ctx: ScanContext) -> np.ndarray:
+        """bool[H, W] virtual walls for this scan's wavefront."""
+
+    def select(self, ctx: ScanContext, region: np.ndarray, frontier: np.ndarray, dist: np.ndarray,
+               recompute: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]) -> Goal:
+        """Next goal. ``recompute(walls) -> (region, frontier)`` reruns the wavefront for this episode."""
+
+
+def nearest(points: Sequence[np.ndarray], rc: np.ndarray) -> np.ndarray:
+    pts = np.asarray(points, np.float64)
+    return pts[int(np.argmin(((pts - rc) ** 2).sum(1)))]
+
+
+def decide(topo: TopologyMap, res: UpdateResult, frontier_goal: np.ndarray | None,
+           robot_rc: np.ndarray) -> Goal:
+    """The four rules of Sec. III-D on an updated topology map (mutates statuses / current node)."""
+    cur = topo.current
+    if res.escaped:  # rule 1: escape -> nearest waypoint of the original node
+        return Goal(GoalKind.ESCAPE, nearest(topo.anchors(cur), robot_rc), node=cur)
+    if frontier_goal is not None:  # rule 2: keep exploring
+        return Goal(GoalKind.FRONTIER, np.asarray(frontier_goal, np.float64), node=cur)
+    topo.set_explored(cur)
+    nxt = topo.next_room(robot_rc)
+    if nxt is None:  # unexplored nodes no route reaches (e.g. created on an escape): nearest seed
+        rest = topo.nodes_with("unexplored")
+        if rest:
+            seeds = [topo.graph.nodes[n]["seed"] for n in rest]
+            i = int(np.argmin([np.sum((s - robot_rc) ** 2) for s in seeds]))
+            nxt = (rest[i], [seeds[i]])
+    if nxt is not None:  # rule 3: next room
+        node, wps = nxt
+        topo.enter(node)
+        return Goal(GoalKind.NEXT_ROOM, np.asarray(wps[-1], np.float64), tuple(wps), node=node)
+    return Goal(GoalKind.DONE)  # rule 4: every node explored
+
+
+class RoomPolicy:
+    """The paper's active room segmentation policy for one episode (implements GoalSelector)."""
+
+    def __init__(self, start_rc: Sequence[float], shape: tuple[int, int],
+                 params: fr.FrontierParams = fr.FrontierParams(), max_escapes: int = 3):
+        self.topo = TopologyMap(start_rc)
+        self.params = params
+        self.blacklist = np.zeros(shape, bool)   # cells around frontier goals already tried
+        self.max_escapes = max_escapes
+        self._escapes = 0
+        self.history: list[Goal] = []
+
+    def walls(self, ctx: ScanContext) -> np.ndarray:
+        w = self.topo.door_walls(ctx.free.shape, self.params.door_thickness)
+        for d in ctx.new_doors:
+            draw_segment(w, d.ends[0], d.ends[1], self.params.door_thickness)
+        return w
+
+    def select(self, ctx, region, frontier, dist, recompute) -> Goal:
+        topo = self.topo
+
+        def region_of():  # after a merge: known doors (minus the dropped ones) and this scan's doors
+            return recompute(self.walls(ctx))[0]
+
+        res = topo.update(region, ctx.new_doors, ctx.robot_rc, region_of=region_of)
+        if res.merged:  # walls moved: this episode's frontier comes from the new region
+            region, frontier = recompute(topo.door_walls(ctx.free.shape, self.params.door_thickness))
+        if res.escaped:
+            self._escapes += 1
+            if self._escapes > self.max_escapes:  # cannot get back: carry on from where it stands
+                topo.set_explored(topo.current)
+                topo.enter(res.robot_node)
+                res = dataclasses.replace(res, escaped=False)
+        else:
+            self._escapes = 0
+        goal_rc = None
+        if not res.escaped:
+            clusters = fr.cluster_frontiers(frontier, self.params, ignore=self.blacklist)
+            best = fr.best_frontier(clusters, dist, self.params)
+            if best is not None:
+                goal_rc = best[0]
+                fr.blacklist_disk(self.blacklist, goal_rc, self.params.blacklist_radius)
+        goal = decide(topo, res, goal_rc, np.asarray(ctx.robot_rc, np.float64))
+        self.history.append(goal)
+        return goal

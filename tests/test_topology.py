@@ -1,0 +1,203 @@
+"""Topology map (paper Sec. III-C) on small hand-made scenes: doors, loop, escape, merge, next room."""
+
+import json
+
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from roomseg_jax.explore.topology import EXPLORING, UNEXPLORED, Door, TopologyMap, draw_segment, in_region
+
+S = 4  # every text cell becomes S x S grid cells
+
+# Rooms A (left), B (right, two doors to A: a loop), C (below B).
+PLAN = """
+#################
+#......#........#
+#......1........#
+#......#........#
+#......#........#
+#......2........#
+#......#........#
+##########3######
+#...............#
+#...............#
+#################
+"""
+
+
+def parse(plan: str = PLAN):
+    """-> free bool[H, W] (scaled by S), doors {name: Door} from the digit cells (door openings)."""
+    rows = [r for r in plan.strip("\n").splitlines()]
+    txt = np.array([list(r) for r in rows])
+    free = np.kron(txt != "#", np.ones((S, S), bool))
+    doors = {}
+    for name in sorted(set(txt.ravel()) - {"#", "."}):
+        (r, c), = np.argwhere(txt == name)
+        vertical = txt[r - 1, c] == "#"  # wall runs vertically through the door
+        if vertical:
+            ends = np.array([[r * S, c * S + S / 2], [(r + 1) * S, c * S + S / 2]], float)
+            normal = np.array([0.0, 1.0])
+        else:
+            ends = np.array([[r * S + S / 2, c * S], [r * S + S / 2, (c + 1) * S]], float)
+            normal = np.array([1.0, 0.0])
+        mid = ends.mean(0)
+        doors[name] = Door(ends=ends, waypoints=np.stack([mid - 3 * normal, mid + 3 * normal]))
+    return free, doors
+
+
+def region_from(free, walls, rc):
+    lab, _ = ndimage.label(free & ~walls, structure=np.ones((3, 3)))
+    return lab == lab[int(rc[0]), int(rc[1])]
+
+
+def cell(r, c):
+    """Centre of text cell (r, c) in grid cells."""
+    return np.array([r * S + S / 2, c * S + S / 2])
+
+
+@pytest.fixture
+def scene():
+    return parse()
+
+
+def walls_with(topo, shape, new_doors):
+    walls = topo.door_walls(shape)
+    for d in new_doors:
+        draw_segment(walls, d.ends[0], d.ends[1], 3)
+    return walls
+
+
+def scan(topo, free, rc, new_doors):
+    """One update as the runner does it: the region from the robot with known + new doors as walls."""
+    reg = region_from(free, walls_with(topo, free.shape, new_doors), rc)
+    return topo.update(reg, new_doors, rc,
+                       region_of=lambda: region_from(free, walls_with(topo, free.shape, new_doors), rc))
+
+
+def test_new_door_creates_unexplored_node_with_two_directed_edges(scene):
+    free, doors = scene
+    topo = TopologyMap(cell(3, 3))
+    res = scan(topo, free, cell(3, 3), [doors["1"]])
+    assert res.rejected == [0]  # B is still reachable through door 2: door 1 alone separates nothing
+    res = scan(topo, free, cell(3, 3), [doors["1"], doors["2"]])
+    assert res.added == [0, 1] and not res.escaped and res.robot_node == 0
+    assert topo.status(0) == EXPLORING and topo.status(1) == UNEXPLORED
+    g = topo.graph
+    assert g.has_edge(0, 1, key=0) and g.has_edge(1, 0, key=0)
+    # each edge holds the waypoint on its target side
+    np.testing.assert_allclose(g.edges[0, 1, 0]["waypoint"], doors["1"].waypoints[1])
+    np.testing.assert_allclose(g.edges[1, 0, 0]["waypoint"], doors["1"].waypoints[0])
+    assert topo.graph.nodes[0]["region"][int(cell(1, 1)[0]), int(cell(1, 1)[1])]
+
+
+def test_door_with_both_sides_in_one_region_is_rejected():
+    # a "door" in the middle of an open room: the wavefront goes around it
+    free = np.kron(np.array([list("#########"), list("#.......#"), list("#.......#"), list("#.......#"),
+                             list("#########")]) != "#", np.ones((S, S), bool))
+    d = Door(ends=np.array([[8.0, 10.0], [8.0, 14.0]]), waypoints=np.array([[5.0, 12.0], [11.0, 12.0]]))
+    topo = TopologyMap(cell(1, 1))
+    res = scan(topo, free, cell(1, 1), [d])
+    assert res.rejected == [0] and res.added == [] and len(topo.graph) == 1
+
+
+def test_loop_two_doors_to_one_room_are_merged(scene):
+    free, doors = scene
+    topo = TopologyMap(cell(3, 3))
+    scan(topo, free, cell(3, 3), [doors["1"], doors["2"]])
+    assert sorted(topo.graph.nodes) == [0, 1, 2]
+    topo.set_explored(0)
+    topo.enter(1)
+    rc = doors["1"].waypoints[1]  # the robot stands at node 1's entry waypoint, inside room B
+    res = scan(topo, free, rc, [])
+    assert res.merged == [2] and not res.escaped
+    assert sorted(topo.graph.nodes) == [0, 1]
+    # both doors now join 0 and 1
+    assert sorted(k for _, _, k in topo.graph.edges(keys=True)) == [0, 0, 1, 1]
+    assert {(u, v) for u, v in topo.graph.edges()} == {(0, 1), (1, 0)}
+
+
+def test_merge_moves_doors_of_the_dropped_node(scene):
+    free, doors = scene
+    topo = TopologyMap(cell(3, 3))
+    scan(topo, free, cell(3, 3), [doors["1"], doors["2"]])
+    # node 2 also knows door 3 to room C (as if seen through door 2)
+    n3 = topo._add_node(doors["3"].waypoints[1], UNEXPLORED)
+    topo.connect(doors["3"], 2, 0, n3)
+    topo.merge(1, 2)
+    assert topo.graph.has_edge(1, n3) and topo.graph.has_edge(n3, 1) and 2 not in topo.graph
+    assert topo.graph.has_edge(0, 1, key=1)  # door 2 rewired to node 1
+
+
+def test_escape_when_robot_crossed_a_door(scene):
+    free, doors = scene
+    topo = TopologyMap(cell(3, 3))
+    scan(topo, free, cell(3, 3), [doors["1"], doors["2"]])
+    # the robot walked through door 1 while still exploring node 0
+    rc = cell(3, 12)
+    res = scan(topo, free, rc, [doors["3"]])
+    assert res.escaped and res.robot_node == 1 and topo.current == 0
+    # the door seen during the escape hangs off the room the robot escaped into, not off node 0
+    new = res.added[0]
+    (u, v), = {(u, v) for u, v, k in topo.graph.edges(keys=True) if k == new and u == 1}
+    assert topo.status(v) == UNEXPLORED and not topo.graph.has_edge(0, v)
+
+
+def test_escape_into_unknown_space_makes_a_node_there(scene):
+    free, doors = scene
+    topo = TopologyMap(cell(3, 3))
+    scan(topo, free, cell(3, 3), [doors["1"], doors["2"]])
+    res = scan(topo, free, cell(8, 3), [doors["3"]])  # in room C: no known node's anchor there
+    assert res.escaped and topo.status(res.robot_node) == UNEXPLORED and res.robot_node not in (0, 1, 2)
+    assert in_region(topo.graph.nodes[res.robot_node]["region"], cell(8, 3))
+
+
+def line_topology():
+    """0 -(near)- 1 -(near)- 3 and 0 -(far)- 2: hop count prefers 2, metric length prefers 3."""
+    topo = TopologyMap([0.0, 0.0])
+
+    def door(a, b):
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        return Door(ends=np.stack([(a + b) / 2 + [1, 0], (a + b) / 2 - [1, 0]]), waypoints=np.stack([a, b]))
+
+    n1 = topo._add_node([0, 6], UNEXPLORED)
+    topo.connect(door([0, 4], [0, 6]), 0, 0, n1)
+    n2 = topo._add_node([0, -100], UNEXPLORED)
+    topo.connect(door([0, -98], [0, -100]), 0, 0, n2)
+    n3 = topo._add_node([0, 14], UNEXPLORED)
+    topo.connect(door([0, 12], [0, 14]), n1, 0, n3)
+    return topo, n1, n2, n3
+
+
+def test_next_room_uses_metric_length_not_hops():
+    topo, n1, n2, n3 = line_topology()
+    assert topo.next_room([0.0, 0.0])[0] == n1
+    topo.set_explored(n1)
+    node, wps = topo.next_room([0.0, 0.0])
+    assert node == n3
+    np.testing.assert_allclose(wps[-1], [0, 14])
+    routes = topo.route_lengths(np.array([0.0, 0.0]))
+    assert routes[n3][0] == pytest.approx(6 + 8)  # |robot - w(0->1)| + |w(0->1) - w(1->3)|
+    assert routes[n2][0] == pytest.approx(100)
+
+
+def test_node_zero_can_be_the_next_room():
+    topo, n1, n2, n3 = line_topology()
+    topo.graph.nodes[0]["status"] = UNEXPLORED
+    topo.set_explored(n1)
+    topo.enter(n3)
+    topo.set_explored(n3)
+    topo.set_explored(n2)
+    node, _ = topo.next_room(np.array([0.0, 14.0]))
+    assert node == 0
+
+
+def test_json_is_node_link_in_map_coordinates(scene):
+    free, doors = scene
+    topo = TopologyMap(cell(3, 3))
+    scan(topo, free, cell(3, 3), [doors["1"], doors["2"]])
+    data = json.loads(json.dumps(topo.to_json(lambda rc: [float(rc[1]) * 0.05, -float(rc[0]) * 0.05])))
+    assert {n["id"] for n in data["nodes"]} == {0, 1, 2}
+    link = next(l for l in data["links"] if l["source"] == 0)
+    assert len(link["door_ends"]) == 2 and len(link["waypoint"]) == 2
+    assert link["waypoint"][0] == pytest.approx(doors["1"].waypoints[1][1] * 0.05)
