@@ -1,0 +1,73 @@
+"""The four rules of the exploration policy (paper Sec. III-D) and the RoomPolicy selector."""
+
+import numpy as np
+from scipy import ndimage
+from test_topology import cell, parse, region_from, scan
+
+from roomseg_jax.explore import policy as pol
+from roomseg_jax.explore.topology import EXPLORED, EXPLORING, TopologyMap
+
+
+def test_rule_escape_goes_back_to_the_original_room():
+    free, doors = parse()
+    topo = TopologyMap(cell(3, 3))
+    scan(topo, free, cell(3, 3), [doors["1"], doors["2"]])
+    rc = cell(2, 10)  # in room B while exploring room A (node 0)
+    res = scan(topo, free, rc, [])
+    goal = pol.decide(topo, res, frontier_goal=np.array([5.0, 60.0]), robot_rc=rc)
+    assert goal.kind == pol.GoalKind.ESCAPE and goal.node == 0
+    # nearest anchor of node 0 = the A-side waypoint of door 1
+    np.testing.assert_allclose(goal.target_rc, doors["1"].waypoints[0])
+
+
+def test_rule_keep_exploring_while_a_frontier_is_left():
+    free, doors = parse()
+    topo = TopologyMap(cell(3, 3))
+    res = scan(topo, free, cell(3, 3), [doors["1"], doors["2"]])
+    goal = pol.decide(topo, res, frontier_goal=np.array([10.0, 10.0]), robot_rc=cell(3, 3))
+    assert goal.kind == pol.GoalKind.FRONTIER and topo.status(0) == EXPLORING
+    np.testing.assert_allclose(goal.target_rc, [10, 10])
+
+
+def test_rule_next_room_when_the_room_is_finished():
+    free, doors = parse()
+    topo = TopologyMap(cell(3, 3))
+    res = scan(topo, free, cell(5, 5), [doors["1"], doors["2"]])
+    goal = pol.decide(topo, res, frontier_goal=None, robot_rc=cell(5, 5))
+    assert goal.kind == pol.GoalKind.NEXT_ROOM
+    assert topo.status(0) == EXPLORED and topo.current == goal.node == 2  # door 2 is nearer (5, 5)
+    np.testing.assert_allclose(goal.target_rc, doors["2"].waypoints[1])
+
+
+def test_rule_done_when_every_room_is_explored():
+    free, doors = parse()
+    topo = TopologyMap(cell(3, 3))
+    res = scan(topo, free, cell(3, 3), [])
+    goal = pol.decide(topo, res, frontier_goal=None, robot_rc=cell(3, 3))
+    assert goal.kind == pol.GoalKind.DONE and topo.all_explored()
+
+
+def _ctx(free, rc, new_doors):
+    return pol.ScanContext(free=free, obstacle=~free, explored=free.copy(), robot_rc=rc, new_doors=new_doors)
+
+
+def test_room_policy_explores_frontier_then_finishes():
+    """A fully known single room with an unknown strip: frontier goal, then (strip gone) done."""
+    free, _ = parse("#########\n#.......#\n#.......#\n#.......#\n#########")
+    unknown = np.zeros_like(free)
+    unknown[4:12, 20:28] = True  # unexplored corner of the room
+    policy = pol.RoomPolicy(cell(1, 1), free.shape)
+    rc = cell(1, 1)
+    known = free & ~unknown
+    ctx = _ctx(known, rc, [])
+    walls = policy.walls(ctx)
+    region = region_from(known, walls, rc)
+    frontier = unknown & ndimage.binary_dilation(region, np.ones((3, 3), bool))
+    dist = np.where(region | frontier, 1.0, np.inf)
+    goal = policy.select(ctx, region, frontier, dist, recompute=None)
+    assert goal.kind == pol.GoalKind.FRONTIER
+    assert frontier[int(goal.target_rc[0]), int(goal.target_rc[1])]
+    ctx = _ctx(free, rc, [])
+    region = region_from(free, walls, rc)
+    goal = policy.select(ctx, region, np.zeros_like(free), dist, recompute=None)
+    assert goal.kind == pol.GoalKind.DONE
