@@ -1,0 +1,180 @@
+"""Device-side navigation rollout: every agent drives to its own goal, all in one jitted call.
+
+One call of :func:`rollout` runs up to ``max_steps`` environment steps for the whole batch in a
+``lax.while_loop`` that stops as soon as no agent is still navigating. Per step and agent:
+
+1. every ``replan_every`` steps (and after a collision) the geodesic distance to the goal on the
+   agent's own map (``roomseg_jax.kernels.geodesic_distance``; obstacles and collision marks
+   inflated by ``inflate_cells``, unknown counted as free, as the paper's planner) is recomputed
+   for all agents at once: a 480x480 field costs ~8 ms per agent, so not every step;
+2. ``short_term_goal`` picks the best cell within ``stg_radius_cells`` and ``steer_action`` turns
+   until the heading error is under 15 degrees, then moves forward (paper Sec. IV-A);
+3. a forward move that advances less than ``stuck_frac`` of a step marks the cells ahead as
+   blocked (collision marks, kept across rollouts) and forces a replan around them (recovery);
+4. an agent stops (STOP action) when it is within ``success_radius_cells`` of its goal, when its
+   per-goal step budget is spent, or when its goal is unreachable on its map.
+
+Actions are always one of FORWARD / TURN_LEFT / TURN_RIGHT / STOP (int32), never NaN or None.
+Host work happens only between rollouts.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Callable
+
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+FORWARD, TURN_LEFT, TURN_RIGHT, STOP = 0, 1, 2, 3
+
+
+@dataclasses.dataclass(frozen=True)
+class NavParams:
+    """Planner constants (cells / radians); static (hashable) so that they fold into the compile."""
+
+    success_radius_cells: float = 10.0   # 0.5 m
+    stg_radius_cells: float = 5.0        # short-term goal within one forward step
+    turn_threshold_rad: float = float(np.deg2rad(15.0))
+    inflate_cells: int = 2               # obstacle inflation for planning (robot radius 0.18 m ~ 3.6 cells)
+    replan_every: int = 5                # steps between distance-field recomputations
+    forward_cells: float = 5.0           # one forward step, 0.25 m
+    stuck_frac: float = 0.8              # a forward that advances less than this fraction is a collision
+    source_radius_cells: int = 2         # goal disk used as the distance field's sources
+
+
+@chex.dataclass
+class NavState:
+    """Per-agent navigation state (leading axis B)."""
+
+    goal: chex.Array        # float32[B, 2] goal (row, col) in cells
+    active: chex.Array      # bool[B] still driving toward the goal
+    budget: chex.Array      # int32[B] movement steps left for this goal
+    reached: chex.Array     # bool[B] ended within the success radius
+    collision: chex.Array   # bool[B, H, W] cells found blocked by failed forward moves (persistent)
+    moves: chex.Array       # int32[B] environment steps taken while active (this rollout)
+
+
+def init_nav(batch: int, shape: tuple[int, int]) -> NavState:
+    """All agents idle, no collision marks."""
+    return NavState(goal=jnp.zeros((batch, 2), jnp.float32), active=jnp.zeros((batch,), bool),
+                    budget=jnp.zeros((batch,), jnp.int32), reached=jnp.zeros((batch,), bool),
+                    collision=jnp.zeros((batch,) + tuple(shape), bool), moves=jnp.zeros((batch,), jnp.int32))
+
+
+def set_goals(nav: NavState, goals: np.ndarray, active: np.ndarray, budgets: np.ndarray) -> NavState:
+    """New goals (float[B, 2] cells) for the agents flagged ``active`` (bool[B]) with ``budgets`` int[B]."""
+    return nav.replace(goal=jnp.asarray(goals, jnp.float32), active=jnp.asarray(active, bool),
+                       budget=jnp.asarray(budgets, jnp.int32), reached=jnp.zeros_like(nav.reached),
+                       moves=jnp.zeros_like(nav.moves))
+
+
+def _disk(shape, center, radius):
+    rr = jnp.arange(shape[0], dtype=jnp.float32)[:, None] + 0.5
+    cc = jnp.arange(shape[1], dtype=jnp.float32)[None, :] + 0.5
+    return (rr - center[0]) ** 2 + (cc - center[1]) ** 2 <= radius * radius
+
+
+def _inflate(mask, cells: int):
+    if cells <= 0:
+        return mask
+    k = 2 * cells + 1
+    return jax.lax.reduce_window(mask, False, jax.lax.bitwise_or, (k, k), (1, 1), "SAME")
+
+
+def plan_field(obstacle, collision, goal, pose, params: NavParams, distance_fn):
+    """float32[H, W] geodesic distance (cells) to the goal disk for one agent."""
+    shape = obstacle.shape
+    blocked = _inflate(obstacle | collision, params.inflate_cells)
+    sources = _disk(shape, goal, params.source_radius_cells + 0.5)
+    # the robot may stand inside the inflation margin after a bump: keep its own disk traversable
+    trav = ~blocked | sources | (_disk(shape, pose[:2], params.inflate_cells + 1.5) & ~obstacle)
+    return distance_fn(trav, sources)
+
+
+def _mark_collision(collision, pose, params: NavParams):
+    """Marks a 3-cell-wide strip 2-4 cells ahead of the pose as blocked."""
+    shape = collision.shape
+    ahead = jnp.stack([jnp.sin(pose[2]), jnp.cos(pose[2])])
+    side = jnp.stack([ahead[1], -ahead[0]])
+    mask = jnp.zeros(shape, bool)
+    for f in (2.0, 3.0, 4.0):
+        for s in (-1.0, 0.0, 1.0):
+            p = pose[:2] + f * ahead + s * side
+            r = jnp.clip(jnp.floor(p[0]).astype(jnp.int32), 0, shape[0] - 1)
+            c = jnp.clip(jnp.floor(p[1]).astype(jnp.int32), 0, shape[1] - 1)
+            mask = mask.at[r, c].set(True)
+    return collision | mask
+
+
+def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable, params: NavParams,
+                 max_steps: int, distance_fn: Callable | None = None, stg_fn: Callable | None = None,
+                 steer_fn: Callable | None = None) -> Callable:
+    """Builds the jitted ``rollout(env_state, nav, scenes) -> (env_state, nav, trace)``.
+
+    ``env_step(scenes, env_state, actions int32[B]) -> env_state`` advances the batch;
+    ``get_pose(env_state) -> float32[B, 3]``; ``get_obstacle(env_state) -> bool[B, H, W]``.
+    ``trace``: ``poses float32[max_steps, B, 3]`` after each step and ``actions int32[max_steps, B]``
+    (rows past ``n_steps`` are zeros), ``n_steps int32`` steps the loop ran.
+    The kernels default to ``roomseg_jax.kernels`` (geodesic_distance, short_term_goal, steer_action).
+    """
+    if distance_fn is None or stg_fn is None or steer_fn is None:
+        from roomseg_jax import kernels
+        distance_fn = distance_fn or kernels.geodesic_distance
+        stg_fn = stg_fn or kernels.short_term_goal
+        steer_fn = steer_fn or kernels.steer_action
+    field_b = jax.vmap(lambda o, c, g, p: plan_field(o, c, g, p, params, distance_fn))
+    stg_b = jax.vmap(lambda d, p: stg_fn(d, p, params.stg_radius_cells))
+    steer_b = jax.vmap(lambda p, t: steer_fn(p, t, params.turn_threshold_rad))
+    mark_b = jax.vmap(lambda c, p: _mark_collision(c, p, params))
+
+    def rollout(env_state, nav: NavState, scenes):
+        pose0 = get_pose(env_state)
+        b = pose0.shape[0]
+        dist0 = field_b(get_obstacle(env_state), nav.collision, nav.goal, pose0)
+        trace_pose = jnp.zeros((max_steps, b, 3), jnp.float32)
+        trace_act = jnp.zeros((max_steps, b), jnp.int32)
+
+        def cond(carry):
+            t, _, nav, *_ = carry
+            return (t < max_steps) & jnp.any(nav.active)
+
+        def body(carry):
+            t, env_state, nav, dist, replan, trace_pose, trace_act = carry
+            pose = get_pose(env_state)
+            need = (t % params.replan_every == 0) | replan
+            dist = jax.lax.cond(need & (t > 0),
+                                lambda: field_b(get_obstacle(env_state), nav.collision, nav.goal, pose),
+                                lambda: dist)
+            r = jnp.clip(pose[:, 0].astype(jnp.int32), 0, dist.shape[1] - 1)
+            c = jnp.clip(pose[:, 1].astype(jnp.int32), 0, dist.shape[2] - 1)
+            here = dist[jnp.arange(b), r, c]
+            near = jnp.linalg.norm(pose[:, :2] - nav.goal, axis=-1) <= params.success_radius_cells
+            reached = nav.active & near
+            active = nav.active & ~near & (nav.budget > 0) & jnp.isfinite(here)
+            target = stg_b(dist, pose)
+            act = steer_b(pose, target).astype(jnp.int32)
+            act = jnp.where(active, act, STOP)
+            env_state = env_step(scenes, env_state, act)
+            new_pose = get_pose(env_state)
+            moved = jnp.linalg.norm(new_pose[:, :2] - pose[:, :2], axis=-1)
+            bumped = active & (act == FORWARD) & (moved < params.stuck_frac * params.forward_cells)
+            collision = jnp.where(bumped[:, None, None], mark_b(nav.collision, pose), nav.collision)
+            nav = nav.replace(active=active, reached=nav.reached | reached, collision=collision,
+                              budget=nav.budget - active.astype(jnp.int32),
+                              moves=nav.moves + active.astype(jnp.int32))
+            trace_pose = trace_pose.at[t].set(new_pose)
+            trace_act = trace_act.at[t].set(act)
+            return t + 1, env_state, nav, dist, jnp.any(bumped), trace_pose, trace_act
+
+        carry = (jnp.int32(0), env_state, nav, dist0, jnp.bool_(False), trace_pose, trace_act)
+        t, env_state, nav, _, _, trace_pose, trace_act = jax.lax.while_loop(cond, body, carry)
+        # agents still active at the cap end here: they simply stop (reached stays False)
+        pose = get_pose(env_state)
+        near = jnp.linalg.norm(pose[:, :2] - nav.goal, axis=-1) <= params.success_radius_cells
+        nav = nav.replace(reached=nav.reached | (nav.active & near), active=jnp.zeros_like(nav.active))
+        return env_state, nav, dict(poses=trace_pose, actions=trace_act, n_steps=t)
+
+    return jax.jit(rollout)

@@ -1,0 +1,152 @@
+"""Navigation rollout on a toy fully-known world: reaches goals, respects budgets, batches, one compile."""
+
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from roomseg_jax.explore import navigate as nv
+
+H = W = 64
+FWD = 5.0
+
+
+def world():
+    """A room with an inner wall: the goal behind it needs a detour (bool[H, W], True = obstacle)."""
+    obs = np.zeros((H, W), bool)
+    obs[:2], obs[-2:], obs[:, :2], obs[:, -2:] = True, True, True, True
+    obs[30:33, 2:48] = True  # inner wall from the left, gap on the right
+    return obs
+
+
+@chex.dataclass
+class ToyState:
+    pose: chex.Array      # float32[B, 3]
+    obstacle: chex.Array  # bool[B, H, W] true map (the agent's map, fully known here)
+
+
+def toy_step(scenes, state, actions):
+    """Turn 30 deg or move 5 cells forward unless a cell within 3 cells of the new position is blocked."""
+    pose = state.pose
+    dh = jnp.where(actions == nv.TURN_LEFT, -np.pi / 6, jnp.where(actions == nv.TURN_RIGHT, np.pi / 6, 0.0))
+    heading = pose[:, 2] + dh
+    step = jnp.where(actions == nv.FORWARD, FWD, 0.0)
+    new_rc = pose[:, :2] + step[:, None] * jnp.stack([jnp.sin(heading), jnp.cos(heading)], -1)
+
+    def free_at(obs, rc):
+        rr = jnp.arange(H)[:, None] + 0.5
+        cc = jnp.arange(W)[None, :] + 0.5
+        return ~jnp.any(obs & ((rr - rc[0]) ** 2 + (cc - rc[1]) ** 2 <= 9.0))
+
+    ok = jax.vmap(free_at)(state.obstacle, new_rc)
+    rc = jnp.where(ok[:, None], new_rc, pose[:, :2])
+    return state.replace(pose=jnp.concatenate([rc, heading[:, None]], -1))
+
+
+def bfs_distance(trav, sources):
+    """Test stand-in for the geodesic kernel: 8-neighbour Bellman-Ford until nothing changes."""
+    big = 1e9
+    d0 = jnp.where(sources & trav, 0.0, big)
+
+    def relax(d):
+        p = jnp.pad(d, 1, constant_values=big)
+        best = d
+        for dr in (-1, 0, 1):
+            for dc in (-1, 0, 1):
+                if dr or dc:
+                    nb = p[1 + dr:1 + dr + H, 1 + dc:1 + dc + W] + (1.4142135 if dr and dc else 1.0)
+                    best = jnp.minimum(best, nb)
+        return jnp.where(trav, best, big)
+
+    d = jax.lax.while_loop(lambda c: c[1], lambda c: (relax(c[0]), jnp.any(relax(c[0]) != c[0])),
+                           (d0, jnp.bool_(True)))[0]
+    return jnp.where(d >= big, jnp.inf, d)
+
+
+def stg(dist, pose, radius):
+    rr = jnp.arange(H)[:, None] + 0.5
+    cc = jnp.arange(W)[None, :] + 0.5
+    near = (rr - pose[0]) ** 2 + (cc - pose[1]) ** 2 <= radius * radius
+    i = jnp.argmin(jnp.where(near, dist, jnp.inf))
+    return jnp.stack([i // W + 0.5, i % W + 0.5]).astype(jnp.float32)
+
+
+def steer(pose, target, thr):
+    want = jnp.arctan2(target[0] - pose[0], target[1] - pose[1])
+    err = (want - pose[2] + np.pi) % (2 * np.pi) - np.pi
+    return jnp.where(jnp.abs(err) < thr, nv.FORWARD, jnp.where(err > 0, nv.TURN_RIGHT, nv.TURN_LEFT))
+
+
+def kernels_or_toy():
+    try:
+        from roomseg_jax.kernels import geodesic_distance, short_term_goal, steer_action
+        return geodesic_distance, short_term_goal, steer_action
+    except (ImportError, AttributeError, ModuleNotFoundError):
+        return bfs_distance, stg, steer
+
+
+TRACES = {"n": 0}
+
+
+def counted_step(scenes, state, actions):
+    TRACES["n"] += 1  # Python side effect: runs once per trace of the rollout, never when cached
+    return toy_step(scenes, state, actions)
+
+
+@pytest.fixture(scope="module")
+def rollout():
+    d, s, st = kernels_or_toy()
+    return nv.make_rollout(counted_step, lambda s: s.pose, lambda s: s.obstacle, nv.NavParams(), max_steps=80,
+                           distance_fn=d, stg_fn=s, steer_fn=st)
+
+
+def start(poses, goals, budgets):
+    b = len(poses)
+    state = ToyState(pose=jnp.asarray(poses, jnp.float32), obstacle=jnp.asarray(np.stack([world()] * b)))
+    nav = nv.set_goals(nv.init_nav(b, (H, W)), np.asarray(goals, np.float32), np.ones(b, bool),
+                       np.asarray(budgets))
+    return state, nav
+
+
+def test_reaches_a_goal_behind_a_wall(rollout):
+    state, nav = start([[10.0, 10.0, 0.0]], [[50.0, 10.0]], [80])
+    state, nav, trace = rollout(state, nav, None)
+    assert bool(nav.reached[0]) and not bool(nav.active[0])
+    assert np.linalg.norm(np.asarray(state.pose[0, :2]) - [50, 10]) <= 10
+    n = int(trace["n_steps"])
+    acts = np.asarray(trace["actions"])[:n, 0]
+    assert set(acts.tolist()) <= {nv.FORWARD, nv.TURN_LEFT, nv.TURN_RIGHT, nv.STOP}
+    assert np.isfinite(np.asarray(trace["poses"])).all()
+    # it went around the wall's end (col >= 48) rather than through it
+    assert np.asarray(trace["poses"])[:n, 0, 1].max() >= 46
+
+
+def test_budget_and_unreachable_goal(rollout):
+    blocked_goal = [31.0, 20.0]  # inside the inner wall
+    state, nav = start([[10.0, 10.0, 0.0], [10.0, 10.0, 0.0]], [[50.0, 10.0], blocked_goal], [3, 80])
+    # the wall cell itself is a source of the field but not reachable by the robot's disk: make it so
+    obs = np.stack([world()] * 2)
+    obs[1, 20:45, 2:62] = True  # agent 1's map seals the goal region off
+    obs[1, 5:15, 5:15] = False
+    state = state.replace(obstacle=jnp.asarray(obs))
+    state, nav, trace = rollout(state, nav, None)
+    assert int(nav.moves[0]) == 3 and not bool(nav.reached[0])
+    assert int(nav.moves[1]) == 0 and not bool(nav.reached[1])
+
+
+def test_batch_equals_single_and_compiles_once(rollout):
+    poses = [[10.0, 10.0, 0.0], [50.0, 50.0, 1.0]]
+    goals = [[50.0, 10.0], [10.0, 50.0]]
+    s2, n2 = start(poses, goals, [80, 80])
+    s2, n2, _ = rollout(s2, n2, None)
+    singles = []
+    for p, g in zip(poses, goals):
+        s1, n1 = start([p], [g], [80])
+        s1, n1, _ = rollout(s1, n1, None)
+        singles.append(np.asarray(s1.pose[0]))
+    np.testing.assert_allclose(np.asarray(s2.pose), np.stack(singles), atol=1e-4)
+    before = TRACES["n"]
+    s3, n3 = start(poses[::-1], goals[::-1], [80, 80])
+    rollout(s3, n3, None)
+    assert TRACES["n"] == before  # same shapes, new values: no retrace
