@@ -1,0 +1,80 @@
+"""The training loop (shared by ``detector.train`` and the tests): AdamW, one-cycle LR, flip + colour jitter.
+
+Deterministic for a seed: torch's generator drives initialisation, a seeded NumPy generator drives
+batch order and augmentation.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import torch
+
+from detector.losses import centernet_loss, centernet_targets, set_loss
+from detector.model import ModelConfig, build_model
+
+
+def augment(images: np.ndarray, boxes: list[np.ndarray], rng: np.random.Generator
+            ) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Random horizontal flip (boxes mirrored) and per-image brightness / contrast / colour gain."""
+    n, h, w, _ = images.shape
+    x = images.astype(np.float32)
+    flip = rng.random(n) < 0.5
+    x[flip] = x[flip, :, ::-1]
+    out_boxes = []
+    for i, b in enumerate(boxes):
+        b = np.asarray(b, np.float32).reshape(-1, 4).copy()
+        if flip[i]:
+            b[:, [0, 2]] = w - b[:, [2, 0]]
+        out_boxes.append(b)
+    gain = rng.uniform(0.7, 1.3, (n, 1, 1, 1)) * rng.uniform(0.9, 1.1, (n, 1, 1, 3))
+    bias = rng.uniform(-20, 20, (n, 1, 1, 1))
+    mean = x.mean(axis=(1, 2, 3), keepdims=True)
+    x = (x - mean) * gain + mean + bias
+    return np.clip(x, 0, 255).astype(np.uint8), out_boxes
+
+
+def fit(images: np.ndarray, boxes: list[np.ndarray], labels: list[np.ndarray], cfg: ModelConfig,
+        *, epochs: int, seed: int, batch: int = 32, lr: float = 3e-3, weight_decay: float = 1e-4,
+        time_limit_s: float | None = None, log=print) -> torch.nn.Module:
+    """Train a fresh ``cfg`` model on uint8[N,h,w,3] images; returns it in eval mode.
+
+    ``time_limit_s`` stops early (at a batch boundary) so the training command keeps its budget;
+    the LR schedule is planned for the full run, so a stop only loses the last epochs.
+    """
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    hw = tuple(images.shape[1:3])
+    model = build_model(cfg, hw)
+    model.train()
+    opt = torch.optim.AdamW(model.parameters(), lr=lr, weight_decay=weight_decay)
+    steps_per_epoch = max(len(images) // batch, 1)
+    sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=epochs * steps_per_epoch,
+                                                pct_start=0.15)
+    t0 = time.perf_counter()
+    for epoch in range(epochs):
+        order = rng.permutation(len(images))
+        running = 0.0
+        for s in range(steps_per_epoch):
+            idx = order[s * batch:(s + 1) * batch]
+            img, bx = augment(images[idx], [boxes[i] for i in idx], rng)
+            lb = [labels[i] for i in idx]
+            x = torch.from_numpy(img).permute(0, 3, 1, 2).float()
+            out = model(x)
+            if cfg.kind == "centernet":
+                losses = centernet_loss(out, centernet_targets(bx, lb, hw))
+            else:
+                losses = set_loss(out, bx, lb, hw)
+            opt.zero_grad(set_to_none=True)
+            losses["loss"].backward()
+            torch.nn.utils.clip_grad_norm_(model.parameters(), 10.0)
+            opt.step()
+            sched.step()
+            running += float(losses["loss"].detach())
+            if time_limit_s is not None and time.perf_counter() - t0 > time_limit_s:
+                log(f"[fit] time limit {time_limit_s:.0f}s reached in epoch {epoch + 1}/{epochs}")
+                return model.eval()
+        log(f"[fit] epoch {epoch + 1}/{epochs} loss {running / steps_per_epoch:.4f} "
+            f"({time.perf_counter() - t0:.0f}s)")
+    return model.eval()

@@ -1,0 +1,114 @@
+"""Training targets and losses of the two detector heads in ``detector.model``.
+
+Boxes are ``float32[k, 4]`` (x0, y0, x1, y1) in pixels, labels ``int64[k]`` (0 open, 1 closed).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from scipy.optimize import linear_sum_assignment
+from torch.nn import functional as F
+
+from detector.model import NUM_CLASSES, STRIDE
+
+
+def centernet_targets(boxes: list[np.ndarray], labels: list[np.ndarray], image_hw: tuple[int, int]
+                      ) -> dict[str, torch.Tensor]:
+    """Dense targets on the stride-4 grid for a batch of N images.
+
+    Returns ``heat`` float[N,2,H,W] (anisotropic Gaussian per box, sigma = box size / 6, peak 1 at the
+    centre cell), ``size`` float[N,2,H,W] (log w, log h in cells), ``offset`` float[N,2,H,W]
+    (centre - cell), ``mask`` float[N,H,W] (1 at each box's centre cell).
+    """
+    n = len(boxes)
+    gh, gw = image_hw[0] // STRIDE, image_hw[1] // STRIDE
+    heat = np.zeros((n, NUM_CLASSES, gh, gw), np.float32)
+    size = np.zeros((n, 2, gh, gw), np.float32)
+    offset = np.zeros((n, 2, gh, gw), np.float32)
+    mask = np.zeros((n, gh, gw), np.float32)
+    ys, xs = np.arange(gh, dtype=np.float32)[:, None], np.arange(gw, dtype=np.float32)[None, :]
+    for i, (bs, ls) in enumerate(zip(boxes, labels)):
+        for (x0, y0, x1, y1), lab in zip(np.asarray(bs, np.float32) / STRIDE, ls):
+            w, h = max(x1 - x0, 0.25), max(y1 - y0, 0.25)
+            cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+            ci, cj = min(int(cy), gh - 1), min(int(cx), gw - 1)
+            sx, sy = max(w / 6.0, 0.5), max(h / 6.0, 0.5)
+            g = np.exp(-0.5 * (((xs - cj) / sx) ** 2 + ((ys - ci) / sy) ** 2))
+            heat[i, lab] = np.maximum(heat[i, lab], g)
+            size[i, :, ci, cj] = np.log([w, h])
+            offset[i, :, ci, cj] = (cx - cj, cy - ci)
+            mask[i, ci, cj] = 1.0
+    return {k: torch.from_numpy(v) for k, v in
+            dict(heat=heat, size=size, offset=np.clip(offset, 0.0, 1.0), mask=mask).items()}
+
+
+def focal_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """CornerNet's penalty-reduced pixel focal loss (alpha 2, beta 4), normalised by the peak count."""
+    p = torch.sigmoid(logits).clamp(1e-4, 1 - 1e-4)
+    pos = target.eq(1.0).float()
+    pos_loss = -torch.log(p) * (1 - p) ** 2 * pos
+    neg_loss = -torch.log(1 - p) * p ** 2 * (1 - target) ** 4 * (1 - pos)
+    return (pos_loss.sum() + neg_loss.sum()) / pos.sum().clamp(min=1.0)
+
+
+def centernet_loss(out: dict[str, torch.Tensor], tgt: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """heat focal loss + 1.0 x L1(log size) + 1.0 x L1(offset) at the centre cells."""
+    m = tgt["mask"].unsqueeze(1)
+    npos = m.sum().clamp(min=1.0)
+    heat = focal_loss(out["heat"], tgt["heat"])
+    size = (F.l1_loss(out["size"], tgt["size"], reduction="none") * m).sum() / npos
+    off = (F.l1_loss(out["offset"], tgt["offset"], reduction="none") * m).sum() / npos
+    return {"loss": heat + size + off, "heat": heat, "size": size, "offset": off}
+
+
+# ---------------------------------------------------------------------------------------------- DETR
+def _cxcywh_to_xyxy(b: torch.Tensor) -> torch.Tensor:
+    cx, cy, w, h = b.unbind(-1)
+    return torch.stack([cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2], -1)
+
+
+def generalized_iou(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Pairwise GIoU of xyxy boxes a [n,4], b [m,4] -> [n,m]."""
+    area_a = (a[:, 2] - a[:, 0]).clamp(min=0) * (a[:, 3] - a[:, 1]).clamp(min=0)
+    area_b = (b[:, 2] - b[:, 0]).clamp(min=0) * (b[:, 3] - b[:, 1]).clamp(min=0)
+    lt = torch.max(a[:, None, :2], b[None, :, :2])
+    rb = torch.min(a[:, None, 2:], b[None, :, 2:])
+    inter = (rb - lt).clamp(min=0).prod(-1)
+    union = area_a[:, None] + area_b[None, :] - inter
+    iou = inter / union.clamp(min=1e-6)
+    hull = (torch.max(a[:, None, 2:], b[None, :, 2:]) - torch.min(a[:, None, :2], b[None, :, :2])).prod(-1)
+    return iou - (hull - union) / hull.clamp(min=1e-6)
+
+
+def set_loss(out: dict[str, torch.Tensor], boxes: list[np.ndarray], labels: list[np.ndarray],
+             image_hw: tuple[int, int], no_object_weight: float = 0.1) -> dict[str, torch.Tensor]:
+    """DETR loss: Hungarian matching (cost = -p(class) + 5 L1 + 2 (1 - GIoU)), then CE + 5 L1 + 2 GIoU."""
+    logits, pred = out["logits"], out["boxes"]
+    n, q, _ = logits.shape
+    scale = torch.tensor([image_hw[1], image_hw[0], image_hw[1], image_hw[0]], dtype=torch.float32)
+    cls_target = torch.full((n, q), NUM_CLASSES, dtype=torch.int64)
+    l1_terms, giou_terms = [], []
+    for i in range(n):
+        if len(labels[i]) == 0:
+            continue
+        gt = torch.as_tensor(np.asarray(boxes[i], np.float32)) / scale
+        gt_cxcywh = torch.stack([(gt[:, 0] + gt[:, 2]) / 2, (gt[:, 1] + gt[:, 3]) / 2,
+                                 gt[:, 2] - gt[:, 0], gt[:, 3] - gt[:, 1]], -1)
+        lab = torch.as_tensor(np.asarray(labels[i], np.int64))
+        prob = logits[i].softmax(-1)
+        with torch.no_grad():
+            cost = (-prob[:, lab] + 5 * torch.cdist(pred[i], gt_cxcywh, p=1)
+                    - 2 * generalized_iou(_cxcywh_to_xyxy(pred[i]), gt))
+        qi, gi = linear_sum_assignment(cost.numpy())
+        qi, gi = torch.as_tensor(qi), torch.as_tensor(gi)
+        cls_target[i, qi] = lab[gi]
+        l1_terms.append(F.l1_loss(pred[i, qi], gt_cxcywh[gi], reduction="none").sum(-1))
+        giou_terms.append(1 - torch.diag(generalized_iou(_cxcywh_to_xyxy(pred[i, qi]), gt[gi])))
+    weight = torch.ones(NUM_CLASSES + 1)
+    weight[NUM_CLASSES] = no_object_weight
+    ce = F.cross_entropy(logits.reshape(-1, NUM_CLASSES + 1), cls_target.reshape(-1), weight=weight)
+    nb = max(sum(len(t) for t in l1_terms), 1)
+    l1 = torch.cat(l1_terms).sum() / nb if l1_terms else logits.sum() * 0
+    giou = torch.cat(giou_terms).sum() / nb if giou_terms else logits.sum() * 0
+    return {"loss": ce + 5 * l1 + 2 * giou, "ce": ce, "l1": l1, "giou": giou}
