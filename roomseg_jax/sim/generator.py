@@ -153,7 +153,8 @@ class _Grid:
 
 def _place_doors(rng, grid: _Grid, surf: _Surfaces, rooms, walls, corridor, wall, door_top, kind, wall_rgb):
     """Opens the spanning tree's walls (doors / open-plan openings), closes a few others.
-    Returns the door list, open flags and the opening cells (for keep-out and GT)."""
+    Returns the door list, open flags, the opening cells (for keep-out and GT) and whether every
+    room is reachable."""
     parent = list(range(len(rooms)))
 
     def find(i):
@@ -172,8 +173,6 @@ def _place_doors(rng, grid: _Grid, surf: _Surfaces, rooms, walls, corridor, wall
         tree = find(a) != find(b)
         if not tree and rng.random() > 0.3:
             continue
-        if tree:
-            parent[find(a)] = find(b)
         length = hi - lo
         if tree and a != corridor and b != corridor and length >= int(2.2 / CELL_M) and rng.random() < open_plan_p:
             w = int(rng.uniform(1.5, min(3.5, length * CELL_M - 0.3)) / CELL_M)
@@ -182,10 +181,13 @@ def _place_doors(rng, grid: _Grid, surf: _Surfaces, rooms, walls, corridor, wall
             grid.top[sl] = 0.0
             grid.surface[sl] = NO_SURFACE
             openings[sl] = True
+            parent[find(a)] = find(b)
             continue
-        w = int(round(rng.uniform(0.7, 1.2) / CELL_M))
-        if length < w + 8:
+        w = min(int(round(rng.uniform(0.7, 1.2) / CELL_M)), length - 8)
+        if w * CELL_M < 0.7 - 1e-9:
             continue
+        if tree:
+            parent[find(a)] = find(b)
         o0 = int(rng.integers(lo + 3, hi - 3 - w + 1))
         d = len(doors)
         frame = surf.add(SurfaceKind.DOOR_FRAME, np.asarray(frame_rgb) + rng.normal(0, 0.02, 3), door=d)
@@ -201,18 +203,21 @@ def _place_doors(rng, grid: _Grid, surf: _Surfaces, rooms, walls, corridor, wall
             grid.surface[sl] = leaf
         doors.append(_door_segment(axis, start, wall, o0, o0 + w))
         is_open.append(tree)
-    return doors, is_open, openings
+    connected = len({find(i) for i in range(len(rooms))}) == 1
+    return doors, is_open, openings, connected
 
 
 def _entrance(rng, grid: _Grid, surf: _Surfaces, rooms, corridor, wall, door_top, doors, is_open):
     """A closed entrance door in the outer wall of the corridor (or the first room)."""
     H, W = grid.top.shape
-    r0, c0, r1, c1 = rooms[max(corridor, 0)]
     w = int(round(rng.uniform(0.8, 1.0) / CELL_M))
-    for axis, start, lo, hi in ((1, 0, r0, r1), (1, W - wall, r0, r1), (0, 0, c0, c1), (0, H - wall, c0, c1)):
-        touches = (start == 0 and (c0 == wall if axis else r0 == wall)) or \
-                  (start > 0 and (c1 == W - wall if axis else r1 == H - wall))
-        if touches and hi - lo >= w + 8:
+    order = [max(corridor, 0)] + [i for i in range(len(rooms)) if i != max(corridor, 0)]
+    sides = [(axis, start, lo, hi) for r0, c0, r1, c1 in (rooms[i] for i in order)
+             for axis, start, lo, hi, touches in ((1, 0, r0, r1, c0 == wall), (1, W - wall, r0, r1, c1 == W - wall),
+                                                  (0, 0, c0, c1, r0 == wall), (0, H - wall, c0, c1, r1 == H - wall))
+             if touches]
+    for axis, start, lo, hi in sides:
+        if hi - lo >= w + 8:
             o0 = int(rng.integers(lo + 3, hi - 3 - w + 1))
             d = len(doors)
             frame = surf.add(SurfaceKind.DOOR_FRAME, _colour(rng, "frame"), door=d)
@@ -376,6 +381,14 @@ def generate(seed: int, kind: str = "apartment", clutter: float = 0.3) -> Scene:
     if not 0.0 <= clutter <= 1.0:
         raise ValueError(f"clutter must be in [0, 1], got {clutter}")
     rng = np.random.default_rng([int(seed), KINDS.index(kind)])
+    for _ in range(20):   # a layout whose shared walls cannot join every room is drawn again
+        scene = _try_generate(rng, kind, clutter)
+        if scene is not None:
+            return scene
+    raise RuntimeError(f"no connected layout for seed {seed} ({kind})")
+
+
+def _try_generate(rng, kind: str, clutter: float) -> Scene | None:
     area = rng.uniform(40, 120) if kind == "apartment" else rng.uniform(80, 250)
     aspect = rng.uniform(1.0, 1.8)
     wall = int(rng.integers(2, 4))
@@ -396,7 +409,10 @@ def generate(seed: int, kind: str = "apartment", clutter: float = 0.3) -> Scene:
         grid.surface[r0:r1, c0:c1] = NO_SURFACE
     walls = _shared_walls(rooms, wall, int(1.2 / CELL_M))
     _paint_wall_faces(rng, grid, surf, rooms, wall_sid, per_room=rng.random() < 0.5)
-    doors, is_open, openings = _place_doors(rng, grid, surf, rooms, walls, corridor, wall, door_top, kind, wall_rgb)
+    doors, is_open, openings, connected = _place_doors(rng, grid, surf, rooms, walls, corridor, wall, door_top, kind,
+                                                       wall_rgb)
+    if not connected:
+        return None
     _entrance(rng, grid, surf, rooms, corridor, wall, door_top, doors, is_open)
     room = _ground_truth(grid, rooms)
     for i in range(len(rooms)):

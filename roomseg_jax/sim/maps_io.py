@@ -1,0 +1,251 @@
+"""Real building maps -> 2.5-D scenes: ipa PNG maps, ROS map_server YAML + PGM, ROSE2 maps.
+
+Extrusion rule (``extrude``), which decides what the robot can see:
+* every non-free cell of the plain map is a wall from the floor to the ceiling (2.5-2.8 m, seeded);
+* cells that are obstacles in the furnished map but free in the plain one become furniture: each
+  8-connected blob one piece of a seeded height in 0.4-1.1 m (standing on the floor);
+* ground truth: rooms are the GT labels; free cells that no room covers (the GT's drawn boundary
+  lines, dropped specks) are *cuts*. Each 8-connected cut whose extent is 0.5-1.3 m and whose two
+  ends both touch walls, and that separates two rooms, is a narrow opening between walls: it gets a door frame (its cells become
+  a lintel ``[2.0-2.1 m, ceiling]``, the wall cells touching it the jambs, all one DOOR_FRAME
+  surface) and a door entry with its two end points. Wider cuts (a corridor split where no wall
+  narrows) get no frame: nothing physical marks them. Cut cells then join the nearest room.
+* without a GT, every 8-connected free component is one room.
+Maps are resampled (nearest neighbour) to ``CELL_M`` when their resolution differs.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import cv2
+import numpy as np
+import yaml
+from scipy import ndimage
+
+from roomseg_jax.metrics import ipa_gt_labels
+from roomseg_jax.sim.scene import BAND_NONE, CELL_M, CEILING_SURFACE, NO_SURFACE, Scene, SurfaceKind, validate_scene
+
+DOOR_MAX_M = 1.3          # a GT cut at most this long between walls is a door opening
+DOOR_MIN_M = 0.5          # shorter cuts are GT drawing specks, not openings
+FURNITURE_HEIGHT_M = (0.4, 1.1)
+_EIGHT = np.ones((3, 3), bool)
+
+
+def read_gray(path) -> np.ndarray:
+    """uint8[H, W] gray image; clear errors for a missing or unreadable file."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"map file not found: {path}")
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise ValueError(f"{path}: not a readable image (PNG / PGM expected)")
+    if img.ndim == 3:
+        img = cv2.cvtColor(img[..., :3], cv2.COLOR_BGR2GRAY)
+    if img.dtype != np.uint8:
+        img = (img.astype(np.float64) * 255.0 / max(float(img.max()), 1.0)).astype(np.uint8)
+    return img
+
+
+def _read_colour(path) -> np.ndarray:
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"ground-truth file not found: {path}")
+    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+    if img is None:
+        raise ValueError(f"{path}: not a readable image")
+    return img
+
+
+def _same_size(name: str, a: np.ndarray, ref_name: str, ref: np.ndarray) -> None:
+    if a.shape[:2] != ref.shape[:2]:
+        raise ValueError(f"{name} is {a.shape[1]}x{a.shape[0]} px but the map {ref_name} is "
+                         f"{ref.shape[1]}x{ref.shape[0]} px: they must be the same size")
+
+
+def _resample(a: np.ndarray, resolution_m: float) -> np.ndarray:
+    if abs(resolution_m - CELL_M) < 1e-9:
+        return a
+    scale = resolution_m / CELL_M
+    size = (max(1, round(a.shape[1] * scale)), max(1, round(a.shape[0] * scale)))
+    return cv2.resize(a, size, interpolation=cv2.INTER_NEAREST)
+
+
+def load_ipa(map_path, furnished_path=None, gt_path=None, seed: int = 0) -> Scene:
+    """An ipa-style map (free >= 250, 0.05 m / px) with its optional furnished variant and GT."""
+    plain = read_gray(map_path)
+    free = plain >= 250
+    furniture = None
+    if furnished_path is not None:
+        furn = read_gray(furnished_path)
+        _same_size(f"furnished map {furnished_path}", furn, str(map_path), plain)
+        furniture = free & (furn < 250)
+    gt = None
+    if gt_path is not None:
+        gt_img = read_gray(gt_path)
+        _same_size(f"ground truth {gt_path}", gt_img, str(map_path), plain)
+        gt = ipa_gt_labels(gt_img)
+    return extrude(free, furniture, gt, seed=seed, name=str(map_path))
+
+
+def load_ros(yaml_path, gt_path=None, seed: int = 0) -> Scene:
+    """A ROS map_server map: YAML (image, resolution, origin, negate, occupied_thresh, free_thresh,
+    mode trinary | scale | raw) + image. Free = occupancy probability < free_thresh; occupied and
+    unknown are walls. ``gt_path``: optional colour-per-room image of the same size."""
+    yaml_path = Path(yaml_path)
+    if not yaml_path.is_file():
+        raise FileNotFoundError(f"map file not found: {yaml_path}")
+    try:
+        meta = yaml.safe_load(yaml_path.read_text())
+    except yaml.YAMLError as e:
+        raise ValueError(f"{yaml_path}: not valid YAML ({e})") from e
+    if not isinstance(meta, dict):
+        raise ValueError(f"{yaml_path}: expected a mapping of map_server fields")
+    for field in ("image", "resolution"):
+        if field not in meta:
+            raise ValueError(f"{yaml_path}: missing required field '{field}'")
+    resolution = float(meta["resolution"])
+    if resolution <= 0:
+        raise ValueError(f"{yaml_path}: resolution must be positive, got {resolution}")
+    img = read_gray(yaml_path.parent / str(meta["image"]))
+    mode = str(meta.get("mode", "trinary"))
+    if mode not in ("trinary", "scale", "raw"):
+        raise ValueError(f"{yaml_path}: mode must be trinary, scale or raw, got {mode!r}")
+    free_thresh = float(meta.get("free_thresh", 0.196))
+    if mode == "raw":
+        free = img.astype(np.float64) < free_thresh * 100.0
+    else:
+        p = img / 255.0 if int(meta.get("negate", 0)) else (255.0 - img) / 255.0
+        free = p < free_thresh
+    gt = _colour_rooms(gt_path, img, str(yaml_path)) if gt_path is not None else None
+    free = _resample(free.astype(np.uint8), resolution).astype(bool)
+    gt = None if gt is None else _resample(gt, resolution)
+    origin = [float(v) for v in meta.get("origin", [0.0, 0.0, 0.0])[:2]]
+    return extrude(free, None, gt, seed=seed, origin_m=origin, name=str(yaml_path))
+
+
+def load_rose2(map_path, gt_path=None, seed: int = 0) -> Scene:
+    """A ROSE2-style map (0 occupied, 205 unknown, 254 free; 0.05 m / px) with an optional
+    colour-per-room ground truth (each room one colour; black, white and gray 205 are no room)."""
+    img = read_gray(map_path)
+    free = img >= 250
+    gt = _colour_rooms(gt_path, img, str(map_path)) if gt_path is not None else None
+    return extrude(free, None, gt, seed=seed, name=str(map_path))
+
+
+def _colour_rooms(gt_path, ref: np.ndarray, ref_name: str) -> np.ndarray:
+    """int32[H, W]: one label per distinct room colour (ignoring black, white and 205 gray)."""
+    img = _read_colour(gt_path)
+    _same_size(f"ground truth {gt_path}", img, ref_name, ref)
+    code = img[..., 0].astype(np.int64) << 16 | img[..., 1].astype(np.int64) << 8 | img[..., 2]
+    ignore = np.isin(code, [0, 0xFFFFFF, 0xCDCDCD, 0xFEFEFE])
+    colours, inverse = np.unique(np.where(ignore, -1, code), return_inverse=True)
+    labels = inverse.reshape(code.shape).astype(np.int32) + (0 if colours[0] == -1 else 1)
+    return np.where(ignore, 0, labels).astype(np.int32)
+
+
+def _cut_doors(free: np.ndarray, walls: np.ndarray, rooms: np.ndarray):
+    """Narrow GT cuts between walls: list of (cells bool[H, W], jambs bool[H, W], end points)."""
+    cuts, n = ndimage.label(free & (rooms == 0), structure=_EIGHT)
+    doors = []
+    for i, sl in enumerate(ndimage.find_objects(cuts), start=1):
+        r0, c0 = sl[0].start, sl[1].start
+        pad = (slice(max(r0 - 3, 0), sl[0].stop + 3), slice(max(c0 - 3, 0), sl[1].stop + 3))
+        cells = cuts[pad] == i
+        pts = np.argwhere(cells).astype(np.float64)
+        centred = pts - pts.mean(0)
+        axis = np.linalg.svd(centred, full_matrices=False)[2][0] if len(pts) > 1 else np.array([1.0, 0.0])
+        proj = centred @ axis
+        ends = pts[[proj.argmin(), proj.argmax()]]
+        length_m = (proj.max() - proj.min() + 1) * CELL_M
+        if not DOOR_MIN_M <= length_m <= DOOR_MAX_M:
+            continue
+        touching = np.unique(rooms[pad][ndimage.binary_dilation(cells, structure=_EIGHT, iterations=2)])
+        if np.count_nonzero(touching) < 2:      # a boundary separates two rooms
+            continue
+        local_walls = walls[pad]
+        near_wall = [local_walls[max(int(r) - 2, 0):int(r) + 3, max(int(c) - 2, 0):int(c) + 3].any() for r, c in ends]
+        if not all(near_wall):
+            continue
+        jambs = ndimage.binary_dilation(cells, structure=_EIGHT, iterations=2) & local_walls
+        full_cells = np.zeros(free.shape, bool)
+        full_jambs = np.zeros(free.shape, bool)
+        full_cells[pad] = cells
+        full_jambs[pad] = jambs
+        offset = np.array([pad[0].start, pad[1].start], np.float64)
+        (ra, ca), (rb, cb) = ends + offset + 0.5
+        doors.append((full_cells, full_jambs, [ra, ca, rb, cb]))
+    return doors
+
+
+def extrude(free, furniture=None, gt=None, *, seed: int = 0, origin_m=(0.0, 0.0), name: str = "map") -> Scene:
+    """2-D map (free bool[H, W], furniture bool[H, W] or None, GT int32[H, W] or None) -> Scene.
+
+    See the module docstring for the rule. Raises ValueError for a map with no free cell."""
+    free = np.asarray(free, bool)
+    if not free.any():
+        raise ValueError(f"{name}: the map has no free cell")
+    H, W = free.shape
+    rng = np.random.default_rng(seed)
+    ceiling = float(rng.uniform(2.5, 2.8))
+    door_top = float(rng.uniform(2.0, 2.1))
+    if gt is None:
+        rooms, _ = ndimage.label(free, structure=_EIGHT)
+    else:
+        rooms = np.where(free, np.asarray(gt, np.int32), 0)
+        if not rooms.any():
+            raise ValueError(f"{name}: the ground truth covers no free cell of the map")
+    walls = ~free
+    kind, rgb, door_of, band = [SurfaceKind.NONE, SurfaceKind.CEILING], [(0, 0, 0), (0.95, 0.95, 0.95)], [-1, -1], []
+    band_surface = [NO_SURFACE, CEILING_SURFACE]
+
+    def add(k, colour, door=-1, bs=NO_SURFACE):
+        kind.append(int(k)); rgb.append(tuple(np.clip(colour, 0, 1))); door_of.append(door)  # noqa: E702
+        band_surface.append(bs)
+        return len(kind) - 1
+
+    wall_rgb = np.array([0.9, 0.89, 0.85]) + rng.normal(0, 0.04, 3)
+    wall = add(SurfaceKind.WALL, wall_rgb)
+    top = np.where(walls, ceiling, 0.0).astype(np.float32)
+    bottom = np.zeros((H, W), np.float32)
+    surface = np.where(walls, wall, NO_SURFACE).astype(np.int32)
+    doors = []
+    frame_rgb = wall_rgb if rng.random() < 0.4 else np.array([0.95, 0.95, 0.93]) - rng.uniform(0, 0.5)
+    for cells, jambs, ends in _cut_doors(free, walls, rooms):
+        frame = add(SurfaceKind.DOOR_FRAME, frame_rgb + rng.normal(0, 0.02, 3), door=len(doors))
+        top[cells], bottom[cells], surface[cells | jambs] = ceiling, door_top, frame
+        doors.append(ends)
+    if furniture is not None:
+        blobs, n = ndimage.label(np.asarray(furniture, bool) & free & (bottom == 0), structure=_EIGHT)
+        heights = rng.uniform(*FURNITURE_HEIGHT_M, n + 1).astype(np.float32)
+        ids = np.array([0] + [add(SurfaceKind.FURNITURE, rng.uniform(0.2, 0.8, 3)) for _ in range(n)], np.int32)
+        top = np.where(blobs > 0, heights[blobs], top)
+        surface = np.where(blobs > 0, ids[blobs], surface)
+    passable = (top <= 0) | (bottom >= 1.8)
+    _, (ir, ic) = ndimage.distance_transform_edt(rooms == 0, return_indices=True)
+    room = np.where(passable, rooms[ir, ic], 0).astype(np.int32)
+    room = _compact_ids(room)
+    floor_ids = np.array([0] + [add(SurfaceKind.FLOOR, np.array([0.6, 0.5, 0.4]) + rng.normal(0, 0.08, 3))
+                                for _ in range(int(room.max()))], np.int32)
+    floor = floor_ids[np.where(room > 0, room, rooms[ir, ic])]
+    S = len(kind)
+    scene = Scene(
+        top_m=top, bottom_m=bottom, surface=surface, floor_surface=np.where(floor > 0, floor, floor_ids[1]),
+        room=room, valid=np.ones((H, W), bool), surface_kind=np.asarray(kind, np.int32),
+        surface_rgb=np.asarray(rgb, np.float32), surface_door=np.asarray(door_of, np.int32),
+        band_m=np.tile(np.array([-BAND_NONE, BAND_NONE], np.float32), (S, 1)),
+        band_surface=np.asarray(band_surface, np.int32),
+        doors=np.asarray(doors, np.float32).reshape(-1, 4), door_open=np.ones(len(doors), bool),
+        door_valid=np.ones(len(doors), bool), ceiling_m=np.float32(ceiling),
+        style=np.asarray([rng.uniform(0.05, 0.2), rng.uniform(0.01, 0.04), rng.uniform(0.03, 0.1)], np.float32),
+        origin_m=np.asarray(origin_m, np.float32))
+    validate_scene(scene)
+    return scene
+
+
+def _compact_ids(room: np.ndarray) -> np.ndarray:
+    """Renumbers room ids to 1..N in order of their first id."""
+    ids = np.unique(room[room > 0])
+    lut = np.zeros(int(room.max()) + 1, np.int32)
+    lut[ids] = np.arange(1, len(ids) + 1)
+    return lut[room]
