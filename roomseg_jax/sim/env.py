@@ -1,0 +1,262 @@
+"""The batched environment: B agents in B scenes (or one shared scene), Habitat-style actions.
+
+``reset(params, key, scenes, starts)`` / ``step(params, scenes, state, actions)`` / ``scan(...)``.
+One step (all agents at once, one jitted call): move with collision checks (robot disk of
+``robot_radius_m`` against walls, furniture, closed doors and padding; a blocked forward move
+leaves the agent in place), render RGB-D + surface ids at the true pose, add depth to the agent's
+map with the projection kernel at the odometry pose, and to the wall-only map from the top 3/5 of
+the frame (low furniture dropped, for door pairing; paper Sec. III-A-2). Odometry is exact unless
+``motion_noise_m`` / ``turn_noise_deg`` are set (then the true motion is noisy and the odometry
+is the commanded one); ``depth_noise`` adds relative Gaussian noise to depth. Paper constants:
+forward 0.25 m, turns 30 deg, 1000 steps, sensor range 3 m (shared/notes/original_implementation.md).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import enum
+import math
+
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+from scipy import ndimage
+
+from roomseg_jax.kernels.camera import CameraIntrinsics
+from roomseg_jax.kernels.projection import AgentMap, explored_map, init_agent_map, project_depth
+from roomseg_jax.kernels.render import render_batch
+from roomseg_jax.sim.scene import CELL_M, CLEARANCE_M, Scene, passable
+
+N_SCAN_VIEWS = 12
+
+
+class Action(enum.IntEnum):
+    FORWARD = 0
+    TURN_LEFT = 1   # heading - turn_deg
+    TURN_RIGHT = 2  # heading + turn_deg
+    STOP = 3
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvParams:
+    """Static environment parameters (hashable; shapes and constants of the compiled step)."""
+
+    camera: CameraIntrinsics = CameraIntrinsics()
+    forward_m: float = 0.25
+    turn_deg: float = 30.0
+    robot_radius_m: float = 0.18
+    sensor_range_m: float = 3.0
+    stride: int = 2                 # every 2nd pixel becomes a map point (the original)
+    max_steps: int = 1000
+    motion_noise_m: float = 0.0     # std of the true position error per forward step, metres
+    turn_noise_deg: float = 0.0     # std of the true heading error per action, degrees
+    depth_noise: float = 0.0        # relative std of Gaussian depth noise
+    wall_fraction: float = 0.6      # the wall-only map uses the top 3/5 of each frame
+
+    def __post_init__(self):
+        if self.forward_m <= 0 or self.robot_radius_m <= 0 or self.max_steps <= 0:
+            raise ValueError("forward_m, robot_radius_m and max_steps must be positive")
+        if min(self.motion_noise_m, self.turn_noise_deg, self.depth_noise) < 0:
+            raise ValueError("noise standard deviations must be >= 0")
+
+
+@chex.dataclass
+class EnvState:
+    """Batched state (leading axis B on every field)."""
+
+    pose: chex.Array        # float32[B, 3] true (row, col, heading), cells and radians
+    odom: chex.Array        # float32[B, 3] odometry pose the agent believes (== pose without noise)
+    amap: AgentMap          # AgentMap[B] map built from depth (hits float32[B, H, W, 3], seen_free bool[B, H, W])
+    wall_map: AgentMap      # AgentMap[B] the same from the top 3/5 of each frame only
+    explorable: chex.Array  # bool[B, H, W] free cells connected to the start (coverage denominator)
+    steps: chex.Array       # int32[B] actions taken
+    done: chex.Array        # bool[B] STOP taken or max_steps reached
+    key: chex.Array         # PRNG key (consumed by noise)
+
+
+@chex.dataclass
+class Observation:
+    rgb: chex.Array         # uint8[B, h, w, 3]
+    depth: chex.Array       # float32[B, h, w] planar metres (noisy when depth_noise > 0)
+    surface: chex.Array     # int32[B, h, w] surface row per pixel (Scene.surface_* tables)
+    pose: chex.Array        # float32[B, 3] odometry pose of the frame
+    collided: chex.Array    # bool[B] the last forward move was blocked
+    coverage: chex.Array    # float32[B] explored & explorable / explorable
+    done: chex.Array        # bool[B]
+
+
+def _scene_axis(scenes: Scene):
+    """vmap axis of the scene: 0 when batched [B, H, W], None when one scene is shared."""
+    return 0 if scenes.top_m.ndim == 3 else None
+
+
+def _obstacle_at(scene: Scene, rows: chex.Array, cols: chex.Array) -> chex.Array:
+    """bool[...]: the cells block the robot (off the grid blocks too)."""
+    H, W = scene.top_m.shape
+    inside = (rows >= 0) & (rows < H) & (cols >= 0) & (cols < W)
+    r, c = jnp.clip(rows, 0, H - 1), jnp.clip(cols, 0, W - 1)
+    free = scene.valid[r, c] & ((scene.top_m[r, c] <= 0) | (scene.bottom_m[r, c] >= CLEARANCE_M))
+    return ~inside | ~free
+
+
+def collides(scene: Scene, position: chex.Array, radius_cells: float) -> chex.Array:
+    """bool[]: the robot disk at ``position`` float32[2] (cells) overlaps an obstacle cell (one scene)."""
+    k = int(math.ceil(radius_cells)) + 1
+    off = jnp.arange(-k, k + 1)
+    rows = jnp.floor(position[0]).astype(jnp.int32) + off[:, None]
+    cols = jnp.floor(position[1]).astype(jnp.int32) + off[None, :]
+    dr = jnp.maximum(jnp.maximum(rows - position[0], position[0] - (rows + 1)), 0.0)
+    dc = jnp.maximum(jnp.maximum(cols - position[1], position[1] - (cols + 1)), 0.0)
+    near = dr * dr + dc * dc < radius_cells * radius_cells
+    return jnp.any(near & _obstacle_at(scene, rows, cols))
+
+
+def _move(params: EnvParams, scene: Scene, pose, odom, action, done, key):
+    """One agent's motion. Returns (pose, odom, collided)."""
+    turn = math.radians(params.turn_deg)
+    k_pos, k_turn = jax.random.split(key)
+    d_heading = jnp.select([action == Action.TURN_LEFT, action == Action.TURN_RIGHT], [-turn, turn], 0.0)
+    step = params.forward_m / CELL_M
+    fwd = action == Action.FORWARD
+    true_heading = pose[2] + d_heading + jax.random.normal(k_turn) * math.radians(params.turn_noise_deg) \
+        * (action != Action.STOP)
+    direction = jnp.array([jnp.sin(pose[2]), jnp.cos(pose[2])])
+    target = pose[:2] + direction * step + jax.random.normal(k_pos, (2,)) * (params.motion_noise_m / CELL_M)
+    radius = params.robot_radius_m / CELL_M
+    blocked = collides(scene, 0.5 * (pose[:2] + target), radius) | collides(scene, target, radius)
+    moved = fwd & ~blocked & ~done
+    new_xy = jnp.where(moved, target, pose[:2])
+    new_pose = jnp.where(done, pose, jnp.concatenate([new_xy, true_heading[None]]))
+    odom_dir = jnp.array([jnp.sin(odom[2]), jnp.cos(odom[2])])
+    new_odom = jnp.concatenate([jnp.where(moved, odom[:2] + odom_dir * step, odom[:2]),
+                                jnp.where(done, odom[2], odom[2] + d_heading)[None]])
+    return new_pose, new_odom, fwd & blocked & ~done
+
+
+def _sense(params: EnvParams, scenes: Scene, state: EnvState, key):
+    """Renders every agent, adds noise, updates both maps. Returns (state, rgb, depth, surface)."""
+    cam = params.camera
+    rgb, depth, surface = render_batch(scenes.render_arrays(), state.pose, cam, CELL_M)
+    depth = depth * (1.0 + params.depth_noise * jax.random.normal(key, depth.shape))
+    rows = jnp.arange(cam.height) < int(round(params.wall_fraction * cam.height))
+    wall_mask = jnp.broadcast_to(rows[:, None], (cam.height, cam.width))
+    active = ~state.done
+
+    def project(amap, d, p, mask):
+        return project_depth(amap, d, p, cam, sensor_range_m=params.sensor_range_m, cell_m=CELL_M,
+                             stride=params.stride, pixel_mask=mask)
+
+    amap = jax.vmap(lambda a, d, p: project(a, d, p, None))(state.amap, depth, state.odom)
+    wall_map = jax.vmap(lambda a, d, p: project(a, d, p, wall_mask))(state.wall_map, depth, state.odom)
+    keep = lambda new, old: jax.tree.map(  # noqa: E731
+        lambda n, o: jnp.where(active.reshape((-1,) + (1,) * (n.ndim - 1)), n, o), new, old)
+    state = state.replace(amap=keep(amap, state.amap), wall_map=keep(wall_map, state.wall_map))
+    return state, rgb, depth, surface
+
+
+def _coverage(state: EnvState) -> chex.Array:
+    explored = jax.vmap(explored_map)(state.amap) & state.explorable
+    return explored.sum(axis=(1, 2)) / jnp.maximum(state.explorable.sum(axis=(1, 2)), 1)
+
+
+def _step(params: EnvParams, scenes: Scene, state: EnvState, actions):
+    key, k_move, k_sense = jax.random.split(state.key, 3)
+    keys = jax.random.split(k_move, actions.shape[0])
+    pose, odom, collided = jax.vmap(lambda sc, p, o, a, d, k: _move(params, sc, p, o, a, d, k),
+                                    in_axes=(_scene_axis(scenes), 0, 0, 0, 0, 0))(
+        scenes, state.pose, state.odom, actions, state.done, keys)
+    steps = state.steps + (~state.done).astype(jnp.int32)
+    state = state.replace(pose=pose, odom=odom, key=key)
+    state, rgb, depth, surface = _sense(params, scenes, state, k_sense)
+    done = state.done | (actions == Action.STOP) | (steps >= params.max_steps)
+    state = state.replace(steps=steps, done=done)
+    obs = Observation(rgb=rgb, depth=depth, surface=surface, pose=state.odom, collided=collided,
+                      coverage=_coverage(state), done=done)
+    return state, obs
+
+
+_step_jit = jax.jit(_step, static_argnums=0)
+
+
+def _reset(params: EnvParams, key, scenes: Scene, starts, explorable):
+    B = starts.shape[0]
+    H, W = scenes.top_m.shape[-2:]
+    amap = jax.tree.map(lambda a: jnp.broadcast_to(a, (B,) + a.shape), init_agent_map(H, W))
+    state = EnvState(pose=starts, odom=starts, amap=amap, wall_map=amap, explorable=explorable,
+                     steps=jnp.zeros(B, jnp.int32), done=jnp.zeros(B, bool), key=key)
+    state, rgb, depth, surface = _sense(params, scenes, state, jax.random.fold_in(key, 1))
+    obs = Observation(rgb=rgb, depth=depth, surface=surface, pose=state.odom, collided=jnp.zeros(B, bool),
+                      coverage=_coverage(state), done=state.done)
+    return state, obs
+
+
+_reset_jit = jax.jit(_reset, static_argnums=0)
+
+
+def check_starts(scenes: Scene, starts: np.ndarray, robot_radius_m: float = 0.18) -> None:
+    """Raises ValueError when a start (row, col, heading) is off the map or the robot disk there
+    overlaps a wall, furniture or a closed door (host side, before tracing)."""
+    starts = np.asarray(starts, np.float64)
+    if starts.ndim != 2 or starts.shape[1] != 3:
+        raise ValueError(f"starts must be float[B, 3] (row, col, heading), got shape {starts.shape}")
+    batched = _scene_axis(scenes) == 0
+    if batched and scenes.top_m.shape[0] != starts.shape[0]:
+        raise ValueError(f"{scenes.top_m.shape[0]} scenes but {starts.shape[0]} starts")
+    H, W = scenes.top_m.shape[-2:]
+    for i, (r, c, _) in enumerate(starts):
+        scene = jax.tree.map(lambda a: a[i], scenes) if batched else scenes
+        if not (0 <= r < H and 0 <= c < W):
+            raise ValueError(f"start {i} at cell ({r:.1f}, {c:.1f}) is off the {H}x{W} map")
+        if bool(collides(scene, jnp.asarray([r, c], jnp.float32), robot_radius_m / CELL_M)):
+            raise ValueError(f"start {i} at cell ({r:.1f}, {c:.1f}) is inside a wall or obstacle "
+                             f"(robot radius {robot_radius_m} m)")
+
+
+def _explorable(scenes: Scene, starts: np.ndarray) -> np.ndarray:
+    """bool[B, H, W]: passable cells 8-connected to each start (host side, once per episode)."""
+    free = np.asarray(passable(scenes))
+    out = []
+    for i, (r, c, _) in enumerate(np.asarray(starts)):
+        f = free[i] if free.ndim == 3 else free
+        labels, _ = ndimage.label(f, structure=np.ones((3, 3), bool))
+        out.append(labels == labels[int(r), int(c)])
+    return np.stack(out)
+
+
+def reset(params: EnvParams, key, scenes: Scene, starts):
+    """Starts B episodes. scenes: a batched Scene [B, ...] (``stack_scenes``) or one Scene shared by
+    all agents; starts: float32[B, 3] (row, col, heading) in cells and radians. Returns (state, obs)."""
+    starts = np.asarray(starts, np.float32)
+    check_starts(scenes, starts, params.robot_radius_m)
+    return _reset_jit(params, key, scenes, jnp.asarray(starts), jnp.asarray(_explorable(scenes, starts)))
+
+
+def step(params: EnvParams, scenes: Scene, state: EnvState, actions):
+    """One action per agent (int32[B], ``Action``); done agents stay put. Returns (state, obs)."""
+    actions = jnp.asarray(actions, jnp.int32)
+    if actions.shape != state.steps.shape:
+        raise ValueError(f"actions must be int32[{state.steps.shape[0]}], got shape {actions.shape}")
+    return _step_jit(params, scenes, state, actions)
+
+
+def _scan(params: EnvParams, scenes: Scene, state: EnvState):
+    turn = jnp.full(state.steps.shape, Action.TURN_RIGHT, jnp.int32)
+
+    def body(st, _):
+        st, obs = _step(params, scenes, st, turn)
+        return st, (obs.rgb, obs.depth, obs.surface, obs.pose)
+
+    state, (rgb, depth, surface, pose) = jax.lax.scan(body, state, None, length=N_SCAN_VIEWS)
+    views = dict(rgb=jnp.moveaxis(rgb, 0, 1), depth=jnp.moveaxis(depth, 0, 1),
+                 surface=jnp.moveaxis(surface, 0, 1), pose=jnp.moveaxis(pose, 0, 1))
+    return state, views
+
+
+_scan_jit = jax.jit(_scan, static_argnums=0)
+
+
+def scan(params: EnvParams, scenes: Scene, state: EnvState):
+    """A 360-degree scan: 12 right turns of 30 deg (12 steps). Returns (state, views) with
+    rgb uint8[B, 12, h, w, 3], depth float32[B, 12, h, w], surface int32[B, 12, h, w], pose float32[B, 12, 3]."""
+    return _scan_jit(params, scenes, state)

@@ -1,0 +1,141 @@
+"""Batched environment: motion and collisions, sensing into maps, coverage, done flags, scan."""
+
+from __future__ import annotations
+
+import math
+
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from roomseg_jax.kernels.camera import CameraIntrinsics
+from roomseg_jax.sim import env
+from roomseg_jax.sim.env import Action, EnvParams
+from roomseg_jax.sim.generator import generate
+from roomseg_jax.sim.scene import obstacle_2d, passable, stack_scenes
+
+PARAMS = EnvParams(camera=CameraIntrinsics(width=32, height=32), max_steps=40)
+
+
+def _open_start(scene, heading=0.0):
+    d = ndimage.distance_transform_edt(np.asarray(passable(scene)))
+    r, c = np.unravel_index(d.argmax(), d.shape)
+    return [r + 0.5, c + 0.5, heading]
+
+
+@pytest.fixture(scope="module")
+def world():
+    scenes = [generate(5, "apartment", 0.5), generate(6, "apartment", 0.3)]   # different sizes: padded
+    batch = stack_scenes(scenes)
+    starts = np.array([_open_start(s) for s in scenes], np.float32)
+    state, obs = env.reset(PARAMS, jax.random.PRNGKey(0), batch, starts)
+    return scenes, batch, starts, state, obs
+
+
+def test_reset_observation(world):
+    scenes, batch, starts, state, obs = world
+    assert obs.rgb.shape == (2, 32, 32, 3) and obs.rgb.dtype == jnp.uint8
+    assert obs.depth.shape == (2, 32, 32) and bool(jnp.isfinite(obs.depth).all())
+    np.testing.assert_allclose(np.asarray(obs.pose), starts)
+    assert state.amap.hits.shape == (2,) + batch.top_m.shape[1:] + (3,)
+    assert bool(((obs.coverage > 0) & (obs.coverage < 1)).all())
+    assert (np.asarray(state.steps) == 0).all()
+
+
+def test_turns_and_forward(world):
+    _, batch, starts, state, _ = world
+    s1, o1 = env.step(PARAMS, batch, state, jnp.array([Action.TURN_LEFT, Action.TURN_RIGHT]))
+    np.testing.assert_allclose(np.asarray(s1.pose[:, 2]), starts[:, 2] + np.array([-1, 1]) * math.pi / 6, atol=1e-6)
+    s2, o2 = env.step(PARAMS, batch, s1, jnp.array([Action.FORWARD, Action.FORWARD]))
+    moved = np.linalg.norm(np.asarray(s2.pose[:, :2] - s1.pose[:, :2]), axis=1)
+    np.testing.assert_allclose(moved, 5.0, atol=1e-4)          # 0.25 m = 5 cells
+    np.testing.assert_array_equal(np.asarray(s2.steps), 2)
+    np.testing.assert_allclose(np.asarray(s2.odom), np.asarray(s2.pose))   # exact odometry by default
+    assert not bool(o2.collided.any())
+
+
+def test_collisions_never_inside_and_blocked_stays(world):
+    scenes, batch, _, state, _ = world
+    fwd = jnp.array([Action.FORWARD, Action.FORWARD])
+    obstacles = [np.asarray(obstacle_2d(s)) for s in scenes]
+    blocked_seen = 0
+    st = state
+    for _ in range(14):
+        prev = np.asarray(st.pose)
+        st, obs = env.step(PARAMS, batch, st, fwd)
+        pose = np.asarray(st.pose)
+        for i, s in enumerate(scenes):
+            assert not bool(env.collides(s, jnp.asarray(pose[i, :2]), PARAMS.robot_radius_m / 0.05))
+            r, c = int(pose[i, 0]), int(pose[i, 1])
+            assert not obstacles[i][r, c]
+            if bool(obs.collided[i]):
+                np.testing.assert_array_equal(pose[i], prev[i])
+                blocked_seen += 1
+    assert blocked_seen >= 2          # 14 x 0.25 m from the most open cell (< 1.5 m clearance) reaches a wall
+
+
+def test_maps_from_depth_and_wall_map(world):
+    _, batch, _, state, _ = world
+    st, views = env.scan(PARAMS, batch, state)
+    assert views["rgb"].shape == (2, 12, 32, 32, 3) and views["depth"].shape == (2, 12, 32, 32)
+    headings = np.asarray(views["pose"][:, :, 2])
+    np.testing.assert_allclose(np.diff(headings, axis=1), math.pi / 6, atol=1e-5)
+    np.testing.assert_array_equal(np.asarray(st.steps), 12)
+    hits, wall_hits = np.asarray(st.amap.hits), np.asarray(st.wall_map.hits)
+    assert (wall_hits <= hits).all() and wall_hits.sum() < hits.sum()
+    assert (hits[..., 1] > 0).sum() > 100                       # walls / furniture seen in the obstacle band
+    explored = np.asarray(st.amap.seen_free)
+    obstacle = np.asarray(obstacle_2d(batch))
+    assert (explored & ~obstacle).sum() > 0.9 * explored.sum()   # carved cells are really free
+    _, obs = env.step(PARAMS, batch, st, jnp.array([Action.STOP, Action.STOP]))
+    assert bool((obs.coverage > world[4].coverage).all())     # the scan explored more than the first view
+
+
+def test_done_flags(world):
+    _, batch, _, state, _ = world
+    s1, o1 = env.step(PARAMS, batch, state, jnp.array([Action.STOP, Action.FORWARD]))
+    np.testing.assert_array_equal(np.asarray(o1.done), [True, False])
+    s2, o2 = env.step(PARAMS, batch, s1, jnp.array([Action.FORWARD, Action.TURN_LEFT]))
+    np.testing.assert_array_equal(np.asarray(s2.pose[0]), np.asarray(s1.pose[0]))   # done agents stay
+    np.testing.assert_array_equal(np.asarray(s2.steps), [1, 2])
+    st = s2
+    for _ in range(PARAMS.max_steps):
+        st, obs = env.step(PARAMS, batch, st, jnp.array([Action.TURN_LEFT, Action.TURN_LEFT]))
+    assert bool(obs.done.all()) and int(st.steps[1]) == PARAMS.max_steps
+
+
+def test_same_key_same_run_and_noise(world):
+    scenes, batch, starts, _, _ = world
+    noisy = EnvParams(camera=PARAMS.camera, max_steps=40, motion_noise_m=0.02, turn_noise_deg=2.0, depth_noise=0.01)
+    runs = []
+    for _ in range(2):
+        st, _ = env.reset(noisy, jax.random.PRNGKey(3), batch, starts)
+        st, obs = env.step(noisy, batch, st, jnp.array([Action.FORWARD, Action.TURN_RIGHT]))
+        runs.append((np.asarray(st.pose), np.asarray(obs.depth)))
+    np.testing.assert_array_equal(runs[0][0], runs[1][0])
+    np.testing.assert_array_equal(runs[0][1], runs[1][1])
+    assert not np.allclose(runs[0][0], np.asarray(st.odom))      # odometry drifts from the true pose
+
+
+def test_step_compiles_once(world):
+    _, batch, _, state, _ = world
+    fn = jax.jit(chex.assert_max_traces(env._step, n=1), static_argnums=0)
+    st = state
+    for a in (Action.FORWARD, Action.TURN_LEFT, Action.TURN_RIGHT):
+        st, _ = fn(PARAMS, batch, st, jnp.full((2,), a, jnp.int32))
+
+
+def test_bad_starts_and_actions(world):
+    scenes, batch, starts, state, _ = world
+    wall = np.argwhere(np.asarray(obstacle_2d(scenes[0])))[0]
+    bad = starts.copy()
+    bad[0, :2] = wall + 0.5
+    with pytest.raises(ValueError, match="start 0 .* inside a wall"):
+        env.reset(PARAMS, jax.random.PRNGKey(0), batch, bad)
+    with pytest.raises(ValueError, match="off the"):
+        env.reset(PARAMS, jax.random.PRNGKey(0), batch, starts + np.array([1e4, 0, 0], np.float32))
+    with pytest.raises(ValueError, match="actions must be"):
+        env.step(PARAMS, batch, state, jnp.zeros(3, jnp.int32))
