@@ -275,8 +275,8 @@ def render_rgbd(arrays: RenderArrays, pose: chex.Array, camera: CameraIntrinsics
     object_shade = jnp.where(face_in, vertical, jnp.where(which == 0, 1.1, 0.7))
     shade = jnp.select([which <= 1, which == 2], [object_shade, 0.9], 0.97)
     falloff = 1.0 / (1.0 + arrays.style[2] * jnp.minimum(z, camera.max_depth_m))
-    tex = _hash01(jnp.floor(pr * 0.5).astype(jnp.int32), jnp.floor(pc * 0.5).astype(jnp.int32),
-                  jnp.floor(hgt * 8.0).astype(jnp.int32)) - 0.5
+    tex = _hash01(jnp.floor(pr * 0.25).astype(jnp.int32), jnp.floor(pc * 0.25).astype(jnp.int32),
+                  jnp.floor(hgt * 4.0).astype(jnp.int32)) - 0.5          # 20 cm x 25 cm tiles
     phase = pose[0] * 1.7 + pose[1] * 2.3 + pose[2] * 5.0      # varies the noise from view to view
     pattern = _noise_pattern(camera)
     noise = pattern[0] * jnp.cos(phase) + pattern[1] * jnp.sin(phase)

@@ -433,7 +433,7 @@ def _try_generate(rng, kind: str, clutter: float) -> Scene | None:
         band_m=np.asarray(surf.band, np.float32), band_surface=np.asarray(surf.band_surface, np.int32),
         doors=np.asarray(doors, np.float32).reshape(D, 4), door_open=np.asarray(is_open, bool),
         door_valid=np.ones(D, bool), ceiling_m=np.float32(ceiling),
-        style=np.asarray([rng.uniform(0.05, 0.25), rng.uniform(0.01, 0.05), rng.uniform(0.03, 0.12)], np.float32),
+        style=np.asarray([rng.uniform(0.04, 0.2), rng.uniform(0.01, 0.04), rng.uniform(0.03, 0.12)], np.float32),
         origin_m=np.zeros(2, np.float32))
     validate_scene(scene)
     return scene

@@ -249,3 +249,30 @@ def _compact_ids(room: np.ndarray) -> np.ndarray:
     lut = np.zeros(int(room.max()) + 1, np.int32)
     lut[ids] = np.arange(1, len(ids) + 1)
     return lut[room]
+
+
+def scene_from_spec(spec: str, seed: int = 0) -> Scene:
+    """A scene from a text spec (the CLI's ``--scene`` / ``--map``):
+    ``procedural:apartment|office[:seed=N][:clutter=X]``; ``PATH.png`` (ipa map; ``NAME_furnitures.png``
+    and ``NAME_gt_segmentation.png`` beside it are used when present); ``PATH.yaml`` (ROS map_server);
+    ``rose2:PATH[:gt=GT]``."""
+    if spec.startswith("procedural:"):
+        from roomseg_jax.sim.generator import generate
+        kind, *opts = spec.split(":")[1:]
+        kw = {"seed": seed, "clutter": 0.3}
+        for opt in opts:
+            key, _, value = opt.partition("=")
+            if key not in kw or not value:
+                raise ValueError(f"scene spec {spec!r}: unknown option {opt!r} (seed=N, clutter=X)")
+            kw[key] = int(value) if key == "seed" else float(value)
+        return generate(kw["seed"], kind, kw["clutter"])
+    if spec.startswith("rose2:"):
+        path, *opts = spec[len("rose2:"):].split(":gt=")
+        return load_rose2(path, opts[0] if opts else None, seed=seed)
+    path = Path(spec)
+    if path.suffix.lower() in (".yaml", ".yml"):
+        return load_ros(path, seed=seed)
+    stem = path.with_suffix("")
+    furnished = Path(f"{stem}_furnitures.png")
+    gt = Path(f"{stem}_gt_segmentation.png")
+    return load_ipa(path, furnished if furnished.is_file() else None, gt if gt.is_file() else None, seed=seed)
