@@ -1,0 +1,105 @@
+"""Exploration baselines WFD and FFD (Keidar & Kaminka, AAMAS 2012), as goal selectors of the runner.
+
+Both implement the explorer's goal-selection protocol (``roomseg_jax.explore.policy.GoalSelector``:
+``walls(ctx)`` then ``select(ctx, region, frontier, dist, recompute) -> Goal``), so they share the
+world, the mapping, the batched wavefront and the planner with the paper's method; only the choice
+of the next frontier differs:
+
+- **WFD** (wavefront frontier detection): no virtual walls, so the runner's wavefront from the robot
+  covers the whole known free space and its frontier is every reachable frontier of the map. The
+  frontier cells are clustered (DBSCAN, the explorer's ``FrontierParams``) and the goal is the
+  cluster with the lowest cost: ``rank="cost"`` uses the same cost as ours
+  (w_dist x geodesic distance - w_size x cluster size), ``rank="nearest"`` the geodesic distance only.
+- **FFD** (fast frontier detection): frontiers are taken from the latest scan only -- frontier cells
+  next to a cell first observed in this scan. The older frontiers are kept as FFD's frontier database
+  (cells that are still frontiers); the robot falls back on them only when the latest scan yields no
+  frontier cluster.
+
+A goal whose frontier cannot be reached gets its neighbourhood blacklisted (as in ours), and the
+episode is done when no frontier cluster is left.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy import ndimage
+
+from roomseg_jax.explore import frontiers as fr
+from roomseg_jax.explore.policy import Goal, GoalKind, ScanContext
+
+__all__ = ["WFDSelector", "FFDSelector", "SELECTORS", "make_selector"]
+
+RANKS = ("cost", "nearest")
+
+
+def _ranking_params(params: fr.FrontierParams, rank: str) -> fr.FrontierParams:
+    if rank not in RANKS:
+        raise ValueError(f"rank must be one of {RANKS}, got {rank!r}")
+    return params if rank == "cost" else dataclasses.replace(params, w_size=0.0)
+
+
+class WFDSelector:
+    """Wavefront frontier detection over the whole known map (one episode; implements GoalSelector)."""
+
+    def __init__(self, start_rc, shape: tuple[int, int], params: fr.FrontierParams = fr.FrontierParams(),
+                 rank: str = "cost"):
+        self.params = params
+        self._rank_params = _ranking_params(params, rank)
+        self.blacklist = np.zeros(shape, bool)  # cells around frontier goals already tried
+        self.history: list[Goal] = []
+
+    def walls(self, ctx: ScanContext) -> np.ndarray:
+        """No virtual walls: the wavefront may cross every door."""
+        return np.zeros(ctx.free.shape, bool)
+
+    def _goal_from(self, frontier: np.ndarray, dist: np.ndarray):
+        clusters = fr.cluster_frontiers(frontier, self.params, ignore=self.blacklist)
+        best = fr.best_frontier(clusters, dist, self._rank_params)
+        return None if best is None else best[0]
+
+    def _finish(self, goal_rc) -> Goal:
+        if goal_rc is None:
+            goal = Goal(GoalKind.DONE)
+        else:
+            fr.blacklist_disk(self.blacklist, goal_rc, self.params.blacklist_radius)
+            goal = Goal(GoalKind.FRONTIER, np.asarray(goal_rc, np.float64))
+        self.history.append(goal)
+        return goal
+
+    def select(self, ctx: ScanContext, region, frontier, dist, recompute=None) -> Goal:
+        return self._finish(self._goal_from(np.asarray(frontier, bool), np.asarray(dist)))
+
+
+class FFDSelector(WFDSelector):
+    """Fast frontier detection: goals from the latest scan's frontiers first, the frontier database second."""
+
+    def __init__(self, start_rc, shape: tuple[int, int], params: fr.FrontierParams = fr.FrontierParams(),
+                 rank: str = "cost"):
+        super().__init__(start_rc, shape, params, rank)
+        self.seen_before = np.zeros(shape, bool)  # explored cells up to the previous scan
+
+    def latest_frontier(self, ctx: ScanContext, frontier: np.ndarray) -> np.ndarray:
+        """bool[H, W] frontier cells 8-adjacent to (or inside) the cells first observed in this scan."""
+        new = np.asarray(ctx.explored, bool) & ~self.seen_before
+        near_new = ndimage.binary_dilation(new, structure=np.ones((3, 3), bool))
+        return frontier & near_new
+
+    def select(self, ctx: ScanContext, region, frontier, dist, recompute=None) -> Goal:
+        frontier, dist = np.asarray(frontier, bool), np.asarray(dist)
+        goal_rc = self._goal_from(self.latest_frontier(ctx, frontier), dist)
+        if goal_rc is None:  # nothing new in this scan: the frontier database (all frontiers still open)
+            goal_rc = self._goal_from(frontier, dist)
+        self.seen_before = np.asarray(ctx.explored, bool).copy()
+        return self._finish(goal_rc)
+
+
+SELECTORS = {"wfd": WFDSelector, "ffd": FFDSelector}
+
+
+def make_selector(method: str, start_rc, shape, params: fr.FrontierParams = fr.FrontierParams(), **kw):
+    """A fresh per-episode selector for ``method`` in {"wfd", "ffd"}."""
+    if method not in SELECTORS:
+        raise ValueError(f"unknown exploration baseline {method!r}; expected one of {sorted(SELECTORS)}")
+    return SELECTORS[method](start_rc, shape, params, **kw)

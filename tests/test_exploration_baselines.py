@@ -1,0 +1,94 @@
+"""WFD / FFD goal selectors on hand-made frontiers (the explorer's GoalSelector protocol)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("roomseg_jax.explore.policy", reason="the explorer's goal-selection protocol is not merged yet")
+
+from roomseg_jax.baselines.exploration import FFDSelector, WFDSelector, make_selector  # noqa: E402
+from roomseg_jax.explore.policy import GoalKind, ScanContext  # noqa: E402
+
+SHAPE = (80, 120)
+ROBOT = np.array([40.0, 10.0])
+
+
+def _ctx(explored):
+    free = explored.copy()
+    return ScanContext(free=free, obstacle=np.zeros(SHAPE, bool), explored=explored, robot_rc=ROBOT)
+
+
+def _frontier(*segments):
+    """Frontier cells along vertical segments (col, row0, row1)."""
+    f = np.zeros(SHAPE, bool)
+    for c, r0, r1 in segments:
+        f[r0:r1, c] = True
+    return f
+
+
+def _dist():
+    rr, cc = np.mgrid[:SHAPE[0], :SHAPE[1]]
+    return np.hypot(rr + 0.5 - ROBOT[0], cc + 0.5 - ROBOT[1]).astype(np.float32)
+
+
+NEAR_SMALL = (30, 32, 50)  # 18 cells, about 20 cells away
+FAR_LARGE = (100, 5, 75)   # 70 cells, about 90 cells away
+
+
+def test_wfd_has_no_virtual_walls():
+    sel = WFDSelector(ROBOT, SHAPE)
+    assert not sel.walls(_ctx(np.ones(SHAPE, bool))).any()
+
+
+def test_wfd_ranking_nearest_vs_cost():
+    f, d = _frontier(NEAR_SMALL, FAR_LARGE), _dist()
+    ctx = _ctx(np.ones(SHAPE, bool))
+    near = WFDSelector(ROBOT, SHAPE, rank="nearest").select(ctx, None, f, d)
+    cost = WFDSelector(ROBOT, SHAPE, rank="cost").select(ctx, None, f, d)
+    assert near.kind == cost.kind == GoalKind.FRONTIER
+    assert int(near.target_rc[1]) == 30  # distance only: the near cluster
+    assert int(cost.target_rc[1]) == 100  # 1.0 x 90 - 2.0 x 70 < 1.0 x 20 - 2.0 x 18: the large one
+
+
+def test_wfd_blacklists_tried_goals_then_is_done():
+    f, d = _frontier(NEAR_SMALL, FAR_LARGE), _dist()
+    ctx = _ctx(np.ones(SHAPE, bool))
+    sel = WFDSelector(ROBOT, SHAPE, rank="nearest")
+    cols = [sel.select(ctx, None, f, d) for _ in range(12)]
+    assert int(cols[0].target_rc[1]) == 30
+    assert cols[-1].kind == GoalKind.DONE  # every cluster blacklisted piece by piece
+    assert {int(g.target_rc[1]) for g in cols if g.kind == GoalKind.FRONTIER} == {30, 100}
+
+
+def test_ffd_prefers_the_latest_scan():
+    f, d = _frontier(NEAR_SMALL, FAR_LARGE), _dist()
+    sel = FFDSelector(ROBOT, SHAPE, rank="nearest")
+    first = np.zeros(SHAPE, bool)
+    first[:, :40] = True  # the first scan saw the left part, next to the near cluster
+    assert int(sel.select(_ctx(first), None, f, d).target_rc[1]) == 30
+    second = first.copy()
+    second[:, 90:100] = True  # the second scan only saw cells next to the far cluster
+    g = sel.select(_ctx(second), None, f, d)
+    assert int(g.target_rc[1]) == 100  # FFD: the latest scan's frontier, although the near one is closer
+    wfd = WFDSelector(ROBOT, SHAPE, rank="nearest").select(_ctx(second), None, f, d)
+    assert int(wfd.target_rc[1]) == 30
+
+
+def test_ffd_falls_back_on_its_frontier_database():
+    f, d = _frontier(NEAR_SMALL), _dist()
+    sel = FFDSelector(ROBOT, SHAPE)
+    seen = np.zeros(SHAPE, bool)
+    seen[:, :40] = True
+    sel.select(_ctx(seen), None, np.zeros(SHAPE, bool), d)  # first scan: no frontier
+    g = sel.select(_ctx(seen), None, f, d)  # nothing new observed: the older frontier is used
+    assert g.kind == GoalKind.FRONTIER and int(g.target_rc[1]) == 30
+
+
+def test_no_frontier_is_done_and_bad_names_are_refused():
+    assert WFDSelector(ROBOT, SHAPE).select(_ctx(np.ones(SHAPE, bool)), None, np.zeros(SHAPE, bool), _dist()).kind \
+        == GoalKind.DONE
+    with pytest.raises(ValueError, match="rank"):
+        WFDSelector(ROBOT, SHAPE, rank="random")
+    with pytest.raises(ValueError, match="unknown exploration baseline"):
+        make_selector("rrt", ROBOT, SHAPE)
