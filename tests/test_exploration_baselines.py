@@ -92,3 +92,14 @@ def test_no_frontier_is_done_and_bad_names_are_refused():
         WFDSelector(ROBOT, SHAPE, rank="random")
     with pytest.raises(ValueError, match="unknown exploration baseline"):
         make_selector("rrt", ROBOT, SHAPE)
+
+
+def test_labels_of_a_frontier_explorer():
+    free = np.zeros(SHAPE, bool)
+    free[5:30, 5:50], free[40:70, 60:110] = True, True
+    lab = WFDSelector(ROBOT, SHAPE).labels(dict(free=free))
+    assert lab.dtype == np.int32 and set(np.unique(lab)) == {0, 1, 2} and not lab[~free].any()
+    lab_v = WFDSelector(ROBOT, SHAPE, segmenter="voronoi").labels(dict(free=free))
+    assert not lab_v[~free].any() and lab_v.max() >= 2
+    with pytest.raises(ValueError, match="unknown segmentation method"):
+        WFDSelector(ROBOT, SHAPE, segmenter="magic")

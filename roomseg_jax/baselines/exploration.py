@@ -16,7 +16,9 @@ of the next frontier differs:
   frontier cluster.
 
 A goal whose frontier cannot be reached gets its neighbourhood blacklisted (as in ours), and the
-episode is done when no frontier cluster is left.
+episode is done when no frontier cluster is left. A frontier explorer finds no rooms itself: its
+``labels(maps)`` are the connected components of the free space it saw, or, with
+``segmenter="voronoi"`` (or another offline method), that segmenter run on the map it built.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ import dataclasses
 import numpy as np
 from scipy import ndimage
 
+from roomseg_jax.baselines.offline import get_segmenter
 from roomseg_jax.explore import frontiers as fr
 from roomseg_jax.explore.policy import Goal, GoalKind, ScanContext
 
@@ -44,7 +47,10 @@ class WFDSelector:
     """Wavefront frontier detection over the whole known map (one episode; implements GoalSelector)."""
 
     def __init__(self, start_rc, shape: tuple[int, int], params: fr.FrontierParams = fr.FrontierParams(),
-                 rank: str = "cost"):
+                 rank: str = "cost", segmenter: str | None = None, cell_m: float = 0.05):
+        if segmenter is not None:
+            get_segmenter(segmenter)  # refuse an unknown name now, not at the episode's end
+        self.segmenter, self.cell_m = segmenter, cell_m
         self.params = params
         self._rank_params = _ranking_params(params, rank)
         self.blacklist = np.zeros(shape, bool)  # cells around frontier goals already tried
@@ -71,13 +77,21 @@ class WFDSelector:
     def select(self, ctx: ScanContext, region, frontier, dist, recompute=None) -> Goal:
         return self._finish(self._goal_from(np.asarray(frontier, bool), np.asarray(dist)))
 
+    def labels(self, maps: dict) -> np.ndarray:
+        """int32[H, W] rooms of the episode's own map (``maps["free"]`` bool[H, W]), 0 = none."""
+        free = np.asarray(maps["free"], bool)
+        if self.segmenter is not None:
+            return get_segmenter(self.segmenter)(free, self.cell_m)
+        lab, _ = ndimage.label(free, structure=np.ones((3, 3), bool))
+        return lab.astype(np.int32)
+
 
 class FFDSelector(WFDSelector):
     """Fast frontier detection: goals from the latest scan's frontiers first, the frontier database second."""
 
     def __init__(self, start_rc, shape: tuple[int, int], params: fr.FrontierParams = fr.FrontierParams(),
-                 rank: str = "cost"):
-        super().__init__(start_rc, shape, params, rank)
+                 rank: str = "cost", segmenter: str | None = None, cell_m: float = 0.05):
+        super().__init__(start_rc, shape, params, rank, segmenter, cell_m)
         self.seen_before = np.zeros(shape, bool)  # explored cells up to the previous scan
 
     def latest_frontier(self, ctx: ScanContext, frontier: np.ndarray) -> np.ndarray:
