@@ -25,3 +25,103 @@ def test_table1_refuses_unknown_maps(ipa_maps_dir, tmp_path, capsys):
     from experiments import table1_segmentation as t1
     assert t1.main(["--maps", "atlantis", "--out", str(tmp_path)]) == 2
     assert "atlantis" in capsys.readouterr().err
+
+
+# ---- the exploration experiments: aggregation of episode outputs (runner-independent) ----
+
+def _write_episode(run_dir, k, steps, ratios, wall_s=1.0):
+    import json
+    d = run_dir / f"episode_{k}"
+    d.mkdir(parents=True)
+    (d / "metrics.json").write_text(json.dumps(dict(episode=k, steps=steps[-1], wall_s=wall_s,
+                                                    coverage_ratio=ratios[-1], coverage_m2=30 * ratios[-1])))
+    (d / "coverage.json").write_text(json.dumps(dict(steps=steps, ratio=ratios, area_m2=[30 * r for r in ratios])))
+
+
+def test_coverage_curves_hold_the_last_value_and_band_is_symmetric(tmp_path):
+    import numpy as np
+    from experiments._episodes import confidence_band, coverage_curves, load_episodes
+    _write_episode(tmp_path, 0, [12, 50, 100], [0.2, 0.5, 0.9])
+    _write_episode(tmp_path, 1, [12, 80], [0.4, 0.7])
+    (tmp_path / "episode_2.tmp").mkdir()  # an unfinished episode is ignored
+    eps = load_episodes(tmp_path)
+    assert [e["episode"] for e in eps] == [0, 1]
+    grid = np.array([0, 12, 60, 100, 200])
+    c = coverage_curves(eps, grid)
+    np.testing.assert_allclose(c, [[0, 0.2, 0.5, 0.9, 0.9], [0, 0.4, 0.4, 0.7, 0.7]])
+    mean, lo, hi = confidence_band(c)
+    np.testing.assert_allclose(mean, c.mean(0))
+    np.testing.assert_allclose(hi - mean, mean - lo)
+    assert (lo <= mean).all()
+
+
+def test_load_episodes_refuses_an_empty_run(tmp_path):
+    from experiments._episodes import load_episodes
+    with pytest.raises(FileNotFoundError, match="no finished episode"):
+        load_episodes(tmp_path)
+
+
+def test_table2_rows_and_markdown(tmp_path):
+    from experiments._episodes import load_episodes
+    from experiments.table2_exploration import markdown, summarise
+    rows = []
+    for method, (steps, cov) in dict(ours=(300, 0.90), wfd=(400, 0.91), ffd=(350, 0.85)).items():
+        d = tmp_path / method
+        _write_episode(d, 0, [12, steps], [0.3, cov])
+        _write_episode(d, 1, [12, steps + 20], [0.3, cov - 0.02])
+        rows.append(summarise("toy", method, load_episodes(d)))
+    assert rows[0]["steps"] == 310 and abs(rows[0]["coverage_ratio"] - 0.89) < 1e-12
+    md = markdown(rows, ["ours", "wfd", "ffd"], "python -m experiments.table2_exploration --maps toy", 0, 2)
+    assert "| toy | ours | 2 | 89.0 (1.4) | 26.70 | 310 | 1.0 |" in md
+    assert "Ours vs WFD: coverage -1.0 points, 24.4 % fewer steps" in md
+
+
+def test_fig4_plot_writes_a_png(tmp_path):
+    from experiments._episodes import load_episodes
+    from experiments.fig4_coverage import curves_for, plot
+    for method in ("ours", "wfd"):
+        _write_episode(tmp_path / method, 0, [12, 100], [0.3, 0.9])
+        _write_episode(tmp_path / method, 1, [12, 150], [0.2, 0.8])
+    grid, bands = curves_for({m: load_episodes(tmp_path / m) for m in ("ours", "wfd")}, n_points=50)
+    assert grid[-1] == 150 and set(bands) == {"ours", "wfd"}
+    plot({"toy": (grid, bands)}, tmp_path / "fig.png", "test")
+    assert (tmp_path / "fig.png").stat().st_size > 1000
+
+
+def test_exploration_scripts_report_a_missing_runner(tmp_path, capsys):
+    from experiments import _episodes, table2_exploration
+    if _episodes.run_available():
+        pytest.skip("roomseg run exists: the smoke run is the slow test below")
+    assert table2_exploration.main(["--quick", "--maps", "x.png", "--out", str(tmp_path), "--runs", str(tmp_path)]) == 2
+    assert "roomseg run" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_table2_and_fig4_quick_with_the_runner(ipa_maps_dir, tmp_path):
+    from experiments import _episodes, fig4_coverage, table2_exploration
+    if not _episodes.run_available():
+        pytest.skip("`roomseg run` (the episode runner's command) is not in this checkout yet")
+    common = ["--quick", "--runs", str(tmp_path / "runs"), "--out", str(tmp_path)]
+    assert table2_exploration.main(common) == 0
+    assert "Ours vs WFD" in (tmp_path / "table2_exploration.md").read_text()
+    assert fig4_coverage.main(common) == 0  # reuses the same episodes
+    assert (tmp_path / "fig4_coverage.png").is_file()
+
+
+def test_sweep_grid_parsing():
+    from experiments.sweep import parse_grid
+    assert parse_grid(["a=1,2", "b=x"]) == [dict(a=1, b="x"), dict(a=2, b="x")]
+    assert parse_grid(["eps=0.5"]) == [dict(eps=0.5)]
+    with pytest.raises(ValueError, match="NAME=V1"):
+        parse_grid(["a"])
+
+
+@pytest.mark.data
+def test_sweep_offline_quick(ipa_maps_dir, tmp_path):
+    import csv as _csv
+    from experiments import sweep
+    assert sweep.main(["--method", "morphological", "--grid", "upper_m2=30,47", "--maps", "lab_ipa",
+                       "--out", str(tmp_path), "--no-progress"]) == 0
+    rows = list(_csv.DictReader(open(tmp_path / "sweep_morphological.csv")))
+    assert [r["upper_m2"] for r in rows] == ["30", "47"]
+    assert "Command: `python -m experiments.sweep --method morphological" in (tmp_path / "sweep_morphological.md").read_text()

@@ -1,0 +1,80 @@
+"""Shared by the exploration experiments: run episodes through ``roomseg run`` and read their outputs back.
+
+Runs go through the CLI CONTRACT (ARCHITECTURE.md) ``roomseg run --method M --map MAP --starts K
+--seed S --out DIR``; each episode leaves ``DIR/episode_<k>/metrics.json`` (steps, wall_s,
+coverage_ratio, coverage_m2, termination, and precision / recall with ``--gt``) and
+``coverage.json`` (steps, ratio, area_m2 after every scan). Runs resume: finished episodes are kept.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+EXPLORATION_METHODS = ("ours", "wfd", "ffd")
+
+
+def run_available() -> bool:
+    """Whether ``roomseg run`` (the episode runner's command) is installed in this checkout."""
+    return importlib.util.find_spec("roomseg_jax.commands.run") is not None
+
+
+def run_method(method: str, map_arg: str, starts: int, seed: int, out_dir: Path, extra=()) -> Path:
+    """``roomseg run --method method --map map_arg --starts K --seed S --out out_dir [extra]``; returns out_dir."""
+    if not run_available():
+        raise RuntimeError("`roomseg run` is not available in this checkout yet (roomseg_jax/commands/run.py)")
+    from roomseg_jax.cli import main as roomseg
+    argv = ["run", "--method", method, "--map", str(map_arg), "--starts", str(starts), "--seed", str(seed),
+            "--out", str(out_dir), *map(str, extra)]
+    rc = roomseg(argv)
+    if rc != 0:
+        raise RuntimeError(f"roomseg {' '.join(argv)} exited with {rc}")
+    return Path(out_dir)
+
+
+def load_episodes(run_dir: Path) -> list[dict]:
+    """Every finished episode of a run: its metrics.json, plus ``coverage`` (the coverage.json dict) if present."""
+    run_dir = Path(run_dir)
+    eps = []
+    for d in sorted(run_dir.glob("episode_*"), key=lambda p: int(p.name.split("_")[1]) if p.name.split("_")[1].isdigit() else -1):
+        if not d.is_dir() or d.name.endswith(".tmp") or not (d / "metrics.json").is_file():
+            continue
+        m = json.loads((d / "metrics.json").read_text())
+        if (d / "coverage.json").is_file():
+            m["coverage"] = json.loads((d / "coverage.json").read_text())
+        eps.append(m)
+    if not eps:
+        raise FileNotFoundError(f"no finished episode (episode_<k>/metrics.json) under {run_dir}")
+    return eps
+
+
+def mean_std(values) -> tuple[float, float]:
+    """Mean and sample standard deviation (0 for one value); NaN-free: raises on an empty list."""
+    v = np.asarray([float(x) for x in values], np.float64)
+    if v.size == 0:
+        raise ValueError("mean_std of no values")
+    return float(v.mean()), float(v.std(ddof=1)) if v.size > 1 else 0.0
+
+
+def coverage_curves(episodes: list[dict], step_grid: np.ndarray) -> np.ndarray:
+    """float[E, T] coverage ratio of each episode at each step of ``step_grid`` (held after its last scan, 0 before the first)."""
+    out = np.zeros((len(episodes), len(step_grid)))
+    for i, ep in enumerate(episodes):
+        cov = ep.get("coverage")
+        if not cov or not cov.get("steps"):
+            raise ValueError(f"episode {ep.get('episode')} has no coverage.json curve")
+        steps, ratio = np.asarray(cov["steps"], np.float64), np.asarray(cov["ratio"], np.float64)
+        idx = np.searchsorted(steps, step_grid, side="right") - 1
+        out[i] = np.where(idx >= 0, ratio[np.clip(idx, 0, None)], 0.0)
+    return out
+
+
+def confidence_band(curves: np.ndarray, z: float = 1.96) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(mean, low, high) per column of ``curves`` float[E, T]: mean +- z x standard error."""
+    mean = curves.mean(0)
+    sem = curves.std(0, ddof=1) / math.sqrt(curves.shape[0]) if curves.shape[0] > 1 else np.zeros_like(mean)
+    return mean, mean - z * sem, mean + z * sem

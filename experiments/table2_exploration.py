@@ -1,0 +1,113 @@
+"""Table II of the paper: exploration coverage ratio, coverage area, steps and wall time, ours vs WFD vs FFD.
+
+    python -m experiments.table2_exploration [--maps MAP ...] [--starts 10] [--seed 0] [--runs runs/table2] [--out results] [--quick]
+
+Every method runs ``--starts`` episodes per scene through ``roomseg run --method ours|wfd|ffd``
+(same world, mapping and planner; only the goal selection differs). MAP is whatever ``roomseg run
+--map`` accepts (an ipa PNG, a ROS YAML, a procedural spec); a bare ipa name (e.g. ``lab_ipa``)
+stands for its furnished PNG in the shared maps. Episode outputs stay under ``--runs`` (a rerun
+resumes); the table goes to ``OUT/table2_exploration.md`` and ``.csv`` with the command and seed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import shlex
+import sys
+from pathlib import Path
+
+from experiments._episodes import EXPLORATION_METHODS, load_episodes, mean_std, run_method
+
+DEFAULT_MAPS = ("lab_ipa", "lab_c_scan", "office_a", "office_d")
+QUICK = dict(maps=("lab_ipa",), starts=2)
+
+
+def resolve_map(arg: str) -> tuple[str, str]:
+    """(scene name, --map argument): a bare ipa name becomes its furnished PNG in the shared maps."""
+    from roomseg_jax import shared_data
+    d = shared_data.ipa_maps_dir()
+    if d is not None and (d / f"{arg}_furnitures.png").is_file():
+        return arg, str(d / f"{arg}_furnitures.png")
+    return Path(arg).stem, arg
+
+
+def summarise(scene: str, method: str, episodes: list[dict]) -> dict:
+    """One table row: means (and the coverage ratio's std) over a scene's episodes of one method."""
+    cov_m, cov_s = mean_std(e["coverage_ratio"] for e in episodes)
+    return dict(scene=scene, method=method, episodes=len(episodes),
+                coverage_ratio=cov_m, coverage_ratio_std=cov_s,
+                coverage_m2=mean_std(e["coverage_m2"] for e in episodes)[0],
+                steps=mean_std(e["steps"] for e in episodes)[0],
+                wall_s=mean_std(e["wall_s"] for e in episodes)[0])
+
+
+def overall(rows: list[dict], methods) -> dict:
+    """Per method: the mean over scenes of each column."""
+    out = {}
+    for m in methods:
+        mine = [r for r in rows if r["method"] == m]
+        out[m] = {k: mean_std(r[k] for r in mine)[0] for k in ("coverage_ratio", "coverage_m2", "steps", "wall_s")}
+    return out
+
+
+def markdown(rows: list[dict], methods, command: str, seed: int, starts: int) -> str:
+    lines = ["# Table II: exploration performance", "",
+             f"Command: `{command}`  ", f"Seed: {seed}; {starts} start points per scene and method.  ",
+             "Paper (Gibson, 14 scenes, 50 starts): WFD 94.6 % / 31.83 m2 / 463 s, FFD 93.5 % / 31.29 m2 / 315 s, "
+             "ours 93.7 % / 31.33 m2 / 363 s.", "",
+             "| scene | method | episodes | coverage ratio % (std) | coverage m2 | steps | wall s |",
+             "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['scene']} | {r['method']} | {r['episodes']} | {100 * r['coverage_ratio']:.1f} "
+                     f"({100 * r['coverage_ratio_std']:.1f}) | {r['coverage_m2']:.2f} | {r['steps']:.0f} | {r['wall_s']:.1f} |")
+    tot = overall(rows, methods)
+    lines += ["", "Mean over scenes:", "", "| method | coverage ratio % | coverage m2 | steps | wall s |", "|---|---|---|---|---|"]
+    for m in methods:
+        t = tot[m]
+        lines.append(f"| {m} | {100 * t['coverage_ratio']:.1f} | {t['coverage_m2']:.2f} | {t['steps']:.0f} | {t['wall_s']:.1f} |")
+    if "ours" in tot and "wfd" in tot:
+        d_cov = 100 * (tot["ours"]["coverage_ratio"] - tot["wfd"]["coverage_ratio"])
+        fewer = 100 * (1 - tot["ours"]["steps"] / tot["wfd"]["steps"]) if tot["wfd"]["steps"] else float("nan")
+        lines += ["", f"Ours vs WFD: coverage {d_cov:+.1f} points, {fewer:.1f} % fewer steps "
+                      "(target: within 2 points with >= 20 % fewer steps)."]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--maps", nargs="+")
+    ap.add_argument("--methods", nargs="+", choices=EXPLORATION_METHODS, default=list(EXPLORATION_METHODS))
+    ap.add_argument("--starts", type=int, default=10)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--runs", type=Path, default=Path("runs/table2"), help="episode outputs (resumable)")
+    ap.add_argument("--out", type=Path, default=Path("results"))
+    ap.add_argument("--quick", action="store_true", help=f"smoke configuration: {QUICK}")
+    ap.add_argument("--run-arg", action="append", default=[], help="extra argument for roomseg run (repeatable)")
+    args = ap.parse_args(argv)
+    maps = args.maps or (QUICK["maps"] if args.quick else DEFAULT_MAPS)
+    starts = QUICK["starts"] if args.quick and "--starts" not in argv else args.starts
+    from tqdm import tqdm
+    rows = []
+    try:
+        for scene, map_arg in tqdm([resolve_map(m) for m in maps], desc="table2 scenes"):
+            for method in args.methods:
+                run_dir = run_method(method, map_arg, starts, args.seed, args.runs / scene / method, args.run_arg)
+                rows.append(summarise(scene, method, load_episodes(run_dir)))
+    except (RuntimeError, FileNotFoundError) as err:
+        print(f"table2_exploration: {err}", file=sys.stderr)
+        return 2
+    args.out.mkdir(parents=True, exist_ok=True)
+    command = ("python -m experiments.table2_exploration " + shlex.join(argv)).strip()
+    (args.out / "table2_exploration.md").write_text(markdown(rows, args.methods, command, args.seed, starts))
+    with open(args.out / "table2_exploration.csv", "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+    print(f"wrote {args.out / 'table2_exploration.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
