@@ -165,11 +165,13 @@ def _mean(scores, variant, method, key):
 @pytest.mark.data
 @pytest.mark.slow
 @pytest.mark.parametrize("method", SEGMENTER_NAMES)
-def test_furniture_lowers_recall_and_area_precision(method, real_scores):
+def test_furniture_lowers_recall_and_f_score(method, real_scores):
     """Furniture cuts rooms into pieces: recall drops for every method, and the F-score with it.
 
-    The per-room mean precision does not always drop: the extra pieces are small and lie inside
-    one room, so they count as precise segments (see results/table1_offline.md)."""
+    Precision does not always drop (Bormann et al. report lower scores on furnished maps): the extra
+    pieces are small and lie inside one room, so they count as precise segments. On all 13 maps
+    (results/table1_offline.md) the per-room precision moves by +1.6 / -0.7 / -0.1 points.
+    """
     r_plain, r_furn = _mean(real_scores, "plain", method, "recall"), _mean(real_scores, "furnished", method, "recall")
     assert r_furn < r_plain - 0.03, (r_plain, r_furn)
     f = {v: 2 * _mean(real_scores, v, method, "precision") * _mean(real_scores, v, method, "recall")
