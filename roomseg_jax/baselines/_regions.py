@@ -35,6 +35,32 @@ def components(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return labels, stats[:, cv2.CC_STAT_AREA].astype(np.int64)
 
 
+def outer_regions(mask: np.ndarray, cell_m2: float):
+    """Outer contours of ``mask bool[H, W]`` and their areas in m^2, measured as the source does.
+
+    Area = polygon area of the outer contour minus the polygon areas of its holes (OpenCV
+    ``contourArea`` on ``RETR_CCOMP`` contours), which is a little less than the pixel count.
+    Returns (contours, outer indices int[N], areas_m2 float[N]).
+    """
+    contours, hierarchy = cv2.findContours(mask.astype(np.uint8), cv2.RETR_CCOMP, cv2.CHAIN_APPROX_SIMPLE)
+    if not contours:
+        return contours, np.zeros(0, np.int64), np.zeros(0)
+    parent = hierarchy[0][:, 3]
+    area = np.array([cv2.contourArea(c) for c in contours])
+    outer = np.flatnonzero(parent == -1)
+    holes = np.zeros(len(contours))
+    np.add.at(holes, parent[parent >= 0], area[parent >= 0])
+    return contours, outer, (area[outer] - holes[outer]) * cell_m2
+
+
+def fill_regions(shape, contours, indices, first_label: int = 1) -> np.ndarray:
+    """int32[H, W] with contour ``indices[k]`` filled (holes included) with label first_label + k; later ones on top."""
+    out = np.zeros(shape, np.int32)
+    for k, i in enumerate(indices):
+        cv2.drawContours(out, contours, int(i), int(first_label + k), cv2.FILLED)
+    return out
+
+
 def grow_labels(seeds: np.ndarray, free: np.ndarray) -> np.ndarray:
     """Grow ``seeds int32[H, W]`` (0 = none) through the free pixels of ``free bool[H, W]``, 8-connected.
 

@@ -6,8 +6,8 @@ map is thresholded at every level t = 255 .. 1 (cells with distance > t). The th
 to the lower threshold, as in the source, which keeps the last maximum of a descending sweep). Those
 regions are the room seeds, grown back into the free space by a wavefront.
 
-Defaults are the package's: room areas 0.35 - 163 m^2 (measured on the thresholded region).
-Deviation: region area = pixel count x cell area (the source: contour polygon area minus holes).
+Defaults are the package's: room areas 0.35 - 163 m^2, measured as the source does on the
+thresholded region (outer contour polygon area minus its holes, ``_regions.outer_regions``).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from roomseg_jax.baselines._regions import check_free_map, components, grow_labels, relabel_in_raster_order
+from roomseg_jax.baselines._regions import check_free_map, fill_regions, grow_labels, outer_regions, relabel_in_raster_order
 
 __all__ = ["segment", "distance_levels"]
 
@@ -44,12 +44,8 @@ def segment(occupancy_free, resolution_m: float = 0.05, *, lower_m2: float = 0.3
     cell_m2 = float(resolution_m) ** 2
     best_count, best_seeds = 0, np.zeros(work.shape, np.int32)
     for t in range(int(levels.max()) - 1, 0, -1):  # thresholds at or above the maximum give no region
-        labels, areas_px = components(levels > t)
-        area_m2 = areas_px * cell_m2
-        rooms = np.nonzero((area_m2 >= lower_m2) & (area_m2 <= upper_m2))[0]
-        rooms = rooms[rooms != 0]
+        contours, outer, area_m2 = outer_regions(levels > t, cell_m2)
+        rooms = outer[(area_m2 >= lower_m2) & (area_m2 <= upper_m2)]
         if len(rooms) >= best_count and len(rooms) > 0:
-            lut = np.zeros(len(areas_px), np.int32)
-            lut[rooms] = np.arange(1, len(rooms) + 1, dtype=np.int32)
-            best_count, best_seeds = len(rooms), lut[labels]
+            best_count, best_seeds = len(rooms), fill_regions(work.shape, contours, rooms)
     return relabel_in_raster_order(grow_labels(best_seeds, np.asarray(occupancy_free)))

@@ -5,9 +5,8 @@ whose area lies strictly between ``lower_m2`` and ``upper_m2`` is taken as a roo
 from the working map, so it cannot be found again. After ``iterations`` erosions the seeds are grown
 back into the free space by a wavefront (``_regions.grow_labels``).
 
-Defaults are the package's: 73 erosions, room areas 0.8 - 47 m^2 (measured on the eroded region).
-Deviation: the region area is its pixel count times the cell area (the source uses the contour
-polygon area minus its holes, which is a little smaller).
+Defaults are the package's: 73 erosions, room areas 0.8 - 47 m^2, measured as the source does on
+the eroded region (outer contour polygon area minus its holes, ``_regions.outer_regions``).
 """
 
 from __future__ import annotations
@@ -15,7 +14,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from roomseg_jax.baselines._regions import check_free_map, components, grow_labels, relabel_in_raster_order
+from roomseg_jax.baselines._regions import check_free_map, fill_regions, grow_labels, outer_regions, relabel_in_raster_order
 
 __all__ = ["segment"]
 
@@ -40,15 +39,11 @@ def segment(occupancy_free, resolution_m: float = 0.05, *, lower_m2: float = 0.8
     n_rooms = 0
     for _ in range(int(iterations)):
         work = cv2.erode(work, np.ones((3, 3), np.uint8))  # border counts as free, as in cv::erode
-        labels, areas_px = components(work > 0)
-        area_m2 = areas_px * cell_m2
-        rooms = np.nonzero((area_m2 > lower_m2) & (area_m2 < upper_m2))[0]
-        rooms = rooms[rooms != 0]
+        contours, outer, area_m2 = outer_regions(work > 0, cell_m2)
+        rooms = outer[(area_m2 > lower_m2) & (area_m2 < upper_m2)]
         if len(rooms) == 0:
             continue
-        lut = np.zeros(len(areas_px), np.int32)
-        lut[rooms] = np.arange(n_rooms + 1, n_rooms + 1 + len(rooms), dtype=np.int32)
-        new = lut[labels]
+        new = fill_regions(work.shape, contours, rooms, n_rooms + 1)
         seeds = np.where(new > 0, new, seeds)
         work[new > 0] = 0  # a found room is not looked at again
         n_rooms += len(rooms)
