@@ -36,13 +36,21 @@ def run_method(method: str, map_arg: str, starts: int, seed: int, out_dir: Path,
     return Path(out_dir)
 
 
+def episode_dirs(run_dir: Path) -> list[Path]:
+    """The finished episode folders ``episode_<k>`` (with a metrics.json) of a run, by k."""
+    found = []
+    for d in Path(run_dir).glob("episode_*"):
+        k = d.name[len("episode_"):]
+        if d.is_dir() and k.isdigit() and (d / "metrics.json").is_file():
+            found.append((int(k), d))
+    return [d for _, d in sorted(found)]
+
+
 def load_episodes(run_dir: Path) -> list[dict]:
     """Every finished episode of a run: its metrics.json, plus ``coverage`` (the coverage.json dict) if present."""
     run_dir = Path(run_dir)
     eps = []
-    for d in sorted(run_dir.glob("episode_*"), key=lambda p: int(p.name.split("_")[1]) if p.name.split("_")[1].isdigit() else -1):
-        if not d.is_dir() or d.name.endswith(".tmp") or not (d / "metrics.json").is_file():
-            continue
+    for d in episode_dirs(run_dir):
         m = json.loads((d / "metrics.json").read_text())
         if (d / "coverage.json").is_file():
             m["coverage"] = json.loads((d / "coverage.json").read_text())

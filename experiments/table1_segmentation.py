@@ -8,8 +8,11 @@ scored against NAME_gt_segmentation.png with ``roomseg_jax.metrics.segmentation_
 al. definitions; per-room mean precision / recall, area-weighted variants in the CSV).
 
 Offline methods (morphological, distance, voronoi) run on the complete map. A method is a callable
-``(gray uint8[H, W], resolution_m, seed) -> labels int32[H, W]``; ``METHODS`` is the registry, so the
-active method (the episode runner) can be added as one more column.
+``(gray uint8[H, W], resolution_m, seed) -> labels int32[H, W]``; ``METHODS`` is the registry.
+With ``--active K`` the active method runs K episodes per map and variant through ``roomseg run
+--method ours --gt ...`` (episodes under ``--runs``, resumable); its column is the mean over the
+episodes of each episode's scores, and where the episodes saved the map they built
+(``episode_<k>/map_free.npy``) the offline methods also run on that map ("METHOD@explored").
 
 Writes ``OUT/table1_offline.md`` (furnished vs plain side by side, the command and seed at the top)
 and ``OUT/table1_offline.csv`` (one row per map x variant x method).
@@ -65,6 +68,33 @@ def evaluate(maps_dir: Path, maps, methods, seed: int = 0, progress: bool = True
     return rows
 
 
+def _mean_scores(score_list: list[dict]) -> dict:
+    return {k: float(np.mean([s[k] for s in score_list])) for k in SCORE_KEYS}
+
+
+def evaluate_active(maps_dir: Path, maps, starts: int, seed: int, runs: Path, progress: bool = True) -> list[dict]:
+    """Rows of the active method ("active") and of the offline methods on the explored maps ("M@explored")."""
+    from tqdm import tqdm
+
+    from experiments._episodes import episode_dirs, run_method
+    rows = []
+    for m, variant in tqdm([(m, v) for m in maps for v in VARIANTS], desc="table1 active", disable=not progress):
+        gt_png = maps_dir / f"{m}_gt_segmentation.png"
+        gt = ipa_gt_labels(read_gray(gt_png))
+        run_dir = run_method("ours", maps_dir / VARIANTS[variant].format(m), starts, seed, runs / m / variant,
+                             ["--gt", gt_png])
+        dirs = episode_dirs(run_dir)
+        active = [segmentation_scores(np.load(d / "labels.npy"), gt) for d in dirs]
+        rows.append(dict(map=m, variant=variant, method="active", **_mean_scores(active), episodes=len(dirs)))
+        if dirs and all((d / "map_free.npy").is_file() for d in dirs):
+            built = [np.load(d / "map_free.npy").astype(bool) for d in dirs]
+            for name in SEGMENTER_NAMES:
+                seg = get_segmenter(name)
+                sc = [segmentation_scores(seg(f, IPA_RESOLUTION_M), gt) for f in built]
+                rows.append(dict(map=m, variant=variant, method=f"{name}@explored", **_mean_scores(sc), episodes=len(dirs)))
+    return rows
+
+
 def _pct(x: float) -> str:
     return f"{100 * x:.1f}"
 
@@ -74,10 +104,11 @@ def markdown(rows: list[dict], methods, maps, command: str, seed: int) -> str:
     idx = {(r["map"], r["variant"], r["method"]): r for r in rows}
     head = ["map"] + [f"{meth} {v} P / R" for meth in methods for v in VARIANTS]
     lines = [
-        "# Table I (offline part): room segmentation on the real ipa maps",
+        "# Table I" + ("" if "active" in methods else " (offline part)") + ": room segmentation on the real ipa maps",
         "",
         f"Command: `{command}`  ",
-        f"Seed: {seed} (the offline segmenters are deterministic). Resolution {IPA_RESOLUTION_M} m/px.  ",
+        f"Seed: {seed} (the offline segmenters are deterministic; active episodes are seeded by it). "
+        f"Resolution {IPA_RESOLUTION_M} m/px.  ",
         "Scores: per-room mean precision P and recall R in % (Bormann et al.; segments and rooms <= 100 px",
         "ignored). `plain` = NAME.png, `furnished` = NAME_furnitures.png, both against NAME_gt_segmentation.png.",
         "Published reference for context (ROSE2, offline, complete furnished maps, 20 maps): P 93.5, R 91.0.",
@@ -103,12 +134,29 @@ def markdown(rows: list[dict], methods, maps, command: str, seed: int) -> str:
              for k in ("precision", "recall", "precision_area", "recall_area")}
         lines.append(f"| {meth} | {100 * d['precision']:+.1f} | {100 * d['recall']:+.1f} | "
                      f"{100 * d['precision_area']:+.1f} | {100 * d['recall_area']:+.1f} |")
+    if "active" in methods:
+        lines += ["", _active_check(idx, methods, maps)]
     return "\n".join(lines) + "\n"
+
+
+def _active_check(idx, methods, maps) -> str:
+    """The issue's check: active precision vs the best offline one (furnished), and its own furniture drop."""
+    def mean(meth, v, k="precision"):
+        return float(np.mean([idx[m, v, meth][k] for m in maps]))
+    offline = [m for m in methods if m in SEGMENTER_NAMES]
+    best = max(offline, key=lambda m: mean(m, "furnished")) if offline else None
+    text = (f"Active, furnished: precision {_pct(mean('active', 'furnished'))}"
+            f" (furnished minus plain {100 * (mean('active', 'furnished') - mean('active', 'plain')):+.1f} points)")
+    if best:
+        text += (f"; best offline on the complete furnished maps: {best} {_pct(mean(best, 'furnished'))}"
+                 f" -> difference {100 * (mean('active', 'furnished') - mean(best, 'furnished')):+.1f} points"
+                 " (target: >= +5, and the active furnished-vs-plain difference within 3 points).")
+    return text
 
 
 def write_csv(rows: list[dict], path: Path) -> None:
     with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w = csv.DictWriter(f, fieldnames=list(dict.fromkeys(k for r in rows for k in r)))
         w.writeheader()
         w.writerows(rows)
 
@@ -121,6 +169,9 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--quick", action="store_true", help="smoke configuration: two small maps")
+    ap.add_argument("--active", type=int, default=0, metavar="K",
+                    help="also run the active method, K episodes per map and variant (needs roomseg run)")
+    ap.add_argument("--runs", type=Path, default=Path("runs/table1"), help="episode outputs of --active (resumable)")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     maps_dir = shared_data.ipa_maps_dir()
@@ -133,11 +184,21 @@ def main(argv=None) -> int:
         print(f"table1_segmentation: no ground truth for {missing} in {maps_dir}", file=sys.stderr)
         return 2
     rows = evaluate(maps_dir, maps, args.methods, args.seed, progress=not args.no_progress)
+    methods = list(args.methods)
+    if args.active:
+        try:
+            active_rows = evaluate_active(maps_dir, maps, args.active, args.seed, args.runs, not args.no_progress)
+        except (RuntimeError, FileNotFoundError) as err:
+            print(f"table1_segmentation: {err}", file=sys.stderr)
+            return 2
+        rows += active_rows
+        methods += list(dict.fromkeys(r["method"] for r in active_rows))
     args.out.mkdir(parents=True, exist_ok=True)
     command = "python -m experiments.table1_segmentation " + shlex.join(argv)
-    (args.out / "table1_offline.md").write_text(markdown(rows, args.methods, maps, command.strip(), args.seed))
-    write_csv(rows, args.out / "table1_offline.csv")
-    print(f"wrote {args.out / 'table1_offline.md'} and {args.out / 'table1_offline.csv'}")
+    stem = "table1_segmentation" if args.active else "table1_offline"
+    (args.out / f"{stem}.md").write_text(markdown(rows, methods, maps, command.strip(), args.seed))
+    write_csv(rows, args.out / f"{stem}.csv")
+    print(f"wrote {args.out / f'{stem}.md'} and {args.out / f'{stem}.csv'}")
     return 0
 
 

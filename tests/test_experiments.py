@@ -125,3 +125,27 @@ def test_sweep_offline_quick(ipa_maps_dir, tmp_path):
     rows = list(_csv.DictReader(open(tmp_path / "sweep_morphological.csv")))
     assert [r["upper_m2"] for r in rows] == ["30", "47"]
     assert "Command: `python -m experiments.sweep --method morphological" in (tmp_path / "sweep_morphological.md").read_text()
+
+
+def test_table1_markdown_with_an_active_column():
+    from experiments.table1_segmentation import markdown
+    rows = []
+    for meth, p in (("voronoi", 0.90), ("distance", 0.85), ("active", 0.97)):
+        for variant, dp in (("plain", 0.0), ("furnished", -0.01)):
+            rows.append(dict(map="a", variant=variant, method=meth, precision=p + dp, recall=0.9,
+                             precision_area=p, recall_area=0.9))
+    md = markdown(rows, ["voronoi", "distance", "active"], ["a"], "cmd", 3)
+    assert md.startswith("# Table I: room segmentation")
+    assert "| a | 90.0 / 90.0 | 89.0 / 90.0 | 85.0 / 90.0 | 84.0 / 90.0 | 97.0 / 90.0 | 96.0 / 90.0 |" in md
+    assert "Active, furnished: precision 96.0 (furnished minus plain -1.0 points)" in md
+    assert "best offline on the complete furnished maps: voronoi 89.0 -> difference +7.0 points" in md
+
+
+@pytest.mark.slow
+def test_table1_active_quick_with_the_runner(ipa_maps_dir, tmp_path):
+    from experiments import _episodes, table1_segmentation as t1
+    if not _episodes.run_available():
+        pytest.skip("`roomseg run` (the episode runner's command) is not in this checkout yet")
+    assert t1.main(["--maps", "lab_ipa", "--methods", "voronoi", "--active", "1", "--runs", str(tmp_path / "runs"),
+                    "--out", str(tmp_path), "--no-progress"]) == 0
+    assert "Active, furnished" in (tmp_path / "table1_segmentation.md").read_text()
