@@ -47,6 +47,7 @@ def toy_step(scenes, state, actions):
 def bfs_distance(trav, sources):
     """Test stand-in for the geodesic kernel: 8-neighbour Bellman-Ford until nothing changes."""
     big = 1e9
+    h, w = trav.shape
     d0 = jnp.where(sources & trav, 0.0, big)
 
     def relax(d):
@@ -55,7 +56,7 @@ def bfs_distance(trav, sources):
         for dr in (-1, 0, 1):
             for dc in (-1, 0, 1):
                 if dr or dc:
-                    nb = p[1 + dr:1 + dr + H, 1 + dc:1 + dc + W] + (1.4142135 if dr and dc else 1.0)
+                    nb = p[1 + dr:1 + dr + h, 1 + dc:1 + dc + w] + (1.4142135 if dr and dc else 1.0)
                     best = jnp.minimum(best, nb)
         return jnp.where(trav, best, big)
 
@@ -65,11 +66,12 @@ def bfs_distance(trav, sources):
 
 
 def stg(dist, pose, radius):
-    rr = jnp.arange(H)[:, None] + 0.5
-    cc = jnp.arange(W)[None, :] + 0.5
+    h, w = dist.shape
+    rr = jnp.arange(h)[:, None] + 0.5
+    cc = jnp.arange(w)[None, :] + 0.5
     near = (rr - pose[0]) ** 2 + (cc - pose[1]) ** 2 <= radius * radius
     i = jnp.argmin(jnp.where(near, dist, jnp.inf))
-    return jnp.stack([i // W + 0.5, i % W + 0.5]).astype(jnp.float32)
+    return jnp.stack([i // w + 0.5, i % w + 0.5]).astype(jnp.float32)
 
 
 def steer(pose, target, thr):

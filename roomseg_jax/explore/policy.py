@@ -104,6 +104,7 @@ class RoomPolicy:
         self.max_escapes = max_escapes
         self._escapes = 0
         self.history: list[Goal] = []
+        self.last_kept: list[int] = []           # indices of the last scan's new doors the map kept
 
     def walls(self, ctx: ScanContext) -> np.ndarray:
         w = self.topo.door_walls(ctx.free.shape, self.params.door_thickness)
@@ -118,6 +119,7 @@ class RoomPolicy:
             return recompute(self.walls(ctx))[0]
 
         res = topo.update(region, ctx.new_doors, ctx.robot_rc, region_of=region_of)
+        self.last_kept = [i for i in range(len(ctx.new_doors)) if i not in res.rejected]
         if res.merged:  # walls moved: this episode's frontier comes from the new region
             region, frontier = recompute(topo.door_walls(ctx.free.shape, self.params.door_thickness))
         if res.escaped:

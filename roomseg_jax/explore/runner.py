@@ -1,0 +1,384 @@
+"""Batch runner: B episodes (any mix of scenes and starts) explore together until each is done.
+
+One iteration for the whole batch (paper Sec. III, ARCHITECTURE "data flow of one step"):
+
+1. device: every episode that is still running scans 360 degrees (``env.scan``);
+2. host, those episodes only: one map transfer; doors from the scan (``door_source="gt"``: the
+   scene's open doors once the agent has seen them, for tests and as a fallback; ``"detector"``:
+   one detector call for all views, then ``roomseg_jax.explore.doors``); the selector's virtual
+   walls;
+3. device: the bounded wavefront and the geodesic distance from each robot, batched;
+4. host: each episode's selector (``RoomPolicy`` by default) updates its topology map and returns
+   its goal; episodes that are done or out of steps are finished and written at once;
+5. device: one navigation rollout drives all agents to their goals (``navigate.make_rollout``).
+
+Steps: every environment action of an agent counts (moves and the 12 turns of a scan); an episode
+ends when its selector says done ("all rooms explored"), at its step budget ("step budget"), or
+after ``max_idle`` rollouts in a row without moving ("stuck"). Budget default: ``steps_per_m2`` x
+the scene's free area (1000 steps for ~50 m2), at least ``min_budget``.
+
+Results are written as each episode ends (``outputs.write_episode``: temp folder, then rename);
+episodes whose outputs exist are skipped, so a killed run resumes without losing or repeating any.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from typing import Any, Callable, Protocol, Sequence
+
+import numpy as np
+from scipy import ndimage
+
+from roomseg_jax.explore import frontiers as fr
+from roomseg_jax.explore import navigate as nv
+from roomseg_jax.explore import outputs as out_io
+from roomseg_jax.explore.policy import Goal, GoalKind, RoomPolicy, ScanContext
+from roomseg_jax.explore.topology import Door
+
+CELL_M = 0.05
+
+
+@dataclasses.dataclass(frozen=True)
+class RunnerConfig:
+    door_source: str = "gt"            # "gt" | "detector"
+    max_steps: int | None = None       # per-episode step budget; None: scaled to the free area
+    steps_per_m2: float = 20.0         # 1000 steps for a ~50 m2 home
+    min_budget: int = 300
+    frontier_goal_steps: int = 20      # steps per frontier goal (the authors' 20)
+    rollout_cap: int = 120             # steps one rollout may run (static: the loop's length)
+    scan_steps: int = 12               # a 360-degree scan = 12 turns of 30 deg
+    max_idle: int = 4                  # rollouts in a row without a move -> "stuck"
+    label_fill: str = "free"           # outputs.final_labels fill ("rooms" for plans whose GT counts furniture)
+    gt_door_range_cells: float = 70.0  # gt doors: seen once their middle is explored and this near
+    nav: nv.NavParams = nv.NavParams()
+    frontier: fr.FrontierParams = fr.FrontierParams()
+
+    def __post_init__(self):
+        if self.door_source not in ("gt", "detector"):
+            raise ValueError(f"door_source must be 'gt' or 'detector', got {self.door_source!r}")
+        if self.max_steps is not None and self.max_steps <= 0:
+            raise ValueError(f"max_steps (step budget) must be positive, got {self.max_steps}")
+
+
+@dataclasses.dataclass
+class SceneInfo:
+    """Host facts of one scene the runner needs (not the agent's knowledge)."""
+
+    passable: np.ndarray      # bool[H, W] cells the robot may stand on
+    gt: np.ndarray | None     # int32[H', W'] ground-truth room ids to score against (None: no scores)
+    doors: np.ndarray         # float32[D, 4] open doors (r0, c0, r1, c1), cells
+    frame: out_io.MapFrame    # map_server frame of the output labels
+    crop: tuple[int, int]     # (rows, cols) of the input map inside the (padded) grid
+    name: str = ""
+
+
+@dataclasses.dataclass
+class EpisodeSpec:
+    k: int                 # episode id (its output folder is episode_<k>)
+    scene: int             # index into the scene list
+    start: np.ndarray      # float32[3] (row, col, heading) cells / radians
+
+
+class EnvAdapter(Protocol):
+    """What the runner needs from an environment (``SimEnv`` wraps ``roomseg_jax.sim.env``)."""
+
+    def select(self, scenes, indices: Sequence[int]) -> Any: ...  # the batch of scenes, one per slot
+    def reset(self, key, scenes, starts) -> Any: ...
+    def step(self, scenes, state, actions) -> Any: ...          # jittable
+    def scan(self, scenes, state) -> tuple[Any, Any]: ...
+    def pose(self, state): ...                                  # float32[B, 3], jittable
+    def maps(self, state) -> dict: ...                          # free/obstacle/explored/wall bool[B, H, W], jittable
+
+
+@dataclasses.dataclass
+class _Episode:
+    spec: EpisodeSpec
+    slot: int
+    budget: int
+    selector: Any
+    steps: int = 0
+    idle: int = 0
+    done: bool = False
+    goal: Goal | None = None
+    trajectory: list = dataclasses.field(default_factory=list)
+    coverage: list = dataclasses.field(default_factory=list)   # (steps, ratio, area m2)
+    gt_known: set = dataclasses.field(default_factory=set)   # gt door indices the topology kept
+    pending: list = dataclasses.field(default_factory=list)  # gt door indices offered this scan
+    explorable: np.ndarray | None = None
+
+
+def step_budget(passable: np.ndarray, config: RunnerConfig) -> int:
+    if config.max_steps is not None:
+        return int(config.max_steps)
+    area = float(passable.sum()) * CELL_M * CELL_M
+    return max(config.min_budget, int(round(config.steps_per_m2 * area)))
+
+
+def gt_doors_seen(doors: np.ndarray, free: np.ndarray, explored: np.ndarray, robot_rc: np.ndarray,
+                  range_cells: float, skip: set) -> list[tuple[int, Door]]:
+    """Ground-truth doors the agent has seen: middle explored and within range; waypoints on free cells.
+
+    Waypoints as the authors place them: mid +- 0.85 x width along the normal, shrunk by 0.9 until
+    the cell is seen free (at most 12 tries); a door without two such cells is not reported yet.
+    """
+    out = []
+    h, w = free.shape
+    for i, (r0, c0, r1, c1) in enumerate(doors):
+        if i in skip:
+            continue
+        p, q = np.array([r0, c0], float), np.array([r1, c1], float)
+        mid = (p + q) / 2
+        mr, mc = int(mid[0]), int(mid[1])
+        if not (0 <= mr < h and 0 <= mc < w) or not explored[mr, mc]:
+            continue
+        if np.linalg.norm(mid - robot_rc) > range_cells:
+            continue
+        along = (q - p) / max(np.linalg.norm(q - p), 1e-6)
+        normal = np.array([-along[1], along[0]])
+        off = float(np.clip(0.85 * np.linalg.norm(q - p), 8.0, 16.0))
+        wps = []
+        for sgn in (1.0, -1.0):
+            d, wp = off, None
+            for _ in range(12):
+                cand = mid + sgn * d * normal
+                rr, cc = int(cand[0]), int(cand[1])
+                if 0 <= rr < h and 0 <= cc < w and free[rr, cc]:
+                    wp = cand
+                    break
+                d *= 0.9
+            wps.append(wp)
+        if wps[0] is not None and wps[1] is not None:
+            out.append((i, Door(ends=np.stack([p, q]), waypoints=np.stack(wps))))
+    return out
+
+
+def explorable_from(passable: np.ndarray, start_rc: np.ndarray) -> np.ndarray:
+    """bool[H, W]: passable cells 8-connected to the start (coverage denominator)."""
+    lab, _ = ndimage.label(passable, structure=np.ones((3, 3), bool))
+    r, c = int(start_rc[0]), int(start_rc[1])
+    return lab == lab[r, c] if lab[r, c] > 0 else passable
+
+
+class BatchRunner:
+    """Runs a list of episodes on one stacked scene batch (``env`` + ``scenes`` padded alike)."""
+
+    def __init__(self, env: EnvAdapter, scenes: Any, infos: Sequence[SceneInfo], specs: Sequence[EpisodeSpec],
+                 config: RunnerConfig, out_dir, *, scene_of_slot: Sequence[int] | None = None,
+                 selector_factory: Callable | None = None, detector: Any = None, seed: int = 0,
+                 kernels: dict | None = None):
+        self.env, self.scenes, self.infos, self.config = env, scenes, list(infos), config
+        self.out = out_dir
+        self.specs = list(specs)
+        self.seed = seed
+        self.selector_factory = selector_factory or (
+            lambda spec, shape: RoomPolicy(spec.start[:2], shape, config.frontier))
+        self.detector = detector
+        self.timers = dict(rollout=0.0, scan=0.0, wavefront=0.0, detector=0.0, host=0.0, write=0.0)
+        self.counts = dict(agent_steps=0, scans=0, rollouts=0)
+        # kernels: {"wavefront", "distance", "stg", "steer"} overrides (tests); default roomseg_jax.kernels
+        self.kernels = dict(kernels or {})
+        k = self.kernels
+        self._rollout = nv.make_rollout(lambda sc, st, a: env.step(sc, st, a), env.pose,
+                                        lambda st: env.maps(st)["obstacle"], config.nav, config.rollout_cap,
+                                        distance_fn=k.get("distance"), stg_fn=k.get("stg"), steer_fn=k.get("steer"))
+
+    # ------------------------------------------------------------------ host helpers
+    def _doors(self, ep: _Episode, m: dict, robot_rc, views, slot) -> list[Door]:
+        info = self.infos[ep.spec.scene]
+        if self.config.door_source == "gt":
+            found = gt_doors_seen(info.doors, m["free"], m["explored"], robot_rc,
+                                  self.config.gt_door_range_cells, ep.gt_known)
+            ep.pending = [i for i, _ in found]
+            return [d for _, d in found]
+        return self.detector.doors(ep, m, robot_rc, views, slot)
+
+    def _finish(self, ep: _Episode, m: dict, reason: str, t0: float) -> dict:
+        t = time.perf_counter()
+        info = self.infos[ep.spec.scene]
+        rows, cols = info.crop
+        topo = ep.selector.topo if hasattr(ep.selector, "topo") else None
+        if topo is not None:
+            labels = out_io.final_labels(topo, m["free"], m["wall"], m["explored"], self.config.label_fill)
+        else:
+            labels = ep.selector.labels(m)
+        labels = labels[:rows, :cols]
+        metrics = dict(episode=ep.spec.k, scene=info.name, start=[float(x) for x in ep.spec.start],
+                       steps=ep.steps, termination=reason, wall_s=time.perf_counter() - t0,
+                       n_rooms_found=int(len(np.unique(labels[labels > 0]))))
+        expl = ep.explorable
+        cov = float((m["explored"] & expl).sum()) / max(int(expl.sum()), 1)
+        metrics.update(coverage_ratio=cov, coverage_m2=float((m["explored"] & expl).sum()) * CELL_M ** 2)
+        if info.gt is not None:
+            from roomseg_jax.metrics import segmentation_scores
+            s = segmentation_scores(labels, info.gt)
+            metrics.update({k: float(s[k]) for k in ("precision", "recall", "precision_area", "recall_area")},
+                           n_gt_rooms=int(s["n_rooms"]), n_segments=int(s["n_segments"]))
+        files = {"metrics.json": metrics,
+                 "trajectory.json": dict(rc=np.asarray(ep.trajectory, np.float32).round(2).tolist()),
+                 "coverage.json": dict(steps=[c[0] for c in ep.coverage], ratio=[c[1] for c in ep.coverage],
+                                       area_m2=[c[2] for c in ep.coverage])}
+        if topo is not None:
+            files["topology.json"] = topo.to_json(info.frame.to_xy)
+            files["rooms.json"] = out_io.rooms_json(labels, topo, info.frame)
+            try:
+                from roomseg_jax import viz
+                files["overlay.png"] = viz.overlay(labels, m["free"][:rows, :cols], m["obstacle"][:rows, :cols],
+                                                   topo, np.asarray(ep.trajectory))
+            except Exception as e:  # a picture must never lose an episode's results
+                metrics["overlay_error"] = repr(e)
+        out_io.write_episode(self.out, ep.spec.k, files, labels, info.frame)
+        self.timers["write"] += time.perf_counter() - t
+        ep.done = True
+        return metrics
+
+    def _coverage(self, ep: _Episode, explored: np.ndarray) -> None:
+        seen = int((explored & ep.explorable).sum())
+        ep.coverage.append((ep.steps, seen / max(int(ep.explorable.sum()), 1), seen * CELL_M ** 2))
+
+    # ------------------------------------------------------------------ main loop
+    def run(self, progress: Callable[[int], None] | None = None) -> list[dict]:
+        import jax
+        todo = [s for s in self.specs if not out_io.episode_done(self.out, s.k)]
+        if not todo:
+            return []
+        shape = self.infos[0].passable.shape
+        eps = []
+        for slot, spec in enumerate(todo):
+            info = self.infos[spec.scene]
+            ep = _Episode(spec=spec, slot=slot, budget=step_budget(info.passable, self.config),
+                          selector=self.selector_factory(spec, shape))
+            ep.explorable = explorable_from(info.passable, spec.start[:2])
+            ep.trajectory.append(spec.start[:2].tolist())
+            eps.append(ep)
+        b = len(eps)
+        scenes = self.env.select(self.scenes, [e.spec.scene for e in eps])
+        key = jax.random.PRNGKey(self.seed)
+        state = self.env.reset(key, scenes, np.stack([e.spec.start for e in eps]).astype(np.float32))
+        nav = nv.init_nav(b, shape)
+        maps_fn = jax.jit(self.env.maps)
+        t0 = time.perf_counter()
+        results = []
+        while True:
+            t = time.perf_counter()
+            state, views = self.env.scan(scenes, state)
+            jax.block_until_ready(self.env.pose(state))
+            self.timers["scan"] += time.perf_counter() - t
+            live = [e for e in eps if not e.done]
+            for e in live:
+                e.steps += self.config.scan_steps
+                self.counts["agent_steps"] += self.config.scan_steps
+            self.counts["scans"] += 1
+            t = time.perf_counter()
+            m_all = {k: np.asarray(v) for k, v in maps_fn(state).items()}
+            poses = np.asarray(self.env.pose(state))
+            goals = self._decide(live, m_all, poses, views)
+            for e in live:
+                m = {k: v[e.slot] for k, v in m_all.items()}
+                self._coverage(e, m["explored"])
+                g = goals[e.slot]
+                reason = None
+                if g.kind == GoalKind.DONE:
+                    reason = "all rooms explored"
+                elif e.steps >= e.budget:
+                    reason = "step budget"
+                elif e.idle >= self.config.max_idle:
+                    reason = "stuck"
+                if reason:
+                    results.append(self._finish(e, m, reason, t0))
+                    if progress:
+                        progress(1)
+                else:
+                    e.goal = g
+            self.timers["host"] += time.perf_counter() - t
+            live = [e for e in eps if not e.done]
+            if not live:
+                break
+            nav = self._navigate_setup(nav, eps, poses)
+            t = time.perf_counter()
+            state, nav, trace = self._rollout(state, nav, scenes)
+            n = int(trace["n_steps"])
+            self.timers["rollout"] += time.perf_counter() - t
+            self.counts["rollouts"] += 1
+            moves = np.asarray(nav.moves)
+            acts = np.asarray(trace["actions"])[:n]
+            tp = np.asarray(trace["poses"])[:n]
+            for e in live:
+                e.steps += int(moves[e.slot])
+                self.counts["agent_steps"] += int(moves[e.slot])
+                fwd = acts[:, e.slot] == nv.FORWARD
+                e.trajectory.extend(tp[fwd, e.slot, :2].round(2).tolist())
+                e.idle = e.idle + 1 if moves[e.slot] == 0 else 0
+        self.wall_s = time.perf_counter() - t0
+        return results
+
+    def _decide(self, live, m_all, poses, views) -> dict:
+        """Doors, batched wavefront + distance, then each live episode's goal."""
+        b, h, w = m_all["free"].shape
+        cfg = self.config.frontier
+        ctxs, walls = {}, {}
+        free_in = np.zeros((b, h, w), bool)
+        blocked = np.ones((b, h, w), bool)
+        unknown = np.zeros((b, h, w), bool)
+        seeds = np.zeros((b, 2), np.int32)
+        t = time.perf_counter()
+        door_lists = {e.slot: self._doors(e, {k: v[e.slot] for k, v in m_all.items()}, poses[e.slot, :2], views, e.slot)
+                      for e in live}
+        self.timers["detector"] += time.perf_counter() - t
+        for e in live:
+            s = e.slot
+            ctx = ScanContext(free=m_all["free"][s], obstacle=m_all["obstacle"][s], explored=m_all["explored"][s],
+                              robot_rc=poses[s, :2].astype(np.float64), new_doors=door_lists[s], step=e.steps)
+            ctxs[s] = ctx
+            walls[s] = e.selector.walls(ctx)
+            free_in[s], blocked[s], unknown[s] = fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored,
+                                                                     walls[s], cfg.inflate_cells)
+            seeds[s] = np.clip(poses[s, :2].astype(np.int32), 0, [h - 1, w - 1])
+            free_in[s, seeds[s, 0], seeds[s, 1]] = True  # the robot's own cell starts the wave
+        t = time.perf_counter()
+        wave, distf = self.kernels.get("wavefront"), self.kernels.get("distance")
+        region, frontier = fr.room_regions(free_in, blocked, unknown, seeds, wave)
+        dist = fr.robot_distances(region | frontier, seeds, distf)
+        self.timers["wavefront"] += time.perf_counter() - t
+        goals = {}
+        for e in live:
+            s = e.slot
+
+            def recompute(new_walls, s=s):
+                fi, bl, un = free_in.copy(), blocked.copy(), unknown.copy()
+                fi[s], bl[s], un[s] = fr.wavefront_inputs(ctxs[s].free, ctxs[s].obstacle, ctxs[s].explored,
+                                                          new_walls, cfg.inflate_cells)
+                fi[s, seeds[s, 0], seeds[s, 1]] = True
+                r, f = fr.room_regions(fi, bl, un, seeds, wave)
+                return r[s], f[s]
+
+            goals[s] = e.selector.select(ctxs[s], region[s], frontier[s], dist[s], recompute)
+            if self.config.door_source == "gt":  # doors the topology kept are not offered again
+                kept = getattr(e.selector, "last_kept", range(len(e.pending)))
+                e.gt_known.update(e.pending[i] for i in kept)
+        return goals
+
+    def _navigate_setup(self, nav, eps, poses):
+        b = len(eps)
+        goals = np.zeros((b, 2), np.float32)
+        active = np.zeros(b, bool)
+        budgets = np.zeros(b, np.int32)
+        for e in eps:
+            if e.done or e.goal is None or e.goal.target_rc is None:
+                continue
+            s = e.slot
+            goals[s] = e.goal.target_rc
+            active[s] = True
+            if e.goal.kind == GoalKind.FRONTIER:
+                n = self.config.frontier_goal_steps
+            else:  # a route through doors: enough steps for its length, turns included
+                pts = [poses[s, :2]] + list(e.goal.waypoints or [e.goal.target_rc])
+                length = sum(float(np.linalg.norm(np.asarray(a) - np.asarray(c))) for a, c in zip(pts, pts[1:]))
+                n = self.config.frontier_goal_steps + int(math.ceil(1.5 * length / self.config.nav.forward_cells))
+            budgets[s] = max(1, min(n, e.budget - e.steps, self.config.rollout_cap))
+        return nv.set_goals(nav, goals, active, budgets)
+
+    def time_split(self) -> dict:
+        return dict(timers={k: round(v, 3) for k, v in self.timers.items()}, counts=dict(self.counts),
+                    wall_s=round(getattr(self, "wall_s", 0.0), 3))

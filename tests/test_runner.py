@@ -1,0 +1,227 @@
+"""Batch runner end to end on a toy world with perfect ray sensing (ground-truth doors).
+
+The toy environment stands in for ``roomseg_jax.sim.env`` in these tests: it moves agents with a
+collision check and marks what straight rays from the robot see (90-degree view per step, full
+circle per scan). It tests the runner's logic (topology, policy, batching, outputs, resume), not
+the renderer.
+"""
+
+import json
+import multiprocessing as mp
+import os
+import sys
+
+import chex
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from scipy import ndimage
+from test_navigate import bfs_distance, steer, stg
+
+from roomseg_jax.explore import navigate as nv
+from roomseg_jax.explore import outputs as out_io
+from roomseg_jax.explore import runner as rn
+
+S = 5
+PLAN = """
+########################
+#......#.......#.......#
+#......#.......#.......#
+#......1.......2.......#
+#......1.......2.......#
+#......1.......2.......#
+#......#.......#.......#
+#......#.......#.......#
+##333#####444###########
+#......................#
+#......................#
+#......................#
+########################
+"""
+RAYS, STEP = 180, 0.5
+RANGE = 60.0
+
+
+def toy_plan():
+    """-> obstacle bool[H, W], doors float[D, 4], gt int32[H, W] (rooms = free parts without door cells)."""
+    txt = np.array([list(r) for r in PLAN.strip("\n").splitlines()])
+    big = lambda m: np.kron(m, np.ones((S, S), bool))
+    obstacle = big(txt == "#")
+    doors = []
+    door_cells = np.zeros_like(obstacle)
+    for name in "1234":
+        cells = np.argwhere(txt == name)
+        (r0, c0), (r1, c1) = cells.min(0), cells.max(0)
+        if c0 == c1:  # vertical wall
+            doors.append([r0 * S, c0 * S + S / 2, (r1 + 1) * S, c0 * S + S / 2])
+        else:
+            doors.append([r0 * S + S / 2, c0 * S, r0 * S + S / 2, (c1 + 1) * S])
+        door_cells |= big(txt == name)
+    gt, _ = ndimage.label(~obstacle & ~door_cells)
+    return obstacle, np.array(doors, np.float32), gt.astype(np.int32)
+
+
+@chex.dataclass
+class ToyState:
+    pose: chex.Array   # float32[B, 3]
+    seen: chex.Array   # bool[B, H, W]
+    hit: chex.Array    # bool[B, H, W]
+
+
+def observe(obstacle, seen, hit, pose, fov):
+    h, w = obstacle.shape
+    ang = pose[2] + jnp.linspace(-fov / 2, fov / 2, RAYS)
+    t = jnp.arange(0.0, RANGE, STEP)
+    pr = pose[0] + t[None, :] * jnp.sin(ang)[:, None]
+    pc = pose[1] + t[None, :] * jnp.cos(ang)[:, None]
+    r, c = jnp.floor(pr).astype(jnp.int32), jnp.floor(pc).astype(jnp.int32)
+    inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+    occ = jnp.where(inside, obstacle[jnp.clip(r, 0, h - 1), jnp.clip(c, 0, w - 1)], True)
+    before = jnp.cumsum(occ, axis=1) - occ  # obstacles strictly before each sample
+    vis = inside & (before == 0)
+    rr, cc = jnp.where(vis, r, h), jnp.where(vis, c, w)
+    seen = seen.at[rr, cc].set(True, mode="drop")
+    hit = hit.at[rr, cc].set(occ & vis, mode="drop") | hit
+    return seen, hit
+
+
+class ToyEnv:
+    """EnvAdapter over true obstacle maps (scenes = bool[B, H, W])."""
+
+    def select(self, scenes, indices):
+        return jnp.asarray(np.asarray(scenes)[list(indices)])
+
+    def reset(self, key, scenes, starts):
+        b, h, w = scenes.shape
+        z = jnp.zeros((b, h, w), bool)
+        return ToyState(pose=jnp.asarray(starts), seen=z, hit=z)
+
+    def step(self, scenes, state, actions):
+        return jax.vmap(self._step1)(scenes, state.pose, state.seen, state.hit, actions)
+
+    @staticmethod
+    def _step1(obs, pose, seen, hit, a):
+        dh = jnp.where(a == nv.TURN_LEFT, -np.pi / 6, jnp.where(a == nv.TURN_RIGHT, np.pi / 6, 0.0))
+        head = pose[2] + dh
+        dist = jnp.where(a == nv.FORWARD, 5.0, 0.0)
+        rc = pose[:2] + dist * jnp.stack([jnp.sin(head), jnp.cos(head)])
+        rr = jnp.arange(obs.shape[0])[:, None] + 0.5
+        cc = jnp.arange(obs.shape[1])[None, :] + 0.5
+        ok = ~jnp.any(obs & ((rr - rc[0]) ** 2 + (cc - rc[1]) ** 2 <= 9.0))
+        rc = jnp.where(ok, rc, pose[:2])
+        pose = jnp.concatenate([rc, head[None]])
+        seen, hit = observe(obs, seen, hit, pose, np.pi / 2)
+        return ToyState(pose=pose, seen=seen, hit=hit)
+
+    def scan(self, scenes, state):
+        def one(obs, pose, seen, hit):
+            seen, hit = observe(obs, seen, hit, pose, 2 * np.pi)
+            return ToyState(pose=pose, seen=seen, hit=hit)
+        return jax.jit(jax.vmap(one))(scenes, state.pose, state.seen, state.hit), None
+
+    def pose(self, state):
+        return state.pose
+
+    def maps(self, state):
+        return dict(free=state.seen & ~state.hit, obstacle=state.hit, explored=state.seen | state.hit,
+                    wall=state.hit)
+
+
+def toy_wavefront(free, blocked, unknown, seed):
+    """Test stand-in for the wavefront kernel: 8-connected flood fill from the seed, frontier around it."""
+    h, w = free.shape
+    ok = free & ~blocked
+    reg0 = jnp.zeros((h, w), bool).at[seed[0], seed[1]].set(True) & ok
+
+    def grow(r):
+        d = jax.lax.reduce_window(r, False, jax.lax.bitwise_or, (3, 3), (1, 1), "SAME")
+        return d & ok
+
+    reg = jax.lax.while_loop(lambda c: c[1], lambda c: (grow(c[0]), jnp.any(grow(c[0]) != c[0])),
+                             (reg0, jnp.bool_(True)))[0]
+    near = jax.lax.reduce_window(reg, False, jax.lax.bitwise_or, (3, 3), (1, 1), "SAME")
+    return reg, near & unknown & ~reg
+
+
+def toy_kernels():
+    """The project kernels where they exist, else the test stand-ins."""
+    k = {}
+    try:
+        from roomseg_jax.kernels import bounded_wavefront
+        k["wavefront"] = bounded_wavefront
+    except (ImportError, AttributeError):
+        k["wavefront"] = toy_wavefront
+    try:
+        from roomseg_jax.kernels import geodesic_distance, short_term_goal, steer_action
+        k.update(distance=geodesic_distance, stg=short_term_goal, steer=steer_action)
+    except (ImportError, AttributeError):
+        k.update(distance=bfs_distance, stg=stg, steer=steer)
+    return k
+
+
+STARTS = [[12.0, 12.0, 0.0], [50.0, 100.0, 3.0], [20.0, 50.0, 1.5]]
+
+
+def make_runner(out, starts=STARTS, budget=400):
+    obstacle, doors, gt = toy_plan()
+    info = rn.SceneInfo(passable=~obstacle, gt=gt, doors=doors,
+                        frame=out_io.MapFrame(*obstacle.shape), crop=obstacle.shape, name="toy")
+    specs = [rn.EpisodeSpec(k=i, scene=0, start=np.array(s, np.float32)) for i, s in enumerate(starts)]
+    cfg = rn.RunnerConfig(door_source="gt", max_steps=budget, rollout_cap=60)
+    return rn.BatchRunner(ToyEnv(), obstacle[None], [info], specs, cfg, out, kernels=toy_kernels())
+
+
+@pytest.fixture(scope="module")
+def first_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run1")
+    runner = make_runner(out)
+    res = runner.run()
+    return out, res, runner
+
+
+def test_episodes_find_the_rooms(first_run):
+    out, res, runner = first_run
+    assert len(res) == 3
+    for r in res:
+        assert r["termination"] == "all rooms explored", r
+        assert r["precision"] >= 0.9 and r["recall"] >= 0.9, r
+        assert r["coverage_ratio"] >= 0.9
+        d = out / f"episode_{r['episode']}"
+        labels = np.load(d / "labels.npy")
+        assert labels.dtype == np.int32 and labels.shape == toy_plan()[0].shape
+        topo = json.loads((d / "topology.json").read_text())
+        assert len(topo["nodes"]) == 4
+        rooms = json.loads((d / "rooms.json").read_text())
+        assert len(rooms["rooms"]) == 4 and all(room["area_m2"] > 0 for room in rooms["rooms"])
+        assert (d / "labels.yaml").is_file() and (d / "overlay.png").is_file()
+
+
+def test_same_seed_same_labels_and_graphs(first_run, tmp_path):
+    out, _, _ = first_run
+    make_runner(tmp_path).run()
+    for k in range(3):
+        a, b = out / f"episode_{k}", tmp_path / f"episode_{k}"
+        np.testing.assert_array_equal(np.load(a / "labels.npy"), np.load(b / "labels.npy"))
+        assert (a / "topology.json").read_text() == (b / "topology.json").read_text()
+
+
+def test_resume_skips_finished_episodes(first_run, tmp_path):
+    out, _, _ = first_run
+    import shutil
+    shutil.copytree(out / "episode_1", tmp_path / "episode_1")
+    (tmp_path / "episode_2.tmp").mkdir()  # a half-written episode from a killed run
+    res = make_runner(tmp_path).run()
+    assert sorted(r["episode"] for r in res) == [0, 2]
+    assert not (tmp_path / "episode_2.tmp").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["episode_0", "episode_1", "episode_2"]
+
+
+def test_step_budget_ends_an_episode(tmp_path):
+    res = make_runner(tmp_path, starts=STARTS[:1], budget=30).run()
+    assert res[0]["termination"] == "step budget" and res[0]["steps"] <= 30 + 12
+
+
+def test_zero_budget_is_an_error():
+    with pytest.raises(ValueError, match="step budget"):
+        rn.RunnerConfig(max_steps=0)
