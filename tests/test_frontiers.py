@@ -1,0 +1,84 @@
+"""Within-room exploration (Sec. III-B): DBSCAN clusters, geodesic cost, reachability, batched wavefront."""
+
+import numpy as np
+import pytest
+from test_runner import toy_kernels
+
+from roomseg_jax.explore import frontiers as fr
+
+
+def strip(mask, r0, r1, c0, c1):
+    mask[r0:r1, c0:c1] = True
+    return mask
+
+
+def test_dbscan_drops_noise_and_keeps_dense_groups():
+    f = np.zeros((64, 64), bool)
+    strip(f, 10, 12, 5, 25)      # 40 cells in a line: one cluster
+    strip(f, 50, 52, 40, 60)     # another one, far away
+    noise = np.array([[30, 10], [30, 30], [30, 50], [62, 10], [2, 50], [40, 5]])
+    f[noise[:, 0], noise[:, 1]] = True  # isolated cells, > eps from everything: noise
+    cl = fr.cluster_frontiers(f)
+    assert len(cl) == 2
+    assert sorted(c.size for c in cl) == [40, 40]
+    for c in cl:
+        assert np.all(f[c.cells[:, 0], c.cells[:, 1]])
+
+
+def test_blacklisted_cells_are_ignored():
+    f = strip(np.zeros((64, 64), bool), 10, 12, 5, 25)
+    ignore = np.zeros_like(f)
+    fr.blacklist_disk(ignore, np.array([11.0, 15.0]), 30)
+    assert fr.cluster_frontiers(f, ignore=ignore) == []
+
+
+def test_cost_uses_geodesic_distance_and_cluster_size():
+    f = np.zeros((64, 64), bool)
+    strip(f, 10, 12, 5, 25)   # near in a straight line, 40 cells
+    strip(f, 40, 42, 5, 25)   # same size, geodesically far (behind a wall)
+    cl = fr.cluster_frontiers(f)
+    dist = np.full((64, 64), np.inf)
+    dist[10:12, 5:25] = 50.0   # the near cluster is a long way round
+    dist[40:42, 5:25] = 10.0
+    goal, cost = fr.best_frontier(cl, dist)
+    assert 40 <= goal[0] < 42
+    assert cost == pytest.approx(10.0 - 2.0 * 40)
+    # a much bigger cluster wins despite a longer path: w_size x size dominates
+    strip(f, 10, 14, 5, 45)
+    cl = fr.cluster_frontiers(f)
+    dist[10:14, 5:45] = 50.0
+    goal, _ = fr.best_frontier(cl, dist)
+    assert goal[0] < 14
+
+
+def test_unreachable_clusters_are_skipped():
+    f = strip(np.zeros((64, 64), bool), 10, 12, 5, 25)
+    cl = fr.cluster_frontiers(f)
+    assert fr.best_frontier(cl, np.full((64, 64), np.inf)) is None
+    dist = np.full((64, 64), np.inf)
+    dist[10, 24] = 3.0  # only the cluster's end is reachable: that is the goal
+    goal, _ = fr.best_frontier(cl, dist)
+    np.testing.assert_allclose(goal, [10.5, 24.5])
+
+
+def test_room_regions_stop_at_door_walls_and_batch():
+    """Two rooms joined by a doorway; the door drawn as a wall keeps the wavefront in the start room."""
+    h = w = 64
+    free = np.zeros((h, w), bool)
+    free[2:30, 2:62] = True
+    free[34:62, 2:62] = True
+    free[30:34, 28:36] = True   # doorway
+    obstacle = ~free
+    explored = free.copy()
+    explored[34:62, 40:62] = False  # part of the lower room unknown
+    walls = np.zeros((h, w), bool)
+    walls[31:33, 26:38] = True
+    k = toy_kernels()["wavefront"]
+    seen_free = free & explored
+    ins = [fr.wavefront_inputs(seen_free, obstacle, explored, wl, 1) for wl in (walls, np.zeros_like(walls))]
+    fi, bl, un = (np.stack(x) for x in zip(*ins))
+    seeds = np.array([[10, 10], [10, 10]], np.int32)
+    region, frontier = fr.room_regions(fi, bl, un, seeds, k)
+    assert region[0, 10, 10] and not region[0, 50, 10] and not frontier[0].any()
+    assert region[1, 50, 10] and frontier[1].any()
+    assert not (region & frontier).any()
