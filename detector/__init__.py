@@ -149,6 +149,15 @@ def save(model: torch.nn.Module, cfg: ModelConfig, image_hw: tuple[int, int], pa
     return sha256_file(path)
 
 
+def write_manifest(weights: Path, fields: dict) -> Path:
+    """Write manifest.json beside ``weights`` with the file's sha256 and ``fields`` (seeds, metrics ...)."""
+    manifest = {"weights_file": weights.name, "sha256": sha256_file(weights),
+                "torch": torch.__version__, **fields}
+    path = weights.parent / MANIFEST_NAME
+    path.write_text(json.dumps(manifest, indent=2, sort_keys=True) + "\n")
+    return path
+
+
 _DEFAULT: DoorDetector | None = None
 
 

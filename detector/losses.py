@@ -15,7 +15,7 @@ from detector.model import NUM_CLASSES, STRIDE
 
 def centernet_targets(boxes: list[np.ndarray], labels: list[np.ndarray], image_hw: tuple[int, int]
                       ) -> dict[str, torch.Tensor]:
-    """Dense targets on the stride-4 grid for a batch of N images.
+    """Dense targets on the output grid (stride ``STRIDE``) for a batch of N images.
 
     Returns ``heat`` float[N,2,H,W] (anisotropic Gaussian per box, sigma = box size / 6, peak 1 at the
     centre cell), ``size`` float[N,2,H,W] (log w, log h in cells), ``offset`` float[N,2,H,W]

@@ -3,7 +3,7 @@
 Two heads share one small convolutional backbone:
 
 * ``CenterNetDetector`` (the default, committed one): anchor-free, one Gaussian peak per door centre
-  on a stride-4 heat map with 2 classes, plus log box size and sub-cell offset per cell
+  on a stride-8 heat map with 2 classes, plus log box size and sub-cell offset per cell
   (Zhou et al., "Objects as Points", 2019). Dense targets make it converge in minutes on a CPU.
 * ``SetDetector``: a DETR-style set predictor (learned queries, a 2-layer transformer decoder over
   the stride-16 features, Hungarian matching in ``detector.losses``), like the paper's DETR but small.
@@ -23,7 +23,7 @@ from torch import nn
 from torch.nn import functional as F
 
 NUM_CLASSES = 2
-STRIDE = 4  # output stride of the CenterNet heat map, pixels per cell
+STRIDE = 8  # output stride of the CenterNet heat map, pixels per cell
 
 # Per-channel statistics of rendered indoor views, in 0..255 (fixed, not learned, part of the weights).
 _PIXEL_MEAN = (128.0, 124.0, 118.0)
@@ -35,7 +35,7 @@ class ModelConfig:
     """Architecture hyper-parameters, stored beside the weights so ``load`` rebuilds the same net."""
 
     kind: str = "centernet"        # "centernet" | "detr"
-    width: int = 32                # channels of the first stage; later stages 2x, 3x, 4x
+    width: int = 32                # channels at stride 4; 1.5x at stride 8, 2x at stride 16
     num_queries: int = 10          # DETR only: number of set slots (the original used 10)
     decoder_layers: int = 2        # DETR only
 
@@ -46,52 +46,51 @@ def _conv_bn(cin: int, cout: int, stride: int = 1) -> nn.Sequential:
 
 
 class Backbone(nn.Module):
-    """Input normalisation + 4 stages: features at strides 4, 8, 16 (channels w, 2w, 3w)."""
+    """Input normalisation + 4 stride-2 stages: features at strides 8 and 16 (channels 1.5w, 2w).
+
+    Light on purpose: 128x128 inference for 96 views must run at >= 150 images/s on 2 CPU cores.
+    """
 
     def __init__(self, width: int):
         super().__init__()
         w = width
         self.register_buffer("mean", torch.tensor(_PIXEL_MEAN).view(1, 3, 1, 1))
         self.register_buffer("std", torch.tensor(_PIXEL_STD).view(1, 3, 1, 1))
-        self.stem = nn.Sequential(_conv_bn(3, w // 2, 2), _conv_bn(w // 2, w, 2))   # stride 4
-        self.s8 = nn.Sequential(_conv_bn(w, 2 * w, 2), _conv_bn(2 * w, 2 * w))        # stride 8
-        self.s16 = nn.Sequential(_conv_bn(2 * w, 3 * w, 2), _conv_bn(3 * w, 3 * w),
-                                 _conv_bn(3 * w, 3 * w))                              # stride 16
+        self.stem = nn.Sequential(_conv_bn(3, w // 2, 2), _conv_bn(w // 2, w, 2))       # stride 4
+        self.s8 = nn.Sequential(_conv_bn(w, 3 * w // 2, 2), _conv_bn(3 * w // 2, 3 * w // 2))  # stride 8
+        self.s16 = nn.Sequential(_conv_bn(3 * w // 2, 2 * w, 2), _conv_bn(2 * w, 2 * w),
+                                 _conv_bn(2 * w, 2 * w))                                  # stride 16
+        self.out_channels = (3 * w // 2, 2 * w)
 
-    def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    def forward(self, images: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         x = (images - self.mean) / self.std
-        f4 = self.stem(x)
-        f8 = self.s8(f4)
-        f16 = self.s16(f8)
-        return f4, f8, f16
+        f8 = self.s8(self.stem(x))
+        return f8, self.s16(f8)
 
 
 class CenterNetDetector(nn.Module):
-    """Anchor-free head on a small top-down feature pyramid (stride 16 -> 8 -> 4).
+    """Anchor-free head on a two-level top-down pyramid (stride 16 -> 8).
 
-    forward(images float[N,3,h,w] in 0..255) -> dict with, on the stride-4 grid ``[N, *, h/4, w/4]``:
+    forward(images float[N,3,h,w] in 0..255) -> dict with, on the stride-8 grid ``[N, *, h/8, w/8]``:
     ``heat`` logits (2 classes), ``size`` log(box w, h in cells), ``offset`` (centre - cell, 0..1).
     """
 
     def __init__(self, cfg: ModelConfig):
         super().__init__()
-        w = cfg.width
         self.cfg = cfg
-        self.backbone = Backbone(w)
-        self.lat8 = nn.Conv2d(2 * w, 3 * w, 1)
-        self.smooth8 = _conv_bn(3 * w, 2 * w)
-        self.lat4 = nn.Conv2d(w, 2 * w, 1)
-        self.smooth4 = _conv_bn(2 * w, w)
-        self.heat = nn.Sequential(_conv_bn(w, w), nn.Conv2d(w, NUM_CLASSES, 1))
-        self.reg = nn.Sequential(_conv_bn(w, w), nn.Conv2d(w, 4, 1))
+        self.backbone = Backbone(cfg.width)
+        c8, c16 = self.backbone.out_channels
+        self.lat8 = nn.Conv2d(c8, c16, 1)
+        self.smooth8 = _conv_bn(c16, c8)
+        self.heat = nn.Sequential(_conv_bn(c8, cfg.width), nn.Conv2d(cfg.width, NUM_CLASSES, 1))
+        self.reg = nn.Sequential(_conv_bn(c8, cfg.width), nn.Conv2d(cfg.width, 4, 1))
         nn.init.constant_(self.heat[-1].bias, -2.19)  # prior 0.1 (focal-loss initialisation)
 
     def forward(self, images: torch.Tensor) -> dict[str, torch.Tensor]:
-        f4, f8, f16 = self.backbone(images)
+        f8, f16 = self.backbone(images)
         p8 = self.smooth8(self.lat8(f8) + F.interpolate(f16, scale_factor=2.0, mode="nearest"))
-        p4 = self.smooth4(self.lat4(f4) + F.interpolate(p8, scale_factor=2.0, mode="nearest"))
-        reg = self.reg(p4)
-        return {"heat": self.heat(p4), "size": reg[:, :2], "offset": torch.sigmoid(reg[:, 2:])}
+        reg = self.reg(p8)
+        return {"heat": self.heat(p8), "size": reg[:, :2], "offset": torch.sigmoid(reg[:, 2:])}
 
 
 class SetDetector(nn.Module):
@@ -103,7 +102,7 @@ class SetDetector(nn.Module):
 
     def __init__(self, cfg: ModelConfig, image_hw: tuple[int, int] = (128, 128)):
         super().__init__()
-        d = 3 * cfg.width
+        d = 2 * cfg.width
         self.cfg = cfg
         self.backbone = Backbone(cfg.width)
         tokens = (image_hw[0] // 16) * (image_hw[1] // 16)
@@ -117,7 +116,7 @@ class SetDetector(nn.Module):
         self.box = nn.Sequential(nn.Linear(d, d), nn.ReLU(), nn.Linear(d, 4))
 
     def forward(self, images: torch.Tensor) -> dict[str, torch.Tensor]:
-        f16 = self.backbone(images)[2]
+        f16 = self.backbone(images)[1]
         tokens = f16.flatten(2).transpose(1, 2)
         if tokens.shape[1] != self.pos.shape[1]:
             raise ValueError(f"SetDetector was built for {self.pos.shape[1]} tokens, got {tokens.shape[1]}")

@@ -1,0 +1,301 @@
+"""Door extraction after a 360-degree scan (paper Sec. III-A): candidates -> door pairs -> waypoints.
+
+Host side, NumPy, one episode per call; the device work (ray-gap candidates and the Eq. 2 projection
+of the detector's boxes, for all agents that finished a scan) is batched in
+``roomseg_jax.explore.door_evidence`` and arrives here as arrays.
+
+A door is two jamb end points ``p, q`` (cells, ``(row, col)``) on the wall-only map, a waypoint on
+each side, its width and a score. Three candidate sources share one pairing / filter / waypoint path:
+
+* ``"rays"``: stage 1 only, ray-gap candidates (``kernels.door_candidates``);
+* ``"vision"``: stage 2 only, the cells where the accepted open-door boxes' jamb strips project;
+* ``"fused"``: the paper's joint set, ray candidates with projected door points within
+  ``match_radius_cells``.
+
+Rules after the authors' code (``shared/notes/original_implementation.md``) with its defects fixed:
+the accepted width range is a parameter (default 0.6-1.3 m instead of (0.5, 1.0]); a candidate is
+paired only across a clear opening that continues its own wall line; every filter skips a rejected
+door and goes on (never stops at the first one).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy import ndimage
+
+CELL_M = 0.05
+
+
+@dataclasses.dataclass(frozen=True)
+class DoorParams:
+    """Door extraction parameters (cells unless the name says metres)."""
+
+    min_width_m: float = 0.6           # accepted door widths (the original: (0.5, 1.0] m)
+    max_width_m: float = 1.3
+    cell_m: float = CELL_M
+    snap_radius: int = 3               # candidate -> nearest wall cell within this many cells
+    match_radius_cells: int = 2        # fused: ray candidate needs door points this near (original: 2)
+    wall_dir_radius: int = 6           # neighbourhood for a wall cell's local direction (PCA)
+    max_line_angle_deg: float = 30.0   # the opening p->q must continue p's wall line within this
+    dedup_cells: float = 8.0           # mid points nearer than this: the same door (original: 8)
+    parallel_dedup_cells: float = 25.0  # ... or parallel, this near and not separated by an obstacle
+    waypoint_factor: float = 0.85      # waypoint at mid +- factor x width along the normal
+    waypoint_shrink: float = 0.9       # shrink by this factor until the cell is usable
+    waypoint_tries: int = 12
+    vision_min_points: float = 1.0     # a cell is a projected door point with at least this count
+
+    def __post_init__(self):
+        if not 0 < self.min_width_m < self.max_width_m:
+            raise ValueError(f"door widths: need 0 < min_width_m < max_width_m, got "
+                             f"{self.min_width_m}, {self.max_width_m}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Door:
+    """One extracted door. Points are float32[2] (row, col) in cells."""
+
+    p: np.ndarray          # float32[2] first jamb end point (a wall cell's centre)
+    q: np.ndarray          # float32[2] second jamb end point
+    waypoints: np.ndarray  # float32[2, 2]: the waypoint on each side of the door line
+    width_m: float         # |p - q| in metres
+    score: float           # detector score near the door (1.0 for rays-only doors)
+    source: str            # "rays" | "vision" | "fused"
+
+    @property
+    def mid(self) -> np.ndarray:
+        return 0.5 * (self.p + self.q)
+
+
+# ----------------------------------------------------------------------------------- grid helpers
+def segment_cells(a: np.ndarray, b: np.ndarray, trim: float = 0.0) -> np.ndarray:
+    """int[k, 2] cells visited by the segment a->b (half-cell steps), leaving out ``trim`` cells at both ends."""
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    length = float(np.hypot(*(b - a)))
+    if length <= 2 * trim:
+        return np.zeros((0, 2), np.int64)
+    t = np.linspace(trim / length, 1 - trim / length, max(int(2 * length) + 2, 2))
+    pts = a[None] + t[:, None] * (b - a)[None]
+    return np.unique(np.floor(pts).astype(np.int64), axis=0)
+
+
+def _any_on(grid: np.ndarray, cells: np.ndarray) -> bool:
+    """True when any in-map cell of ``cells`` is set in ``grid``."""
+    if len(cells) == 0:
+        return False
+    ok = (cells[:, 0] >= 0) & (cells[:, 0] < grid.shape[0]) & (cells[:, 1] >= 0) & (cells[:, 1] < grid.shape[1])
+    c = cells[ok]
+    return bool(grid[c[:, 0], c[:, 1]].any())
+
+
+def _cell(pt: np.ndarray, shape) -> tuple[int, int] | None:
+    r, c = int(np.floor(pt[0])), int(np.floor(pt[1]))
+    return (r, c) if 0 <= r < shape[0] and 0 <= c < shape[1] else None
+
+
+def snap_to_wall(wall_rc: np.ndarray, point: np.ndarray, radius: float) -> np.ndarray | None:
+    """The centre of the wall cell nearest to ``point`` (within ``radius`` cells), or None."""
+    if len(wall_rc) == 0:
+        return None
+    centres = wall_rc + 0.5
+    d = np.hypot(*(centres - point).T)
+    k = int(np.argmin(d))
+    return centres[k].astype(np.float32) if d[k] <= radius else None
+
+
+def wall_direction(wall_rc: np.ndarray, p: np.ndarray, radius: float) -> np.ndarray | None:
+    """Unit float[2]: the main axis (PCA) of the wall cells within ``radius`` of p; None if too few / round."""
+    centres = wall_rc + 0.5
+    near = centres[np.hypot(*(centres - p).T) <= radius]
+    if len(near) < 4:
+        return None
+    cov = np.cov((near - near.mean(0)).T)
+    evals, evecs = np.linalg.eigh(cov)
+    if evals[1] < 2.0 * max(evals[0], 1e-6):
+        return None  # no dominant direction (a corner or a blob)
+    return evecs[:, 1]
+
+
+# ---------------------------------------------------------------------------------------- pairing
+def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obstacle: np.ndarray,
+                   params: DoorParams) -> tuple[np.ndarray, np.ndarray] | None:
+    """Candidate -> (p, q): p the nearest wall cell, q the nearest wall cell across a clear opening.
+
+    Returned as the points where the segment between the two cells' centres leaves them (the
+    opening's edges), so that |p - q| is the clear width.
+    q must lie at a door width from p (``[min_width_m, max_width_m]``), the segment p->q must cross
+    no wall / obstacle cell, and p->q must continue p's local wall line (the opening of a doorway
+    lies in its wall; this rejects room corners and furniture gaps across a room).
+    """
+    p = snap_to_wall(wall_rc, np.asarray(point, np.float64), params.snap_radius)
+    if p is None:
+        return None
+    d_wall = wall_direction(wall_rc, p, params.wall_dir_radius)
+    if d_wall is None:
+        return None
+    lo, hi = params.min_width_m / params.cell_m, params.max_width_m / params.cell_m
+    centres = wall_rc + 0.5
+    vec = centres - p
+    dist = np.hypot(vec[:, 0], vec[:, 1])
+    cos_max = np.cos(np.radians(params.max_line_angle_deg))
+    ok = (dist >= lo) & (dist <= hi) & (np.abs(vec @ d_wall) >= cos_max * dist)
+    for k in np.argsort(dist + np.where(ok, 0.0, np.inf), kind="stable"):
+        if not ok[k]:
+            break
+        q = centres[k].astype(np.float32)
+        inner = segment_cells(p, q, trim=1.0)
+        if not (_any_on(wall, inner) or _any_on(obstacle, inner)):
+            # from the wall cells' centres to the opening's edges (the jamb faces)
+            u = (q - p) / dist[k]
+            return (p + 0.5 * u).astype(np.float32), (q - 0.5 * u).astype(np.float32)
+    return None
+
+
+# ---------------------------------------------------------------------------------------- filters
+def _crosses(a0, a1, b0, b1) -> bool:
+    """Proper intersection of segments a0-a1 and b0-b1 (2-D)."""
+    def orient(p, q, r):
+        return np.sign((q[0] - p[0]) * (r[1] - p[1]) - (q[1] - p[1]) * (r[0] - p[0]))
+    return (orient(a0, a1, b0) * orient(a0, a1, b1) < 0) and (orient(b0, b1, a0) * orient(b0, b1, a1) < 0)
+
+
+def _duplicate(a: Door, b: Door, obstacle: np.ndarray, params: DoorParams) -> bool:
+    gap = float(np.hypot(*(a.mid - b.mid)))
+    if gap < params.dedup_cells:
+        return True
+    da, db = a.q - a.p, b.q - b.p
+    parallel = abs(da @ db) >= 0.95 * np.hypot(*da) * np.hypot(*db)
+    return bool(parallel and gap < params.parallel_dedup_cells
+                and not _any_on(obstacle, segment_cells(a.mid, b.mid, trim=1.0)))
+
+
+def _visible(robot: np.ndarray, door_mid: np.ndarray, obstacle: np.ndarray) -> bool:
+    """The robot sees the door's mid point: no obstacle on the line (2 cells before the mid are spared)."""
+    line = door_mid - robot
+    n = float(np.hypot(*line))
+    if n <= 3.0:
+        return True
+    end = robot + line * (n - 2.0) / n
+    return not _any_on(obstacle, segment_cells(robot, end, trim=0.0))
+
+
+def _near_door(pt: np.ndarray, doors: list[Door], radius: float) -> bool:
+    for d in doors:
+        v = d.q - d.p
+        t = np.clip(((pt - d.p) @ v) / max(v @ v, 1e-9), 0.0, 1.0)
+        if np.hypot(*(pt - (d.p + t * v))) < radius:
+            return True
+    return False
+
+
+def place_waypoints(p: np.ndarray, q: np.ndarray, free: np.ndarray, obstacle: np.ndarray,
+                    others: list[Door], params: DoorParams) -> np.ndarray | None:
+    """float32[2,2] waypoints at mid +- factor x |pq| x normal, shrunk by ``waypoint_shrink`` until each
+    lies on a free, explored cell away from other doors; None if a side has none or the straight
+    path between the two crosses an obstacle."""
+    mid, v = 0.5 * (p + q), q - p
+    length = float(np.hypot(*v))
+    normal = np.array([-v[1], v[0]]) / max(length, 1e-9)
+    out = []
+    for side in (1.0, -1.0):
+        found = None
+        for k in range(params.waypoint_tries):
+            w = mid + side * normal * params.waypoint_factor * length * params.waypoint_shrink ** k
+            c = _cell(w, free.shape)
+            if c is not None and free[c] and not _near_door(w, others, 2.0):
+                found = w
+                break
+        if found is None:
+            return None
+        out.append(found)
+    wps = np.asarray(out, np.float32)
+    if _any_on(obstacle, segment_cells(wps[0], wps[1])):
+        return None
+    return wps
+
+
+# ----------------------------------------------------------------------------------- the pipeline
+def vision_candidates(vision_score: np.ndarray, params: DoorParams) -> tuple[np.ndarray, np.ndarray]:
+    """Projected door cells -> one candidate per connected blob (its centroid) and the blob's best score.
+
+    vision_score float32[H,W]: per cell, the best detector score of the boxes whose jamb strips
+    project there (0 where none). Returns (points float32[k,2] cell centres, scores float32[k]).
+    """
+    mask = vision_score > 0
+    lab, n = ndimage.label(mask, structure=np.ones((3, 3)))
+    if n == 0:
+        return np.zeros((0, 2), np.float32), np.zeros(0, np.float32)
+    idx = np.arange(1, n + 1)
+    cents = np.asarray(ndimage.center_of_mass(mask, lab, idx), np.float32).reshape(-1, 2) + 0.5
+    scores = np.asarray(ndimage.maximum(vision_score, lab, idx), np.float32)
+    return cents, scores
+
+
+def fused_candidates(ray_points: np.ndarray, vision_score: np.ndarray, params: DoorParams
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """Ray candidates confirmed by projected door points within ``match_radius_cells`` (paper: joint set)."""
+    r = params.match_radius_cells
+    near = ndimage.maximum_filter(vision_score, size=2 * r + 1, mode="constant")
+    pts, scores = [], []
+    for pt in ray_points:
+        c = _cell(pt, vision_score.shape)
+        if c is not None and near[c] > 0:
+            pts.append(pt)
+            scores.append(near[c])
+    return np.asarray(pts, np.float32).reshape(-1, 2), np.asarray(scores, np.float32)
+
+
+def extract_doors(*, wall: np.ndarray, obstacle: np.ndarray, free: np.ndarray, robot_rc: np.ndarray,
+                  ray_points: np.ndarray, ray_valid: np.ndarray, vision_score: np.ndarray,
+                  mode: str = "fused", known: tuple[Door, ...] = (),
+                  params: DoorParams = DoorParams()) -> list[Door]:
+    """Doors of one finished scan of one episode.
+
+    wall bool[H,W]: wall-only map (EnvState.wall_map, 25-150 cm points of the frames' top 3/5);
+    obstacle bool[H,W]: the full obstacle map; free bool[H,W]: explored and free cells;
+    robot_rc float[2] (row, col) cells; ray_points float32[R,2] / ray_valid bool[R]: stage 1
+    candidates; vision_score float32[H,W]: stage 2 (see ``vision_candidates``); mode "rays" |
+    "vision" | "fused"; known: doors accepted in earlier scans (new duplicates of them are dropped,
+    and they count for the far-side and waypoint rules). Returns the new doors, nearest first.
+    """
+    _check_shapes(wall=wall, obstacle=obstacle, free=free, vision_score=vision_score)
+    ray_points = np.asarray(ray_points, np.float32)[np.asarray(ray_valid, bool)]
+    if mode == "rays":
+        cands, scores = ray_points, np.ones(len(ray_points), np.float32)
+    elif mode == "vision":
+        cands, scores = vision_candidates(vision_score, params)
+    elif mode == "fused":
+        cands, scores = fused_candidates(ray_points, vision_score, params)
+    else:
+        raise ValueError(f"extract_doors: mode must be 'rays', 'vision' or 'fused', got {mode!r}")
+    robot = np.asarray(robot_rc, np.float64)
+    wall_rc = np.argwhere(wall)
+    pairs = []
+    for pt, s in zip(cands, scores):
+        pq = pair_candidate(pt, wall, wall_rc, obstacle, params)
+        if pq is not None:
+            p, q = pq
+            pairs.append((float(np.hypot(*(0.5 * (p + q) - robot))), -float(s), p, q, float(s)))
+    pairs.sort(key=lambda t: (t[0], t[1]))  # nearest first, then best score
+    accepted: list[Door] = []
+    for _, _, p, q, s in pairs:
+        door = Door(p, q, np.zeros((2, 2), np.float32), float(np.hypot(*(q - p)) * params.cell_m), s, mode)
+        everyone = list(known) + accepted
+        if any(_duplicate(door, d, obstacle, params) for d in everyone):
+            continue
+        if not _visible(robot, door.mid, obstacle):
+            continue
+        if any(_crosses(robot, door.mid, d.p, d.q) for d in everyone):
+            continue  # seen through another door: it belongs to a room beyond
+        wps = place_waypoints(p, q, free, obstacle, everyone, params)
+        if wps is None:
+            continue
+        accepted.append(dataclasses.replace(door, waypoints=wps))
+    return accepted
+
+
+def _check_shapes(**grids) -> None:
+    shapes = {k: np.shape(v) for k, v in grids.items()}
+    if len(set(shapes.values())) != 1 or len(next(iter(shapes.values()))) != 2:
+        raise ValueError(f"extract_doors: grids must share one [H, W] shape, got {shapes}")

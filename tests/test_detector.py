@@ -1,0 +1,133 @@
+"""Door detector: API, weights verification, decoding / NMS / AP, and that training learns (toy data)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+import detector
+from detector.boxes import Detections, average_precision, nms
+from detector.fit import fit
+from detector.model import ModelConfig, build_model
+from detector.toy import toy_views
+
+
+@pytest.fixture(scope="module")
+def toy_model():
+    """A tiny CenterNet trained for a few seconds on drawn rectangles (64 x 64)."""
+    torch.set_num_threads(2)
+    cfg = ModelConfig(width=16)
+    model = fit(*toy_views(240, seed=0), cfg, epochs=6, seed=0, batch=24, log=lambda *_: None)
+    return detector.DoorDetector(model, cfg, (64, 64), accept_score=0.3)
+
+
+def test_training_learns_toy_doors(toy_model):
+    images, boxes, labels = toy_views(80, seed=1)  # unseen images
+    dets = toy_model.detect(images, min_score=0.01)
+    assert average_precision(dets, boxes, labels, cls=0) > 0.8
+    assert average_precision(dets, boxes, labels, cls=1) > 0.8
+
+
+def test_detect_api_shapes_and_determinism(toy_model):
+    images = toy_views(5, seed=2)[0]
+    a, b = toy_model.detect(images), toy_model.detect(images)
+    assert len(a) == 5
+    for da, db in zip(a, b):
+        assert da.boxes.dtype == np.float32 and da.boxes.shape == (len(da), 4)
+        assert da.scores.dtype == np.float32 and da.labels.dtype == np.int64
+        assert np.all(da.scores >= 0.3) and np.all(np.diff(da.scores) <= 0)
+        assert set(da.labels.tolist()) <= {0, 1}
+        assert np.all(da.boxes[:, 2] >= da.boxes[:, 0]) and np.all(da.boxes[:, 2:] <= 64)
+        np.testing.assert_array_equal(da.boxes, db.boxes)
+        np.testing.assert_array_equal(da.scores, db.scores)
+    # batching does not change a result
+    single = toy_model.detect(images[3:4])[0]
+    np.testing.assert_allclose(single.boxes, a[3].boxes, atol=1e-4)
+
+
+def test_detect_rejects_bad_images(toy_model):
+    with pytest.raises(TypeError, match="uint8"):
+        toy_model.detect(np.zeros((2, 64, 64, 3), np.float32))
+    with pytest.raises(ValueError, match="shape"):
+        toy_model.detect(np.zeros((64, 64, 3), np.uint8))
+    with pytest.raises(ValueError, match="multiple of 16"):
+        toy_model.detect(np.zeros((1, 60, 64, 3), np.uint8))
+
+
+def _saved(tmp_path, det):
+    path = tmp_path / "w" / "door_detector.pt"
+    detector.save(det.model, det.cfg, det.image_hw, path, accept_score=0.3)
+    detector.write_manifest(path, {"metrics": {}})
+    return path
+
+
+def test_save_load_round_trip(tmp_path, toy_model):
+    path = _saved(tmp_path, toy_model)
+    loaded = detector.load(path)
+    assert loaded.accept_score == pytest.approx(0.3)
+    images = toy_views(4, seed=3)[0]
+    for a, b in zip(loaded.detect(images), toy_model.detect(images)):
+        np.testing.assert_array_equal(a.boxes, b.boxes)
+        np.testing.assert_array_equal(a.labels, b.labels)
+
+
+def test_weights_errors(tmp_path, toy_model):
+    with pytest.raises(detector.WeightsError, match="not found"):
+        detector.load(tmp_path / "missing.pt")
+    path = _saved(tmp_path, toy_model)
+    data = bytearray(path.read_bytes())
+    data[len(data) // 2] ^= 0xFF                      # one flipped byte
+    path.write_bytes(bytes(data))
+    with pytest.raises(detector.WeightsError, match="sha256"):
+        detector.load(path)
+    path.write_bytes(b"not a torch file")             # garbage, even with a matching manifest
+    detector.write_manifest(path, {})
+    with pytest.raises(detector.WeightsError, match="corrupt"):
+        detector.load(path)
+    (path.parent / "manifest.json").unlink()
+    with pytest.raises(detector.WeightsError, match="manifest"):
+        detector.load(path)
+
+
+def test_committed_weights_verify_and_run():
+    manifest = json.loads((detector.WEIGHTS_DIR / "manifest.json").read_text())
+    assert detector.DEFAULT_WEIGHTS.stat().st_size <= 20 * 2**20
+    assert detector.sha256_file(detector.DEFAULT_WEIGHTS) == manifest["sha256"]
+    det = detector.load()
+    out = detector.detect(np.zeros((2, 128, 128, 3), np.uint8))
+    assert len(out) == 2 and det.cfg.kind == manifest["config"]["kind"]
+    assert set(manifest["data_seeds"]) >= {"train", "val", "test"}
+    assert not set(manifest["data_seeds"]["train"]) & set(manifest["data_seeds"]["test"])
+
+
+def test_nms_skips_a_suppressed_box_and_goes_on():
+    boxes = np.array([[0, 0, 10, 10], [1, 1, 10, 10], [20, 20, 30, 30], [0, 0, 9, 10]], np.float32)
+    scores = np.array([0.9, 0.8, 0.7, 0.6], np.float32)
+    assert nms(boxes, scores, 0.5).tolist() == [0, 2]
+
+
+def test_average_precision_known_values():
+    gt = [np.array([[0, 0, 10, 20]], np.float32), np.array([[5, 5, 15, 25]], np.float32)]
+    gl = [np.array([0]), np.array([0])]
+    perfect = [Detections(g.copy(), np.array([0.9], np.float32), np.array([0])) for g in gt]
+    assert average_precision(perfect, gt, gl) == pytest.approx(1.0)
+    # a false positive ranked between the two true ones: P = 1, 1/2, 2/3 at R = .5, .5, 1
+    fp = Detections(np.array([[0, 0, 10, 20], [50, 50, 60, 60]], np.float32),
+                    np.array([0.9, 0.8], np.float32), np.array([0, 0]))
+    mixed = [fp, Detections(gt[1].copy(), np.array([0.7], np.float32), np.array([0]))]
+    assert average_precision(mixed, gt, gl) == pytest.approx(0.5 * 1.0 + 0.5 * 2 / 3)
+    # a closed-door detection does not count for the open class
+    wrong_class = [Detections(g.copy(), np.array([0.9], np.float32), np.array([1])) for g in gt]
+    assert average_precision(wrong_class, gt, gl) == 0.0
+    assert np.isnan(average_precision(perfect, gt, [np.array([1]), np.array([1])]))
+
+
+def test_detr_head_builds_and_decodes():
+    cfg = ModelConfig(kind="detr", width=16)
+    model = build_model(cfg, (64, 64)).eval()
+    det = detector.DoorDetector(model, cfg, (64, 64))
+    out = det.detect(np.zeros((2, 64, 64, 3), np.uint8), min_score=0.0)
+    assert len(out) == 2 and all(len(d) <= cfg.num_queries for d in out)
