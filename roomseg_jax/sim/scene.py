@@ -121,39 +121,45 @@ def _pad(a: np.ndarray, shape: tuple[int, ...], value) -> np.ndarray:
     return out
 
 
-def stack_scenes(scenes: Sequence[Scene]) -> Scene:
-    """Pads scenes to the largest H, W, S, D and stacks them on a new leading axis B.
+def pad_scene(s: Scene, H: int, W: int, S: int | None = None, D: int | None = None) -> Scene:
+    """One scene padded to ``H x W`` cells, S surface rows and D door rows (NumPy arrays).
 
     Padding cells are walls from floor to ceiling (``valid`` False, surface 0, room 0); padding
-    surface rows are kind NONE, padding door rows have ``door_valid`` False.
-    """
+    surface rows are kind NONE, padding door rows have ``door_valid`` False."""
+    n = np.asarray
+    S = S or s.surface_kind.shape[0]
+    D = D or max(s.doors.shape[0], 1)
+    if H < s.shape[0] or W < s.shape[1] or S < s.surface_kind.shape[0] or D < s.doors.shape[0]:
+        raise ValueError(f"cannot pad a {s.shape} scene to {H}x{W}")
+    ceil = float(s.ceiling_m)
+    return Scene(
+        top_m=_pad(n(s.top_m), (H, W), np.float32(ceil)),
+        bottom_m=_pad(n(s.bottom_m), (H, W), np.float32(0)),
+        surface=_pad(n(s.surface), (H, W), np.int32(NO_SURFACE)),
+        floor_surface=_pad(n(s.floor_surface), (H, W), np.int32(NO_SURFACE)),
+        room=_pad(n(s.room), (H, W), np.int32(0)),
+        valid=_pad(n(s.valid), (H, W), False),
+        surface_kind=_pad(n(s.surface_kind), (S,), np.int32(SurfaceKind.NONE)),
+        surface_rgb=_pad(n(s.surface_rgb), (S, 3), np.float32(0)),
+        surface_door=_pad(n(s.surface_door), (S,), np.int32(-1)),
+        band_m=_pad(n(s.band_m), (S, 2), np.float32(-BAND_NONE)),
+        band_surface=_pad(n(s.band_surface), (S,), np.int32(NO_SURFACE)),
+        doors=_pad(n(s.doors).reshape(-1, 4), (D, 4), np.float32(0)),
+        door_open=_pad(n(s.door_open), (D,), False),
+        door_valid=_pad(n(s.door_valid), (D,), False),
+        ceiling_m=n(s.ceiling_m), style=n(s.style), origin_m=n(s.origin_m))
+
+
+def stack_scenes(scenes: Sequence[Scene]) -> Scene:
+    """Pads scenes to the largest H, W, S, D (``pad_scene``) and stacks them on a new leading axis B."""
     if not scenes:
         raise ValueError("stack_scenes needs at least one scene")
     H = max(s.shape[0] for s in scenes)
     W = max(s.shape[1] for s in scenes)
     S = max(s.surface_kind.shape[0] for s in scenes)
     D = max(max(s.doors.shape[0] for s in scenes), 1)
-    padded = []
-    for s in scenes:
-        n = lambda x: np.asarray(x)  # noqa: E731
-        ceil = float(s.ceiling_m)
-        padded.append(dict(
-            top_m=_pad(n(s.top_m), (H, W), np.float32(ceil)),
-            bottom_m=_pad(n(s.bottom_m), (H, W), np.float32(0)),
-            surface=_pad(n(s.surface), (H, W), np.int32(NO_SURFACE)),
-            floor_surface=_pad(n(s.floor_surface), (H, W), np.int32(NO_SURFACE)),
-            room=_pad(n(s.room), (H, W), np.int32(0)),
-            valid=_pad(n(s.valid), (H, W), False),
-            surface_kind=_pad(n(s.surface_kind), (S,), np.int32(SurfaceKind.NONE)),
-            surface_rgb=_pad(n(s.surface_rgb), (S, 3), np.float32(0)),
-            surface_door=_pad(n(s.surface_door), (S,), np.int32(-1)),
-            band_m=_pad(n(s.band_m), (S, 2), np.float32(-BAND_NONE)),
-            band_surface=_pad(n(s.band_surface), (S,), np.int32(NO_SURFACE)),
-            doors=_pad(n(s.doors).reshape(-1, 4), (D, 4), np.float32(0)),
-            door_open=_pad(n(s.door_open), (D,), False),
-            door_valid=_pad(n(s.door_valid), (D,), False),
-            ceiling_m=n(s.ceiling_m), style=n(s.style), origin_m=n(s.origin_m)))
-    return Scene(**{k: jnp.asarray(np.stack([p[k] for p in padded])) for k in padded[0]})
+    padded = [pad_scene(s, H, W, S, D) for s in scenes]
+    return Scene(**{k: jnp.asarray(np.stack([np.asarray(p[k]) for p in padded])) for k in padded[0].keys()})
 
 
 def unstack_scene(batch: Scene, i: int) -> Scene:
