@@ -100,6 +100,8 @@ def test_done_flags(world):
     np.testing.assert_array_equal(np.asarray(o1.done), [True, False])
     s2, o2 = env.step(PARAMS, batch, s1, jnp.array([Action.FORWARD, Action.TURN_LEFT]))
     np.testing.assert_array_equal(np.asarray(s2.pose[0]), np.asarray(s1.pose[0]))   # done agents stay
+    np.testing.assert_array_equal(np.asarray(s2.amap.hits[0]), np.asarray(s1.amap.hits[0]))   # and map no more
+    assert not np.array_equal(np.asarray(s2.amap.hits[1]), np.asarray(s1.amap.hits[1]))
     np.testing.assert_array_equal(np.asarray(s2.steps), [1, 2])
     st = s2
     for _ in range(PARAMS.max_steps):

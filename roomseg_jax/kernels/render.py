@@ -216,17 +216,33 @@ def render_rgbd(arrays: RenderArrays, pose: chex.Array, camera: CameraIntrinsics
     faster on CPU, with ``render_batch``.
     """
     chex.assert_shape(pose, (3,))
-    h_cam = camera.height_m
+    rays, z_per_cell, run_hi, run_lo = _frame_bounds(arrays, pose, camera, cell_m)
+    k_std, k_hang = _first_hits(run_hi, run_lo, camera.row_tangents())   # [h, w] event indices
+    return _frame_pixels(arrays, pose, rays, z_per_cell, k_std, k_hang, run_hi.shape[0], camera, cell_m)
+
+
+def _column_rays(pose: chex.Array, camera: CameraIntrinsics, cell_m: float):
     x = jnp.asarray(camera.column_tangents())                 # [w]
-    y_np = camera.row_tangents()                              # [h], descending
-    y = jnp.asarray(y_np)
     angle = pose[2] + jnp.arctan(x)
-    d_row, d_col = jnp.sin(angle), jnp.cos(angle)
     z_per_cell = cell_m / jnp.sqrt(1.0 + x * x)               # planar metres per cell of ray length
+    return jnp.sin(angle), jnp.cos(angle), z_per_cell
+
+
+def _frame_bounds(arrays: RenderArrays, pose, camera: CameraIntrinsics, cell_m: float):
+    """Stage 1 of a frame: column rays and the running bounds of their events."""
+    d_row, d_col, z_per_cell = _column_rays(pose, camera, cell_m)
     rays = _rays(pose[:2], d_row, d_col)
     run_hi, run_lo = _running_bounds(arrays, rays, z_per_cell, camera, cell_m)
-    k_std, k_hang = _first_hits(run_hi, run_lo, y_np)        # [h, w] event indices
-    n_ev = run_hi.shape[0]
+    return rays, z_per_cell, run_hi, run_lo
+
+
+def _frame_pixels(arrays: RenderArrays, pose, rays: _Rays, z_per_cell, k_std, k_hang, n_ev: int,
+                  camera: CameraIntrinsics, cell_m: float):
+    """Stage 3 of a frame: depth, surface and colour of every pixel from its hit events."""
+    h_cam = camera.height_m
+    x = jnp.asarray(camera.column_tangents())
+    y = jnp.asarray(camera.row_tangents())
+    d_row, d_col, _ = _column_rays(pose, camera, cell_m)
     yy = y[:, None]
     H, W = arrays.top_m.shape
     ceiling = arrays.ceiling_m
@@ -291,20 +307,26 @@ def render_rgbd(arrays: RenderArrays, pose: chex.Array, camera: CameraIntrinsics
 @functools.partial(jax.jit, static_argnames=("camera", "cell_m"))
 def render_batch(arrays: RenderArrays, poses: chex.Array, camera: CameraIntrinsics = CameraIntrinsics(),
                  cell_m: float = 0.05):
-    """``render_rgbd`` over poses float32[B, ..., 3] with ``lax.map`` (one frame at a time keeps a
-    frame's working set in cache: ~2x faster than vmap on CPU). ``arrays`` is one scene shared by
-    all poses, or batched with the same leading axis B. Returns rgb [B, ..., h, w, 3], depth, surface."""
-    batched = arrays.top_m.ndim == 3
+    """``render_rgbd`` over poses float32[B, ..., 3], staged for CPU speed: the traversal and the
+    pixel stage are vmapped (wide arrays, one while_loop for all frames), the per-row binary
+    searches run frame by frame with ``lax.map`` (a frame's bounds stay in cache). ``arrays`` is
+    one scene shared by all poses, or batched with the same leading axis B.
+    Returns rgb [B, ..., h, w, 3], depth [B, ..., h, w], surface [B, ..., h, w]."""
     lead = poses.shape[:-1]
-    if batched:
-        per = int(np.prod(lead[1:])) if len(lead) > 1 else 1
-        flat_poses = poses.reshape(lead[0], per, 3)
+    n_scenes = arrays.top_m.shape[0] if arrays.top_m.ndim == 3 else 1
+    grouped = poses.reshape(n_scenes, -1, 3)                  # [scenes, poses per scene, 3]
+    if arrays.top_m.ndim == 2:
+        arrays = jax.tree.map(lambda a: a[None], arrays)
 
-        def one_scene(item):
-            a, ps = item
-            return jax.lax.map(lambda p: render_rgbd(a, p, camera, cell_m), ps)
+    def per_scene(stage, *in_axes):
+        """vmap over scenes (axis 0) of a vmap over each scene's poses (scene arrays shared)."""
+        return jax.vmap(jax.vmap(stage, in_axes=(None,) + in_axes), in_axes=(0,) + (0,) * len(in_axes))
 
-        out = jax.lax.map(one_scene, (arrays, flat_poses))
-    else:
-        out = jax.lax.map(lambda p: render_rgbd(arrays, p, camera, cell_m), poses.reshape(-1, 3))
-    return tuple(o.reshape(lead + o.shape[(2 if batched else 1):]) for o in out)
+    rays, zpc, run_hi, run_lo = per_scene(lambda a, p: _frame_bounds(a, p, camera, cell_m), 0)(arrays, grouped)
+    n_ev = run_hi.shape[2]
+    flat = lambda t: jax.tree.map(lambda v: v.reshape((-1,) + v.shape[2:]), t)  # noqa: E731
+    unflat = lambda v: v.reshape(grouped.shape[:2] + v.shape[1:])  # noqa: E731
+    k_std, k_hang = jax.lax.map(lambda b: _first_hits(b[0], b[1], camera.row_tangents()), flat((run_hi, run_lo)))
+    out = per_scene(lambda a, p, r, z, ks, kh: _frame_pixels(a, p, r, z, ks, kh, n_ev, camera, cell_m),
+                    0, 0, 0, 0, 0)(arrays, grouped, rays, zpc, unflat(k_std), unflat(k_hang))
+    return tuple(o.reshape(lead + o.shape[2:]) for o in out)

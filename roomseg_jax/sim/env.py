@@ -141,18 +141,16 @@ def _sense(params: EnvParams, scenes: Scene, state: EnvState, key):
     depth = depth * (1.0 + params.depth_noise * jax.random.normal(key, depth.shape))
     rows = jnp.arange(cam.height) < int(round(params.wall_fraction * cam.height))
     wall_mask = jnp.broadcast_to(rows[:, None], (cam.height, cam.width))
-    active = ~state.done
+    # done agents project an all-invalid frame (depth 0 is ignored): their maps stay as they are
+    seen = jnp.where(state.done[:, None, None], 0.0, depth)
 
     def project(amap, d, p, mask):
         return project_depth(amap, d, p, cam, sensor_range_m=params.sensor_range_m, cell_m=CELL_M,
                              stride=params.stride, pixel_mask=mask)
 
-    amap = jax.vmap(lambda a, d, p: project(a, d, p, None))(state.amap, depth, state.odom)
-    wall_map = jax.vmap(lambda a, d, p: project(a, d, p, wall_mask))(state.wall_map, depth, state.odom)
-    keep = lambda new, old: jax.tree.map(  # noqa: E731
-        lambda n, o: jnp.where(active.reshape((-1,) + (1,) * (n.ndim - 1)), n, o), new, old)
-    state = state.replace(amap=keep(amap, state.amap), wall_map=keep(wall_map, state.wall_map))
-    return state, rgb, depth, surface
+    amap = jax.vmap(lambda a, d, p: project(a, d, p, None))(state.amap, seen, state.odom)
+    wall_map = jax.vmap(lambda a, d, p: project(a, d, p, wall_mask))(state.wall_map, seen, state.odom)
+    return state.replace(amap=amap, wall_map=wall_map), rgb, depth, surface
 
 
 def _coverage(state: EnvState) -> chex.Array:
