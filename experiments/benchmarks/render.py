@@ -44,7 +44,7 @@ def run(quick: bool = False) -> list[Row]:
     mapped = jax.jit(lambda p: render_batch(arrays, p, cam))
     vmapped = jax.jit(jax.vmap(lambda p: render_rgbd(arrays, p, cam)))
     rows = []
-    for name, fn in (("render_batch: staged vmap + lax.map", mapped), ("vmap", vmapped)):
+    for name, fn in (("render_batch: lax.map", mapped), ("vmap", vmapped)):
         first, per_call = time_jax(fn, poses, reps=3)
         rows.append(Row(name=f"render_rgbd {size}x{size} RGB+depth+surface ({name})", batch=B,
                         ours_ms=per_call / B * 1e3, ref_ms=ref_ms,

@@ -51,7 +51,7 @@ class RenderArrays(NamedTuple):
     style: chex.Array          # float32[3] texture amplitude, noise amplitude, falloff per metre
 
 
-_CHUNK = 16          # major-axis steps per while_loop iteration
+_CHUNK = 8           # major-axis steps per while_loop iteration
 
 
 def n_major_steps(camera: CameraIntrinsics, cell_m: float) -> int:
@@ -121,40 +121,48 @@ def _step_cells(rays: _Rays, k: chex.Array):
     return (*rc(a_v), t_enter, t_cross), (*rc(b_v), t_cross, jnp.where(crosses, t_exit, t_cross)), side_a
 
 
-def _events(rays: _Rays, k: chex.Array, is_b: chex.Array):
-    """The cell of event (major step ``k``, second cell ``is_b``): row, col, t_in, side."""
-    (ra, ca, ta, _), (rb, cb, tb, _), side_a = _step_cells(rays, k)
-    pick = lambda u, v: jnp.where(is_b, v, u)  # noqa: E731
-    return pick(ra, rb), pick(ca, cb), pick(ta, tb), pick(side_a, 1 - side_a)
-
-
-def _lookup(arrays: RenderArrays, row: chex.Array, col: chex.Array):
-    """top, bottom, surface of cells; off the grid is a floor-to-ceiling wall of surface 0."""
+def _cell_index(arrays: RenderArrays, row: chex.Array, col: chex.Array) -> chex.Array:
+    """int32 flat index ``row * W + col`` of cells; ``H * W`` for cells off the grid."""
     H, W = arrays.top_m.shape
     inside = (row >= 0) & (row < H) & (col >= 0) & (col < W)
-    flat = jnp.clip(row, 0, H - 1) * W + jnp.clip(col, 0, W - 1)
-    top = jnp.where(inside, arrays.top_m.reshape(-1)[flat], arrays.ceiling_m)
-    bottom = jnp.where(inside, arrays.bottom_m.reshape(-1)[flat], 0.0)
-    surf = jnp.where(inside, arrays.surface.reshape(-1)[flat], NO_SURFACE)
+    return jnp.where(inside, row * W + col, H * W)
+
+
+def _lookup(arrays: RenderArrays, flat: chex.Array):
+    """top, bottom, surface of cells by flat index; off the grid is a floor-to-ceiling wall of surface 0."""
+    H, W = arrays.top_m.shape
+    inside = flat < H * W
+    idx = jnp.minimum(flat, H * W - 1)
+    top = jnp.where(inside, arrays.top_m.reshape(-1)[idx], arrays.ceiling_m)
+    bottom = jnp.where(inside, arrays.bottom_m.reshape(-1)[idx], 0.0)
+    surf = jnp.where(inside, arrays.surface.reshape(-1)[idx], NO_SURFACE)
     return top, bottom, surf
 
 
-def _blocking(arrays: RenderArrays, z_per_cell, h_cam: float, row, col, t_in, t_out):
-    """hi, lo of events: standing cells block rows with tangent <= hi, hanging ones rows >= lo."""
-    top, bottom, _ = _lookup(arrays, row, col)
-    top = jnp.where(t_out > t_in, top, 0.0)                   # empty second cells block nothing
+def _height_code(arrays: RenderArrays) -> chex.Array:
+    """float32[H * W]: one number per cell for one gather: ``top`` of standing cells (0: empty),
+    ``-bottom`` of hanging cells (their top is the ceiling, by the scene rule)."""
+    return jnp.where(arrays.bottom_m > 0, -arrays.bottom_m, arrays.top_m).reshape(-1)
+
+
+def _blocking(code: chex.Array, ceiling, z_per_cell, h_cam: float, flat, t_in, t_out):
+    """hi, lo and z_in of events: standing cells block rows with tangent <= hi, hanging ones rows >= lo."""
+    n = code.shape[0]
+    v = jnp.where(flat < n, code[jnp.minimum(flat, n - 1)], ceiling)     # off the grid: a wall
+    v = jnp.where(t_out > t_in, v, 0.0)                       # empty second cells block nothing
     z_in = jnp.maximum(t_in * z_per_cell, 1e-6)
     z_out = jnp.maximum(t_out * z_per_cell, 1e-6)
-    occupied = top > 0.0
-    standing = occupied & (bottom <= 0.0)
-    hanging = occupied & (top >= arrays.ceiling_m - 1e-4)
+    standing = v > 0.0
+    hanging = (v < 0.0) | (v >= ceiling - 1e-4)
+    top, bottom = v, jnp.maximum(-v, 0.0)
     hi = jnp.where(standing, (top - h_cam) / jnp.where(top >= h_cam, z_in, z_out), -_FAR)
     lo = jnp.where(hanging, (bottom - h_cam) / jnp.where(bottom <= h_cam, z_in, z_out), _FAR)
-    return hi, lo
+    return hi, lo, z_in
 
 
 def _running_bounds(arrays: RenderArrays, rays: _Rays, z_per_cell, camera: CameraIntrinsics, cell_m: float):
-    """Running max of hi and running min of lo over each column's events, float32[E, w].
+    """Per column, over its events in ray order, float32[E, w]: the running max of hi, the running
+    min of lo, each event's entry depth z_in, and int32[E, w] ``code = 2 * flat cell index + side``.
 
     Chunks of ``_CHUNK`` major steps; stops when every column is resolved: its running max of hi
     reaches the tangent of the ceiling at the current depth (a full-height wall), or max depth."""
@@ -163,30 +171,35 @@ def _running_bounds(arrays: RenderArrays, rays: _Rays, z_per_cell, camera: Camer
     n_ev = 2 * _CHUNK
     lift = arrays.ceiling_m - camera.height_m
     step = jnp.arange(_CHUNK, dtype=jnp.float32)[:, None]
+    heights = _height_code(arrays)
 
     def cond(c):
-        i, _, _, cur_hi, _ = c
+        i, cur_hi = c[0], c[-2]
         z_cur = jnp.maximum(rays.first_u + (i * _CHUNK - 1.0) * rays.inv_u, 0.0) * z_per_cell
         done = (cur_hi * z_cur >= lift) | (z_cur > camera.max_depth_m)
         return (i < n_chunks) & ~jnp.all(done)
 
     def body(c):
-        i, buf_hi, buf_lo, cur_hi, cur_lo = c
-        cell_a, cell_b, _ = _step_cells(rays, step + (i * _CHUNK).astype(jnp.float32))
-        hi_a, lo_a = _blocking(arrays, z_per_cell, camera.height_m, *cell_a)
-        hi_b, lo_b = _blocking(arrays, z_per_cell, camera.height_m, *cell_b)
-        hi, lo = jnp.stack([hi_a, hi_b], axis=1), jnp.stack([lo_a, lo_b], axis=1)   # ray order: a, b
-        hi = jnp.maximum(jax.lax.cummax(hi.reshape(n_ev, w), axis=0), cur_hi)
-        lo = jnp.minimum(jax.lax.cummin(lo.reshape(n_ev, w), axis=0), cur_lo)
-        buf_hi = jax.lax.dynamic_update_slice(buf_hi, hi, (i * n_ev, 0))
-        buf_lo = jax.lax.dynamic_update_slice(buf_lo, lo, (i * n_ev, 0))
-        return i + 1, buf_hi, buf_lo, hi[-1], lo[-1]
+        i, buf_hi, buf_lo, buf_z, buf_code, cur_hi, cur_lo = c
+        (ra, ca, ta, ua), (rb, cb, tb, ub), side_a = _step_cells(rays, step + (i * _CHUNK).astype(jnp.float32))
+        flat_a, flat_b = _cell_index(arrays, ra, ca), _cell_index(arrays, rb, cb)
+        hi_a, lo_a, z_a = _blocking(heights, arrays.ceiling_m, z_per_cell, camera.height_m, flat_a, ta, ua)
+        hi_b, lo_b, z_b = _blocking(heights, arrays.ceiling_m, z_per_cell, camera.height_m, flat_b, tb, ub)
+        pair = lambda a, b: jnp.stack([a, b], axis=1).reshape(n_ev, w)  # noqa: E731  ray order: a, b
+        hi = jnp.maximum(jax.lax.cummax(pair(hi_a, hi_b), axis=0), cur_hi)
+        lo = jnp.minimum(jax.lax.cummin(pair(lo_a, lo_b), axis=0), cur_lo)
+        code = pair(2 * flat_a + side_a, 2 * flat_b + 1 - side_a)
+        at = (i * n_ev, 0)
+        return (i + 1, jax.lax.dynamic_update_slice(buf_hi, hi, at), jax.lax.dynamic_update_slice(buf_lo, lo, at),
+                jax.lax.dynamic_update_slice(buf_z, pair(z_a, z_b), at),
+                jax.lax.dynamic_update_slice(buf_code, code.astype(jnp.int32), at), hi[-1], lo[-1])
 
-    init = (jnp.int32(0), jnp.full((n_chunks * n_ev, w), -_FAR), jnp.full((n_chunks * n_ev, w), _FAR),
-            jnp.full((w,), -_FAR), jnp.full((w,), _FAR))
-    n_done, run_hi, run_lo, last_hi, last_lo = jax.lax.while_loop(cond, body, init)
-    unvisited = jnp.arange(n_chunks * n_ev)[:, None] >= n_done * n_ev     # keep the arrays monotone
-    return jnp.where(unvisited, last_hi, run_hi), jnp.where(unvisited, last_lo, run_lo)
+    E = n_chunks * n_ev
+    init = (jnp.int32(0), jnp.full((E, w), -_FAR), jnp.full((E, w), _FAR), jnp.zeros((E, w)),
+            jnp.zeros((E, w), jnp.int32), jnp.full((w,), -_FAR), jnp.full((w,), _FAR))
+    n_done, run_hi, run_lo, z_in, code, last_hi, last_lo = jax.lax.while_loop(cond, body, init)
+    unvisited = jnp.arange(E)[:, None] >= n_done * n_ev      # keep the arrays monotone (no hit there)
+    return jnp.where(unvisited, last_hi, run_hi), jnp.where(unvisited, last_lo, run_lo), z_in, code
 
 
 def _first_hits(run_hi: chex.Array, run_lo: chex.Array, y: np.ndarray):
@@ -216,9 +229,9 @@ def render_rgbd(arrays: RenderArrays, pose: chex.Array, camera: CameraIntrinsics
     faster on CPU, with ``render_batch``.
     """
     chex.assert_shape(pose, (3,))
-    rays, z_per_cell, run_hi, run_lo = _frame_bounds(arrays, pose, camera, cell_m)
+    run_hi, run_lo, z_in, code = _frame_bounds(arrays, pose, camera, cell_m)
     k_std, k_hang = _first_hits(run_hi, run_lo, camera.row_tangents())   # [h, w] event indices
-    return _frame_pixels(arrays, pose, rays, z_per_cell, k_std, k_hang, run_hi.shape[0], camera, cell_m)
+    return _frame_pixels(arrays, pose, z_in, code, k_std, k_hang, camera, cell_m)
 
 
 def _column_rays(pose: chex.Array, camera: CameraIntrinsics, cell_m: float):
@@ -229,30 +242,31 @@ def _column_rays(pose: chex.Array, camera: CameraIntrinsics, cell_m: float):
 
 
 def _frame_bounds(arrays: RenderArrays, pose, camera: CameraIntrinsics, cell_m: float):
-    """Stage 1 of a frame: column rays and the running bounds of their events."""
+    """Stage 1 of a frame: the running bounds, entry depths and cells of every column's events."""
     d_row, d_col, z_per_cell = _column_rays(pose, camera, cell_m)
     rays = _rays(pose[:2], d_row, d_col)
-    run_hi, run_lo = _running_bounds(arrays, rays, z_per_cell, camera, cell_m)
-    return rays, z_per_cell, run_hi, run_lo
+    return _running_bounds(arrays, rays, z_per_cell, camera, cell_m)
 
 
-def _frame_pixels(arrays: RenderArrays, pose, rays: _Rays, z_per_cell, k_std, k_hang, n_ev: int,
-                  camera: CameraIntrinsics, cell_m: float):
+def _frame_pixels(arrays: RenderArrays, pose, z_in_ev, code_ev, k_std, k_hang, camera: CameraIntrinsics,
+                  cell_m: float):
     """Stage 3 of a frame: depth, surface and colour of every pixel from its hit events."""
     h_cam = camera.height_m
     x = jnp.asarray(camera.column_tangents())
     y = jnp.asarray(camera.row_tangents())
-    d_row, d_col, _ = _column_rays(pose, camera, cell_m)
+    d_row, d_col, z_per_cell = _column_rays(pose, camera, cell_m)
+    n_ev = z_in_ev.shape[0]
+    cols = jnp.arange(x.shape[0])[None, :]
     yy = y[:, None]
     H, W = arrays.top_m.shape
     ceiling = arrays.ceiling_m
 
     def event(k_ev):
-        """Geometry of the hit event of each pixel: z_in, top, bottom, surface, side."""
+        """The hit event of each pixel: z_in, top, bottom, surface, side."""
         k_ev = jnp.minimum(k_ev, n_ev - 1)
-        row, col, t_in, side = _events(rays, (k_ev // 2).astype(jnp.float32), (k_ev % 2) == 1)
-        top, bottom, surf = _lookup(arrays, row, col)
-        return jnp.maximum(t_in * z_per_cell, 1e-6), top, bottom, surf, side
+        code = code_ev[k_ev, cols]
+        top, bottom, surf = _lookup(arrays, code >> 1)
+        return z_in_ev[k_ev, cols], top, bottom, surf, code & 1
 
     zs_in, top_s, _, surf_s, side_s = event(k_std)
     zh_in, _, bottom_h, surf_h, side_h = event(k_hang)
@@ -265,7 +279,6 @@ def _frame_pixels(arrays: RenderArrays, pose, rays: _Rays, z_per_cell, k_std, k_
     cand = jnp.stack([z_std, z_hang, z_floor, z_ceil])        # [4, h, w]
     which = jnp.argmin(cand, axis=0)
     z = jnp.min(cand, axis=0)
-    cols = jnp.arange(x.shape[0])[None, :]
     is_std = which == 0
     z_ev_in = jnp.where(is_std, zs_in, zh_in)
     surf_ev = jnp.where(is_std, surf_s, surf_h)
@@ -307,26 +320,16 @@ def _frame_pixels(arrays: RenderArrays, pose, rays: _Rays, z_per_cell, k_std, k_
 @functools.partial(jax.jit, static_argnames=("camera", "cell_m"))
 def render_batch(arrays: RenderArrays, poses: chex.Array, camera: CameraIntrinsics = CameraIntrinsics(),
                  cell_m: float = 0.05):
-    """``render_rgbd`` over poses float32[B, ..., 3], staged for CPU speed: the traversal and the
-    pixel stage are vmapped (wide arrays, one while_loop for all frames), the per-row binary
-    searches run frame by frame with ``lax.map`` (a frame's bounds stay in cache). ``arrays`` is
-    one scene shared by all poses, or batched with the same leading axis B.
+    """``render_rgbd`` over poses float32[B, ..., 3], one frame at a time (``lax.map``): each frame's
+    traversal loop stops on its own (under vmap the loop would run for the slowest frame, and its
+    buffer updates at per-frame offsets would become scatters), and its buffers stay in cache.
+    ``arrays`` is one scene shared by all poses, or batched with the same leading axis B.
     Returns rgb [B, ..., h, w, 3], depth [B, ..., h, w], surface [B, ..., h, w]."""
     lead = poses.shape[:-1]
-    n_scenes = arrays.top_m.shape[0] if arrays.top_m.ndim == 3 else 1
-    grouped = poses.reshape(n_scenes, -1, 3)                  # [scenes, poses per scene, 3]
+    frame = lambda a, p: render_rgbd(a, p, camera, cell_m)  # noqa: E731
     if arrays.top_m.ndim == 2:
-        arrays = jax.tree.map(lambda a: a[None], arrays)
-
-    def per_scene(stage, *in_axes):
-        """vmap over scenes (axis 0) of a vmap over each scene's poses (scene arrays shared)."""
-        return jax.vmap(jax.vmap(stage, in_axes=(None,) + in_axes), in_axes=(0,) + (0,) * len(in_axes))
-
-    rays, zpc, run_hi, run_lo = per_scene(lambda a, p: _frame_bounds(a, p, camera, cell_m), 0)(arrays, grouped)
-    n_ev = run_hi.shape[2]
-    flat = lambda t: jax.tree.map(lambda v: v.reshape((-1,) + v.shape[2:]), t)  # noqa: E731
-    unflat = lambda v: v.reshape(grouped.shape[:2] + v.shape[1:])  # noqa: E731
-    k_std, k_hang = jax.lax.map(lambda b: _first_hits(b[0], b[1], camera.row_tangents()), flat((run_hi, run_lo)))
-    out = per_scene(lambda a, p, r, z, ks, kh: _frame_pixels(a, p, r, z, ks, kh, n_ev, camera, cell_m),
-                    0, 0, 0, 0, 0)(arrays, grouped, rays, zpc, unflat(k_std), unflat(k_hang))
-    return tuple(o.reshape(lead + o.shape[2:]) for o in out)
+        out = jax.lax.map(lambda p: frame(arrays, p), poses.reshape(-1, 3))
+    else:
+        grouped = poses.reshape(arrays.top_m.shape[0], -1, 3)   # [scenes, poses per scene, 3]
+        out = jax.lax.map(lambda item: jax.lax.map(lambda p: frame(item[0], p), item[1]), (arrays, grouped))
+    return tuple(o.reshape(lead + o.shape[(1 if arrays.top_m.ndim == 2 else 2):]) for o in out)
