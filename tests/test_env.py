@@ -141,3 +141,13 @@ def test_bad_starts_and_actions(world):
         env.reset(PARAMS, jax.random.PRNGKey(0), batch, starts + np.array([1e4, 0, 0], np.float32))
     with pytest.raises(ValueError, match="actions must be"):
         env.step(PARAMS, batch, state, jnp.zeros(3, jnp.int32))
+
+
+def test_donated_step_equals_plain_step(world):
+    _, batch, starts, state, _ = world
+    actions = jnp.array([Action.FORWARD, Action.TURN_RIGHT])
+    plain, obs_plain = env.step(PARAMS, batch, state, actions)
+    fresh, _ = env.reset(PARAMS, jax.random.PRNGKey(0), batch, starts)
+    donated, obs_donated = env.step(PARAMS, batch, fresh, actions, donate=True)
+    for a, b in zip(jax.tree.leaves((plain, obs_plain)), jax.tree.leaves((donated, obs_donated))):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

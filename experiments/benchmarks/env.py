@@ -1,5 +1,5 @@
 """Environment step (move + render + map update), batch 64 agents, 480x480 maps: ours (one jitted
-batched step) vs the same pipeline stepped one agent at a time (jitted, batch 1), same run.
+batched step) vs the same pipeline stepped one agent at a time (jitted, batch 1), same run; both donate the state (maps updated in place).
 Also reports device memory per agent (state arrays, and the scene when every agent has its own copy).
 
 Scene: a procedural office padded to 480x480 cells (24 m x 24 m maps); random actions.
@@ -32,11 +32,11 @@ def _nbytes(tree) -> int:
 
 
 def _time_steps(params, scene, state, actions, n: int) -> float:
-    state, _ = env.step(params, scene, state, actions[0])             # compile
+    state, _ = env.step(params, scene, state, actions[0], donate=True)             # compile
     jax.block_until_ready(state.pose)
     t0 = time.perf_counter()
     for k in range(n):
-        state, obs = env.step(params, scene, state, actions[k % len(actions)])
+        state, obs = env.step(params, scene, state, actions[k % len(actions)], donate=True)
     jax.block_until_ready(obs.depth)
     return (time.perf_counter() - t0) / n
 
@@ -51,13 +51,13 @@ def run(quick: bool = False) -> list[Row]:
     starts = _starts(base, B, rng)
     actions = jnp.asarray(rng.integers(0, 3, (8, B)), jnp.int32)
     state, _ = env.reset(params, jax.random.PRNGKey(0), scene, starts)
+    state_mb = _nbytes(state) / B / 2**20
     t0 = time.perf_counter()
     ours = _time_steps(params, scene, state, actions, 2 if quick else 5)
     compile_s = time.perf_counter() - t0
     one, _ = env.reset(params, jax.random.PRNGKey(0), scene, starts[:1])
     n_one = 2 if quick else 4
     single = _time_steps(params, scene, one, actions[:, :1], n_one)
-    state_mb = _nbytes(state) / B / 2**20
     scene_mb = _nbytes(scene) / 2**20
     H, W = scene.top_m.shape
     print(f"[env] memory per agent at {H}x{W}: state {state_mb:.1f} MiB; + its own scene copy {scene_mb:.1f} MiB "

@@ -175,6 +175,7 @@ def _step(params: EnvParams, scenes: Scene, state: EnvState, actions):
 
 
 _step_jit = jax.jit(_step, static_argnums=0)
+_step_donating = jax.jit(_step, static_argnums=0, donate_argnums=2)   # reuses the state's map buffers
 
 
 def _reset(params: EnvParams, key, scenes: Scene, starts, explorable):
@@ -230,12 +231,15 @@ def reset(params: EnvParams, key, scenes: Scene, starts):
     return _reset_jit(params, key, scenes, jnp.asarray(starts), jnp.asarray(_explorable(scenes, starts)))
 
 
-def step(params: EnvParams, scenes: Scene, state: EnvState, actions):
-    """One action per agent (int32[B], ``Action``); done agents stay put. Returns (state, obs)."""
+def step(params: EnvParams, scenes: Scene, state: EnvState, actions, donate: bool = False):
+    """One action per agent (int32[B], ``Action``); done agents stay put. Returns (state, obs).
+
+    ``donate=True`` hands the old state's buffers to the new state (the maps are updated in place,
+    ~2x faster at 480x480 x 64 agents); the old ``state`` must not be used afterwards."""
     actions = jnp.asarray(actions, jnp.int32)
     if actions.shape != state.steps.shape:
         raise ValueError(f"actions must be int32[{state.steps.shape[0]}], got shape {actions.shape}")
-    return _step_jit(params, scenes, state, actions)
+    return (_step_donating if donate else _step_jit)(params, scenes, state, actions)
 
 
 def _scan(params: EnvParams, scenes: Scene, state: EnvState):
@@ -252,9 +256,11 @@ def _scan(params: EnvParams, scenes: Scene, state: EnvState):
 
 
 _scan_jit = jax.jit(_scan, static_argnums=0)
+_scan_donating = jax.jit(_scan, static_argnums=0, donate_argnums=2)
 
 
-def scan(params: EnvParams, scenes: Scene, state: EnvState):
+def scan(params: EnvParams, scenes: Scene, state: EnvState, donate: bool = False):
     """A 360-degree scan: 12 right turns of 30 deg (12 steps). Returns (state, views) with
-    rgb uint8[B, 12, h, w, 3], depth float32[B, 12, h, w], surface int32[B, 12, h, w], pose float32[B, 12, 3]."""
-    return _scan_jit(params, scenes, state)
+    rgb uint8[B, 12, h, w, 3], depth float32[B, 12, h, w], surface int32[B, 12, h, w], pose float32[B, 12, 3].
+    ``donate`` as in ``step``."""
+    return (_scan_donating if donate else _scan_jit)(params, scenes, state)

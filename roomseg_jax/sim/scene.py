@@ -102,6 +102,11 @@ def validate_scene(scene: Scene) -> None:
         r, c = np.argwhere(bad)[0]
         raise ValueError(f"scene cell ({r}, {c}) floats: [{bottom[r, c]}, {top[r, c]}] m neither "
                          f"stands on the floor nor hangs from the ceiling ({ceiling} m)")
+    low = occ & ~standing & (bottom < CLEARANCE_M)
+    if low.any():
+        r, c = np.argwhere(low)[0]
+        raise ValueError(f"scene cell ({r}, {c}) hangs down to {bottom[r, c]} m: hanging cells must start at "
+                         f">= {CLEARANCE_M} m (above the camera; the renderer relies on it)")
     if (occ & (bottom >= top)).any():
         raise ValueError("scene has occupied cells with bottom_m >= top_m")
     n_surf = scene.surface_kind.shape[0]
