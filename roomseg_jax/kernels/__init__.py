@@ -19,6 +19,7 @@ _EXPORTS = {
     "geodesic_distance": "distance",
 
     # planner.py: short-term goals and steering actions on a distance field
+    "inflate": "planner",
     "short_term_goal": "planner",
     "steer_action": "planner",
 
