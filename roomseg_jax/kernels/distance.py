@@ -15,36 +15,42 @@ Sweeps.  A row sweep visits the rows in order (``lax.scan``) and updates a whole
 the row before it: triangles (N, NW), (N, NE) going down, (S, SW), (S, SE) going up.  Column sweeps
 do the same on the transposed grid.  One round is these four sweeps; every direction of travel
 lies in the 90-degree cone of one sweep, so each turn of a shortest path between cones costs at
-most one more round.  Rounds repeat until three sweeps in a row change nothing by more than
-``TOLERANCE`` cells (a sweep repeated at once changes nothing, so three quiet sweeps after the
-last change mean all four are at their fixed point), capped at ``max_rounds``; in a batch each
-map stops on its own.
+most one more round.  Sweeping stops once three sweeps in a row lowered no value by more than
+``TOLERANCE`` (1%) of itself and reached no new cell: a sweep repeated at once changes nothing, so
+three quiet sweeps after the last change leave all four at their fixed point up to that tolerance.
+``max_rounds`` caps the rounds.  On 480x480 building maps this takes 4-5 rounds; the values are
+within 0.2% of the fully converged field after 3 (tests: two serpentine maps).
 
 A triangle counts only when its axial neighbour is traversable, so a path never squeezes
 diagonally between two obstacles that touch at a corner: reachability is 4-connected, as for
 scikit-fmm and for a robot of non-zero size.
 
-Batching.  With the batch as the leading axis a row scan is slow on XLA:CPU, so a
-``jax.custom_batching.custom_vmap`` rule runs ``jax.vmap(geodesic_distance)`` with the maps on the
-minor axis ``[H, W, B]``: one scan step updates one row of every map.
+Batching.  A custom ``vmap`` rule (``jax.custom_batching.custom_vmap``) runs the maps of a batch
+one after the other with ``lax.map``.  Measured on the 2-core CPU: one 480x480 map (0.9 MB) stays
+in the L2 cache during a sweep, while a batch on the minor axis ``[H, W, B]`` (15 MB at B=16) made
+each sweep 2-3x slower per map (and the default rule, batch on the leading axis, was slower still
+according to the project notes).
+Each map also stops after its own number of rounds, so vmap equals the per-map loop bit for bit.
 
-Inside the solver blocked cells hold ``-1`` and unreached cells the finite ``_BIG`` (``inf - inf``
-would be NaN); ``inf`` is written only at the end.
+Inside the solver unreached cells hold the finite ``_BIG`` and blocked cells ``_BLOCKED``
+(``inf - inf`` would be NaN); ``inf`` is written only at the end.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-TOLERANCE = 0.01         # cells: a sweep that lowers no value by more than this is "quiet"
-MAX_ROUNDS = 64          # default cap on rounds of four sweeps (building maps need ~4-9)
+TOLERANCE = 0.01         # a sweep that lowers no value by more than 1% of it is "quiet"
+MAX_ROUNDS = 64          # default cap on rounds of four sweeps (building maps need 3-5)
 _BIG = 1e30              # "not reached yet"; finite so that differences never give NaN
 _REACHED = 1e29          # values below this are real distances
-_BLOCKED = -1.0          # marks non-traversable cells inside the solver
+_BLOCKED = 3e30          # non-traversable cells: above every reached or unreached value ...
+_REACHED_MAX = 2e30      # ... so "value > _REACHED_MAX" tells a blocked cell
 _SQRT2 = math.sqrt(2.0)
 _INV_SQRT2 = 1.0 / _SQRT2
 
@@ -70,6 +76,7 @@ def geodesic_distance(traversable: jax.Array, sources: jax.Array, *,
       TypeError / ValueError: wrong dtype, rank or shape, before tracing.
 
     Batch with ``jax.vmap`` (any combination of batched arguments; see the module docstring).
+    Cost: ~4-7 ms per 480x480 building map on the development CPU (scikit-fmm: 50-90 ms).
     """
     _check_inputs(traversable, sources)
     if not isinstance(max_rounds, int) or max_rounds < 1:
@@ -96,81 +103,70 @@ def _check_inputs(traversable, sources) -> None:
 
 @jax.custom_batching.custom_vmap
 def _geodesic_core(traversable, sources, max_rounds):
-    return _solve(traversable[..., None], sources[..., None], max_rounds)[..., 0]
+    return _solve(traversable, sources, max_rounds)
 
 
 @_geodesic_core.def_vmap
 def _geodesic_core_vmap(axis_size, in_batched, traversable, sources, max_rounds):
-    """Batch rule: maps onto the minor axis, solve once, batch back to the front."""
+    """Batch rule: one map after the other (``lax.map``), each with its own stopping round."""
     trav_b, src_b, rounds_b = in_batched
-    if rounds_b:
-        max_rounds = jnp.max(max_rounds)
     if not trav_b:
         traversable = jnp.broadcast_to(traversable, (axis_size,) + traversable.shape)
     if not src_b:
         sources = jnp.broadcast_to(sources, (axis_size,) + sources.shape)
-    out = _solve(jnp.moveaxis(traversable, 0, -1), jnp.moveaxis(sources, 0, -1), max_rounds)
-    return jnp.moveaxis(out, -1, 0), True
+    if not rounds_b:
+        max_rounds = jnp.broadcast_to(max_rounds, (axis_size,))
+    return jax.lax.map(lambda args: _solve(*args), (traversable, sources, max_rounds)), True
 
 
 def _solve(trav: jax.Array, src: jax.Array, max_rounds: jax.Array) -> jax.Array:
-    """bool[H, W, B] x2, int32 -> float32[H, W, B]; rounds of four sweeps until quiet.
-
-    Each map stops on its own (``quiet[b]``, frozen from the next round on), so a map's result
-    does not depend on the other maps of its batch: vmap equals the per-map loop bit for bit.
-    """
+    """bool[H, W] x2, int32 -> float32[H, W]: rounds of four sweeps until three in a row are quiet."""
     u = jnp.where(trav, jnp.where(src, 0.0, _BIG), _BLOCKED).astype(jnp.float32)
-    u = jnp.pad(u, ((1, 1), (1, 1), (0, 0)), constant_values=_BLOCKED)  # a blocked frame
-    n_maps = u.shape[-1]
 
     def cond(carry):
         _, rounds, quiet = carry
-        return (rounds < max_rounds) & jnp.any(quiet < 3)
+        return (rounds < max_rounds) & (quiet < 3)
 
     def body(carry):
         u, rounds, quiet = carry
-        active = quiet < 3                                  # bool[B]
-        changed = []
         for transpose in (False, True):
-            u = jnp.swapaxes(u, 0, 1) if transpose else u
+            u = u.T if transpose else u
             for reverse in (False, True):
-                u, ch = _sweep(u, active, reverse)
-                changed.append(ch)
-            u = jnp.swapaxes(u, 0, 1) if transpose else u
-        for ch in changed:
-            quiet = jnp.where(ch, 0, quiet + 1)
+                sweep = functools.partial(_sweep, reverse=reverse)
+                u, changed = jax.lax.cond(quiet < 3, sweep, _skip, u)
+                quiet = jnp.where(changed, 0, quiet + 1)
+            u = u.T if transpose else u
         return u, rounds + 1, quiet
 
-    init = (u, jnp.int32(0), jnp.zeros((n_maps,), jnp.int32))
-    u, _, _ = jax.lax.while_loop(cond, body, init)
-    u = u[1:-1, 1:-1]
-    return jnp.where((u >= 0.0) & (u < _REACHED), u, jnp.inf)
+    u, _, _ = jax.lax.while_loop(cond, body, (u, jnp.int32(0), jnp.int32(0)))
+    return jnp.where(u < _REACHED, u, jnp.inf)
 
 
-def _sweep(u: jax.Array, active: jax.Array, reverse: bool) -> tuple[jax.Array, jax.Array]:
-    """One sweep over the rows of u float32[H+2, W+2, B] (framed), each row from the previous.
+def _skip(u: jax.Array) -> tuple[jax.Array, jax.Array]:
+    return u, jnp.bool_(False)
 
-    Only maps with ``active[b]`` change.  Returns the new u and bool[B]: some value of map b fell
-    by more than TOLERANCE.
+
+def _sweep(u: jax.Array, reverse: bool) -> tuple[jax.Array, jax.Array]:
+    """One sweep over the rows of u float32[H, W], each row from the one before it.
+
+    Returns the new u and whether some value fell by more than the relative TOLERANCE (a newly
+    reached cell always counts).
     """
     def step(carry, row):
-        prev, changed = carry
-        new = jnp.where(active, _row_update(prev, row), row)
-        return (new, changed | jnp.any(new < row - TOLERANCE, axis=0)), new
+        prev, fell = carry
+        new = _row_update(prev, row)
+        return (new, fell | (new * (1.0 + TOLERANCE) < row)), new
 
-    init = (u[-1] if reverse else u[0], jnp.zeros(active.shape, bool))  # frame rows: blocked
-    (_, changed), inner = jax.lax.scan(step, init, u[1:-1], reverse=reverse)
-    return jnp.concatenate([u[:1], inner, u[-1:]]), changed
+    init = (jnp.full(u.shape[1:], _BLOCKED, u.dtype), jnp.zeros(u.shape[1:], bool))
+    (_, fell), out = jax.lax.scan(step, init, u, reverse=reverse)
+    return out, jnp.any(fell)
 
 
 def _row_update(prev: jax.Array, row: jax.Array) -> jax.Array:
-    """New values of a framed row float32[W+2, B] from the framed row before it (stencil above)."""
-    reached = jnp.where(prev < 0.0, _BIG, prev)          # blocked neighbours count as unreached
-    a = reached[1:-1]                                     # axial neighbour
-    b = jnp.minimum(reached[:-2], reached[2:])           # better of the two diagonal neighbours
-    d = jnp.clip(a - b, 0.0, _INV_SQRT2)
-    diagonal = jnp.where(prev[1:-1] < 0.0, _BIG, b + _SQRT2)   # no corner cutting
-    cand = jnp.minimum(a + jnp.sqrt(1.0 - d * d), diagonal)
-    old = row[1:-1]
-    new = jnp.where(old < 0.0, old, jnp.minimum(old, cand))
-    return row.at[1:-1].set(new)
+    """New values of a row float32[W] from the row before it (the stencil's upper half)."""
+    edge = jnp.full((1,), _BIG, prev.dtype)
+    b = jnp.minimum(jnp.concatenate([edge, prev[:-1]]), jnp.concatenate([prev[1:], edge]))
+    d = jnp.clip(prev - b, 0.0, _INV_SQRT2)              # better diagonal b, axial prev
+    diagonal = jnp.where(prev > _REACHED_MAX, _BIG, b + _SQRT2)   # no corner cutting
+    cand = jnp.minimum(prev + jnp.sqrt(1.0 - d * d), diagonal)
+    return jnp.where(row > _REACHED_MAX, row, jnp.minimum(row, cand))
