@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import chex
 import jax
 import jax.numpy as jnp
@@ -37,13 +39,14 @@ def test_doorway_jambs_are_the_candidates(detect):
 
 
 def test_parity_with_reference(rng):
+    detect = jax.jit(functools.partial(door_candidates, max_range=60, gap=8, free_radius=5))
     agree, n = 0, 0
     for _ in range(3):
         free = rng.random((100, 120)) > 0.03
         free[rng.integers(0, 100), :] = False
         free[:, rng.integers(0, 120)] = False
         origin = np.array([rng.uniform(20, 80), rng.uniform(20, 100)], np.float32)
-        pts, valid = (np.asarray(a) for a in door_candidates(jnp.asarray(free), jnp.asarray(origin), max_range=60, gap=8, free_radius=5))
+        pts, valid = (np.asarray(a) for a in detect(jnp.asarray(free), jnp.asarray(origin)))
         rpts, rvalid = door_candidates_ref(free, origin, max_range=60, gap=8, free_radius=5)
         agree += int((valid == rvalid).sum())
         n += len(valid)
@@ -53,15 +56,16 @@ def test_parity_with_reference(rng):
 
 
 def test_free_disk_around_the_robot():
+    detect = jax.jit(functools.partial(door_candidates, free_radius=10, gap=3))
     free = np.zeros((60, 60), bool)                   # nothing known: only the disk is free
-    pts, valid = door_candidates(jnp.asarray(free), jnp.array([30.5, 30.5]), free_radius=10, gap=3)
+    pts, valid = detect(jnp.asarray(free), jnp.array([30.5, 30.5]))
     assert not np.asarray(valid).any()
     free[30, 30:] = True                              # one free corridor out of the disk
-    _, valid = door_candidates(jnp.asarray(free), jnp.array([30.5, 30.5]), free_radius=10, gap=3)
+    _, valid = detect(jnp.asarray(free), jnp.array([30.5, 30.5]))
     idx = np.flatnonzero(np.asarray(valid))           # only the rays that run down the corridor are long
     assert len(idx) >= 2 and np.all((idx <= 3) | (idx >= 356))
     free[28:33, 30:] = True
-    _, valid = door_candidates(jnp.asarray(free), jnp.array([30.5, 30.5]), free_radius=10, gap=3)
+    _, valid = detect(jnp.asarray(free), jnp.array([30.5, 30.5]))
     assert np.asarray(valid).any()
 
 

@@ -186,6 +186,6 @@ def test_bad_input_raises_clear_errors():
 def test_map_edges_drop_points_off_the_map():
     small = P.init_agent_map(16, 16)
     pose = jnp.array([8.5, 8.5, 0.0])
-    amap = P.project_depth(small, jnp.asarray(wall_depth(CAM, 2.0)), pose, CAM, stride=1)
+    amap = jax.jit(functools.partial(P.project_depth, camera=CAM, stride=1))(small, jnp.asarray(wall_depth(CAM, 2.0)), pose)
     assert float(amap.hits[..., 1].sum()) == 0.0          # the wall is 40 cells away: off a 16-cell map
     assert np.asarray(amap.seen_free)[8, 8:].all()        # carving clipped to the map, no error

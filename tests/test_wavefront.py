@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import chex
 import jax
 import jax.numpy as jnp
@@ -81,10 +83,10 @@ def test_seed_on_a_non_free_cell():
     free[:, 20:] = True
     seed = jnp.array([3, 19])                    # on the obstacle next to the free area
     args = (jnp.asarray(free), jnp.zeros((8, 40), bool), jnp.zeros((8, 40), bool), seed)
-    region, _ = bounded_wavefront(*args)
+    region, _ = jax.jit(bounded_wavefront)(*args)
     region = np.asarray(region)
     assert region[3, 19] and region[:, 20:].all() and region.sum() == 1 + free.sum()
-    region, frontier = bounded_wavefront(*args, include_seed=False)
+    region, frontier = jax.jit(functools.partial(bounded_wavefront, include_seed=False))(*args)
     assert not np.asarray(region).any() and not np.asarray(frontier).any()
     ref, _ = wavefront_bfs(free, np.zeros_like(free), np.zeros_like(free), np.array([3, 19]), include_seed=False)
     assert not ref.any()
