@@ -189,3 +189,29 @@ def test_map_edges_drop_points_off_the_map():
     amap = jax.jit(functools.partial(P.project_depth, camera=CAM, stride=1))(small, jnp.asarray(wall_depth(CAM, 2.0)), pose)
     assert float(amap.hits[..., 1].sum()) == 0.0          # the wall is 40 cells away: off a 16-cell map
     assert np.asarray(amap.seen_free)[8, 8:].all()        # carving clipped to the map, no error
+
+
+@pytest.mark.slow
+def test_scan_of_a_rendered_scene_matches_its_geometry():
+    """Renderer -> projection: obstacle points sit on occupied cells, carved cells are free."""
+    from roomseg_jax.kernels.render import render_batch
+    from roomseg_jax.sim.generator import generate
+    from roomseg_jax.sim.scene import passable
+
+    cam = CameraIntrinsics(width=64, height=64)
+    scene = generate(3)
+    H, W = scene.shape
+    inner = np.argwhere(ndimage.binary_erosion(np.asarray(passable(scene)), iterations=8))
+    r, c = inner[len(inner) // 2]
+    poses = np.array([[r + 0.5, c + 0.5, k * np.pi / 6] for k in range(12)], np.float32)   # a 360-degree scan
+    _, depth, _ = render_batch(scene.render_arrays(), jnp.asarray(poses), cam)
+    step = jax.jit(functools.partial(P.project_depth, camera=cam, stride=1))
+    amap = P.init_agent_map(H, W)
+    for k in range(12):
+        amap = step(amap, depth[k], jnp.asarray(poses[k]))
+    top, bottom = np.asarray(scene.top_m), np.asarray(scene.bottom_m)
+    occupied = (top > 0.25) & (bottom < 1.5)                  # something in the obstacle band
+    obst, free = np.asarray(P.obstacle_map(amap)), np.asarray(P.free_map(amap))
+    assert obst.sum() > 100 and not (obst & ~ndimage.binary_dilation(occupied)).any()
+    assert free.sum() > 1000 and not (free & occupied).any()
+    assert np.asarray(amap.seen_free)[r, c]
