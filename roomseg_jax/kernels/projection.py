@@ -18,9 +18,11 @@ A pixel whose depth is beyond ``sensor_range_m`` is not a point (not an obstacle
 
 Carving (per image column, all columns and rows of the image, ``pixel_mask`` respected): column
 ``j`` carves the cells whose centre lies in the column's angular sector, in front of the camera, at
-a forward distance ``<= limit_j``, where ``limit_j`` is the nearest planar depth of the column's
-obstacle-band points (0.25-1.5 m), or ``sensor_range_m`` when the column has a valid pixel but no
-obstacle point in range, or 0 (nothing) when the column has no valid pixel. The robot's own cell is
+a forward distance ``<= limit_j``: the smallest over columns ``j-1, j, j+1`` of each column's
+nearest planar depth of its obstacle-band points (0.25-1.5 m), ``sensor_range_m`` for a column with
+a valid pixel but no obstacle point in range, 0 (nothing) for a column without a valid pixel. (The
+minimum over neighbours keeps a sector from carving past a grazing wall or a jamb that its
+centre ray misses.) The robot's own cell is
 carved too (the robot stands on it). Points in the low band (floor, < 25 cm) and the high band
 (lintels, ceiling) do not stop the carving. The carving is evaluated on a window of
 ``(2K+1)^2`` cells around the robot, ``K = ceil(range / cell) + 1``, not on the whole map.
@@ -137,7 +139,11 @@ def _column_limits(depth_m, valid, height_m, camera: CameraIntrinsics, sensor_ra
     in_range = valid & (depth_m <= sensor_range_m)
     obstacle = in_range & (_band(height_m) == OBSTACLE_BAND)
     nearest = jnp.min(jnp.where(obstacle, depth_m, jnp.float32(sensor_range_m)), axis=0)
-    return jnp.where(jnp.any(valid, axis=0), nearest, jnp.float32(0.0))
+    limit = jnp.where(jnp.any(valid, axis=0), nearest, jnp.float32(0.0))
+    # a column's sector is ~1 degree wide: at grazing walls and at jambs its centre ray sees deeper
+    # than the sector's near edge, so a cell is carved only as far as its neighbours also see
+    pad = jnp.full((1,), jnp.inf, jnp.float32)
+    return jnp.minimum(limit, jnp.minimum(jnp.concatenate([pad, limit[:-1]]), jnp.concatenate([limit[1:], pad])))
 
 
 def _carve(seen_free, pose, limits, camera: CameraIntrinsics, sensor_range_m: float, cell_m: float):

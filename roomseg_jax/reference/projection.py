@@ -46,7 +46,7 @@ def bin_points(row, col, keep, H: int, W: int):
 
 
 def column_limits(depth_m, valid, height_m, sensor_range_m: float) -> np.ndarray:
-    """float32[w]: carving limit of each image column (planar depth, metres)."""
+    """float32[w]: carving limit of each image column (planar depth, metres; min over j-1, j, j+1)."""
     h, w = depth_m.shape
     out = np.zeros(w, np.float32)
     for j in range(w):
@@ -55,7 +55,7 @@ def column_limits(depth_m, valid, height_m, sensor_range_m: float) -> np.ndarray
             continue
         obst = v & (depth_m[:, j] <= sensor_range_m) & (band(height_m[:, j]) == 1)
         out[j] = min(float(depth_m[obst, j].min()), sensor_range_m) if obst.any() else sensor_range_m
-    return out
+    return np.array([out[max(j - 1, 0):j + 2].min() for j in range(w)], np.float32)
 
 
 def carve(H: int, W: int, pose, limits, camera: CameraIntrinsics, cell_m: float) -> np.ndarray:
