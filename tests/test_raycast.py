@@ -86,10 +86,11 @@ def test_vmap_equals_loop_and_compiles_once(rng):
         np.testing.assert_array_equal(np.asarray(one(jnp.asarray(occ[b]), jnp.asarray(origins[b]))), np.asarray(batched[b]))
 
 
-def test_traced_origin_outside_the_map_returns_zero():
+def test_traced_origin_outside_the_map_or_bad_angle_returns_zero():
     occ = jnp.zeros((10, 10), bool)
-    f = jax.jit(lambda p: raycast(occ, p, jnp.array([0.0, 1.0]), 5.0))
-    np.testing.assert_array_equal(np.asarray(f(jnp.array([-3.0, 4.0]))), [0.0, 0.0])
+    f = jax.jit(lambda p, a: raycast(occ, p, a, 5.0))
+    np.testing.assert_array_equal(np.asarray(f(jnp.array([-3.0, 4.0]), jnp.array([0.0, 1.0]))), [0.0, 0.0])
+    np.testing.assert_array_equal(np.asarray(f(jnp.array([5.5, 5.5]), jnp.array([np.nan, np.inf, 0.0]))), [0.0, 0.0, 4.5])
 
 
 def test_bad_input_raises_clear_errors():
@@ -106,6 +107,8 @@ def test_bad_input_raises_clear_errors():
         raycast(occ, jnp.zeros(3), ang, 5.0)
     with pytest.raises(ValueError, match="angles must be"):
         raycast(occ, org, jnp.zeros((2, 2)), 5.0)
+    with pytest.raises(ValueError, match="angles must be finite"):
+        raycast(occ, org, jnp.array([0.0, np.nan]), 5.0)
     with pytest.raises(ValueError, match="max_range"):
         raycast(occ, org, ang, -1.0)
     with pytest.raises(TypeError, match="static"):

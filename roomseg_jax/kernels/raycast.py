@@ -73,7 +73,7 @@ def _raycast(obstacle, origin, angles, max_range: float):
     hit_c = _first_hit_on_lines(obstacle, t_c, col0, step_c, ys, dy, False, max_range)
     own = _blocked(obstacle, jnp.floor(y).astype(jnp.int32), jnp.floor(x).astype(jnp.int32))
     dist = jnp.minimum(jnp.minimum(hit_r, hit_c), jnp.float32(max_range))
-    return jnp.where(own, 0.0, dist).astype(jnp.float32)
+    return jnp.where(own | ~jnp.isfinite(angles), 0.0, dist).astype(jnp.float32)
 
 
 _raycast_jit = jax.jit(_raycast, static_argnums=3)
@@ -99,6 +99,8 @@ def check_raycast_inputs(obstacle, origin, angles, max_range) -> float:
         H, W = jnp.shape(obstacle)
         if not (np.all(np.isfinite(o)) and 0 <= o[0] < H and 0 <= o[1] < W):
             raise ValueError(f"raycast: origin {tuple(o)} is outside the {H}x{W} map")
+    if not isinstance(angles, jax.core.Tracer) and not np.all(np.isfinite(np.asarray(angles))):
+        raise ValueError("raycast: angles must be finite radians (got NaN or inf)")
     return max_range
 
 
@@ -113,8 +115,8 @@ def raycast(obstacle, origin, angles, max_range):
 
     Returns:
       float32[R], in ``[0, max_range]``: ``max_range`` where no obstacle (nor the border) is met.
-      An origin outside the map raises ``ValueError`` when concrete; traced (under jit / vmap), its
-      rays return ``0`` (the origin's cell counts as blocked).
+      An origin outside the map or a non-finite angle raises ``ValueError`` when concrete; traced
+      (under jit / vmap), such rays return ``0`` (the origin's cell counts as blocked).
     """
     max_range = check_raycast_inputs(obstacle, origin, angles, max_range)
     return _raycast_jit(jnp.asarray(obstacle), jnp.asarray(origin, jnp.float32),
