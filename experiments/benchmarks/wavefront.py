@@ -1,4 +1,5 @@
-"""bounded_wavefront (region + frontier), 480x480 building maps: ours (jit, vmap) vs a deque BFS and scipy.ndimage.label.
+"""bounded_wavefront (region + frontier), 480x480 building maps: ours (jit, vmap) vs a deque BFS and scipy.ndimage.label;
+label_components vs scipy.ndimage.label (same flood-fill family, reported without a target).
 
 Timings are the best of a few repeats of each side, interleaved, so that the other jobs sharing
 the 2-core machine perturb both sides alike.
@@ -56,4 +57,26 @@ def run(quick: bool = False) -> list[Row]:
         label_only = min(best_seconds(lambda: [__import__("scipy.ndimage").ndimage.label(free[i], np.ones((3, 3)))
                                                for i in range(b)], 3) / b for _ in range(2))
         rows.append(Row(name, b, 1e3 * ours, 1e3 * label_only, "scipy.ndimage.label alone", compile_s, ">= 1x"))
+    return rows + label_rows(quick)
+
+
+def label_rows(quick: bool = False) -> list[Row]:
+    """label_components (8-connected) on the same maps vs scipy.ndimage.label (no target in the issue)."""
+    from scipy import ndimage
+
+    from roomseg_jax.kernels.labels import label_components
+    rng = np.random.default_rng(1)
+    H = W = 120 if quick else 480
+    B = 4 if quick else 16
+    free = ~np.stack([building_map(rng, H, W) for _ in range(B)])
+    fn = jax.jit(jax.vmap(label_components))
+    rows = []
+    for b in (1, B):
+        x = jnp.asarray(free[:b])
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn(x))
+        compile_s = time.perf_counter() - t0
+        ours = best_seconds(lambda: fn(x), 3) / b
+        ref = best_seconds(lambda: [ndimage.label(free[i], np.ones((3, 3))) for i in range(b)], 3) / b
+        rows.append(Row(f"label_components 8-conn {H}x{W}", b, 1e3 * ours, 1e3 * ref, "scipy.ndimage.label", compile_s, ""))
     return rows
