@@ -73,7 +73,7 @@ def test_vmap_over_maps_and_poses_equals_loop_and_compiles_once(rng):
     maps = np.stack([two_rooms((30 + 5 * b, 46 + 5 * b)) for b in range(3)])
     origins = np.array([[44.5, 50.5], [20.5, 120.5], [60.5, 30.5]], np.float32)
     bp, bv = jax.jit(jax.vmap(door_candidates))(jnp.asarray(maps), jnp.asarray(origins))
-    one = jax.jit(chex.assert_max_traces(door_candidates, n=1))
+    one = jax.jit(chex.assert_max_traces(lambda f, o: door_candidates(f, o), n=1))   # a fresh function: its own trace count
     for b in range(3):
         p, v = one(jnp.asarray(maps[b]), jnp.asarray(origins[b]))
         np.testing.assert_array_equal(np.asarray(p), np.asarray(bp[b]))

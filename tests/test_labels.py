@@ -56,7 +56,7 @@ def test_relabel_consecutive():
 def test_vmap_equals_loop_and_compiles_once(rng):
     masks = rng.random((4, 60, 90)) < 0.55
     batched = jax.jit(jax.vmap(label_components))(jnp.asarray(masks))
-    one = jax.jit(chex.assert_max_traces(label_components, n=1))
+    one = jax.jit(chex.assert_max_traces(lambda m: label_components(m), n=1))   # a fresh function: its own trace count
     for b in range(4):
         np.testing.assert_array_equal(np.asarray(one(jnp.asarray(masks[b]))), np.asarray(batched[b]))
 

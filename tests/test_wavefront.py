@@ -103,7 +103,7 @@ def test_vmap_equals_loop_and_compiles_once(rng):
     cases = [random_case(rng) for _ in range(4)]
     stacked = [jnp.asarray(np.stack(x)) for x in zip(*cases)]
     br, bf = jax.jit(jax.vmap(bounded_wavefront))(*stacked)
-    one = jax.jit(chex.assert_max_traces(bounded_wavefront, n=1))
+    one = jax.jit(chex.assert_max_traces(lambda *a: bounded_wavefront(*a), n=1))   # a fresh function: its own trace count
     for b, case in enumerate(cases):
         r, f = one(*(jnp.asarray(a) for a in case))
         np.testing.assert_array_equal(np.asarray(r), np.asarray(br[b]))

@@ -134,7 +134,7 @@ def _flat_cells(row, col, keep, H: int, W: int):
     return jnp.where(inside, r * W + c, H * W)
 
 
-def _column_limits(depth_m, valid, height_m, camera: CameraIntrinsics, sensor_range_m: float):
+def _column_limits(depth_m, valid, height_m, sensor_range_m: float):
     """float32[w]: how far (planar depth, metres) each image column carves free space."""
     in_range = valid & (depth_m <= sensor_range_m)
     obstacle = in_range & (_band(height_m) == OBSTACLE_BAND)
@@ -205,7 +205,7 @@ def project_depth(amap: AgentMap, depth_m, pose, camera: CameraIntrinsics, *, se
     idx = jnp.where(flat < H * W, flat * 3 + _band(height[sub]), H * W * 3).ravel()
     hits = amap.hits.reshape(-1).at[idx].add(1.0, mode="drop").reshape(H, W, 3)
 
-    limits = _column_limits(depth, valid, height, camera, sensor_range_m)
+    limits = _column_limits(depth, valid, height, sensor_range_m)
     seen_free = _carve(amap.seen_free, pose, limits, camera, sensor_range_m, cell_m)
     return AgentMap(hits=hits, seen_free=seen_free)
 
