@@ -68,3 +68,14 @@ def test_bad_input_raises_clear_errors():
         label_components(jnp.zeros((2, 4, 4), bool))
     with pytest.raises(TypeError, match="must be bool"):
         label_components(jnp.zeros((4, 4), jnp.int32))
+
+
+@pytest.mark.data
+def test_real_ground_truth_rooms_match_scipy(ipa_maps_dir):
+    """Rooms of a real ground truth (8-connected components of pixels > 250) as scipy finds them."""
+    import cv2
+    gray = cv2.imread(str(ipa_maps_dir / "lab_ipa_gt_segmentation.png"), cv2.IMREAD_GRAYSCALE)
+    mask = gray > 250
+    got = np.asarray(jax.jit(label_components)(jnp.asarray(mask)))
+    np.testing.assert_array_equal(got, label_ref(mask, 8))
+    assert len(np.unique(got)) - 1 >= 10

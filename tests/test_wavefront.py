@@ -145,3 +145,22 @@ def test_bitgrid_pack_roundtrip_and_fill_rows(rng):
             ref[r, c:e] = seed[r, c:e].any()
             c = e
     np.testing.assert_array_equal(got, ref)
+
+
+@pytest.mark.data
+def test_real_map_region_matches_label(ipa_maps_dir, rng):
+    """Wavefront on a real furnished map, with a door-like blocked stroke, equals the scipy component."""
+    import cv2
+    gray = cv2.imread(str(ipa_maps_dir / "lab_ipa_furnitures.png"), cv2.IMREAD_GRAYSCALE)
+    free = gray >= 250
+    blocked = np.zeros_like(free)
+    blocked[:, free.shape[1] // 2: free.shape[1] // 2 + 3] = True
+    unknown = ~free & (gray > 150)
+    wave = jax.jit(bounded_wavefront)
+    for _ in range(3):
+        cells = np.argwhere(free & ~blocked)
+        seed = cells[rng.integers(len(cells))].astype(np.int32)
+        region, frontier = wave(*(jnp.asarray(a) for a in (free, blocked, unknown, seed)))
+        ref_r, ref_f = wavefront_label(free, blocked, unknown, seed)
+        np.testing.assert_array_equal(np.asarray(region), ref_r)
+        np.testing.assert_array_equal(np.asarray(frontier), ref_f)
