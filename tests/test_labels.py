@@ -79,3 +79,11 @@ def test_real_ground_truth_rooms_match_scipy(ipa_maps_dir):
     got = np.asarray(jax.jit(label_components)(jnp.asarray(mask)))
     np.testing.assert_array_equal(got, label_ref(mask, 8))
     assert len(np.unique(got)) - 1 >= 10
+
+
+def test_nested_vmap(rng):
+    masks = rng.random((2, 2, 20, 30)) < 0.5
+    out = jax.jit(jax.vmap(jax.vmap(lambda m: label_components(m, 4))))(jnp.asarray(masks))
+    for i in range(2):
+        for j in range(2):
+            np.testing.assert_array_equal(np.asarray(out[i, j]), label_ref(masks[i, j], 4))

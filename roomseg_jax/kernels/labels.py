@@ -60,11 +60,47 @@ def _round(labels, mask, big, connectivity: int):
     return _sweep(labels, mask, big, connectivity, True)
 
 
+def _label_one(mask, connectivity: int):
+    """int32[H, W] ids of one bool[H, W] grid (the propagation loop)."""
+    H, W = mask.shape
+    big = jnp.int32(H * W + 1)
+    start = jnp.where(mask, jnp.arange(1, H * W + 1, dtype=jnp.int32).reshape(H, W), big)
+
+    def body(state):
+        labels, _ = state
+        new = _round(labels, mask, big, connectivity)
+        return new, jnp.any(new != labels)
+
+    labels, _ = jax.lax.while_loop(lambda s: s[1], body, (start, jnp.array(True)))
+    return jnp.where(mask, labels, 0)
+
+
+def _make_kernel(connectivity: int):
+    """``_label_one`` whose batching rule maps over the batch (``lax.map``) instead of vectorising it.
+
+    Vectorised, every scan step carries a ``[B, W]`` int32 slice and every round transposes whole
+    int32 grids: measured 7x slower per map at batch 16 than one map at a time.
+    """
+    @jax.custom_batching.custom_vmap
+    def kernel(mask):
+        return _label_one(mask, connectivity)
+
+    @kernel.def_vmap
+    def kernel_batched(axis_size, in_batched, mask):
+        del axis_size, in_batched          # one argument, batched whenever this rule runs
+        return jax.lax.map(kernel, mask), True
+
+    return kernel
+
+
+_KERNELS = {4: _make_kernel(4), 8: _make_kernel(8)}
+
+
 def label_components(mask, connectivity: int = 8):
     """int32[H, W] component ids (module docstring): 0 background, ``1 + min flat index`` per component.
 
     Args:
-      mask: bool[H, W] (one grid; vmap for a batch).
+      mask: bool[H, W] (one grid; under ``jax.vmap`` the grids are labelled one after another).
       connectivity: static, 4 or 8.
     """
     if connectivity not in (4, 8):
@@ -76,17 +112,7 @@ def label_components(mask, connectivity: int = 8):
     H, W = jnp.shape(mask)
     if H * W >= 2**31 - 2:
         raise ValueError(f"label_components: grid {H}x{W} too large for int32 ids")
-    mask = jnp.asarray(mask)
-    big = jnp.int32(H * W + 1)
-    start = jnp.where(mask, jnp.arange(1, H * W + 1, dtype=jnp.int32).reshape(H, W), big)
-
-    def body(state):
-        labels, _ = state
-        new = _round(labels, mask, big, connectivity)
-        return new, jnp.any(new != labels)
-
-    labels, _ = jax.lax.while_loop(lambda s: s[1], body, (start, jnp.array(True)))
-    return jnp.where(mask, labels, 0)
+    return _KERNELS[connectivity](jnp.asarray(mask))
 
 
 def relabel_consecutive(labels) -> np.ndarray:
