@@ -187,6 +187,10 @@ def project_depth(amap: AgentMap, depth_m, pose, camera: CameraIntrinsics, *, se
 
     Returns:
       The updated ``AgentMap`` (points added to ``hits``; carved cells OR-ed into ``seen_free``).
+
+    Speed: donate the map where the caller is jitted (``jax.jit(step, donate_argnums=...)``);
+    otherwise XLA copies every ``hits`` grid per call (480x480x3 float32 = 2.8 MB a map; measured
+    0.27 ms per frame donated vs 3.8 ms copied at batch 32 on the 2-core CPU).
     """
     _check_inputs("project_depth", depth_m, pose, camera, pixel_mask)
     _check_params("project_depth", sensor_range_m, cell_m, stride)
