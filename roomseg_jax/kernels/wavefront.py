@@ -15,9 +15,9 @@ region and frontier (concrete seeds outside the map raise ``ValueError`` at the 
 Method: the grid is bit-packed (``bitgrid``, 32 cells a word). Each round fills along row runs
 (both ways), then sweeps down the rows and back up, each row gaining the traversable cells
 8-adjacent to the reached cells of the row before (vertical and diagonal steps); rounds repeat
-until nothing changes (``lax.while_loop``). A round follows any path that goes down then up with
-horizontal runs anywhere, so rounds grow with the number of turns of the paths, not with their
-length: 3-4 rounds on 480x480 building maps.
+until nothing changes (``lax.while_loop``). One round follows a path made of a row run, then any
+descent, then any ascent (each with diagonal steps), however long, so the rounds grow with the
+number of turns of the paths, not with their length: 3-4 rounds on 480x480 building maps.
 """
 
 from __future__ import annotations
