@@ -217,3 +217,9 @@ def test_scan_of_a_rendered_scene_matches_its_geometry():
     assert free.sum() > 1000 and wrong.sum() <= 0.002 * free.sum()
     assert not (wrong & ~ndimage.binary_dilation(obst)).any()
     assert np.asarray(amap.seen_free)[r, c]
+
+
+def test_benchmark_quick_runs():
+    from experiments.benchmarks import projection as bench
+    rows = bench.run(quick=True)
+    assert rows and all(r.ours_ms > 0 and r.ref_ms > 0 for r in rows)

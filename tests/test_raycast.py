@@ -127,3 +127,9 @@ def _border(shape):
     b = np.zeros(shape, bool)
     b[0, :] = b[-1, :] = b[:, 0] = b[:, -1] = True
     return b
+
+
+def test_benchmark_quick_runs():
+    from experiments.benchmarks import raycast as bench
+    rows = bench.run(quick=True)
+    assert rows and all(r.ours_ms > 0 and r.ref_ms > 0 for r in rows)

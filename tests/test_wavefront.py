@@ -164,3 +164,9 @@ def test_real_map_region_matches_label(ipa_maps_dir, rng):
         ref_r, ref_f = wavefront_label(free, blocked, unknown, seed)
         np.testing.assert_array_equal(np.asarray(region), ref_r)
         np.testing.assert_array_equal(np.asarray(frontier), ref_f)
+
+
+def test_benchmark_quick_runs():
+    from experiments.benchmarks import wavefront as bench
+    rows = bench.run(quick=True)
+    assert rows and all(r.ours_ms > 0 and r.ref_ms > 0 for r in rows)

@@ -48,8 +48,8 @@ def run(quick: bool = False) -> list[Row]:
     depth = wall_frames(rng, cam, B)
     poses = np.stack([rng.uniform(70, H - 70, B), rng.uniform(70, W - 70, B), rng.uniform(-np.pi, np.pi, B)], 1).astype(np.float32)
     hits, seen = np.zeros((H, W, 3), np.float32), np.zeros((H, W), bool)
-    ref_s = min(_best(lambda: [R.project_depth(hits, seen, depth[i], poses[i], cam) for i in range(4)], 1) / 4 for _ in range(3))
-    counts_s = min(_best(lambda: [R.project_depth_counts_only(depth[i], poses[i], cam, H, W) for i in range(8)], 1) / 8 for _ in range(3))
+    ref_s = min(_best(lambda: [R.project_depth(hits, seen, depth[i], poses[i], cam) for i in range(min(4, B))], 1) / min(4, B) for _ in range(3))
+    counts_s = min(_best(lambda: [R.project_depth_counts_only(depth[i], poses[i], cam, H, W) for i in range(min(8, B))], 1) / min(8, B) for _ in range(3))
     step = jax.vmap(functools.partial(P.project_depth, camera=cam))
     donated, copied = jax.jit(step, donate_argnums=0), jax.jit(step)
     rows = []
