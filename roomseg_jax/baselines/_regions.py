@@ -53,12 +53,19 @@ def outer_regions(mask: np.ndarray, cell_m2: float):
     return contours, outer, (area[outer] - holes[outer]) * cell_m2
 
 
-def fill_regions(shape, contours, indices, first_label: int = 1) -> np.ndarray:
-    """int32[H, W] with contour ``indices[k]`` filled (holes included) with label first_label + k; later ones on top."""
-    out = np.zeros(shape, np.int32)
-    for k, i in enumerate(indices):
-        cv2.drawContours(out, contours, int(i), int(first_label + k), cv2.FILLED)
-    return out
+def region_pixels(mask: np.ndarray, contours, indices, first_label: int = 1) -> np.ndarray:
+    """int32[H, W]: the 8-connected pixels of ``mask`` inside outer contour ``indices[k]`` get first_label + k.
+
+    Holes are not included. The source draws found rooms as filled contours, so a corridor ring
+    found before the rooms it encloses paints a band around each of them in its own colour; here
+    the holes are left to the wavefront growth, which reaches them from the nearest room through
+    the free space.
+    """
+    comp, _ = components(mask)
+    ids = [int(comp[contours[int(i)][0, 0, 1], contours[int(i)][0, 0, 0]]) for i in indices]
+    lut = np.zeros(int(comp.max()) + 1, np.int32)
+    lut[ids] = np.arange(first_label, first_label + len(ids), dtype=np.int32)
+    return lut[comp]
 
 
 def grow_labels(seeds: np.ndarray, free: np.ndarray) -> np.ndarray:

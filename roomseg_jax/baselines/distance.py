@@ -8,6 +8,8 @@ regions are the room seeds, grown back into the free space by a wavefront.
 
 Defaults are the package's: room areas 0.35 - 163 m^2, measured as the source does on the
 thresholded region (outer contour polygon area minus its holes, ``_regions.outer_regions``).
+Deviation: a found room seeds only its own pixels; its holes are reached by the growth (the source
+paints filled contours, so a corridor ring found before the rooms inside it keeps a band around each).
 """
 
 from __future__ import annotations
@@ -15,7 +17,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from roomseg_jax.baselines._regions import check_free_map, fill_regions, grow_labels, outer_regions, relabel_in_raster_order
+from roomseg_jax.baselines._regions import (check_free_map, grow_labels, outer_regions, region_pixels,
+                                            relabel_in_raster_order)
 
 __all__ = ["segment", "distance_levels"]
 
@@ -47,5 +50,5 @@ def segment(occupancy_free, resolution_m: float = 0.05, *, lower_m2: float = 0.3
         contours, outer, area_m2 = outer_regions(levels > t, cell_m2)
         rooms = outer[(area_m2 >= lower_m2) & (area_m2 <= upper_m2)]
         if len(rooms) >= best_count and len(rooms) > 0:
-            best_count, best_seeds = len(rooms), fill_regions(work.shape, contours, rooms)
+            best_count, best_seeds = len(rooms), region_pixels(levels > t, contours, rooms)
     return relabel_in_raster_order(grow_labels(best_seeds, np.asarray(occupancy_free)))

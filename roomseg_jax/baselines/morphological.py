@@ -7,6 +7,8 @@ back into the free space by a wavefront (``_regions.grow_labels``).
 
 Defaults are the package's: 73 erosions, room areas 0.8 - 47 m^2, measured as the source does on
 the eroded region (outer contour polygon area minus its holes, ``_regions.outer_regions``).
+Deviation: a found room seeds only its own pixels; its holes are reached by the growth (the source
+paints filled contours, so a corridor ring found before the rooms inside it keeps a band around each).
 """
 
 from __future__ import annotations
@@ -14,7 +16,8 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from roomseg_jax.baselines._regions import check_free_map, fill_regions, grow_labels, outer_regions, relabel_in_raster_order
+from roomseg_jax.baselines._regions import (check_free_map, grow_labels, outer_regions, region_pixels,
+                                            relabel_in_raster_order)
 
 __all__ = ["segment"]
 
@@ -43,8 +46,8 @@ def segment(occupancy_free, resolution_m: float = 0.05, *, lower_m2: float = 0.8
         rooms = outer[(area_m2 > lower_m2) & (area_m2 < upper_m2)]
         if len(rooms) == 0:
             continue
-        new = fill_regions(work.shape, contours, rooms, n_rooms + 1)
+        new = region_pixels(work > 0, contours, rooms, n_rooms + 1)
         seeds = np.where(new > 0, new, seeds)
-        work[new > 0] = 0  # a found room is not looked at again
+        work[new > 0] = 0  # a found room is not looked at again (rooms inside its holes still are)
         n_rooms += len(rooms)
     return relabel_in_raster_order(grow_labels(seeds, np.asarray(occupancy_free)))
