@@ -170,7 +170,8 @@ def test_furniture_lowers_recall_and_f_score(method, real_scores):
 
     Precision does not always drop (Bormann et al. report lower scores on furnished maps): the extra
     pieces are small and lie inside one room, so they count as precise segments. On all 13 maps
-    (results/table1_offline.md) the per-room precision moves by +1.3 / +0.5 / -0.1 points, the area-weighted one by -2.5 / -4.3 / -0.6.
+    (results/table1_offline.md) the per-room precision moves by +1.3 / +0.5 / -0.1 points, the
+    area-weighted one by -2.5 / -4.3 / -0.6.
     """
     r_plain, r_furn = _mean(real_scores, "plain", method, "recall"), _mean(real_scores, "furnished", method, "recall")
     assert r_furn < r_plain - 0.03, (r_plain, r_furn)
