@@ -103,3 +103,34 @@ def test_labels_of_a_frontier_explorer():
     assert not lab_v[~free].any() and lab_v.max() >= 2
     with pytest.raises(ValueError, match="unknown segmentation method"):
         WFDSelector(ROBOT, SHAPE, segmenter="magic")
+
+
+# ---- WFD / FFD through the batch runner on the explorer's toy world (perfect ray sensing) ----
+
+@pytest.fixture(scope="module")
+def toy_runs(tmp_path_factory):
+    """One run per baseline on the toy floor plan (the runner's own tests cover ours): only the selector changes."""
+    import test_runner as tr  # the explorer's toy world (tests/test_runner.py)
+    from roomseg_jax.explore import runner as rn
+    out = {}
+    for method in ("wfd", "ffd"):
+        d = tmp_path_factory.mktemp(method)
+        runner = tr.make_runner(d, starts=tr.STARTS[:2])
+        runner.selector_factory = lambda spec, shape, m=method, cfg=runner.config: make_selector(
+            m, spec.start[:2], shape, cfg.frontier)
+        out[method] = (d, runner.run())
+        assert isinstance(runner, rn.BatchRunner)
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["wfd", "ffd"])
+def test_baseline_explores_the_toy_world(method, toy_runs):
+    d, res = toy_runs[method]
+    assert len(res) == 2
+    for r in res:
+        assert r["coverage_ratio"] >= 0.9, r
+        assert r["termination"] != "stuck", r
+        labels = np.load(d / f"episode_{r['episode']}" / "labels.npy")
+        assert labels.dtype == np.int32 and labels.max() >= 1
+

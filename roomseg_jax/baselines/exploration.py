@@ -19,6 +19,9 @@ A goal whose frontier cannot be reached gets its neighbourhood blacklisted (as i
 episode is done when no frontier cluster is left. A frontier explorer finds no rooms itself: its
 ``labels(maps)`` are the connected components of the free space it saw, or, with
 ``segmenter="voronoi"`` (or another offline method), that segmenter run on the map it built.
+
+Plugging in: ``BatchRunner(..., selector_factory=lambda spec, shape: make_selector("wfd",
+spec.start[:2], shape, config.frontier))`` (``roomseg run --method wfd|ffd`` does this).
 """
 
 from __future__ import annotations
