@@ -107,7 +107,7 @@ def start(poses, goals, budgets):
     b = len(poses)
     state = ToyState(pose=jnp.asarray(poses, jnp.float32), obstacle=jnp.asarray(np.stack([world()] * b)))
     nav = nv.set_goals(nv.init_nav(b, (H, W)), np.asarray(goals, np.float32), np.ones(b, bool),
-                       np.asarray(budgets))
+                       np.asarray(budgets), np.full(b, 10.0))
     return state, nav
 
 

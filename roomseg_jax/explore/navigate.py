@@ -11,7 +11,7 @@ One call of :func:`rollout` runs up to ``max_steps`` environment steps for the w
    until the heading error is under 15 degrees, then moves forward (paper Sec. IV-A);
 3. a forward move that advances less than ``stuck_frac`` of a step marks the cells ahead as
    blocked (collision marks, kept across rollouts) and forces a replan around them (recovery);
-4. an agent stops (STOP action) when it is within ``success_radius_cells`` of its goal, when its
+4. an agent stops (STOP action) when it is within its goal's success radius, when its
    per-goal step budget is spent, or when its goal is unreachable on its map.
 
 Actions are always one of FORWARD / TURN_LEFT / TURN_RIGHT / STOP (int32), never NaN or None.
@@ -35,7 +35,8 @@ FORWARD, TURN_LEFT, TURN_RIGHT, STOP = 0, 1, 2, 3
 class NavParams:
     """Planner constants (cells / radians); static (hashable) so that they fold into the compile."""
 
-    success_radius_cells: float = 10.0   # 0.5 m
+    success_radius_cells: float = 10.0   # 0.5 m, frontier goals (the authors')
+    waypoint_radius_cells: float = 3.0   # door waypoints: close enough to be on the waypoint's side
     stg_radius_cells: float = 5.0        # short-term goal within one forward step
     turn_threshold_rad: float = float(np.deg2rad(15.0))
     inflate_cells: int = 2               # obstacle inflation for planning (robot radius 0.18 m ~ 3.6 cells)
@@ -52,6 +53,7 @@ class NavState:
     goal: chex.Array        # float32[B, 2] goal (row, col) in cells
     active: chex.Array      # bool[B] still driving toward the goal
     budget: chex.Array      # int32[B] movement steps left for this goal
+    radius: chex.Array      # float32[B] success radius of the goal, cells
     reached: chex.Array     # bool[B] ended within the success radius
     collision: chex.Array   # bool[B, H, W] cells found blocked by failed forward moves (persistent)
     moves: chex.Array       # int32[B] environment steps taken while active (this rollout)
@@ -60,13 +62,17 @@ class NavState:
 def init_nav(batch: int, shape: tuple[int, int]) -> NavState:
     """All agents idle, no collision marks."""
     return NavState(goal=jnp.zeros((batch, 2), jnp.float32), active=jnp.zeros((batch,), bool),
+                    radius=jnp.zeros((batch,), jnp.float32),
                     budget=jnp.zeros((batch,), jnp.int32), reached=jnp.zeros((batch,), bool),
                     collision=jnp.zeros((batch,) + tuple(shape), bool), moves=jnp.zeros((batch,), jnp.int32))
 
 
-def set_goals(nav: NavState, goals: np.ndarray, active: np.ndarray, budgets: np.ndarray) -> NavState:
-    """New goals (float[B, 2] cells) for the agents flagged ``active`` (bool[B]) with ``budgets`` int[B]."""
+def set_goals(nav: NavState, goals: np.ndarray, active: np.ndarray, budgets: np.ndarray,
+              radius: np.ndarray) -> NavState:
+    """New goals (float[B, 2] cells) for the agents flagged ``active`` (bool[B]) with ``budgets`` int[B]
+    and success radii float[B] (cells)."""
     return nav.replace(goal=jnp.asarray(goals, jnp.float32), active=jnp.asarray(active, bool),
+                       radius=jnp.asarray(radius, jnp.float32),
                        budget=jnp.asarray(budgets, jnp.int32), reached=jnp.zeros_like(nav.reached),
                        moves=jnp.zeros_like(nav.moves))
 
@@ -151,7 +157,7 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
             r = jnp.clip(pose[:, 0].astype(jnp.int32), 0, dist.shape[1] - 1)
             c = jnp.clip(pose[:, 1].astype(jnp.int32), 0, dist.shape[2] - 1)
             here = dist[jnp.arange(b), r, c]
-            near = jnp.linalg.norm(pose[:, :2] - nav.goal, axis=-1) <= params.success_radius_cells
+            near = jnp.linalg.norm(pose[:, :2] - nav.goal, axis=-1) <= nav.radius
             reached = nav.active & near
             active = nav.active & ~near & (nav.budget > 0) & jnp.isfinite(here)
             target = stg_b(dist, pose)
@@ -173,7 +179,7 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
         t, env_state, nav, _, _, trace_pose, trace_act = jax.lax.while_loop(cond, body, carry)
         # agents still active at the cap end here: they simply stop (reached stays False)
         pose = get_pose(env_state)
-        near = jnp.linalg.norm(pose[:, :2] - nav.goal, axis=-1) <= params.success_radius_cells
+        near = jnp.linalg.norm(pose[:, :2] - nav.goal, axis=-1) <= nav.radius
         nav = nav.replace(reached=nav.reached | (nav.active & near), active=jnp.zeros_like(nav.active))
         return env_state, nav, dict(poses=trace_pose, actions=trace_act, n_steps=t)
 

@@ -64,6 +64,9 @@ class GoalSelector(Protocol):
                recompute: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]) -> Goal:
         """Next goal. ``recompute(walls) -> (region, frontier)`` reruns the wavefront for this episode."""
 
+    def report(self, goal: Goal, reached: bool) -> None:
+        """After the rollout toward ``goal``: whether the agent got within the success radius."""
+
 
 def nearest(points: Sequence[np.ndarray], rc: np.ndarray) -> np.ndarray:
     pts = np.asarray(points, np.float64)
@@ -97,11 +100,13 @@ class RoomPolicy:
     """The paper's active room segmentation policy for one episode (implements GoalSelector)."""
 
     def __init__(self, start_rc: Sequence[float], shape: tuple[int, int],
-                 params: fr.FrontierParams = fr.FrontierParams(), max_escapes: int = 3):
+                 params: fr.FrontierParams = fr.FrontierParams(), max_escapes: int = 3, max_failures: int = 2):
         self.topo = TopologyMap(start_rc)
         self.params = params
         self.blacklist = np.zeros(shape, bool)   # cells around frontier goals already tried
         self.max_escapes = max_escapes
+        self.max_failures = max_failures
+        self._failures: dict[tuple[int, int], int] = {}   # frontier goal cell -> rollouts that missed it
         self._escapes = 0
         self.history: list[Goal] = []
         self.last_kept: list[int] = []           # indices of the last scan's new doors the map kept
@@ -136,7 +141,16 @@ class RoomPolicy:
             best = fr.best_frontier(clusters, dist, self.params)
             if best is not None:
                 goal_rc = best[0]
-                fr.blacklist_disk(self.blacklist, goal_rc, self.params.blacklist_radius)
         goal = decide(topo, res, goal_rc, np.asarray(ctx.robot_rc, np.float64))
         self.history.append(goal)
         return goal
+
+    def report(self, goal: Goal, reached: bool) -> None:
+        """A frontier goal reached (and scanned from) or missed ``max_failures`` times is not chosen
+        again: its disk goes on the blacklist, which also guarantees that every room finishes."""
+        if goal.kind != GoalKind.FRONTIER:
+            return
+        cell = (int(goal.target_rc[0]), int(goal.target_rc[1]))
+        self._failures[cell] = self._failures.get(cell, 0) + (0 if reached else 1)
+        if reached or self._failures[cell] >= self.max_failures:
+            fr.blacklist_disk(self.blacklist, goal.target_rc, self.params.blacklist_radius)

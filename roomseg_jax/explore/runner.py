@@ -154,6 +154,22 @@ def gt_doors_seen(doors: np.ndarray, free: np.ndarray, explored: np.ndarray, rob
     return out
 
 
+def wave_seed(free_in: np.ndarray, robot_rc: np.ndarray, search: int = 8) -> np.ndarray:
+    """int32[2]: the robot's cell, or the nearest wavefront-free cell within ``search`` cells when the
+    robot stands on a door's virtual wall or an inflated obstacle (in a doorway, next to furniture)."""
+    h, w = free_in.shape
+    r, c = int(np.clip(robot_rc[0], 0, h - 1)), int(np.clip(robot_rc[1], 0, w - 1))
+    if free_in[r, c]:
+        return np.array([r, c], np.int32)
+    r0, c0 = max(r - search, 0), max(c - search, 0)
+    win = free_in[r0:r + search + 1, c0:c + search + 1]
+    cand = np.argwhere(win)
+    if len(cand) == 0:
+        return np.array([r, c], np.int32)
+    i = int(np.argmin(((cand + [r0, c0] - [r, c]) ** 2).sum(1)))
+    return (cand[i] + [r0, c0]).astype(np.int32)
+
+
 def explorable_from(passable: np.ndarray, start_rc: np.ndarray) -> np.ndarray:
     """bool[H, W]: passable cells 8-connected to the start (coverage denominator)."""
     lab, _ = ndimage.label(passable, structure=np.ones((3, 3), bool))
@@ -302,6 +318,7 @@ class BatchRunner:
             self.timers["rollout"] += time.perf_counter() - t
             self.counts["rollouts"] += 1
             moves = np.asarray(nav.moves)
+            reached = np.asarray(nav.reached)
             acts = np.asarray(trace["actions"])[:n]
             tp = np.asarray(trace["poses"])[:n]
             for e in live:
@@ -309,7 +326,9 @@ class BatchRunner:
                 self.counts["agent_steps"] += int(moves[e.slot])
                 fwd = acts[:, e.slot] == nv.FORWARD
                 e.trajectory.extend(tp[fwd, e.slot, :2].round(2).tolist())
-                e.idle = e.idle + 1 if moves[e.slot] == 0 else 0
+                e.idle = e.idle + 1 if (moves[e.slot] == 0 and not reached[e.slot]) else 0
+                if hasattr(e.selector, "report"):
+                    e.selector.report(e.goal, bool(reached[e.slot]))
         self.wall_s = time.perf_counter() - t0
         return results
 
@@ -334,8 +353,8 @@ class BatchRunner:
             walls[s] = e.selector.walls(ctx)
             free_in[s], blocked[s], unknown[s] = fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored,
                                                                      walls[s], cfg.inflate_cells)
-            seeds[s] = np.clip(poses[s, :2].astype(np.int32), 0, [h - 1, w - 1])
-            free_in[s, seeds[s, 0], seeds[s, 1]] = True  # the robot's own cell starts the wave
+            seeds[s] = wave_seed(free_in[s], poses[s, :2])
+            free_in[s, seeds[s, 0], seeds[s, 1]] = True  # the wave starts there even when boxed in
         t = time.perf_counter()
         wave, distf = self.kernels.get("wavefront"), self.kernels.get("distance")
         region, frontier = fr.room_regions(free_in, blocked, unknown, seeds, wave)
@@ -364,6 +383,7 @@ class BatchRunner:
         goals = np.zeros((b, 2), np.float32)
         active = np.zeros(b, bool)
         budgets = np.zeros(b, np.int32)
+        radius = np.zeros(b, np.float32)
         for e in eps:
             if e.done or e.goal is None or e.goal.target_rc is None:
                 continue
@@ -372,12 +392,14 @@ class BatchRunner:
             active[s] = True
             if e.goal.kind == GoalKind.FRONTIER:
                 n = self.config.frontier_goal_steps
-            else:  # a route through doors: enough steps for its length, turns included
+                radius[s] = self.config.nav.success_radius_cells
+            else:
+                radius[s] = self.config.nav.waypoint_radius_cells  # a route through doors: enough steps for its length, turns included
                 pts = [poses[s, :2]] + list(e.goal.waypoints or [e.goal.target_rc])
                 length = sum(float(np.linalg.norm(np.asarray(a) - np.asarray(c))) for a, c in zip(pts, pts[1:]))
                 n = self.config.frontier_goal_steps + int(math.ceil(1.5 * length / self.config.nav.forward_cells))
             budgets[s] = max(1, min(n, e.budget - e.steps, self.config.rollout_cap))
-        return nv.set_goals(nav, goals, active, budgets)
+        return nv.set_goals(nav, goals, active, budgets, radius)
 
     def time_split(self) -> dict:
         return dict(timers={k: round(v, 3) for k, v in self.timers.items()}, counts=dict(self.counts),
