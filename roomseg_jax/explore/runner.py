@@ -50,7 +50,6 @@ class RunnerConfig:
     rollout_cap: int = 120             # steps one rollout may run (static: the loop's length)
     scan_steps: int = 12               # a 360-degree scan = 12 turns of 30 deg
     max_idle: int = 4                  # rollouts in a row without a move -> "stuck"
-    label_fill: str = "free"           # outputs.final_labels fill ("rooms" for plans whose GT counts furniture)
     gt_door_range_cells: float = 70.0  # gt doors: seen once their middle is explored and this near
     nav: nv.NavParams = nv.NavParams()
     frontier: fr.FrontierParams = fr.FrontierParams()
@@ -72,6 +71,7 @@ class SceneInfo:
     frame: out_io.MapFrame    # map_server frame of the output labels
     crop: tuple[int, int]     # (rows, cols) of the input map inside the (padded) grid
     name: str = ""
+    fill: str = "free"        # outputs.final_labels fill: "rooms" where the GT counts furniture as room
 
 
 @dataclasses.dataclass
@@ -216,7 +216,7 @@ class BatchRunner:
         rows, cols = info.crop
         topo = ep.selector.topo if hasattr(ep.selector, "topo") else None
         if topo is not None:
-            labels = out_io.final_labels(topo, m["free"], m["wall"], m["explored"], self.config.label_fill)
+            labels = out_io.final_labels(topo, m["free"], m["wall"], m["explored"], info.fill)
         else:
             labels = ep.selector.labels(m)
         labels = labels[:rows, :cols]
