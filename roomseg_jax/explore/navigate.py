@@ -162,7 +162,8 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
             active = nav.active & ~near & (nav.budget > 0) & jnp.isfinite(here)
             target = stg_b(dist, pose)
             act = steer_b(pose, target).astype(jnp.int32)
-            act = jnp.where(active, act, STOP)
+            # an active agent never idles: a STOP from the planner (no better cell near) becomes a turn
+            act = jnp.where(active, jnp.where(act == STOP, TURN_LEFT, act), STOP)
             env_state = env_step(scenes, env_state, act)
             new_pose = get_pose(env_state)
             moved = jnp.linalg.norm(new_pose[:, :2] - pose[:, :2], axis=-1)
