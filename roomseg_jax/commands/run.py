@@ -72,12 +72,12 @@ class SimEnv:
 def scene_info(scene, gt: np.ndarray | None, name: str, fill: str):
     """``runner.SceneInfo`` of one (unpadded) Scene; ``gt`` int32 in the scene's frame or None."""
     from roomseg_jax.explore.outputs import MapFrame
-    from roomseg_jax.explore.runner import SceneInfo
+    from roomseg_jax.explore.runner import SceneInfo, gt_separators
     from roomseg_jax.sim.scene import passable
     h, w = scene.shape
-    keep = np.asarray(scene.door_open) & np.asarray(scene.door_valid)
     origin = tuple(float(x) for x in np.asarray(scene.origin_m))
-    return SceneInfo(passable=np.asarray(passable(scene)), gt=gt, doors=np.asarray(scene.doors)[keep],
+    # "gt" doors: every boundary between two ground-truth rooms (door openings and open-plan cuts)
+    return SceneInfo(passable=np.asarray(passable(scene)), gt=gt, doors=gt_separators(np.asarray(scene.room)),
                      frame=MapFrame(h, w, CELL_M, origin), crop=(h, w), name=name, fill=fill)
 
 

@@ -141,3 +141,19 @@ def blacklist_disk(mask: np.ndarray, rc: np.ndarray, radius: int) -> None:
     r0, r1, c0, c1 = max(r - radius, 0), min(r + radius + 1, h), max(c - radius, 0), min(c + radius + 1, w)
     rr, cc = np.ogrid[r0:r1, c0:c1]
     mask[r0:r1, c0:c1] |= (rr - r) ** 2 + (cc - c) ** 2 <= radius * radius
+
+
+def wave_seed(free_in: np.ndarray, robot_rc: np.ndarray, search: int = 8) -> np.ndarray:
+    """int32[2]: the robot's cell, or the nearest wavefront-free cell within ``search`` cells when the
+    robot stands on a door's virtual wall or an inflated obstacle (in a doorway, next to furniture)."""
+    h, w = free_in.shape
+    r, c = int(np.clip(robot_rc[0], 0, h - 1)), int(np.clip(robot_rc[1], 0, w - 1))
+    if free_in[r, c]:
+        return np.array([r, c], np.int32)
+    r0, c0 = max(r - search, 0), max(c - search, 0)
+    win = free_in[r0:r + search + 1, c0:c + search + 1]
+    cand = np.argwhere(win)
+    if len(cand) == 0:
+        return np.array([r, c], np.int32)
+    i = int(np.argmin(((cand + [r0, c0] - [r, c]) ** 2).sum(1)))
+    return (cand[i] + [r0, c0]).astype(np.int32)

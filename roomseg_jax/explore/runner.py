@@ -116,6 +116,45 @@ def step_budget(passable: np.ndarray, config: RunnerConfig) -> int:
     return max(config.min_budget, int(round(config.steps_per_m2 * area)))
 
 
+def gt_separators(room: np.ndarray, min_cells: int = 4) -> np.ndarray:
+    """float32[D, 4] (r0, c0, r1, c1): every stretch of boundary between two ground-truth rooms.
+
+    The "gt" door source: door openings and open-plan cuts alike (a scene's door list misses the
+    latter, which its ground truth still splits). Each 8-connected run of cells of room a that touch
+    room b (4-neighbours) gives one segment along its principal axis, extended by a cell each way so
+    that the virtual wall meets the walls.
+    """
+    room = np.asarray(room)
+    out = []
+    pairs: dict = {}
+    for axis in (0, 1):
+        a = room if axis == 0 else room.T
+        u, v = a[:-1], a[1:]
+        touch = (u > 0) & (v > 0) & (u != v)
+        for i, j in np.argwhere(touch):
+            key = (min(u[i, j], v[i, j]), max(u[i, j], v[i, j]))
+            # the boundary point between the two cell centres, back in (row, col)
+            p = (i + 1.0, j + 0.5) if axis == 0 else (j + 0.5, i + 1.0)
+            pairs.setdefault(key, []).append(p)
+    for key in sorted(pairs):
+        pts = np.asarray(pairs[key])
+        mask = np.zeros(room.shape, bool)
+        cells = np.floor(pts).astype(int).clip(0, np.array(room.shape) - 1)
+        mask[cells[:, 0], cells[:, 1]] = True
+        lab, n = ndimage.label(ndimage.binary_dilation(mask, np.ones((3, 3), bool)), np.ones((3, 3), bool))
+        comp = lab[cells[:, 0], cells[:, 1]]
+        for k in range(1, n + 1):
+            q = pts[comp == k]
+            if len(q) < min_cells:
+                continue
+            mid = q.mean(0)
+            _, _, vt = np.linalg.svd(q - mid, full_matrices=False)
+            t = (q - mid) @ vt[0]
+            e0, e1 = mid + (t.min() - 1.0) * vt[0], mid + (t.max() + 1.0) * vt[0]
+            out.append([e0[0], e0[1], e1[0], e1[1]])
+    return np.asarray(out, np.float32).reshape(-1, 4)
+
+
 def gt_doors_seen(doors: np.ndarray, free: np.ndarray, explored: np.ndarray, robot_rc: np.ndarray,
                   range_cells: float, skip: set) -> list[tuple[int, Door]]:
     """Ground-truth doors the agent has seen: middle explored and within range; waypoints on free cells.
@@ -152,22 +191,6 @@ def gt_doors_seen(doors: np.ndarray, free: np.ndarray, explored: np.ndarray, rob
         if wps[0] is not None and wps[1] is not None:
             out.append((i, Door(ends=np.stack([p, q]), waypoints=np.stack(wps))))
     return out
-
-
-def wave_seed(free_in: np.ndarray, robot_rc: np.ndarray, search: int = 8) -> np.ndarray:
-    """int32[2]: the robot's cell, or the nearest wavefront-free cell within ``search`` cells when the
-    robot stands on a door's virtual wall or an inflated obstacle (in a doorway, next to furniture)."""
-    h, w = free_in.shape
-    r, c = int(np.clip(robot_rc[0], 0, h - 1)), int(np.clip(robot_rc[1], 0, w - 1))
-    if free_in[r, c]:
-        return np.array([r, c], np.int32)
-    r0, c0 = max(r - search, 0), max(c - search, 0)
-    win = free_in[r0:r + search + 1, c0:c + search + 1]
-    cand = np.argwhere(win)
-    if len(cand) == 0:
-        return np.array([r, c], np.int32)
-    i = int(np.argmin(((cand + [r0, c0] - [r, c]) ** 2).sum(1)))
-    return (cand[i] + [r0, c0]).astype(np.int32)
 
 
 def explorable_from(passable: np.ndarray, start_rc: np.ndarray) -> np.ndarray:
@@ -353,7 +376,7 @@ class BatchRunner:
             walls[s] = e.selector.walls(ctx)
             free_in[s], blocked[s], unknown[s] = fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored,
                                                                      walls[s], cfg.inflate_cells)
-            seeds[s] = wave_seed(free_in[s], poses[s, :2])
+            seeds[s] = fr.wave_seed(free_in[s], poses[s, :2])
             free_in[s, seeds[s, 0], seeds[s, 1]] = True  # the wave starts there even when boxed in
         t = time.perf_counter()
         wave, distf = self.kernels.get("wavefront"), self.kernels.get("distance")
