@@ -282,13 +282,17 @@ class BatchRunner:
         todo = [s for s in self.specs if not out_io.episode_done(self.out, s.k)]
         if not todo:
             return []
-        shape = self.infos[0].passable.shape
+        # scenes are padded at the bottom / right to the batch's largest grid (sim.scene.stack_scenes)
+        used = {s.scene for s in todo}
+        shape = tuple(max(self.infos[i].passable.shape[d] for i in used) for d in (0, 1))
         eps = []
         for slot, spec in enumerate(todo):
             info = self.infos[spec.scene]
             ep = _Episode(spec=spec, slot=slot, budget=step_budget(info.passable, self.config),
                           selector=self.selector_factory(spec, shape))
-            ep.explorable = explorable_from(info.passable, spec.start[:2])
+            passable = np.zeros(shape, bool)
+            passable[:info.passable.shape[0], :info.passable.shape[1]] = info.passable
+            ep.explorable = explorable_from(passable, spec.start[:2])
             ep.trajectory.append(spec.start[:2].tolist())
             eps.append(ep)
         b = len(eps)
