@@ -63,9 +63,12 @@ class SimEnv:
         return state.odom
 
     def maps(self, state):
-        from roomseg_jax.kernels.projection import explored_map, free_map, obstacle_map
-        return dict(free=free_map(state.amap), obstacle=obstacle_map(state.amap),
-                    explored=explored_map(state.amap), wall=obstacle_map(state.wall_map))
+        """Free = observed (carved free or any depth point) and no obstacle-band point: floor seen past
+        low furniture is free although no column carved it (the authors' "explored" rule)."""
+        from roomseg_jax.kernels.projection import explored_map, obstacle_map
+        explored, obstacle = explored_map(state.amap), obstacle_map(state.amap)
+        return dict(free=explored & ~obstacle, obstacle=obstacle, explored=explored,
+                    wall=obstacle_map(state.wall_map))
 
 
 # ----------------------------------------------------------------------------- scenes and starts
