@@ -63,11 +63,13 @@ class SimEnv:
         return state.odom
 
     def maps(self, state):
-        """Free = observed (carved free or any depth point) and no obstacle-band point: floor seen past
-        low furniture is free although no column carved it (the authors' "explored" rule)."""
+        """Free = carved free or holding floor points (< 25 cm), and no obstacle-band point: floor seen
+        past low furniture is free although no column carved it; cells with only high points (the
+        unseen top of a wardrobe) are not."""
         from roomseg_jax.kernels.projection import explored_map, obstacle_map
         explored, obstacle = explored_map(state.amap), obstacle_map(state.amap)
-        return dict(free=explored & ~obstacle, obstacle=obstacle, explored=explored,
+        floor = state.amap.seen_free | (state.amap.hits[..., 0] > 0)
+        return dict(free=floor & ~obstacle, obstacle=obstacle, explored=explored,
                     wall=obstacle_map(state.wall_map))
 
 
