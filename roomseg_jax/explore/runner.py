@@ -50,7 +50,6 @@ class RunnerConfig:
     rollout_cap: int = 120             # steps one rollout may run (static: the loop's length)
     scan_steps: int = 12               # a 360-degree scan = 12 turns of 30 deg
     max_idle: int = 4                  # rollouts in a row without a move -> "stuck"
-    label_fill: str = "free"           # outputs.final_labels fill ("rooms" for plans whose GT counts furniture)
     gt_door_range_cells: float = 70.0  # gt doors: seen once their middle is explored and this near
     nav: nv.NavParams = nv.NavParams()
     frontier: fr.FrontierParams = fr.FrontierParams()
@@ -72,6 +71,7 @@ class SceneInfo:
     frame: out_io.MapFrame    # map_server frame of the output labels
     crop: tuple[int, int]     # (rows, cols) of the input map inside the (padded) grid
     name: str = ""
+    fill: str = "free"        # outputs.final_labels fill: "rooms" where the GT counts furniture as room
 
 
 @dataclasses.dataclass
@@ -114,6 +114,45 @@ def step_budget(passable: np.ndarray, config: RunnerConfig) -> int:
         return int(config.max_steps)
     area = float(passable.sum()) * CELL_M * CELL_M
     return max(config.min_budget, int(round(config.steps_per_m2 * area)))
+
+
+def gt_separators(room: np.ndarray, min_cells: int = 4) -> np.ndarray:
+    """float32[D, 4] (r0, c0, r1, c1): every stretch of boundary between two ground-truth rooms.
+
+    The "gt" door source: door openings and open-plan cuts alike (a scene's door list misses the
+    latter, which its ground truth still splits). Each 8-connected run of cells of room a that touch
+    room b (4-neighbours) gives one segment along its principal axis, extended by a cell each way so
+    that the virtual wall meets the walls.
+    """
+    room = np.asarray(room)
+    out = []
+    pairs: dict = {}
+    for axis in (0, 1):
+        a = room if axis == 0 else room.T
+        u, v = a[:-1], a[1:]
+        touch = (u > 0) & (v > 0) & (u != v)
+        for i, j in np.argwhere(touch):
+            key = (min(u[i, j], v[i, j]), max(u[i, j], v[i, j]))
+            # the boundary point between the two cell centres, back in (row, col)
+            p = (i + 1.0, j + 0.5) if axis == 0 else (j + 0.5, i + 1.0)
+            pairs.setdefault(key, []).append(p)
+    for key in sorted(pairs):
+        pts = np.asarray(pairs[key])
+        mask = np.zeros(room.shape, bool)
+        cells = np.floor(pts).astype(int).clip(0, np.array(room.shape) - 1)
+        mask[cells[:, 0], cells[:, 1]] = True
+        lab, n = ndimage.label(ndimage.binary_dilation(mask, np.ones((3, 3), bool)), np.ones((3, 3), bool))
+        comp = lab[cells[:, 0], cells[:, 1]]
+        for k in range(1, n + 1):
+            q = pts[comp == k]
+            if len(q) < min_cells:
+                continue
+            mid = q.mean(0)
+            _, _, vt = np.linalg.svd(q - mid, full_matrices=False)
+            t = (q - mid) @ vt[0]
+            e0, e1 = mid + (t.min() - 1.0) * vt[0], mid + (t.max() + 1.0) * vt[0]
+            out.append([e0[0], e0[1], e1[0], e1[1]])
+    return np.asarray(out, np.float32).reshape(-1, 4)
 
 
 def gt_doors_seen(doors: np.ndarray, free: np.ndarray, explored: np.ndarray, robot_rc: np.ndarray,
@@ -200,7 +239,7 @@ class BatchRunner:
         rows, cols = info.crop
         topo = ep.selector.topo if hasattr(ep.selector, "topo") else None
         if topo is not None:
-            labels = out_io.final_labels(topo, m["free"], m["wall"], m["explored"], self.config.label_fill)
+            labels = out_io.final_labels(topo, m["free"], m["wall"], m["explored"], info.fill)
         else:
             labels = ep.selector.labels(m)
         labels = labels[:rows, :cols]
@@ -243,13 +282,17 @@ class BatchRunner:
         todo = [s for s in self.specs if not out_io.episode_done(self.out, s.k)]
         if not todo:
             return []
-        shape = self.infos[0].passable.shape
+        # scenes are padded at the bottom / right to the batch's largest grid (sim.scene.stack_scenes)
+        used = {s.scene for s in todo}
+        shape = tuple(max(self.infos[i].passable.shape[d] for i in used) for d in (0, 1))
         eps = []
         for slot, spec in enumerate(todo):
             info = self.infos[spec.scene]
             ep = _Episode(spec=spec, slot=slot, budget=step_budget(info.passable, self.config),
                           selector=self.selector_factory(spec, shape))
-            ep.explorable = explorable_from(info.passable, spec.start[:2])
+            passable = np.zeros(shape, bool)
+            passable[:info.passable.shape[0], :info.passable.shape[1]] = info.passable
+            ep.explorable = explorable_from(passable, spec.start[:2])
             ep.trajectory.append(spec.start[:2].tolist())
             eps.append(ep)
         b = len(eps)
@@ -302,6 +345,7 @@ class BatchRunner:
             self.timers["rollout"] += time.perf_counter() - t
             self.counts["rollouts"] += 1
             moves = np.asarray(nav.moves)
+            reached = np.asarray(nav.reached)
             acts = np.asarray(trace["actions"])[:n]
             tp = np.asarray(trace["poses"])[:n]
             for e in live:
@@ -309,7 +353,9 @@ class BatchRunner:
                 self.counts["agent_steps"] += int(moves[e.slot])
                 fwd = acts[:, e.slot] == nv.FORWARD
                 e.trajectory.extend(tp[fwd, e.slot, :2].round(2).tolist())
-                e.idle = e.idle + 1 if moves[e.slot] == 0 else 0
+                e.idle = e.idle + 1 if (moves[e.slot] == 0 and not reached[e.slot]) else 0
+                if hasattr(e.selector, "report"):
+                    e.selector.report(e.goal, bool(reached[e.slot]))
         self.wall_s = time.perf_counter() - t0
         return results
 
@@ -334,8 +380,8 @@ class BatchRunner:
             walls[s] = e.selector.walls(ctx)
             free_in[s], blocked[s], unknown[s] = fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored,
                                                                      walls[s], cfg.inflate_cells)
-            seeds[s] = np.clip(poses[s, :2].astype(np.int32), 0, [h - 1, w - 1])
-            free_in[s, seeds[s, 0], seeds[s, 1]] = True  # the robot's own cell starts the wave
+            seeds[s] = fr.wave_seed(free_in[s], poses[s, :2])
+            free_in[s, seeds[s, 0], seeds[s, 1]] = True  # the wave starts there even when boxed in
         t = time.perf_counter()
         wave, distf = self.kernels.get("wavefront"), self.kernels.get("distance")
         region, frontier = fr.room_regions(free_in, blocked, unknown, seeds, wave)
@@ -364,6 +410,7 @@ class BatchRunner:
         goals = np.zeros((b, 2), np.float32)
         active = np.zeros(b, bool)
         budgets = np.zeros(b, np.int32)
+        radius = np.zeros(b, np.float32)
         for e in eps:
             if e.done or e.goal is None or e.goal.target_rc is None:
                 continue
@@ -372,12 +419,14 @@ class BatchRunner:
             active[s] = True
             if e.goal.kind == GoalKind.FRONTIER:
                 n = self.config.frontier_goal_steps
-            else:  # a route through doors: enough steps for its length, turns included
+                radius[s] = self.config.nav.success_radius_cells
+            else:
+                radius[s] = self.config.nav.waypoint_radius_cells  # a route through doors: enough steps for its length, turns included
                 pts = [poses[s, :2]] + list(e.goal.waypoints or [e.goal.target_rc])
                 length = sum(float(np.linalg.norm(np.asarray(a) - np.asarray(c))) for a, c in zip(pts, pts[1:]))
                 n = self.config.frontier_goal_steps + int(math.ceil(1.5 * length / self.config.nav.forward_cells))
             budgets[s] = max(1, min(n, e.budget - e.steps, self.config.rollout_cap))
-        return nv.set_goals(nav, goals, active, budgets)
+        return nv.set_goals(nav, goals, active, budgets, radius)
 
     def time_split(self) -> dict:
         return dict(timers={k: round(v, 3) for k, v in self.timers.items()}, counts=dict(self.counts),
