@@ -1,0 +1,90 @@
+"""Train the door detector: ``python -m detector.train --seed 0`` (<= 45 min on 2 CPU cores).
+
+1. render the train / val / test views from their scene seeds (``detector.dataset``; cached);
+2. train the CenterNet head (``detector.fit``) with a fixed number of epochs (no wall-clock stop,
+   so the same seed gives the same weights);
+3. choose the operating score on the validation views (``evaluate.choose_accept_score``);
+4. measure the test views (never seen in training) and write ``detector/weights/door_detector.pt``
+   and ``manifest.json`` (data seeds, metrics, sha256; ``detector.load`` verifies the checksum).
+
+``--kind detr`` trains the DETR-style head with the same data and budget (for the comparison);
+``--out`` writes somewhere else than the committed weights.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+import detector
+from detector import dataset, evaluate
+from detector.fit import fit
+from detector.model import ModelConfig, count_parameters
+
+TRAIN_VIEWS_PER_SCENE = 60
+VAL_VIEWS_PER_SCENE = 60
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seed", type=int, default=0, help="training seed (init, batch order, augmentation)")
+    ap.add_argument("--kind", default="centernet", choices=["centernet", "detr"])
+    ap.add_argument("--width", type=int, default=24)
+    ap.add_argument("--epochs", type=int, default=16)
+    ap.add_argument("--batch", type=int, default=32)
+    ap.add_argument("--lr", type=float, default=None, help="default 3e-3 (centernet), 5e-4 (detr)")
+    ap.add_argument("--train-scenes", type=int, default=len(dataset.SPLIT_SEEDS["train"]))
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--out", type=Path, default=detector.DEFAULT_WEIGHTS)
+    args = ap.parse_args(argv)
+    torch.set_num_threads(args.threads)
+    torch.use_deterministic_algorithms(True)
+    t0 = time.perf_counter()
+    log = lambda *a: print(f"[{time.perf_counter() - t0:6.0f}s]", *a, flush=True)  # noqa: E731
+
+    seeds = {k: list(v) for k, v in dataset.SPLIT_SEEDS.items()}
+    seeds["train"] = seeds["train"][:args.train_scenes]
+    train = dataset.build_split(seeds["train"], TRAIN_VIEWS_PER_SCENE, log=log)
+    val = dataset.build_split(seeds["val"], VAL_VIEWS_PER_SCENE, log=log)
+    test = evaluate.test_views(log=log)
+    log(f"data: {len(train)} train, {len(val)} val, {len(test)} test views")
+
+    cfg = ModelConfig(kind=args.kind, width=args.width)
+    lr = args.lr if args.lr is not None else (3e-3 if args.kind == "centernet" else 5e-4)
+    model = fit(train.images, train.boxes, train.labels, cfg, epochs=args.epochs, seed=args.seed,
+                batch=args.batch, lr=lr, log=log)
+    hw = tuple(train.images.shape[1:3])
+    det = detector.DoorDetector(model, cfg, hw)
+    val_dets = det.detect(val.images, min_score=0.01)
+    det.accept_score = evaluate.choose_accept_score(val_dets, val)
+    metrics = {"val": evaluate.view_metrics(det, val), "test": evaluate.view_metrics(det, test)}
+    log(f"metrics: {json.dumps(metrics)}")
+
+    detector.save(model, cfg, hw, args.out, det.accept_score)
+    detector.write_manifest(args.out, {
+        "config": {"kind": cfg.kind, "width": cfg.width, "num_queries": cfg.num_queries,
+                   "decoder_layers": cfg.decoder_layers},
+        "parameters": count_parameters(model),
+        "accept_score": det.accept_score,
+        "data_seeds": seeds,
+        "views_per_scene": {"train": TRAIN_VIEWS_PER_SCENE, "val": VAL_VIEWS_PER_SCENE,
+                            "test": evaluate.TEST_VIEWS_PER_SCENE, "ipa_test": evaluate.IPA_VIEWS_PER_MAP},
+        "test_sources": sorted(set(test.source.tolist())),
+        "training": {"seed": args.seed, "epochs": args.epochs, "batch": args.batch, "lr": lr,
+                     "threads": args.threads, "train_views": len(train),
+                     "wall_clock_s": round(time.perf_counter() - t0, 1)},
+        "metrics": metrics,
+        "command": "python -m detector.train " + " ".join(argv if argv is not None else sys.argv[1:]),
+    })
+    log(f"wrote {args.out} ({args.out.stat().st_size / 2**20:.2f} MB) and its manifest")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
