@@ -9,8 +9,11 @@ each side, its width and a score. Three candidate sources share one pairing / fi
 
 * ``"rays"``: stage 1 only, ray-gap candidates (``kernels.door_candidates``);
 * ``"vision"``: stage 2 only, the cells where the accepted open-door boxes' jamb strips project;
-* ``"fused"``: the paper's joint set, ray candidates with projected door points within
-  ``match_radius_cells``.
+* ``"fused"``: the paper's joint set: ray candidates with projected door points within
+  ``match_radius_cells`` (the original's rule), plus the projected door blobs themselves, so a door
+  whose opening made no ray gap (seen obliquely, room beyond unmapped) is still found. Every
+  candidate of every mode must then pair across a door-wide gap in a mapped wall line. In the
+  fused mode no door comes from a ray gap alone: vision proposes or confirms, geometry pairs.
 
 Rules after the authors' code (``shared/notes/original_implementation.md``) with its defects fixed:
 the accepted width range is a parameter (default 0.6-1.3 m instead of (0.5, 1.0]); a candidate is
@@ -37,8 +40,7 @@ class DoorParams:
     cell_m: float = CELL_M
     snap_radius: int = 3               # candidate -> nearest wall cell within this many cells
     match_radius_cells: int = 2        # fused: ray candidate needs door points this near (original: 2)
-    wall_dir_radius: int = 6           # neighbourhood for a wall cell's local direction (PCA)
-    max_line_angle_deg: float = 30.0   # the opening p->q must continue p's wall line within this
+    behind_fraction: float = 0.7       # the wall must continue behind both jambs (``_wall_behind``)
     dedup_cells: float = 8.0           # mid points nearer than this: the same door (original: 8)
     parallel_dedup_cells: float = 25.0  # ... or parallel, this near and not separated by an obstacle
     waypoint_factor: float = 0.85      # waypoint at mid +- factor x width along the normal
@@ -104,52 +106,61 @@ def snap_to_wall(wall_rc: np.ndarray, point: np.ndarray, radius: float) -> np.nd
     return centres[k].astype(np.float32) if d[k] <= radius else None
 
 
-def wall_direction(wall_rc: np.ndarray, p: np.ndarray, radius: float) -> np.ndarray | None:
-    """Unit float[2]: the main axis (PCA) of the wall cells within ``radius`` of p; None if too few / round."""
-    centres = wall_rc + 0.5
-    near = centres[np.hypot(*(centres - p).T) <= radius]
-    if len(near) < 4:
-        return None
-    cov = np.cov((near - near.mean(0)).T)
-    evals, evecs = np.linalg.eigh(cov)
-    if evals[1] < 2.0 * max(evals[0], 1e-6):
-        return None  # no dominant direction (a corner or a blob)
-    return evecs[:, 1]
+def _lookup(grid: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """bool[...]: grid value at the cells of float points [..., 2]; False outside the map."""
+    r, c = np.floor(pts[..., 0]).astype(np.int64), np.floor(pts[..., 1]).astype(np.int64)
+    ok = (r >= 0) & (r < grid.shape[0]) & (c >= 0) & (c < grid.shape[1])
+    return ok & grid[np.clip(r, 0, grid.shape[0] - 1), np.clip(c, 0, grid.shape[1] - 1)]
+
+
+def _wall_behind(wall: np.ndarray, ends: np.ndarray, u: np.ndarray, params: "DoorParams") -> np.ndarray:
+    """bool[Q]: the wall continues behind each end point, away from the opening (direction -u).
+
+    ends float[Q,2], u float[Q,2] unit vectors pointing into the opening. At distances 2..8 cells
+    behind the end, a wall cell must lie within 1.5 cells of the line in >= ``behind_fraction`` of
+    the samples. Works on hollow walls (only the two faces seen); rejects corners and lone blobs.
+    """
+    k = np.arange(2.0, 9.0)
+    lateral = np.arange(-1.5, 1.51, 0.5)
+    n = np.stack([-u[:, 1], u[:, 0]], -1)
+    pts = (ends[:, None, None, :] - k[None, :, None, None] * u[:, None, None, :]
+           + lateral[None, None, :, None] * n[:, None, None, :])
+    return _lookup(wall, pts).any(-1).mean(-1) >= params.behind_fraction
 
 
 # ---------------------------------------------------------------------------------------- pairing
 def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obstacle: np.ndarray,
-                   params: DoorParams) -> tuple[np.ndarray, np.ndarray] | None:
+                   params: "DoorParams") -> tuple[np.ndarray, np.ndarray] | None:
     """Candidate -> (p, q): p the nearest wall cell, q the nearest wall cell across a clear opening.
 
+    q must lie at a door width from p (``[min_width_m, max_width_m]``), the segment p->q must cross
+    no wall / obstacle cell, and the wall must continue behind both p and q along p->q (a doorway
+    is a gap in a wall line; this rejects room corners and gaps between furniture blobs).
     Returned as the points where the segment between the two cells' centres leaves them (the
     opening's edges), so that |p - q| is the clear width.
-    q must lie at a door width from p (``[min_width_m, max_width_m]``), the segment p->q must cross
-    no wall / obstacle cell, and p->q must continue p's local wall line (the opening of a doorway
-    lies in its wall; this rejects room corners and furniture gaps across a room).
     """
     p = snap_to_wall(wall_rc, np.asarray(point, np.float64), params.snap_radius)
     if p is None:
         return None
-    d_wall = wall_direction(wall_rc, p, params.wall_dir_radius)
-    if d_wall is None:
-        return None
     lo, hi = params.min_width_m / params.cell_m, params.max_width_m / params.cell_m
-    centres = wall_rc + 0.5
-    vec = centres - p
-    dist = np.hypot(vec[:, 0], vec[:, 1])
-    cos_max = np.cos(np.radians(params.max_line_angle_deg))
-    ok = (dist >= lo) & (dist <= hi) & (np.abs(vec @ d_wall) >= cos_max * dist)
-    for k in np.argsort(dist + np.where(ok, 0.0, np.inf), kind="stable"):
-        if not ok[k]:
-            break
-        q = centres[k].astype(np.float32)
-        inner = segment_cells(p, q, trim=1.0)
-        if not (_any_on(wall, inner) or _any_on(obstacle, inner)):
-            # from the wall cells' centres to the opening's edges (the jamb faces)
-            u = (q - p) / dist[k]
-            return (p + 0.5 * u).astype(np.float32), (q - 0.5 * u).astype(np.float32)
-    return None
+    q = wall_rc + 0.5
+    dist = np.hypot(*(q - p).T)
+    sel = (dist >= lo) & (dist <= hi)
+    q, dist = q[sel], dist[sel]
+    if len(q) == 0:
+        return None
+    u = (q - p) / dist[:, None]
+    t = np.linspace(0.0, 1.0, 48)[None, :, None]
+    seg = p[None, None, :] + t * (q - p)[:, None, :]                       # [Q, 48, 2]
+    inner = (t[..., 0] * dist[:, None] > 1.0) & ((1 - t[..., 0]) * dist[:, None] > 1.0)
+    ok = ~(((_lookup(wall, seg) | _lookup(obstacle, seg)) & inner).any(-1))
+    ok[ok] = _wall_behind(wall, np.broadcast_to(p, q.shape)[ok], u[ok], params)
+    ok[ok] = _wall_behind(wall, q[ok], -u[ok], params)
+    if not ok.any():
+        return None
+    k = int(np.flatnonzero(ok)[np.argmin(dist[ok])])
+    # from the wall cells' centres to the opening's edges (the jamb faces)
+    return (p + 0.5 * u[k]).astype(np.float32), (q[k] - 0.5 * u[k]).astype(np.float32)
 
 
 # ---------------------------------------------------------------------------------------- filters
@@ -249,7 +260,7 @@ def fused_candidates(ray_points: np.ndarray, vision_score: np.ndarray, params: D
 def extract_doors(*, wall: np.ndarray, obstacle: np.ndarray, free: np.ndarray, robot_rc: np.ndarray,
                   ray_points: np.ndarray, ray_valid: np.ndarray, vision_score: np.ndarray,
                   mode: str = "fused", known: tuple[Door, ...] = (),
-                  params: DoorParams = DoorParams()) -> list[Door]:
+                  params: DoorParams = DoorParams(), reasons: dict | None = None) -> list[Door]:
     """Doors of one finished scan of one episode.
 
     wall bool[H,W]: wall-only map (EnvState.wall_map, 25-150 cm points of the frames' top 3/5);
@@ -257,8 +268,13 @@ def extract_doors(*, wall: np.ndarray, obstacle: np.ndarray, free: np.ndarray, r
     robot_rc float[2] (row, col) cells; ray_points float32[R,2] / ray_valid bool[R]: stage 1
     candidates; vision_score float32[H,W]: stage 2 (see ``vision_candidates``); mode "rays" |
     "vision" | "fused"; known: doors accepted in earlier scans (new duplicates of them are dropped,
-    and they count for the far-side and waypoint rules). Returns the new doors, nearest first.
+    and they count for the far-side and waypoint rules). ``reasons``, if given, counts why
+    candidates were dropped. Returns the new doors, nearest first.
     """
+    def drop(why: str) -> None:
+        if reasons is not None:
+            reasons[why] = reasons.get(why, 0) + 1
+
     _check_shapes(wall=wall, obstacle=obstacle, free=free, vision_score=vision_score)
     ray_points = np.asarray(ray_points, np.float32)[np.asarray(ray_valid, bool)]
     if mode == "rays":
@@ -266,7 +282,9 @@ def extract_doors(*, wall: np.ndarray, obstacle: np.ndarray, free: np.ndarray, r
     elif mode == "vision":
         cands, scores = vision_candidates(vision_score, params)
     elif mode == "fused":
-        cands, scores = fused_candidates(ray_points, vision_score, params)
+        c1, s1 = fused_candidates(ray_points, vision_score, params)
+        c2, s2 = vision_candidates(vision_score, params)
+        cands, scores = np.concatenate([c1, c2]), np.concatenate([s1, s2])
     else:
         raise ValueError(f"extract_doors: mode must be 'rays', 'vision' or 'fused', got {mode!r}")
     robot = np.asarray(robot_rc, np.float64)
@@ -274,7 +292,9 @@ def extract_doors(*, wall: np.ndarray, obstacle: np.ndarray, free: np.ndarray, r
     pairs = []
     for pt, s in zip(cands, scores):
         pq = pair_candidate(pt, wall, wall_rc, obstacle, params)
-        if pq is not None:
+        if pq is None:
+            drop("no pair")
+        else:
             p, q = pq
             pairs.append((float(np.hypot(*(0.5 * (p + q) - robot))), -float(s), p, q, float(s)))
     pairs.sort(key=lambda t: (t[0], t[1]))  # nearest first, then best score
@@ -283,13 +303,17 @@ def extract_doors(*, wall: np.ndarray, obstacle: np.ndarray, free: np.ndarray, r
         door = Door(p, q, np.zeros((2, 2), np.float32), float(np.hypot(*(q - p)) * params.cell_m), s, mode)
         everyone = list(known) + accepted
         if any(_duplicate(door, d, obstacle, params) for d in everyone):
+            drop("duplicate")
             continue
         if not _visible(robot, door.mid, obstacle):
+            drop("not visible")
             continue
         if any(_crosses(robot, door.mid, d.p, d.q) for d in everyone):
-            continue  # seen through another door: it belongs to a room beyond
+            drop("beyond another door")  # seen through another door: it belongs to a room beyond
+            continue
         wps = place_waypoints(p, q, free, obstacle, everyone, params)
         if wps is None:
+            drop("no waypoints")
             continue
         accepted.append(dataclasses.replace(door, waypoints=wps))
     return accepted

@@ -1,0 +1,136 @@
+"""The device half of door extraction, batched over every agent that finished a scan.
+
+For B agents with V views each (one 360-degree scan):
+
+1. one detector call on all ``B * V`` RGB views (torch, host; ``detector.DoorDetector``);
+2. each accepted open-door box -> a *jamb mask*: two narrow strips over the box's left and right
+   edges at mid height, keeping only the pixels within ``jamb_depth_tol_m`` of the strip's nearest
+   depth (the jamb, not the room seen through the opening);
+3. device, one jit call: paper Eq. 2 for every mask (``kernels.project_masked_depth``, vmapped) ->
+   per agent a float32[H, W] score map (best box score of the masks landing in each cell);
+4. device, one jit call: stage-1 ray-gap candidates for every agent (``kernels.door_candidates``).
+
+``roomseg_jax.explore.doors.extract_doors`` then works per episode on the host with these arrays.
+Box counts are padded to multiples of ``box_bucket`` so the jitted kernels compile a few times only.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from roomseg_jax.kernels.camera import CameraIntrinsics
+from roomseg_jax.kernels.door_candidates import door_candidates
+from roomseg_jax.kernels.projection import project_masked_depth
+
+OPEN_DOOR = 0
+
+
+@dataclasses.dataclass(frozen=True)
+class EvidenceParams:
+    strip_frac: float = 0.15        # jamb strip width as a fraction of the box width (>= 2 px)
+    rows: tuple = (0.3, 0.7)        # strip rows as fractions of the box height (mid height)
+    jamb_depth_tol_m: float = 0.3   # keep strip pixels this close to the strip's nearest depth
+    sensor_range_m: float = 3.0     # door points beyond this are dropped (the map's range)
+    box_bucket: int = 16
+    n_rays: int = 360               # stage 1, the original's constants (cells)
+    max_range: float = 120.0
+    gap: float = 15.0
+    free_radius: float = 30.0
+
+
+@dataclasses.dataclass
+class ScanEvidence:
+    """One agent's door evidence from one scan."""
+
+    ray_points: np.ndarray    # float32[R, 2] stage-1 candidates (row, col), cells
+    ray_valid: np.ndarray     # bool[R]
+    vision_score: np.ndarray  # float32[H, W] best accepted open-door score projecting into each cell
+    detections: list          # V detector.Detections (all classes, score >= accept)
+
+
+def jamb_mask(box: np.ndarray, depth_m: np.ndarray, params: EvidenceParams) -> np.ndarray:
+    """bool[h, w]: the two jamb strips of one box (xyxy pixels), cut to the near pixels by depth."""
+    h, w = depth_m.shape
+    x0, y0, x1, y1 = (float(v) for v in box)
+    sw = max(2, int(round(params.strip_frac * (x1 - x0))))
+    r0 = int(np.clip(np.floor(y0 + params.rows[0] * (y1 - y0)), 0, h - 1))
+    r1 = int(np.clip(np.ceil(y0 + params.rows[1] * (y1 - y0)), r0 + 1, h))
+    mask = np.zeros((h, w), bool)
+    for c0, c1 in ((int(x0) - sw // 2, int(x0) + sw), (int(np.ceil(x1)) - sw, int(np.ceil(x1)) + sw // 2)):
+        c0, c1 = max(c0, 0), min(c1, w)
+        if c1 <= c0:
+            continue
+        strip = depth_m[r0:r1, c0:c1]
+        ok = np.isfinite(strip) & (strip > 0)
+        if not ok.any():
+            continue
+        near = strip[ok].min()
+        mask[r0:r1, c0:c1] = ok & (strip <= near + params.jamb_depth_tol_m)
+    return mask
+
+
+@functools.partial(jax.jit, static_argnames=("camera", "map_shape", "n_agents", "sensor_range_m"))
+def _vision_scores(masks, depth, poses, scores, agent, *, camera, map_shape, n_agents, sensor_range_m):
+    """masks bool[K,h,w], depth float32[K,h,w], poses float32[K,3], scores float32[K], agent int32[K]
+    -> float32[B,H,W]: per agent and cell the best score of the masks projecting there."""
+    counts = jax.vmap(lambda m, d, p: project_masked_depth(m, d, p, camera, map_shape,
+                                                           sensor_range_m=sensor_range_m))(masks, depth, poses)
+    per_mask = jnp.where(counts >= 1.0, scores[:, None, None], 0.0)
+    best = jax.ops.segment_max(per_mask, agent, num_segments=n_agents)
+    return jnp.maximum(best, 0.0)  # agents without boxes: -inf -> 0
+
+
+@functools.partial(jax.jit, static_argnames=("n_rays", "max_range", "gap", "free_radius"))
+def _ray_candidates(free, origins, *, n_rays, max_range, gap, free_radius):
+    return jax.vmap(lambda f, o: door_candidates(f, o, n_rays=n_rays, max_range=max_range, gap=gap,
+                                                 free_radius=free_radius))(free, origins)
+
+
+def scan_evidence(detector, rgb: np.ndarray, depth_m: np.ndarray, view_poses: np.ndarray,
+                  free: np.ndarray, robot_rc: np.ndarray, camera: CameraIntrinsics = CameraIntrinsics(),
+                  accept_score: float | None = None, params: EvidenceParams = EvidenceParams()
+                  ) -> list[ScanEvidence]:
+    """Door evidence of B agents' scans in one batch.
+
+    rgb uint8[B,V,h,w,3], depth_m float32[B,V,h,w], view_poses float32[B,V,3] (cells, rad),
+    free bool[B,H,W] (the scan's free cells), robot_rc float32[B,2]. ``detector`` may be None
+    (rays only: empty vision scores). Returns B ``ScanEvidence``.
+    """
+    B, V = rgb.shape[:2]
+    H, W = free.shape[1:]
+    if depth_m.shape[:2] != (B, V) or view_poses.shape != (B, V, 3) or free.shape[0] != B:
+        raise ValueError(f"scan_evidence: batch shapes disagree: rgb {rgb.shape}, depth {depth_m.shape}, "
+                         f"poses {view_poses.shape}, free {free.shape}")
+    dets = (detector.detect(rgb.reshape(B * V, *rgb.shape[2:]), min_score=accept_score)
+            if detector is not None else [None] * (B * V))
+    masks, views, scores = [], [], []
+    for i, d in enumerate(dets):
+        if d is None:
+            continue
+        for box, s, lab in zip(d.boxes, d.scores, d.labels):
+            if lab == OPEN_DOOR:
+                m = jamb_mask(box, depth_m.reshape(B * V, *depth_m.shape[2:])[i], params)
+                if m.any():
+                    masks.append(m), views.append(i), scores.append(s)
+    vision = np.zeros((B, H, W), np.float32)
+    if masks:
+        k = len(masks)
+        kb = -(-k // params.box_bucket) * params.box_bucket
+        pad = kb - k
+        m = np.concatenate([np.stack(masks), np.zeros((pad, *masks[0].shape), bool)])
+        v = np.asarray(views + [0] * pad)
+        flat_depth = depth_m.reshape(B * V, *depth_m.shape[2:])
+        vision = np.asarray(_vision_scores(
+            m, flat_depth[v], view_poses.reshape(B * V, 3)[v], np.asarray(scores + [0.0] * pad, np.float32),
+            (v // V).astype(np.int32), camera=camera, map_shape=(H, W), n_agents=B,
+            sensor_range_m=params.sensor_range_m))
+    pts, valid = _ray_candidates(np.asarray(free, bool), np.asarray(robot_rc, np.float32),
+                                 n_rays=params.n_rays, max_range=params.max_range, gap=params.gap,
+                                 free_radius=params.free_radius)
+    pts, valid = np.asarray(pts), np.asarray(valid)
+    return [ScanEvidence(pts[b], valid[b], vision[b], dets[b * V:(b + 1) * V]) for b in range(B)]

@@ -1,0 +1,148 @@
+"""Door extraction: pairing, filters and waypoints on hand-made maps; Eq. 2 projection of a box."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from roomseg_jax.explore import doors as dx
+from roomseg_jax.explore.door_evidence import EvidenceParams, jamb_mask, scan_evidence
+from roomseg_jax.kernels.camera import CameraIntrinsics
+
+H, W = 64, 112
+DOOR_COLS = (20, 38)      # opening of the dividing wall: 18 cells = 0.9 m
+WIDE_COLS = (60, 96)      # a 36-cell (1.8 m) opening: too wide for a door by default
+
+
+@pytest.fixture(scope="module")
+def house():
+    """Two rooms split by a 3-cell wall (rows 30-32) with a door and a wide opening; two tall
+    wardrobes (in the wall-only map) stand against the lower room's bottom wall with a
+    door-wide gap between them."""
+    wall = np.zeros((H, W), bool)
+    wall[[0, -1], :] = True
+    wall[:, [0, -1]] = True
+    wall[30:33, :] = True
+    wall[30:33, DOOR_COLS[0]:DOOR_COLS[1]] = False
+    wall[30:33, WIDE_COLS[0]:WIDE_COLS[1]] = False
+    wall[55:63, 40:52] = True       # wardrobe 1 (against the bottom wall)
+    wall[55:63, 68:80] = True       # wardrobe 2: gap cols 52..67 = 16 cells (0.8 m)
+    obstacle = wall.copy()
+    free = ~obstacle
+    return dict(wall=wall, obstacle=obstacle, free=free)
+
+
+def _extract(house, points, mode="rays", vision=None, robot=(45.0, 30.0), **kw):
+    vision = np.zeros((H, W), np.float32) if vision is None else vision
+    pts = np.asarray(points, np.float32).reshape(-1, 2)
+    return dx.extract_doors(**house, robot_rc=np.array(robot), ray_points=pts,
+                            ray_valid=np.ones(len(pts), bool), vision_score=vision, mode=mode, **kw)
+
+
+def _ends(door):
+    return sorted([tuple(np.round(door.p, 1)), tuple(np.round(door.q, 1))], key=lambda e: e[1])
+
+
+def test_door_found_with_its_jambs_width_and_waypoints(house):
+    doors = _extract(house, [[33.5, 19.6]])   # a ray-gap candidate beside the left jamb
+    assert len(doors) == 1
+    d = doors[0]
+    (r0, c0), (r1, c1) = _ends(d)
+    assert c0 == pytest.approx(DOOR_COLS[0]) and c1 == pytest.approx(DOOR_COLS[1])
+    assert 30 <= r0 <= 33 and 30 <= r1 <= 33
+    assert d.width_m == pytest.approx(0.9, abs=1e-5)
+    # one waypoint on each side of the wall, on free cells, straight path through the opening
+    rows = sorted(d.waypoints[:, 0])
+    assert rows[0] < 30 and rows[1] > 33
+    for r, c in d.waypoints:
+        assert house["free"][int(r), int(c)]
+
+
+def test_both_jambs_give_one_door(house):
+    doors = _extract(house, [[33.5, 19.6], [29.0, 38.5]])
+    assert len(doors) == 1
+
+
+def test_width_range_is_configurable(house):
+    wide = [[33.5, 59.5]]
+    assert _extract(house, wide) == []
+    params = dx.DoorParams(max_width_m=2.0)
+    doors = _extract(house, wide, params=params)
+    assert len(doors) == 1 and doors[0].width_m == pytest.approx(1.8, abs=1e-5)
+    with pytest.raises(ValueError, match="min_width_m"):
+        dx.DoorParams(min_width_m=1.0, max_width_m=0.8)
+
+
+def test_corner_and_open_floor_are_no_doors(house):
+    assert _extract(house, [[1.5, 1.5]]) == []        # a room corner
+    assert _extract(house, [[15.0, 60.0]]) == []      # the middle of a room
+
+
+def test_vision_removes_the_furniture_gap_that_rays_report(house):
+    """The paper's point in miniature: the gap between two wardrobes looks like a door to the rays."""
+    cands = [[33.5, 19.6], [54.0, 51.6]]                     # true jamb, wardrobe edge
+    rays = _extract(house, cands, robot=(45.0, 60.0))
+    assert len(rays) == 2                                    # the true door and the wardrobe gap
+    vision = np.zeros((H, W), np.float32)
+    vision[29:34, 18:21] = 0.9                               # the detector saw only the true door
+    for mode in ("fused", "vision"):
+        doors = _extract(house, cands, mode=mode, vision=vision, robot=(45.0, 60.0))
+        assert len(doors) == 1, mode
+        assert _ends(doors[0])[0][1] == pytest.approx(DOOR_COLS[0])
+        assert doors[0].score == pytest.approx(0.9)
+
+
+def test_known_doors_are_not_reported_again(house):
+    first = _extract(house, [[33.5, 19.6]])
+    assert _extract(house, [[29.0, 38.5]], known=tuple(first)) == []
+
+
+def test_bad_inputs(house):
+    with pytest.raises(ValueError, match="mode"):
+        _extract(house, [[33.5, 19.6]], mode="both")
+    with pytest.raises(ValueError, match="shape"):
+        dx.extract_doors(wall=house["wall"], obstacle=house["obstacle"][:10], free=house["free"],
+                         robot_rc=np.zeros(2), ray_points=np.zeros((0, 2)), ray_valid=np.zeros(0, bool),
+                         vision_score=np.zeros((H, W), np.float32))
+
+
+class _FakeDetector:
+    """Returns one open-door box in view 0 of agent 1 (flattened index V + 0)."""
+
+    def __init__(self, box, n_views):
+        from detector.boxes import Detections
+        empty = Detections(np.zeros((0, 4), np.float32), np.zeros(0, np.float32), np.zeros(0, np.int64))
+        hit = Detections(np.asarray([box], np.float32), np.array([0.8], np.float32), np.array([0]))
+        self.out = [empty] * n_views + [hit] + [empty] * (n_views - 1)
+
+    def detect(self, images, min_score=None):
+        assert len(images) == len(self.out)
+        return self.out
+
+
+def test_box_projects_onto_the_right_map_cells():
+    """A wall 2 m in front of the camera; the box's jamb strips land on the wall's cells (Eq. 2)."""
+    cam = CameraIntrinsics()
+    B, V, Hm, Wm = 2, 2, 80, 80
+    depth = np.full((B, V, cam.height, cam.width), 2.0, np.float32)
+    rgb = np.zeros((B, V, cam.height, cam.width, 3), np.uint8)
+    robot = np.array([[40.0, 10.0], [40.0, 10.0]], np.float32)
+    poses = np.zeros((B, V, 3), np.float32)
+    poses[..., :2] = robot[:, None]
+    poses[:, 1, 2] = np.pi / 2                      # view 1 looks along +row (unused)
+    box = (54.0, 30.0, 74.0, 120.0)                 # x0, y0, x1, y1 pixels
+    free = np.ones((B, Hm, Wm), bool)
+    ev = scan_evidence(_FakeDetector(box, V), rgb, depth, poses, free, robot, cam)
+    assert len(ev) == B and not ev[0].vision_score.any()       # agent 0 had no box
+    hit = np.argwhere(ev[1].vision_score > 0)
+    assert np.allclose(ev[1].vision_score[ev[1].vision_score > 0], 0.8)
+    # heading 0: forward = +col, right = +row; a point at planar depth z, tangent x lies at
+    # col = 10 + z / cell, row = 40 + x z / cell
+    assert set(hit[:, 1]) == {10 + 40}
+    mask = jamb_mask(np.asarray(box), depth[1, 0], EvidenceParams())
+    cols = np.flatnonzero(mask.any(0))
+    x = cam.column_tangents()[cols]
+    expected_rows = set(np.floor(40 + x * 2.0 / 0.05).astype(int))
+    assert set(hit[:, 0]) == expected_rows
+    # strips of round(0.15 x 20) = 3 px straddling both box edges
+    assert cols.tolist() == [53, 54, 55, 56, 71, 72, 73, 74]
