@@ -20,6 +20,7 @@ _EXPORTS = {
 
     # planner.py: short-term goals and steering actions on a distance field
     "inflate": "planner",
+    "inflate": "planner",
     "short_term_goal": "planner",
     "steer_action": "planner",
 
@@ -28,21 +29,28 @@ _EXPORTS = {
 
     # door_candidates.py: paper Sec. III-A-1, ray-gap door candidates
     "door_candidates": "door_candidates",
+    "ray_angles": "door_candidates",
 
     # wavefront.py: bounded wavefront expansion (paper Sec. III-B) and frontiers
     "bounded_wavefront": "wavefront",
 
     # labels.py: connected components
     "label_components": "labels",
+    "relabel_consecutive": "labels",
 
     # projection.py: depth -> per-agent map (and the masked variant of paper Eq. 2)
     "AgentMap": "projection",
     "init_agent_map": "projection",
+    "obstacle_map": "projection",
+    "explored_map": "projection",
+    "free_map": "projection",
     "project_depth": "projection",
     "project_masked_depth": "projection",
 
     # render.py: 2.5-D egocentric RGB-D + surface-id renderer
+    "RenderArrays": "render",
     "render_rgbd": "render",
+    "render_batch": "render",
 }
 
 __all__ = sorted(_EXPORTS)
