@@ -20,7 +20,6 @@ _EXPORTS = {
 
     # planner.py: short-term goals and steering actions on a distance field
     "inflate": "planner",
-    "inflate": "planner",
     "short_term_goal": "planner",
     "steer_action": "planner",
 
