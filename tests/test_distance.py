@@ -146,6 +146,15 @@ def test_vmap_with_shared_map(single, rng):
         np.testing.assert_array_equal(out[b], np.asarray(single(jnp.asarray(trav[0]), jnp.asarray(srcs[b]))))
 
 
+def test_nested_vmap_equals_loop(single, rng):
+    trav, src = _maps(rng, 4, shape=(40, 40))
+    nested = jax.jit(jax.vmap(jax.vmap(geodesic_distance)))
+    out = np.asarray(nested(jnp.asarray(trav.reshape(2, 2, 40, 40)), jnp.asarray(src.reshape(2, 2, 40, 40))))
+    for b in range(4):
+        np.testing.assert_array_equal(out.reshape(4, 40, 40)[b],
+                                      np.asarray(geodesic_distance(jnp.asarray(trav[b]), jnp.asarray(src[b]))))
+
+
 def test_compiles_once(rng):
     def batch_fn(trav, src):
         return jax.vmap(geodesic_distance)(trav, src)

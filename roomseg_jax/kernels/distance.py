@@ -18,8 +18,10 @@ lies in the 90-degree cone of one sweep, so each turn of a shortest path between
 most one more round.  Sweeping stops once three sweeps in a row lowered no value by more than
 ``TOLERANCE`` (1%) of itself and reached no new cell: a sweep repeated at once changes nothing, so
 three quiet sweeps after the last change leave all four at their fixed point up to that tolerance.
-``max_rounds`` caps the rounds.  On 480x480 building maps this takes 4-5 rounds; the values are
-within 0.2% of the fully converged field after 3 (tests: two serpentine maps).
+``max_rounds`` caps the rounds.  Measured on 16 random 480x480 building maps (walls, doors,
+clutter): all reachable cells are reached after 2 rounds (mean error against scikit-fmm 0.66%),
+the error is 0.12% after 3 and stays there; the stopping rule ends after 3-5 rounds.  The tests
+also check two serpentine maps whose shortest paths turn through 8-9 doorways.
 
 A triangle counts only when its axial neighbour is traversable, so a path never squeezes
 diagonally between two obstacles that touch at a corner: reachability is 4-connected, as for
