@@ -192,6 +192,15 @@ def test_corner_touching_obstacles_do_not_leak(single):
     assert np.isfinite(out[4, 4])
 
 
+@pytest.mark.parametrize("shape, source", [((1, 9), (0, 8)), ((9, 1), (8, 0)), ((1, 9), (0, 0)), ((9, 1), (0, 0))])
+def test_every_sweep_direction_runs(shape, source):
+    """A source at either end of a corridor: only one of the four sweeps can move it."""
+    src = np.zeros(shape, bool)
+    src[source] = True
+    out = np.asarray(geodesic_distance(jnp.ones(shape, bool), jnp.asarray(src))).ravel()
+    np.testing.assert_allclose(out, np.abs(np.arange(9.0) - sum(source)))
+
+
 def test_tiny_maps():
     one = jnp.ones((1, 1), bool)
     assert float(geodesic_distance(one, one)[0, 0]) == 0.0

@@ -17,7 +17,8 @@ do the same on the transposed grid.  One round is these four sweeps; every direc
 lies in the 90-degree cone of one sweep, so each turn of a shortest path between cones costs at
 most one more round.  Sweeping stops once three sweeps in a row lowered no value by more than
 ``TOLERANCE`` (1%) of itself and reached no new cell: a sweep repeated at once changes nothing, so
-three quiet sweeps after the last change leave all four at their fixed point up to that tolerance.
+three quiet sweeps after the last change (and the first four sweeps always run) leave all four at
+their fixed point up to that tolerance.
 ``max_rounds`` caps the rounds.  Measured on 16 random 480x480 building maps (walls, doors,
 clutter): all reachable cells are reached after 2 rounds (mean error against scikit-fmm 0.66%),
 the error is 0.12% after 3 and stays there; the stopping rule ends after 3-5 rounds.  The tests
@@ -140,7 +141,8 @@ def _solve(trav: jax.Array, src: jax.Array, max_rounds: jax.Array) -> jax.Array:
             u = u.T if transpose else u
         return u, rounds + 1, quiet
 
-    u, _, _ = jax.lax.while_loop(cond, body, (u, jnp.int32(0), jnp.int32(0)))
+    # quiet starts at -1 so that the first four sweeps all run, whatever they change
+    u, _, _ = jax.lax.while_loop(cond, body, (u, jnp.int32(0), jnp.int32(-1)))
     return jnp.where(u < _REACHED, u, jnp.inf)
 
 
