@@ -70,7 +70,7 @@ def geodesic_distance(traversable: jax.Array, sources: jax.Array, *,
 
     Returns:
       float32[H, W]: Euclidean-accurate geodesic distance (first-order eikonal on the 8-neighbour
-      stencil; mean relative error ~0.15% against scikit-fmm on building maps), ``0`` on the
+      stencil; mean relative error ~0.12% against scikit-fmm on 480x480 building maps), ``0`` on the
       sources, exactly ``inf`` on non-traversable cells and on cells with no 4-connected path to a
       source.  No effective source (none, or all blocked) gives ``inf`` everywhere: inside a batch
       that is a valid answer ("no goal"), so it is not an error.
@@ -79,7 +79,8 @@ def geodesic_distance(traversable: jax.Array, sources: jax.Array, *,
       TypeError / ValueError: wrong dtype, rank or shape, before tracing.
 
     Batch with ``jax.vmap`` (any combination of batched arguments; see the module docstring).
-    Cost: ~4-7 ms per 480x480 building map on the development CPU (scikit-fmm: 50-90 ms).
+    Cost: ~6 ms of CPU time per 480x480 building map on the 2-core development machine, where
+    scikit-fmm takes ~50 ms (``python -m experiments.bench_kernels --only geodesic``).
     """
     _check_inputs(traversable, sources)
     if not isinstance(max_rounds, int) or max_rounds < 1:
