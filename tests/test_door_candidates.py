@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import chex
 import jax
 import jax.numpy as jnp
@@ -37,13 +39,14 @@ def test_doorway_jambs_are_the_candidates(detect):
 
 
 def test_parity_with_reference(rng):
+    detect = jax.jit(functools.partial(door_candidates, max_range=60, gap=8, free_radius=5))
     agree, n = 0, 0
     for _ in range(3):
         free = rng.random((100, 120)) > 0.03
         free[rng.integers(0, 100), :] = False
         free[:, rng.integers(0, 120)] = False
         origin = np.array([rng.uniform(20, 80), rng.uniform(20, 100)], np.float32)
-        pts, valid = (np.asarray(a) for a in door_candidates(jnp.asarray(free), jnp.asarray(origin), max_range=60, gap=8, free_radius=5))
+        pts, valid = (np.asarray(a) for a in detect(jnp.asarray(free), jnp.asarray(origin)))
         rpts, rvalid = door_candidates_ref(free, origin, max_range=60, gap=8, free_radius=5)
         agree += int((valid == rvalid).sum())
         n += len(valid)
@@ -53,15 +56,16 @@ def test_parity_with_reference(rng):
 
 
 def test_free_disk_around_the_robot():
+    detect = jax.jit(functools.partial(door_candidates, free_radius=10, gap=3))
     free = np.zeros((60, 60), bool)                   # nothing known: only the disk is free
-    pts, valid = door_candidates(jnp.asarray(free), jnp.array([30.5, 30.5]), free_radius=10, gap=3)
+    pts, valid = detect(jnp.asarray(free), jnp.array([30.5, 30.5]))
     assert not np.asarray(valid).any()
     free[30, 30:] = True                              # one free corridor out of the disk
-    _, valid = door_candidates(jnp.asarray(free), jnp.array([30.5, 30.5]), free_radius=10, gap=3)
+    _, valid = detect(jnp.asarray(free), jnp.array([30.5, 30.5]))
     idx = np.flatnonzero(np.asarray(valid))           # only the rays that run down the corridor are long
     assert len(idx) >= 2 and np.all((idx <= 3) | (idx >= 356))
     free[28:33, 30:] = True
-    _, valid = door_candidates(jnp.asarray(free), jnp.array([30.5, 30.5]), free_radius=10, gap=3)
+    _, valid = detect(jnp.asarray(free), jnp.array([30.5, 30.5]))
     assert np.asarray(valid).any()
 
 
@@ -69,7 +73,7 @@ def test_vmap_over_maps_and_poses_equals_loop_and_compiles_once(rng):
     maps = np.stack([two_rooms((30 + 5 * b, 46 + 5 * b)) for b in range(3)])
     origins = np.array([[44.5, 50.5], [20.5, 120.5], [60.5, 30.5]], np.float32)
     bp, bv = jax.jit(jax.vmap(door_candidates))(jnp.asarray(maps), jnp.asarray(origins))
-    one = jax.jit(chex.assert_max_traces(door_candidates, n=1))
+    one = jax.jit(chex.assert_max_traces(lambda f, o: door_candidates(f, o), n=1))   # a fresh function: its own trace count
     for b in range(3):
         p, v = one(jnp.asarray(maps[b]), jnp.asarray(origins[b]))
         np.testing.assert_array_equal(np.asarray(p), np.asarray(bp[b]))

@@ -56,7 +56,7 @@ def test_relabel_consecutive():
 def test_vmap_equals_loop_and_compiles_once(rng):
     masks = rng.random((4, 60, 90)) < 0.55
     batched = jax.jit(jax.vmap(label_components))(jnp.asarray(masks))
-    one = jax.jit(chex.assert_max_traces(label_components, n=1))
+    one = jax.jit(chex.assert_max_traces(lambda m: label_components(m), n=1))   # a fresh function: its own trace count
     for b in range(4):
         np.testing.assert_array_equal(np.asarray(one(jnp.asarray(masks[b]))), np.asarray(batched[b]))
 
@@ -68,3 +68,22 @@ def test_bad_input_raises_clear_errors():
         label_components(jnp.zeros((2, 4, 4), bool))
     with pytest.raises(TypeError, match="must be bool"):
         label_components(jnp.zeros((4, 4), jnp.int32))
+
+
+@pytest.mark.data
+def test_real_ground_truth_rooms_match_scipy(ipa_maps_dir):
+    """Rooms of a real ground truth (8-connected components of pixels > 250) as scipy finds them."""
+    import cv2
+    gray = cv2.imread(str(ipa_maps_dir / "lab_ipa_gt_segmentation.png"), cv2.IMREAD_GRAYSCALE)
+    mask = gray > 250
+    got = np.asarray(jax.jit(label_components)(jnp.asarray(mask)))
+    np.testing.assert_array_equal(got, label_ref(mask, 8))
+    assert len(np.unique(got)) - 1 >= 10
+
+
+def test_nested_vmap(rng):
+    masks = rng.random((2, 2, 20, 30)) < 0.5
+    out = jax.jit(jax.vmap(jax.vmap(lambda m: label_components(m, 4))))(jnp.asarray(masks))
+    for i in range(2):
+        for j in range(2):
+            np.testing.assert_array_equal(np.asarray(out[i, j]), label_ref(masks[i, j], 4))
