@@ -179,3 +179,21 @@ def test_compiles_once(scenes):
     for i in range(3):
         r, c = free[i * 97 % len(free)]
         fn(arrays, jnp.array([r + 0.5, c + 0.5, 0.7 * i], jnp.float32))
+
+
+def test_render_batch_over_scenes_and_views(scenes):
+    from roomseg_jax.sim.scene import stack_scenes, unstack_scene
+    batch = stack_scenes(scenes)
+    poses = []
+    for s in scenes:
+        r, c = np.unravel_index(np.argmax(ndimage.distance_transform_edt(np.asarray(passable(s)))), s.shape)
+        poses.append([[r + 0.5, c + 0.5, v * np.pi / 6] for v in range(3)])
+    poses = jnp.asarray(poses, jnp.float32)                              # [2 scenes, 3 views, 3]
+    rgb, depth, surface = render_batch(batch.render_arrays(), poses, CAM)
+    assert rgb.shape == (2, 3, 32, 32, 3) and depth.shape == (2, 3, 32, 32)
+    for i in range(2):
+        item = jax.tree.map(jnp.asarray, unstack_scene(batch, i).render_arrays())
+        for v in range(3):
+            one = render_rgbd(item, poses[i, v], CAM)
+            np.testing.assert_array_equal(np.asarray(depth[i, v]), np.asarray(one[1]))
+            np.testing.assert_array_equal(np.asarray(surface[i, v]), np.asarray(one[2]))
