@@ -197,3 +197,17 @@ def test_render_batch_over_scenes_and_views(scenes):
             one = render_rgbd(item, poses[i, v], CAM)
             np.testing.assert_array_equal(np.asarray(depth[i, v]), np.asarray(one[1]))
             np.testing.assert_array_equal(np.asarray(surface[i, v]), np.asarray(one[2]))
+
+
+def test_render_command_writes_a_panel(tmp_path, capsys):
+    import argparse
+
+    from roomseg_jax.commands import render as command
+    parser = argparse.ArgumentParser()
+    command.add_arguments(parser)
+    out = tmp_path / "panel.png"
+    args = parser.parse_args(["--scene", "procedural:apartment:seed=3:clutter=0.2", "--out", str(out), "--size", "32"])
+    assert command.main(args) == 0
+    assert out.stat().st_size > 10_000
+    bad = parser.parse_args(["--scene", "procedural:castle", "--out", str(out)])
+    assert command.main(bad) == 2 and "kind must be one of" in capsys.readouterr().err

@@ -106,8 +106,14 @@ def render_panel(scene, pose: np.ndarray, out: str, size: int = 128) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
+    import sys
+
     from roomseg_jax.sim.maps_io import scene_from_spec
-    scene = scene_from_spec(args.scene, seed=args.seed)
+    try:
+        scene = scene_from_spec(args.scene, seed=args.seed)
+    except (ValueError, FileNotFoundError) as e:
+        print(f"roomseg render: {e}", file=sys.stderr)
+        return 2
     pose = _parse_pose(args.pose) if args.pose else _default_pose(scene)
     render_panel(scene, pose, args.out, args.size)
     print(f"wrote {args.out} (pose row {pose[0]:.1f}, col {pose[1]:.1f}, heading {math.degrees(pose[2]):.0f} deg)")
