@@ -119,10 +119,13 @@ def _move(params: EnvParams, scene: Scene, pose, odom, action, done, key):
     d_heading = jnp.select([action == Action.TURN_LEFT, action == Action.TURN_RIGHT], [-turn, turn], 0.0)
     step = params.forward_m / CELL_M
     fwd = action == Action.FORWARD
-    true_heading = pose[2] + d_heading + jax.random.normal(k_turn) * math.radians(params.turn_noise_deg) \
-        * (action != Action.STOP)
+    true_heading = pose[2] + d_heading
+    if params.turn_noise_deg > 0:
+        true_heading += jax.random.normal(k_turn) * math.radians(params.turn_noise_deg) * (action != Action.STOP)
     direction = jnp.array([jnp.sin(pose[2]), jnp.cos(pose[2])])
-    target = pose[:2] + direction * step + jax.random.normal(k_pos, (2,)) * (params.motion_noise_m / CELL_M)
+    target = pose[:2] + direction * step
+    if params.motion_noise_m > 0:
+        target += jax.random.normal(k_pos, (2,)) * (params.motion_noise_m / CELL_M)
     radius = params.robot_radius_m / CELL_M
     blocked = collides(scene, 0.5 * (pose[:2] + target), radius) | collides(scene, target, radius)
     moved = fwd & ~blocked & ~done
@@ -138,7 +141,8 @@ def _sense(params: EnvParams, scenes: Scene, state: EnvState, key):
     """Renders every agent, adds noise, updates both maps. Returns (state, rgb, depth, surface)."""
     cam = params.camera
     rgb, depth, surface = render_batch(scenes.render_arrays(), state.pose, cam, CELL_M)
-    depth = depth * (1.0 + params.depth_noise * jax.random.normal(key, depth.shape))
+    if params.depth_noise > 0:   # static: no random draws at all in the exact default
+        depth = depth * (1.0 + params.depth_noise * jax.random.normal(key, depth.shape))
     rows = jnp.arange(cam.height) < int(round(params.wall_fraction * cam.height))
     wall_mask = jnp.broadcast_to(rows[:, None], (cam.height, cam.width))
     # done agents project an all-invalid frame (depth 0 is ignored): their maps stay as they are
