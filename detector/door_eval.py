@@ -2,7 +2,8 @@
 
 The paper's claim (Sec. III-A) in one table: ray gaps alone give false doors in clutter, vision
 removes them. For every scene of the suite (unseen test seeds) a robot scans 360 degrees (12 views
-of 30 degrees) at the centre of every ground-truth room, visiting rooms in nearest-next order; after
+of 30 degrees) at up to 4 points per ground-truth room (``scan_points``: every clear cell within
+2.5 m of one), visiting them in nearest-next order; after
 each scan the agent's maps (all points, and the wall-only map from the frames' top 3/5) are updated
 with ``kernels.project_depth`` and doors are extracted with ``explore.doors.extract_doors`` in each
 mode, earlier doors of the same mode being known. A reported door is true when both end points lie
@@ -28,19 +29,27 @@ from roomseg_jax.kernels.camera import CameraIntrinsics
 MODES = ("rays", "vision", "fused")
 WALL_ROWS = 0.6          # the wall-only map takes points from the top 3/5 of each frame
 CLEARANCE = 4            # cells (0.18 m robot radius)
+COVER_CELLS = 50.0       # every clear cell of a room within 2.5 m of one of its scan points
 
 
-def scan_points(scene) -> list[np.ndarray]:
-    """One scan position per GT room (its most open cell), ordered nearest-next from room 1."""
+def scan_points(scene, cover_cells: float = COVER_CELLS, per_room: int = 4) -> list[np.ndarray]:
+    """Scan positions, cells: per GT room its most open cell, then (greedy k-centre) the clear cell
+    farthest from the chosen ones until every clear cell of the room is within ``cover_cells``
+    (at most ``per_room``); all ordered nearest-next from the first room's first point."""
     from roomseg_jax.sim.scene import passable
     room = np.asarray(scene.room)
     clear = ndimage.distance_transform_edt(np.asarray(passable(scene)))
     pts = []
     for r in range(1, int(room.max()) + 1):
-        m = (room == r) & (clear > CLEARANCE)
-        if m.any():
-            d = np.where(m, clear, -1)
-            pts.append(np.array(np.unravel_index(np.argmax(d), d.shape), np.float32) + 0.5)
+        cells = np.argwhere((room == r) & (clear > CLEARANCE)) + 0.5
+        if len(cells) == 0:
+            continue
+        chosen = [cells[np.argmax(clear[tuple(np.floor(cells).astype(int).T)])]]
+        gap = np.hypot(*(cells - chosen[0]).T)
+        while gap.max() > cover_cells and len(chosen) < per_room:
+            chosen.append(cells[np.argmax(gap)])
+            gap = np.minimum(gap, np.hypot(*(cells - chosen[-1]).T))
+        pts += [c.astype(np.float32) for c in chosen]
     order, left = [0], list(range(1, len(pts)))
     while left:
         last = pts[order[-1]]

@@ -15,6 +15,7 @@ from detector.dataset import SPLIT_SEEDS, ViewSet, build_split, scene_views
 
 TEST_VIEWS_PER_SCENE = 25
 IPA_VIEWS_PER_MAP = 40
+IPA_TEST_MAPS = ("lab_ipa", "lab_c_scan", "lab_b_scan", "office_a", "office_b", "lab_a_scan")
 
 
 def counts_at(dets: list[Detections], views: ViewSet, score: float, cls: int = 0, iou: float = 0.5):
@@ -83,21 +84,21 @@ def view_metrics(det, views: ViewSet, accept_score: float | None = None) -> dict
 
 
 def ipa_views(views_per_map: int = IPA_VIEWS_PER_MAP, log=print) -> ViewSet | None:
-    """Views of scenes extruded from the real ipa maps (furnished variant), or None with a message."""
+    """Views of scenes extruded from real ipa maps (furnished variant, doors cut where the GT
+    separates rooms; ``maps_io.load_ipa``), or None with a message when the maps are absent."""
     from roomseg_jax import shared_data
     d = shared_data.ipa_maps_dir()
     if d is None:
         log(f"[eval] skipping extruded real maps: {shared_data.missing_message()}")
         return None
-    try:
-        from roomseg_jax.sim import maps_io
-    except ImportError as e:
-        log(f"[eval] skipping extruded real maps: roomseg_jax.sim.maps_io not available ({e})")
-        return None
+    from roomseg_jax.sim import maps_io
     sets = []
-    for k, png in enumerate(sorted(d.glob("*_furnitures.png"))):
-        name = png.name.replace("_furnitures.png", "")
-        scene = maps_io.scene_from_ipa(d / f"{name}.png", furniture=png, seed=k)
+    for k, name in enumerate(IPA_TEST_MAPS):
+        if not (d / f"{name}.png").is_file():
+            log(f"[eval] skipping real map {name}: not in {d}")
+            continue
+        scene = maps_io.load_ipa(d / f"{name}.png", d / f"{name}_furnitures.png",
+                                 d / f"{name}_gt_segmentation.png", seed=k)
         sets.append(scene_views(scene, 20000 + k, views_per_map, source=f"ipa:{name}"))
     return ViewSet.concat(sets) if sets else None
 
@@ -105,7 +106,11 @@ def ipa_views(views_per_map: int = IPA_VIEWS_PER_MAP, log=print) -> ViewSet | No
 def test_views(log=print) -> ViewSet:
     """The test set: procedural test seeds (+ extruded real maps when present)."""
     parts = [build_split(SPLIT_SEEDS["test"], TEST_VIEWS_PER_SCENE, log=log)]
-    real = ipa_views(log=log)
+    try:
+        real = ipa_views(log=log)
+    except Exception as e:  # a broken loader must not cost the procedural figures; say so
+        log(f"[eval] extruded real maps failed, skipped: {type(e).__name__}: {e}")
+        real = None
     if real is not None:
         parts.append(real)
     return ViewSet.concat(parts)

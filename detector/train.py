@@ -27,16 +27,16 @@ from detector import dataset, evaluate
 from detector.fit import fit
 from detector.model import ModelConfig, count_parameters
 
-TRAIN_VIEWS_PER_SCENE = 60
-VAL_VIEWS_PER_SCENE = 60
+TRAIN_VIEWS_PER_SCENE = 50
+VAL_VIEWS_PER_SCENE = 50
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=0, help="training seed (init, batch order, augmentation)")
     ap.add_argument("--kind", default="centernet", choices=["centernet", "detr"])
-    ap.add_argument("--width", type=int, default=24)
-    ap.add_argument("--epochs", type=int, default=16)
+    ap.add_argument("--width", type=int, default=16)
+    ap.add_argument("--epochs", type=int, default=12)
     ap.add_argument("--batch", type=int, default=32)
     ap.add_argument("--lr", type=float, default=None, help="default 3e-3 (centernet), 5e-4 (detr)")
     ap.add_argument("--train-scenes", type=int, default=len(dataset.SPLIT_SEEDS["train"]))
@@ -51,9 +51,7 @@ def main(argv=None) -> int:
     seeds = {k: list(v) for k, v in dataset.SPLIT_SEEDS.items()}
     seeds["train"] = seeds["train"][:args.train_scenes]
     train = dataset.build_split(seeds["train"], TRAIN_VIEWS_PER_SCENE, log=log)
-    val = dataset.build_split(seeds["val"], VAL_VIEWS_PER_SCENE, log=log)
-    test = evaluate.test_views(log=log)
-    log(f"data: {len(train)} train, {len(val)} val, {len(test)} test views")
+    log(f"data: {len(train)} train views")
 
     cfg = ModelConfig(kind=args.kind, width=args.width)
     lr = args.lr if args.lr is not None else (3e-3 if args.kind == "centernet" else 5e-4)
@@ -61,6 +59,10 @@ def main(argv=None) -> int:
                 batch=args.batch, lr=lr, log=log)
     hw = tuple(train.images.shape[1:3])
     det = detector.DoorDetector(model, cfg, hw)
+    detector.save(model, cfg, hw, args.out, 0.5)  # kept if the evaluation below fails
+    val = dataset.build_split(seeds["val"], VAL_VIEWS_PER_SCENE, log=log)
+    test = evaluate.test_views(log=log)
+    log(f"data: {len(val)} val, {len(test)} test views")
     val_dets = det.detect(val.images, min_score=0.01)
     det.accept_score = evaluate.choose_accept_score(val_dets, val)
     metrics = {"val": evaluate.view_metrics(det, val), "test": evaluate.view_metrics(det, test)}

@@ -146,3 +146,17 @@ def test_box_projects_onto_the_right_map_cells():
     assert set(hit[:, 0]) == expected_rows
     # strips of round(0.15 x 20) = 3 px straddling both box edges
     assert cols.tolist() == [53, 54, 55, 56, 71, 72, 73, 74]
+
+
+def test_match_doors_needs_both_ends_within_tolerance():
+    from detector.door_eval import match_doors
+    gt = np.array([[30.0, 20.0, 30.0, 38.0], [30.0, 60.0, 30.0, 80.0]], np.float32)
+
+    def door(p, q, score=1.0):
+        return dx.Door(np.array(p, np.float32), np.array(q, np.float32), np.zeros((2, 2), np.float32),
+                       0.9, score, "rays")
+    found = [door([31, 38], [31, 20]),            # reversed ends, 1 cell off: true
+             door([30, 20], [30, 45]),            # second end 7 cells off: false
+             door([30, 61], [30, 79], 0.5)]       # true
+    assert match_doors(found, gt, 6.0) == (2, 1)
+    assert match_doors([door([31, 38], [31, 20]), door([30, 21], [30, 37])], gt, 6.0) == (1, 1)  # once
