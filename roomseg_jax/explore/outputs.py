@@ -5,7 +5,8 @@ cells are split by every door of the topology map drawn as a virtual wall; each 
 goes to the topology node whose seed or entry waypoint lies in it (parts no node claims get 0);
 door-wall cells, and with ``fill="rooms"`` the non-wall obstacles and small holes inside a room
 (furniture: ground truths drawn on the unfurnished plan count them as room), take the label of the
-nearest room cell within ``fill_radius`` cells. Ids are 1..N in node order, 0 = no room.
+nearest room cell within ``fill_radius`` cells, and so do obstacle cells within ``grow_cells`` of a
+room (wall points spill about a cell into the room). Ids are 1..N in node order, 0 = no room.
 
 Every file of an episode is written into ``episode_<k>.tmp`` and the folder renamed to
 ``episode_<k>`` at the end, so a killed run never leaves a half-written episode behind.
@@ -47,7 +48,7 @@ class MapFrame:
 
 
 def final_labels(topo: TopologyMap, free: np.ndarray, wall: np.ndarray, explored: np.ndarray,
-                 fill: str = "free", fill_radius: int = 20, thickness: int = 3) -> np.ndarray:
+                 fill: str = "free", fill_radius: int = 20, thickness: int = 3, grow_cells: int = 1) -> np.ndarray:
     """int32[H, W] room ids 1..N (node order), 0 = no room. ``free``/``wall``/``explored`` bool[H, W]."""
     if fill not in ("free", "rooms"):
         raise ValueError(f"fill must be 'free' or 'rooms', got {fill!r}")
@@ -69,9 +70,12 @@ def final_labels(topo: TopologyMap, free: np.ndarray, wall: np.ndarray, explored
     if fill == "rooms":
         holes = ndimage.binary_fill_holes(labels > 0) & ~wall
         target = target | (explored & ~wall & ~free) | holes
-    if labels.any() and target.any():
+    if labels.any():
         dist, (ri, ci) = ndimage.distance_transform_edt(labels == 0, return_indices=True)
-        take = target & (labels == 0) & (dist <= fill_radius)
+        # depth points of a wall face spill into the free cell before it: the obstacle map is about a
+        # cell fatter than the wall, so the ring of ``grow_cells`` cells around a room is its own
+        take = (target & (dist <= fill_radius)) | (explored & ~free & (dist <= grow_cells))
+        take &= labels == 0
         labels[take] = labels[ri[take], ci[take]]
     return labels
 
