@@ -38,10 +38,13 @@ class SimEnv:
     rollout, so the done flags are cleared before every step and scan (budgets are the runner's).
     """
 
-    def __init__(self, params=None):
+    def __init__(self, params=None, views: bool = True):
         from roomseg_jax.sim import env
         self.env = env
         self.params = params or env.EnvParams()
+        self.views = views          # False: scans skip the view stack (no detector needs it)
+        self.cache_key = ("sim", self.params, views)
+        self._turns = None
 
     def select(self, scenes, indices):
         from roomseg_jax.sim.scene import stack_scenes
@@ -56,8 +59,20 @@ class SimEnv:
         return self.env.step(self.params, scenes, state, actions)[0]
 
     def scan(self, scenes, state):
+        import jax
         import jax.numpy as jnp
-        return self.env.scan(self.params, scenes, state.replace(done=jnp.zeros_like(state.done)))
+        state = state.replace(done=jnp.zeros_like(state.done))
+        if self.views:
+            return self.env.scan(self.params, scenes, state)
+        if self._turns is None:  # 12 right turns as plain steps: same motion and map, no view stack
+            turn = int(self.env.Action.TURN_RIGHT)
+
+            def turns(scenes, state):
+                acts = jnp.full(state.steps.shape, turn, jnp.int32)
+                return jax.lax.fori_loop(0, self.env.N_SCAN_VIEWS,
+                                         lambda _, st: self.step(scenes, st, acts), state)
+            self._turns = jax.jit(turns)
+        return self._turns(scenes, state), None
 
     def pose(self, state):
         return state.odom
@@ -170,7 +185,7 @@ def parse_start(text: str, frame) -> np.ndarray:
 def run_batches(scenes, infos, specs, config, out, batch: int, seed: int, progress=None, env=None):
     """Runs ``specs`` in device batches of at most ``batch`` episodes; returns (results, time splits)."""
     from roomseg_jax.explore.runner import BatchRunner
-    env = env or SimEnv()
+    env = env or SimEnv(views=config.door_source == "detector")
     results, splits = [], []
     for i in range(0, len(specs), batch):
         chunk = specs[i:i + batch]

@@ -28,6 +28,7 @@ import math
 import time
 from typing import Any, Callable, Protocol, Sequence
 
+import jax
 import numpy as np
 from scipy import ndimage
 
@@ -38,6 +39,7 @@ from roomseg_jax.explore.policy import Goal, GoalKind, RoomPolicy, ScanContext
 from roomseg_jax.explore.topology import Door
 
 CELL_M = 0.05
+_COMPILED: dict = {}   # (env key, planner setup) -> (jitted rollout, jitted maps)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -219,9 +221,14 @@ class BatchRunner:
         # kernels: {"wavefront", "distance", "stg", "steer"} overrides (tests); default roomseg_jax.kernels
         self.kernels = dict(kernels or {})
         k = self.kernels
-        self._rollout = nv.make_rollout(lambda sc, st, a: env.step(sc, st, a), env.pose,
-                                        lambda st: env.maps(st)["obstacle"], config.nav, config.rollout_cap,
-                                        distance_fn=k.get("distance"), stg_fn=k.get("stg"), steer_fn=k.get("steer"))
+        ck = (getattr(env, "cache_key", id(env)), config.nav, config.rollout_cap, tuple(sorted(k.items())))
+        if ck not in _COMPILED:  # one compile per environment / planner setup, shared by every runner
+            _COMPILED[ck] = (nv.make_rollout(lambda sc, st, a: env.step(sc, st, a), env.pose,
+                                             lambda st: env.maps(st)["obstacle"], config.nav, config.rollout_cap,
+                                             distance_fn=k.get("distance"), stg_fn=k.get("stg"),
+                                             steer_fn=k.get("steer")),
+                             jax.jit(env.maps))
+        self._rollout, self._maps = _COMPILED[ck]
 
     # ------------------------------------------------------------------ host helpers
     def _doors(self, ep: _Episode, m: dict, robot_rc, views, slot) -> list[Door]:
@@ -278,7 +285,6 @@ class BatchRunner:
 
     # ------------------------------------------------------------------ main loop
     def run(self, progress: Callable[[int], None] | None = None) -> list[dict]:
-        import jax
         todo = [s for s in self.specs if not out_io.episode_done(self.out, s.k)]
         if not todo:
             return []
@@ -300,7 +306,7 @@ class BatchRunner:
         key = jax.random.PRNGKey(self.seed)
         state = self.env.reset(key, scenes, np.stack([e.spec.start for e in eps]).astype(np.float32))
         nav = nv.init_nav(b, shape)
-        maps_fn = jax.jit(self.env.maps)
+        maps_fn = self._maps
         t0 = time.perf_counter()
         results = []
         while True:
