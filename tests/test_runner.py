@@ -168,7 +168,8 @@ def make_runner(out, starts=STARTS, budget=400):
     info = rn.SceneInfo(passable=~obstacle, gt=gt, doors=doors,
                         frame=out_io.MapFrame(*obstacle.shape), crop=obstacle.shape, name="toy")
     specs = [rn.EpisodeSpec(k=i, scene=0, start=np.array(s, np.float32)) for i, s in enumerate(starts)]
-    cfg = rn.RunnerConfig(door_source="gt", max_steps=budget, rollout_cap=60)
+    # the toy's obstacle map is exact (no depth spill): no label growth into walls
+    cfg = rn.RunnerConfig(door_source="gt", max_steps=budget, rollout_cap=60, label_grow_cells=0)
     return rn.BatchRunner(ToyEnv(), obstacle[None], [info], specs, cfg, out, kernels=toy_kernels())
 
 

@@ -52,6 +52,7 @@ class RunnerConfig:
     rollout_cap: int = 120             # steps one rollout may run (static: the loop's length)
     scan_steps: int = 12               # a 360-degree scan = 12 turns of 30 deg
     max_idle: int = 4                  # rollouts in a row without a move -> "stuck"
+    label_grow_cells: int = 1          # final labels take this ring of obstacle cells (depth points spill ~1 cell)
     gt_door_range_cells: float = 70.0  # gt doors: seen once their middle is explored and this near
     nav: nv.NavParams = nv.NavParams()
     frontier: fr.FrontierParams = fr.FrontierParams()
@@ -246,7 +247,8 @@ class BatchRunner:
         rows, cols = info.crop
         topo = ep.selector.topo if hasattr(ep.selector, "topo") else None
         if topo is not None:
-            labels = out_io.final_labels(topo, m["free"], m["wall"], m["explored"], info.fill)
+            labels = out_io.final_labels(topo, m["free"], m["wall"], m["explored"], info.fill,
+                                         grow_cells=self.config.label_grow_cells)
         else:
             labels = ep.selector.labels(m)
         labels = labels[:rows, :cols]
