@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import chex
 import jax
 import jax.numpy as jnp
@@ -81,10 +83,10 @@ def test_seed_on_a_non_free_cell():
     free[:, 20:] = True
     seed = jnp.array([3, 19])                    # on the obstacle next to the free area
     args = (jnp.asarray(free), jnp.zeros((8, 40), bool), jnp.zeros((8, 40), bool), seed)
-    region, _ = bounded_wavefront(*args)
+    region, _ = jax.jit(bounded_wavefront)(*args)
     region = np.asarray(region)
     assert region[3, 19] and region[:, 20:].all() and region.sum() == 1 + free.sum()
-    region, frontier = bounded_wavefront(*args, include_seed=False)
+    region, frontier = jax.jit(functools.partial(bounded_wavefront, include_seed=False))(*args)
     assert not np.asarray(region).any() and not np.asarray(frontier).any()
     ref, _ = wavefront_bfs(free, np.zeros_like(free), np.zeros_like(free), np.array([3, 19]), include_seed=False)
     assert not ref.any()
@@ -101,7 +103,7 @@ def test_vmap_equals_loop_and_compiles_once(rng):
     cases = [random_case(rng) for _ in range(4)]
     stacked = [jnp.asarray(np.stack(x)) for x in zip(*cases)]
     br, bf = jax.jit(jax.vmap(bounded_wavefront))(*stacked)
-    one = jax.jit(chex.assert_max_traces(bounded_wavefront, n=1))
+    one = jax.jit(chex.assert_max_traces(lambda *a: bounded_wavefront(*a), n=1))   # a fresh function: its own trace count
     for b, case in enumerate(cases):
         r, f = one(*(jnp.asarray(a) for a in case))
         np.testing.assert_array_equal(np.asarray(r), np.asarray(br[b]))
@@ -143,3 +145,28 @@ def test_bitgrid_pack_roundtrip_and_fill_rows(rng):
             ref[r, c:e] = seed[r, c:e].any()
             c = e
     np.testing.assert_array_equal(got, ref)
+
+
+@pytest.mark.data
+def test_real_map_region_matches_label(ipa_maps_dir, rng):
+    """Wavefront on a real furnished map, with a door-like blocked stroke, equals the scipy component."""
+    import cv2
+    gray = cv2.imread(str(ipa_maps_dir / "lab_ipa_furnitures.png"), cv2.IMREAD_GRAYSCALE)
+    free = gray >= 250
+    blocked = np.zeros_like(free)
+    blocked[:, free.shape[1] // 2: free.shape[1] // 2 + 3] = True
+    unknown = ~free & (gray > 150)
+    wave = jax.jit(bounded_wavefront)
+    for _ in range(3):
+        cells = np.argwhere(free & ~blocked)
+        seed = cells[rng.integers(len(cells))].astype(np.int32)
+        region, frontier = wave(*(jnp.asarray(a) for a in (free, blocked, unknown, seed)))
+        ref_r, ref_f = wavefront_label(free, blocked, unknown, seed)
+        np.testing.assert_array_equal(np.asarray(region), ref_r)
+        np.testing.assert_array_equal(np.asarray(frontier), ref_f)
+
+
+def test_benchmark_quick_runs():
+    from experiments.benchmarks import wavefront as bench
+    rows = bench.run(quick=True)
+    assert rows and all(r.ours_ms > 0 and r.ref_ms > 0 for r in rows)
