@@ -226,3 +226,38 @@ def test_step_budget_ends_an_episode(tmp_path):
 def test_zero_budget_is_an_error():
     with pytest.raises(ValueError, match="step budget"):
         rn.RunnerConfig(max_steps=0)
+
+
+# ----------------------------------------------------------------------------- CLI input checks
+def small_map(tmp_path, size=(60, 80), name="m.png"):
+    import cv2
+    img = np.zeros(size, np.uint8)
+    img[5:-5, 5:-5] = 255
+    path = tmp_path / name
+    cv2.imwrite(str(path), img)
+    return str(path)
+
+
+def run_cli(argv, capsys):
+    from roomseg_jax import cli
+    rc = cli.main(["run"] + argv)
+    return rc, capsys.readouterr().err
+
+
+@pytest.mark.parametrize("case", ["unreadable", "zero_starts", "zero_budget", "gt_size", "start_in_wall"])
+def test_bad_input_is_a_clear_error_before_work(case, tmp_path, capsys):
+    m = small_map(tmp_path)
+    out = tmp_path / "out"
+    argv = {"unreadable": ["--map", str(tmp_path / "nope.png"), "--starts", "1"],
+            "zero_starts": ["--map", m, "--starts", "0"],
+            "zero_budget": ["--map", m, "--starts", "1", "--max-steps", "0"],
+            "gt_size": ["--map", m, "--gt", small_map(tmp_path, (50, 50), "gt.png"), "--starts", "1"],
+            "start_in_wall": ["--map", m, "--start", "0.1,0.1"]}[case]
+    if case == "unreadable":
+        (tmp_path / "nope.png").write_bytes(b"not an image")
+    rc, err = run_cli(argv + ["--out", str(out)], capsys)
+    want = {"unreadable": "not a readable image", "zero_starts": "--starts must be at least 1",
+            "zero_budget": "step budget", "gt_size": "must be the same size",
+            "start_in_wall": "inside a wall"}[case]
+    assert rc == 2 and want in err, err
+    assert not out.exists()  # nothing was started

@@ -21,7 +21,8 @@ def add_arguments(p):
     p.add_argument("--out", default="roomseg_demo", help="output folder (default: ./roomseg_demo)")
     p.add_argument("--scenes", type=int, default=len(DEMO_SEEDS), help="number of apartments")
     p.add_argument("--starts", type=int, default=DEMO_STARTS, help="starts per apartment")
-    p.add_argument("--door-source", choices=["gt", "detector"], default="gt")
+    p.add_argument("--door-source", choices=["gt", "detector", "rays"], default="gt",
+                   help="doors: ground-truth room boundaries, the detector (paper), or ray gaps only")
     p.add_argument("--max-steps", type=int, default=None, help="step budget per episode (default: by area)")
     p.add_argument("--fresh", action="store_true", help="delete the output folder first")
 

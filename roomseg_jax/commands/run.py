@@ -185,7 +185,7 @@ def parse_start(text: str, frame) -> np.ndarray:
 def run_batches(scenes, infos, specs, config, out, batch: int, seed: int, progress=None, env=None):
     """Runs ``specs`` in device batches of at most ``batch`` episodes; returns (results, time splits)."""
     from roomseg_jax.explore.runner import BatchRunner
-    env = env or SimEnv(views=config.door_source == "detector")
+    env = env or SimEnv(views=config.door_source != "gt")
     results, splits = [], []
     for i in range(0, len(specs), batch):
         chunk = specs[i:i + batch]
@@ -214,8 +214,8 @@ def add_arguments(p):
                    help="explicit start in map metres (repeatable; replaces the random starts)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="output folder (a killed run resumes there)")
-    p.add_argument("--door-source", choices=["gt", "detector"], default="gt",
-                   help="doors from the scene's ground truth or from the detector")
+    p.add_argument("--door-source", choices=["gt", "detector", "rays"], default="gt",
+                   help="doors: ground-truth room boundaries, the detector (paper), or ray gaps only")
     p.add_argument("--max-steps", type=int, help="step budget per episode (default: scaled to the free area)")
     p.add_argument("--batch", type=int, default=16, help="episodes per device batch")
 

@@ -4,9 +4,10 @@ One iteration for the whole batch (paper Sec. III, ARCHITECTURE "data flow of on
 
 1. device: every episode that is still running scans 360 degrees (``env.scan``);
 2. host, those episodes only: one map transfer; doors from the scan (``door_source="gt"``: the
-   scene's open doors once the agent has seen them, for tests and as a fallback; ``"detector"``:
-   one detector call for all views, then ``roomseg_jax.explore.doors``); the selector's virtual
-   walls;
+   boundaries between ground-truth rooms once the agent has seen them, for tests and as a
+   fallback; ``"detector"``: one detector call for all views of all those episodes, Eq. 2 and the
+   ray-gap candidates batched (``explore.door_evidence``), then ``explore.doors`` per episode;
+   ``"rays"``: the same with stage 1 only, no detector); the selector's virtual walls;
 3. device: the bounded wavefront and the geodesic distance from each robot, batched;
 4. host: each episode's selector (``RoomPolicy`` by default) updates its topology map and returns
    its goal; episodes that are done or out of steps are finished and written at once;
@@ -44,7 +45,7 @@ _COMPILED: dict = {}   # (env key, planner setup) -> (jitted rollout, jitted map
 
 @dataclasses.dataclass(frozen=True)
 class RunnerConfig:
-    door_source: str = "gt"            # "gt" | "detector"
+    door_source: str = "gt"            # "gt" | "detector" | "rays"
     max_steps: int | None = None       # per-episode step budget; None: scaled to the free area
     steps_per_m2: float = 20.0         # 1000 steps for a ~50 m2 home
     min_budget: int = 300
@@ -58,8 +59,8 @@ class RunnerConfig:
     frontier: fr.FrontierParams = fr.FrontierParams()
 
     def __post_init__(self):
-        if self.door_source not in ("gt", "detector"):
-            raise ValueError(f"door_source must be 'gt' or 'detector', got {self.door_source!r}")
+        if self.door_source not in ("gt", "detector", "rays"):
+            raise ValueError(f"door_source must be 'gt', 'detector' or 'rays', got {self.door_source!r}")
         if self.max_steps is not None and self.max_steps <= 0:
             raise ValueError(f"max_steps (step budget) must be positive, got {self.max_steps}")
 
@@ -109,6 +110,7 @@ class _Episode:
     coverage: list = dataclasses.field(default_factory=list)   # (steps, ratio, area m2)
     gt_known: set = dataclasses.field(default_factory=set)   # gt door indices the topology kept
     pending: list = dataclasses.field(default_factory=list)  # gt door indices offered this scan
+    known_doors: list = dataclasses.field(default_factory=list)  # explore.doors.Door accepted so far
     explorable: np.ndarray | None = None
 
 
@@ -232,14 +234,35 @@ class BatchRunner:
         self._rollout, self._maps = _COMPILED[ck]
 
     # ------------------------------------------------------------------ host helpers
-    def _doors(self, ep: _Episode, m: dict, robot_rc, views, slot) -> list[Door]:
+    def _gt_doors(self, ep: _Episode, m: dict, robot_rc) -> list[Door]:
         info = self.infos[ep.spec.scene]
-        if self.config.door_source == "gt":
-            found = gt_doors_seen(info.doors, m["free"], m["explored"], robot_rc,
-                                  self.config.gt_door_range_cells, ep.gt_known)
-            ep.pending = [i for i, _ in found]
-            return [d for _, d in found]
-        return self.detector.doors(ep, m, robot_rc, views, slot)
+        found = gt_doors_seen(info.doors, m["free"], m["explored"], robot_rc,
+                              self.config.gt_door_range_cells, ep.gt_known)
+        ep.pending = [i for i, _ in found]
+        return [d for _, d in found]
+
+    def _scan_doors(self, live, m_all, poses, views) -> dict:
+        """Doors of every live episode's scan: one detector call and one Eq. 2 / ray call for all."""
+        from roomseg_jax.explore import door_evidence, doors
+        slots = np.array([e.slot for e in live])
+        det = self.detector if self.config.door_source == "detector" else None
+        if det is None and self.config.door_source == "detector":
+            import detector as det_pkg
+            det = self.detector = det_pkg.load()
+        ev = door_evidence.scan_evidence(det, np.asarray(views["rgb"])[slots], np.asarray(views["depth"])[slots],
+                                         np.asarray(views["pose"])[slots], m_all["free"][slots],
+                                         poses[slots, :2].astype(np.float32))
+        mode = "fused" if det is not None else "rays"
+        out = {}
+        for e, evi in zip(live, ev):
+            s = e.slot
+            found = doors.extract_doors(wall=m_all["wall"][s], obstacle=m_all["obstacle"][s], free=m_all["free"][s],
+                                        robot_rc=poses[s, :2], ray_points=evi.ray_points, ray_valid=evi.ray_valid,
+                                        vision_score=evi.vision_score, mode=mode, known=tuple(e.known_doors))
+            e.known_doors += found
+            out[s] = [Door(ends=np.stack([d.p, d.q]).astype(np.float64), waypoints=np.asarray(d.waypoints, np.float64))
+                      for d in found]
+        return out
 
     def _finish(self, ep: _Episode, m: dict, reason: str, t0: float) -> dict:
         t = time.perf_counter()
@@ -377,8 +400,11 @@ class BatchRunner:
         unknown = np.zeros((b, h, w), bool)
         seeds = np.zeros((b, 2), np.int32)
         t = time.perf_counter()
-        door_lists = {e.slot: self._doors(e, {k: v[e.slot] for k, v in m_all.items()}, poses[e.slot, :2], views, e.slot)
-                      for e in live}
+        if self.config.door_source == "gt":
+            door_lists = {e.slot: self._gt_doors(e, {k: v[e.slot] for k, v in m_all.items()}, poses[e.slot, :2])
+                          for e in live}
+        else:
+            door_lists = self._scan_doors(live, m_all, poses, views)
         self.timers["detector"] += time.perf_counter() - t
         for e in live:
             s = e.slot
