@@ -24,6 +24,8 @@ def add_arguments(p):
     p.add_argument("--door-source", choices=["gt", "detector", "rays"], default="gt",
                    help="doors: ground-truth room boundaries, the detector (paper), or ray gaps only")
     p.add_argument("--max-steps", type=int, default=None, help="step budget per episode (default: by area)")
+    p.add_argument("--seed0", type=int, default=0, help="offset of the scene seeds (other apartments)")
+    p.add_argument("--batch", type=int, default=None, help="episodes per device batch (default: all)")
     p.add_argument("--fresh", action="store_true", help="delete the output folder first")
 
 
@@ -52,8 +54,8 @@ def main(args) -> int:
     from roomseg_jax.commands.run import run_batches, write_run_files
     from roomseg_jax.explore import outputs as out_io
     from roomseg_jax.explore.runner import RunnerConfig
-    if args.scenes < 1 or args.starts < 1:
-        print("roomseg demo: error: --scenes and --starts must be at least 1", file=sys.stderr)
+    if args.scenes < 1 or args.starts < 1 or (args.batch is not None and args.batch < 1):
+        print("roomseg demo: error: --scenes, --starts and --batch must be at least 1", file=sys.stderr)
         return 2
     if args.max_steps is not None and args.max_steps <= 0:
         print(f"roomseg demo: error: --max-steps must be positive, got {args.max_steps}", file=sys.stderr)
@@ -63,13 +65,14 @@ def main(args) -> int:
         shutil.rmtree(out, ignore_errors=True)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    scenes, infos, specs = build(args.scenes, args.starts)
+    scenes, infos, specs = build(args.scenes, args.starts, args.seed0)
     config = RunnerConfig(door_source=args.door_source, max_steps=args.max_steps)
     todo = sum(not out_io.episode_done(out, s.k) for s in specs)
     print(f"roomseg demo: {len(scenes)} procedural apartments x {args.starts} starts = {len(specs)} episodes "
           f"in one batch ({todo} to run), door source: {args.door_source}")
     with tqdm(total=len(specs), initial=len(specs) - todo, unit="episode") as bar:
-        _, splits = run_batches(scenes, infos, specs, config, out, batch=len(specs), seed=0, progress=bar.update)
+        _, splits = run_batches(scenes, infos, specs, config, out, batch=args.batch or len(specs), seed=0,
+                                progress=bar.update)
     record = dict(command="demo", scenes=[i.name for i in infos], starts=args.starts, runner=repr(config),
                   wall_s=time.perf_counter() - t0)
     summary = write_run_files(out, len(specs), record, splits)
