@@ -261,3 +261,23 @@ def test_bad_input_is_a_clear_error_before_work(case, tmp_path, capsys):
             "start_in_wall": "inside a wall"}[case]
     assert rc == 2 and want in err, err
     assert not out.exists()  # nothing was started
+
+
+@pytest.mark.slow
+def test_roomseg_run_end_to_end_on_the_embedded_world(tmp_path, capsys):
+    """`roomseg run` on a procedural apartment with the real environment: the CONTRACT files exist."""
+    from roomseg_jax import cli
+    out = tmp_path / "out"
+    rc = cli.main(["run", "--map", "procedural:apartment:seed=3:clutter=0.3", "--starts", "1", "--seed", "0",
+                   "--max-steps", "120", "--out", str(out)])
+    assert rc == 0, capsys.readouterr().err
+    ep = out / "episode_0"
+    for name in ("labels.npy", "labels.png", "labels.yaml", "topology.json", "metrics.json", "rooms.json"):
+        assert (ep / name).is_file(), name
+    from roomseg_jax.sim.maps_io import scene_from_spec
+    labels = np.load(ep / "labels.npy")
+    assert labels.dtype == np.int32 and labels.shape == scene_from_spec("procedural:apartment:seed=3:clutter=0.3").shape
+    metrics = json.loads((ep / "metrics.json").read_text())
+    assert metrics["steps"] <= 120 + 12 and 0 <= metrics["precision"] <= 1 and metrics["coverage_ratio"] > 0.1
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["episodes"] == 1
