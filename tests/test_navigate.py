@@ -93,7 +93,7 @@ TRACES = {"n": 0}
 
 def counted_step(scenes, state, actions):
     TRACES["n"] += 1  # Python side effect: runs once per trace of the rollout, never when cached
-    return toy_step(scenes, state, actions)
+    return toy_step(scenes, state, actions), {}
 
 
 @pytest.fixture(scope="module")
@@ -106,15 +106,15 @@ def rollout():
 def start(poses, goals, budgets):
     b = len(poses)
     state = ToyState(pose=jnp.asarray(poses, jnp.float32), obstacle=jnp.asarray(np.stack([world()] * b)))
-    nav = nv.set_goals(nv.init_nav(b, (H, W)), np.asarray(goals, np.float32), np.ones(b, bool),
-                       np.asarray(budgets), np.full(b, 10.0))
+    nav = nv.set_goals(nv.init_nav(b, (H, W)), np.ones(b, bool), np.asarray(goals, np.float32),
+                       np.asarray(budgets), np.full(b, 10.0), np.zeros(b, bool))
     return state, nav
 
 
 def test_reaches_a_goal_behind_a_wall(rollout):
     state, nav = start([[10.0, 10.0, 0.0]], [[50.0, 10.0]], [80])
-    state, nav, trace = rollout(state, nav, None)
-    assert bool(nav.reached[0]) and not bool(nav.active[0])
+    state, nav, trace = rollout(state, nav, None, np.int32(len(nav.live)))
+    assert bool(nav.reached[0]) and not bool(nav.active[0]) and bool(nav.waiting[0])
     assert np.linalg.norm(np.asarray(state.pose[0, :2]) - [50, 10]) <= 10
     n = int(trace["n_steps"])
     acts = np.asarray(trace["actions"])[:n, 0]
@@ -132,23 +132,25 @@ def test_budget_and_unreachable_goal(rollout):
     obs[1, 20:45, 2:62] = True  # agent 1's map seals the goal region off
     obs[1, 5:15, 5:15] = False
     state = state.replace(obstacle=jnp.asarray(obs))
-    state, nav, trace = rollout(state, nav, None)
-    assert int(nav.moves[0]) == 3 and not bool(nav.reached[0])
-    assert int(nav.moves[1]) == 0 and not bool(nav.reached[1])
+    state, nav, trace = rollout(state, nav, None, np.int32(len(nav.live)))
+    assert int(nav.goal_moves[0]) == 3 and not bool(nav.reached[0])
+    assert int(nav.goal_moves[1]) == 0 and not bool(nav.reached[1])
+    # each goal ends with a 12-turn scan, then the agent waits for the host
+    assert np.asarray(nav.waiting).all() and np.asarray(nav.moves).tolist() == [3 + 12, 12]
 
 
 def test_batch_equals_single_and_compiles_once(rollout):
     poses = [[10.0, 10.0, 0.0], [50.0, 50.0, 1.0]]
     goals = [[50.0, 10.0], [10.0, 50.0]]
     s2, n2 = start(poses, goals, [80, 80])
-    s2, n2, _ = rollout(s2, n2, None)
+    s2, n2, _ = rollout(s2, n2, None, np.int32(2))
     singles = []
     for p, g in zip(poses, goals):
         s1, n1 = start([p], [g], [80])
-        s1, n1, _ = rollout(s1, n1, None)
+        s1, n1, _ = rollout(s1, n1, None, np.int32(1))
         singles.append(np.asarray(s1.pose[0]))
     np.testing.assert_allclose(np.asarray(s2.pose), np.stack(singles), atol=1e-4)
     before = TRACES["n"]
     s3, n3 = start(poses[::-1], goals[::-1], [80, 80])
-    rollout(s3, n3, None)
+    rollout(s3, n3, None, np.int32(2))
     assert TRACES["n"] == before  # same shapes, new values: no retrace

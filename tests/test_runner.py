@@ -98,7 +98,7 @@ class ToyEnv:
         return ToyState(pose=jnp.asarray(starts), seen=z, hit=z)
 
     def step(self, scenes, state, actions):
-        return jax.vmap(self._step1)(scenes, state.pose, state.seen, state.hit, actions)
+        return jax.vmap(self._step1)(scenes, state.pose, state.seen, state.hit, actions), {}
 
     @staticmethod
     def _step1(obs, pose, seen, hit, a):
@@ -113,12 +113,6 @@ class ToyEnv:
         pose = jnp.concatenate([rc, head[None]])
         seen, hit = observe(obs, seen, hit, pose, np.pi / 2)
         return ToyState(pose=pose, seen=seen, hit=hit)
-
-    def scan(self, scenes, state):
-        def one(obs, pose, seen, hit):
-            seen, hit = observe(obs, seen, hit, pose, 2 * np.pi)
-            return ToyState(pose=pose, seen=seen, hit=hit)
-        return jax.jit(jax.vmap(one))(scenes, state.pose, state.seen, state.hit), None
 
     def pose(self, state):
         return state.pose

@@ -35,16 +35,18 @@ class SimEnv:
     """``runner.EnvAdapter`` over ``roomseg_jax.sim.env`` (the embedded world).
 
     The environment ends an agent on STOP; the runner uses STOP only to hold an agent still inside a
-    rollout, so the done flags are cleared before every step and scan (budgets are the runner's).
+    rollout, so the done flags are cleared before every step (budgets are the runner's). With
+    ``views`` the step also hands back the frames (the runner keeps each scan's 12 for the detector).
     """
 
     def __init__(self, params=None, views: bool = True):
         from roomseg_jax.sim import env
         self.env = env
         self.params = params or env.EnvParams()
-        self.views = views          # False: scans skip the view stack (no detector needs it)
+        self.views = views
+        cam = self.params.camera
+        self.view_shape = (cam.height, cam.width) if views else None
         self.cache_key = ("sim", self.params, views)
-        self._turns = None
 
     def select(self, scenes, indices):
         from roomseg_jax.sim.scene import stack_scenes
@@ -56,23 +58,8 @@ class SimEnv:
     def step(self, scenes, state, actions):
         import jax.numpy as jnp
         state = state.replace(done=jnp.zeros_like(state.done))
-        return self.env.step(self.params, scenes, state, actions)[0]
-
-    def scan(self, scenes, state):
-        import jax
-        import jax.numpy as jnp
-        state = state.replace(done=jnp.zeros_like(state.done))
-        if self.views:
-            return self.env.scan(self.params, scenes, state)
-        if self._turns is None:  # 12 right turns as plain steps: same motion and map, no view stack
-            turn = int(self.env.Action.TURN_RIGHT)
-
-            def turns(scenes, state):
-                acts = jnp.full(state.steps.shape, turn, jnp.int32)
-                return jax.lax.fori_loop(0, self.env.N_SCAN_VIEWS,
-                                         lambda _, st: self.step(scenes, st, acts), state)
-            self._turns = jax.jit(turns)
-        return self._turns(scenes, state), None
+        state, obs = self.env.step(self.params, scenes, state, actions)
+        return state, (dict(rgb=obs.rgb, depth=obs.depth) if self.views else {})
 
     def pose(self, state):
         return state.odom

@@ -48,33 +48,46 @@ class NavParams:
 
 @chex.dataclass
 class NavState:
-    """Per-agent navigation state (leading axis B)."""
+    """Per-agent navigation state (leading axis B). An agent's cycle: navigate (``active``) until its
+    goal ends, then scan (``scan_left`` right turns), then wait for the host (``waiting``)."""
 
     goal: chex.Array        # float32[B, 2] goal (row, col) in cells
-    active: chex.Array      # bool[B] still driving toward the goal
-    budget: chex.Array      # int32[B] movement steps left for this goal
     radius: chex.Array      # float32[B] success radius of the goal, cells
-    reached: chex.Array     # bool[B] ended within the success radius
+    active: chex.Array      # bool[B] driving toward the goal
+    budget: chex.Array      # int32[B] movement steps left for this goal
+    reached: chex.Array     # bool[B] the last goal ended within its success radius
+    scan_left: chex.Array   # int32[B] turns left of the current 360-degree scan (0: not scanning)
+    waiting: chex.Array     # bool[B] scan done: waiting for the host's next goal
+    live: chex.Array        # bool[B] the episode is still running (finished ones stay put)
     collision: chex.Array   # bool[B, H, W] cells found blocked by failed forward moves (persistent)
-    moves: chex.Array       # int32[B] environment steps taken while active (this rollout)
+    moves: chex.Array       # int32[B] actions taken by live agents in the last rollout (moves + turns)
+    goal_moves: chex.Array  # int32[B] movement steps spent on the current goal
 
 
-def init_nav(batch: int, shape: tuple[int, int]) -> NavState:
-    """All agents idle, no collision marks."""
-    return NavState(goal=jnp.zeros((batch, 2), jnp.float32), active=jnp.zeros((batch,), bool),
-                    radius=jnp.zeros((batch,), jnp.float32),
-                    budget=jnp.zeros((batch,), jnp.int32), reached=jnp.zeros((batch,), bool),
-                    collision=jnp.zeros((batch,) + tuple(shape), bool), moves=jnp.zeros((batch,), jnp.int32))
+def init_nav(batch: int, shape: tuple[int, int], scan_turns: int = 12) -> NavState:
+    """Every agent starts with a scan; no collision marks."""
+    zi = jnp.zeros((batch,), jnp.int32)
+    zb = jnp.zeros((batch,), bool)
+    return NavState(goal=jnp.zeros((batch, 2), jnp.float32), radius=jnp.zeros((batch,), jnp.float32),
+                    active=zb, budget=zi, reached=zb, scan_left=jnp.full((batch,), scan_turns, jnp.int32),
+                    waiting=zb, live=jnp.ones((batch,), bool),
+                    collision=jnp.zeros((batch,) + tuple(shape), bool), moves=zi, goal_moves=zi)
 
 
-def set_goals(nav: NavState, goals: np.ndarray, active: np.ndarray, budgets: np.ndarray,
-              radius: np.ndarray) -> NavState:
-    """New goals (float[B, 2] cells) for the agents flagged ``active`` (bool[B]) with ``budgets`` int[B]
-    and success radii float[B] (cells)."""
-    return nav.replace(goal=jnp.asarray(goals, jnp.float32), active=jnp.asarray(active, bool),
-                       radius=jnp.asarray(radius, jnp.float32),
-                       budget=jnp.asarray(budgets, jnp.int32), reached=jnp.zeros_like(nav.reached),
-                       moves=jnp.zeros_like(nav.moves))
+def set_goals(nav: NavState, which: np.ndarray, goals: np.ndarray, budgets: np.ndarray, radius: np.ndarray,
+              finished: np.ndarray) -> NavState:
+    """Host decisions for the agents flagged ``which`` (bool[B]): new goals (float[B, 2] cells) with
+    step ``budgets`` (int[B]) and success ``radius`` (float[B], cells), or ``finished`` (bool[B])."""
+    w = jnp.asarray(which, bool)
+    fin = jnp.asarray(finished, bool) & w
+    go = w & ~fin
+    return nav.replace(goal=jnp.where(go[:, None], jnp.asarray(goals, jnp.float32), nav.goal),
+                       radius=jnp.where(go, jnp.asarray(radius, jnp.float32), nav.radius),
+                       budget=jnp.where(go, jnp.asarray(budgets, jnp.int32), nav.budget),
+                       active=jnp.where(w, go, nav.active), reached=jnp.where(w, False, nav.reached),
+                       waiting=jnp.where(w, False, nav.waiting), live=nav.live & ~fin,
+                       scan_left=jnp.where(w, 0, nav.scan_left),
+                       goal_moves=jnp.where(w, 0, nav.goal_moves))
 
 
 def _disk(shape, center, radius):
@@ -117,14 +130,17 @@ def _mark_collision(collision, pose, params: NavParams):
 
 def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable, params: NavParams,
                  max_steps: int, distance_fn: Callable | None = None, stg_fn: Callable | None = None,
-                 steer_fn: Callable | None = None) -> Callable:
-    """Builds the jitted ``rollout(env_state, nav, scenes) -> (env_state, nav, trace)``.
+                 steer_fn: Callable | None = None, scan_turns: int = 12, view_shape: tuple | None = None) -> Callable:
+    """Builds the jitted ``rollout(env_state, nav, scenes, min_waiting) -> (env_state, nav, trace)``.
 
-    ``env_step(scenes, env_state, actions int32[B]) -> env_state`` advances the batch;
-    ``get_pose(env_state) -> float32[B, 3]``; ``get_obstacle(env_state) -> bool[B, H, W]``.
-    ``trace``: ``poses float32[max_steps, B, 3]`` after each step and ``actions int32[max_steps, B]``
-    (rows past ``n_steps`` are zeros), ``n_steps int32`` steps the loop ran.
-    The kernels default to ``roomseg_jax.kernels`` (geodesic_distance, short_term_goal, steer_action).
+    ``env_step(scenes, env_state, actions int32[B]) -> (env_state, extras)`` advances the batch
+    (``extras``: ``{"rgb", "depth"}`` of the new frames when ``view_shape = (h, w)`` is given, else
+    anything); ``get_pose(env_state) -> float32[B, 3]``; ``get_obstacle(env_state) -> bool[B, H, W]``.
+    The loop runs until at least ``min_waiting`` live agents wait for the host, or every live agent
+    waits, or ``max_steps`` steps. ``trace``: ``poses float32[max_steps, B, 3]`` after each step,
+    ``actions int32[max_steps, B]`` (rows past ``n_steps`` are zeros), ``n_steps``; with views also
+    ``rgb uint8[B, V, h, w, 3]``, ``depth float32[B, V, h, w]``, ``view_pose float32[B, V, 3]`` of each
+    agent's last scan (V = ``scan_turns``). The kernels default to ``roomseg_jax.kernels``.
     """
     if distance_fn is None or stg_fn is None or steer_fn is None:
         from roomseg_jax import kernels
@@ -136,19 +152,34 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
     steer_b = jax.vmap(lambda p, t: steer_fn(p, t, params.turn_threshold_rad))
     mark_b = jax.vmap(lambda c, p: _mark_collision(c, p, params))
 
-    def rollout(env_state, nav: NavState, scenes):
+    def store(buf, idx, scanning, frame):
+        """buf[b, idx[b]] = frame[b] for the scanning agents."""
+        rows = jnp.arange(buf.shape[0])
+        old = buf[rows, idx]
+        keep = scanning.reshape((-1,) + (1,) * (frame.ndim - 1))
+        return buf.at[rows, idx].set(jnp.where(keep, frame.astype(buf.dtype), old))
+
+    def rollout(env_state, nav: NavState, scenes, min_waiting):
         pose0 = get_pose(env_state)
         b = pose0.shape[0]
         dist0 = field_b(get_obstacle(env_state), nav.collision, nav.goal, pose0)
-        trace_pose = jnp.zeros((max_steps, b, 3), jnp.float32)
-        trace_act = jnp.zeros((max_steps, b), jnp.int32)
+        trace = dict(poses=jnp.zeros((max_steps, b, 3), jnp.float32),
+                     actions=jnp.zeros((max_steps, b), jnp.int32))
+        if view_shape is not None:
+            h, w = view_shape
+            trace.update(rgb=jnp.zeros((b, scan_turns, h, w, 3), jnp.uint8),
+                         depth=jnp.zeros((b, scan_turns, h, w), jnp.float32),
+                         view_pose=jnp.zeros((b, scan_turns, 3), jnp.float32))
+        nav = nav.replace(moves=jnp.zeros_like(nav.moves))
 
         def cond(carry):
             t, _, nav, *_ = carry
-            return (t < max_steps) & jnp.any(nav.active)
+            n_wait = jnp.sum(nav.waiting & nav.live)
+            busy = jnp.any(nav.live & ~nav.waiting)
+            return (t < max_steps) & busy & (n_wait < min_waiting)
 
         def body(carry):
-            t, env_state, nav, dist, replan, trace_pose, trace_act = carry
+            t, env_state, nav, dist, replan, trace = carry
             pose = get_pose(env_state)
             need = (t % params.replan_every == 0) | replan
             dist = jax.lax.cond(need & (t > 0),
@@ -158,30 +189,36 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
             c = jnp.clip(pose[:, 1].astype(jnp.int32), 0, dist.shape[2] - 1)
             here = dist[jnp.arange(b), r, c]
             near = jnp.linalg.norm(pose[:, :2] - nav.goal, axis=-1) <= nav.radius
-            reached = nav.active & near
             active = nav.active & ~near & (nav.budget > 0) & jnp.isfinite(here)
+            ended = nav.active & ~active            # goal over: the scan starts this very step
+            scan_left = jnp.where(ended, scan_turns, nav.scan_left)
+            scanning = (scan_left > 0) & nav.live & ~active
             target = stg_b(dist, pose)
             act = steer_b(pose, target).astype(jnp.int32)
             # an active agent never idles: a STOP from the planner (no better cell near) becomes a turn
-            act = jnp.where(active, jnp.where(act == STOP, TURN_LEFT, act), STOP)
-            env_state = env_step(scenes, env_state, act)
+            act = jnp.where(active, jnp.where(act == STOP, TURN_LEFT, act),
+                            jnp.where(scanning, TURN_RIGHT, STOP))
+            env_state, extras = env_step(scenes, env_state, act)
             new_pose = get_pose(env_state)
+            if view_shape is not None:
+                idx = jnp.clip(scan_turns - scan_left, 0, scan_turns - 1)
+                trace = dict(trace, rgb=store(trace["rgb"], idx, scanning, extras["rgb"]),
+                             depth=store(trace["depth"], idx, scanning, extras["depth"]),
+                             view_pose=store(trace["view_pose"], idx, scanning, new_pose))
             moved = jnp.linalg.norm(new_pose[:, :2] - pose[:, :2], axis=-1)
             bumped = active & (act == FORWARD) & (moved < params.stuck_frac * params.forward_cells)
             collision = jnp.where(bumped[:, None, None], mark_b(nav.collision, pose), nav.collision)
-            nav = nav.replace(active=active, reached=nav.reached | reached, collision=collision,
-                              budget=nav.budget - active.astype(jnp.int32),
-                              moves=nav.moves + active.astype(jnp.int32))
-            trace_pose = trace_pose.at[t].set(new_pose)
-            trace_act = trace_act.at[t].set(act)
-            return t + 1, env_state, nav, dist, jnp.any(bumped), trace_pose, trace_act
+            scan_left = scan_left - scanning.astype(jnp.int32)
+            nav = nav.replace(active=active, reached=jnp.where(ended, near, nav.reached), collision=collision,
+                              budget=nav.budget - active.astype(jnp.int32), scan_left=scan_left,
+                              waiting=nav.waiting | (scanning & (scan_left == 0)),
+                              moves=nav.moves + (active | scanning).astype(jnp.int32),
+                              goal_moves=nav.goal_moves + active.astype(jnp.int32))
+            trace = dict(trace, poses=trace["poses"].at[t].set(new_pose), actions=trace["actions"].at[t].set(act))
+            return t + 1, env_state, nav, dist, jnp.any(bumped), trace
 
-        carry = (jnp.int32(0), env_state, nav, dist0, jnp.bool_(False), trace_pose, trace_act)
-        t, env_state, nav, _, _, trace_pose, trace_act = jax.lax.while_loop(cond, body, carry)
-        # agents still active at the cap end here: they simply stop (reached stays False)
-        pose = get_pose(env_state)
-        near = jnp.linalg.norm(pose[:, :2] - nav.goal, axis=-1) <= nav.radius
-        nav = nav.replace(reached=nav.reached | (nav.active & near), active=jnp.zeros_like(nav.active))
-        return env_state, nav, dict(poses=trace_pose, actions=trace_act, n_steps=t)
+        carry = (jnp.int32(0), env_state, nav, dist0, jnp.bool_(False), trace)
+        t, env_state, nav, _, _, trace = jax.lax.while_loop(cond, body, carry)
+        return env_state, nav, dict(trace, n_steps=t)
 
     return jax.jit(rollout)

@@ -1,21 +1,23 @@
 """Batch runner: B episodes (any mix of scenes and starts) explore together until each is done.
 
-One iteration for the whole batch (paper Sec. III, ARCHITECTURE "data flow of one step"):
+The loop (paper Sec. III; ARCHITECTURE "data flow of one step"):
 
-1. device: every episode that is still running scans 360 degrees (``env.scan``);
-2. host, those episodes only: one map transfer; doors from the scan (``door_source="gt"``: the
-   boundaries between ground-truth rooms once the agent has seen them, for tests and as a
-   fallback; ``"detector"``: one detector call for all views of all those episodes, Eq. 2 and the
-   ray-gap candidates batched (``explore.door_evidence``), then ``explore.doors`` per episode;
-   ``"rays"``: the same with stage 1 only, no detector); the selector's virtual walls;
-3. device: the bounded wavefront and the geodesic distance from each robot, batched;
-4. host: each episode's selector (``RoomPolicy`` by default) updates its topology map and returns
-   its goal; episodes that are done or out of steps are finished and written at once;
-5. device: one navigation rollout drives all agents to their goals (``navigate.make_rollout``).
+1. device: one navigation rollout (``navigate.make_rollout``) for the whole batch: each agent drives
+   to its goal, then scans 360 degrees (12 right turns, inside the same loop), then waits; the
+   rollout returns as soon as ``wake_fraction`` of the live agents wait (or after ``rollout_cap``
+   steps), so agents rarely idle while others finish;
+2. host, for the episodes that just finished a scan only: one map transfer; doors from the scan
+   (``door_source="gt"``: the boundaries between ground-truth rooms once the agent has seen them,
+   for tests and as a fallback; ``"detector"``: one detector call for all views of all those
+   episodes, Eq. 2 and the ray-gap candidates batched (``explore.door_evidence``), then
+   ``explore.doors`` per episode; ``"rays"``: the same with stage 1 only); the selector's walls;
+3. device: the bounded wavefront and the geodesic distance from each of those robots, batched;
+4. host: each of those episodes' selector (``RoomPolicy`` by default) updates its topology map and
+   returns its goal; episodes that are done or out of steps are finished and written at once.
 
 Steps: every environment action of an agent counts (moves and the 12 turns of a scan); an episode
 ends when its selector says done ("all rooms explored"), at its step budget ("step budget"), or
-after ``max_idle`` rollouts in a row without moving ("stuck"). Budget default: ``steps_per_m2`` x
+after ``max_idle`` goals in a row without moving ("stuck"). Budget default: ``steps_per_m2`` x
 the scene's free area (1000 steps for ~50 m2), at least ``min_budget``.
 
 Results are written as each episode ends (``outputs.write_episode``: temp folder, then rename);
@@ -50,7 +52,8 @@ class RunnerConfig:
     steps_per_m2: float = 20.0         # 1000 steps for a ~50 m2 home
     min_budget: int = 300
     frontier_goal_steps: int = 20      # steps per frontier goal (the authors' 20)
-    rollout_cap: int = 120             # steps one rollout may run (static: the loop's length)
+    rollout_cap: int = 40              # steps one rollout may run before the host looks again
+    wake_fraction: float = 0.25        # a rollout ends once this share of the live agents waits for the host
     scan_steps: int = 12               # a 360-degree scan = 12 turns of 30 deg
     max_idle: int = 4                  # rollouts in a row without a move -> "stuck"
     label_grow_cells: int = 1          # final labels take this ring of obstacle cells (depth points spill ~1 cell)
@@ -90,8 +93,7 @@ class EnvAdapter(Protocol):
 
     def select(self, scenes, indices: Sequence[int]) -> Any: ...  # the batch of scenes, one per slot
     def reset(self, key, scenes, starts) -> Any: ...
-    def step(self, scenes, state, actions) -> Any: ...          # jittable
-    def scan(self, scenes, state) -> tuple[Any, Any]: ...
+    def step(self, scenes, state, actions) -> tuple[Any, dict]: ...  # jittable; (state, {"rgb", "depth"} or {})
     def pose(self, state): ...                                  # float32[B, 3], jittable
     def maps(self, state) -> dict: ...                          # free/obstacle/explored/wall bool[B, H, W], jittable
 
@@ -229,7 +231,8 @@ class BatchRunner:
             _COMPILED[ck] = (nv.make_rollout(lambda sc, st, a: env.step(sc, st, a), env.pose,
                                              lambda st: env.maps(st)["obstacle"], config.nav, config.rollout_cap,
                                              distance_fn=k.get("distance"), stg_fn=k.get("stg"),
-                                             steer_fn=k.get("steer")),
+                                             steer_fn=k.get("steer"), scan_turns=config.scan_steps,
+                                             view_shape=getattr(env, "view_shape", None)),
                              jax.jit(env.maps))
         self._rollout, self._maps = _COMPILED[ck]
 
@@ -249,8 +252,11 @@ class BatchRunner:
         if det is None and self.config.door_source == "detector":
             import detector as det_pkg
             det = self.detector = det_pkg.load()
+        if "rgb" not in views:
+            raise ValueError(f"door_source={self.config.door_source!r} needs the scan views: the environment "
+                             "adapter must set view_shape and return rgb / depth from step")
         ev = door_evidence.scan_evidence(det, np.asarray(views["rgb"])[slots], np.asarray(views["depth"])[slots],
-                                         np.asarray(views["pose"])[slots], m_all["free"][slots],
+                                         np.asarray(views["view_pose"])[slots], m_all["free"][slots],
                                          poses[slots, :2].astype(np.float32))
         mode = "fused" if det is not None else "rays"
         out = {}
@@ -328,27 +334,43 @@ class BatchRunner:
             eps.append(ep)
         b = len(eps)
         scenes = self.env.select(self.scenes, [e.spec.scene for e in eps])
-        key = jax.random.PRNGKey(self.seed)
-        state = self.env.reset(key, scenes, np.stack([e.spec.start for e in eps]).astype(np.float32))
-        nav = nv.init_nav(b, shape)
-        maps_fn = self._maps
+        state = self.env.reset(jax.random.PRNGKey(self.seed), scenes,
+                               np.stack([e.spec.start for e in eps]).astype(np.float32))
+        nav = nv.init_nav(b, shape, self.config.scan_steps)
         t0 = time.perf_counter()
         results = []
-        while True:
-            t = time.perf_counter()
-            state, views = self.env.scan(scenes, state)
-            jax.block_until_ready(self.env.pose(state))
-            self.timers["scan"] += time.perf_counter() - t
+        while any(not e.done for e in eps):
             live = [e for e in eps if not e.done]
-            for e in live:
-                e.steps += self.config.scan_steps
-                self.counts["agent_steps"] += self.config.scan_steps
-            self.counts["scans"] += 1
             t = time.perf_counter()
-            m_all = {k: np.asarray(v) for k, v in maps_fn(state).items()}
-            poses = np.asarray(self.env.pose(state))
-            goals = self._decide(live, m_all, poses, views)
+            min_wait = max(1, int(math.ceil(self.config.wake_fraction * len(live))))
+            state, nav, trace = self._rollout(state, nav, scenes, np.int32(min_wait))
+            n = int(trace["n_steps"])
+            self.timers["rollout"] += time.perf_counter() - t
+            self.counts["rollouts"] += 1
+            t = time.perf_counter()
+            moves, waiting = np.asarray(nav.moves), np.asarray(nav.waiting)
+            reached, goal_moves = np.asarray(nav.reached), np.asarray(nav.goal_moves)
+            acts, tp = np.asarray(trace["actions"])[:n], np.asarray(trace["poses"])[:n]
             for e in live:
+                e.steps += int(moves[e.slot])
+                self.counts["agent_steps"] += int(moves[e.slot])
+                fwd = acts[:, e.slot] == nv.FORWARD
+                e.trajectory.extend(tp[fwd, e.slot, :2].round(2).tolist())
+            ready = [e for e in live if waiting[e.slot]]  # just finished a scan: host work for these only
+            if not ready:
+                self.timers["host"] += time.perf_counter() - t
+                continue
+            self.counts["scans"] += len(ready)
+            for e in ready:
+                if e.goal is not None:
+                    e.idle = e.idle + 1 if (goal_moves[e.slot] == 0 and not reached[e.slot]) else 0
+                    if hasattr(e.selector, "report"):
+                        e.selector.report(e.goal, bool(reached[e.slot]))
+            m_all = {k: np.asarray(v) for k, v in self._maps(state).items()}
+            poses = np.asarray(self.env.pose(state))
+            goals = self._decide(ready, m_all, poses, trace)
+            finished = np.zeros(b, bool)
+            for e in ready:
                 m = {k: v[e.slot] for k, v in m_all.items()}
                 self._coverage(e, m["explored"])
                 g = goals[e.slot]
@@ -361,106 +383,90 @@ class BatchRunner:
                     reason = "stuck"
                 if reason:
                     results.append(self._finish(e, m, reason, t0))
+                    finished[e.slot] = True
                     if progress:
                         progress(1)
                 else:
                     e.goal = g
+            nav = self._navigate_setup(nav, ready, poses, finished)
             self.timers["host"] += time.perf_counter() - t
-            live = [e for e in eps if not e.done]
-            if not live:
-                break
-            nav = self._navigate_setup(nav, eps, poses)
-            t = time.perf_counter()
-            state, nav, trace = self._rollout(state, nav, scenes)
-            n = int(trace["n_steps"])
-            self.timers["rollout"] += time.perf_counter() - t
-            self.counts["rollouts"] += 1
-            moves = np.asarray(nav.moves)
-            reached = np.asarray(nav.reached)
-            acts = np.asarray(trace["actions"])[:n]
-            tp = np.asarray(trace["poses"])[:n]
-            for e in live:
-                e.steps += int(moves[e.slot])
-                self.counts["agent_steps"] += int(moves[e.slot])
-                fwd = acts[:, e.slot] == nv.FORWARD
-                e.trajectory.extend(tp[fwd, e.slot, :2].round(2).tolist())
-                e.idle = e.idle + 1 if (moves[e.slot] == 0 and not reached[e.slot]) else 0
-                if hasattr(e.selector, "report"):
-                    e.selector.report(e.goal, bool(reached[e.slot]))
         self.wall_s = time.perf_counter() - t0
         return results
 
-    def _decide(self, live, m_all, poses, views) -> dict:
-        """Doors, batched wavefront + distance, then each live episode's goal."""
-        b, h, w = m_all["free"].shape
+    def _decide(self, ready, m_all, poses, trace) -> dict:
+        """Doors, batched wavefront + distance, then the goal of every episode that just scanned.
+
+        The device calls take the ready episodes padded to a power of two (few compiled shapes)."""
+        _, h, w = m_all["free"].shape
         cfg = self.config.frontier
+        nb = 1 << (len(ready) - 1).bit_length()
         ctxs, walls = {}, {}
-        free_in = np.zeros((b, h, w), bool)
-        blocked = np.ones((b, h, w), bool)
-        unknown = np.zeros((b, h, w), bool)
-        seeds = np.zeros((b, 2), np.int32)
+        free_in = np.zeros((nb, h, w), bool)
+        blocked = np.ones((nb, h, w), bool)
+        unknown = np.zeros((nb, h, w), bool)
+        seeds = np.zeros((nb, 2), np.int32)
         t = time.perf_counter()
         if self.config.door_source == "gt":
             door_lists = {e.slot: self._gt_doors(e, {k: v[e.slot] for k, v in m_all.items()}, poses[e.slot, :2])
-                          for e in live}
+                          for e in ready}
         else:
-            door_lists = self._scan_doors(live, m_all, poses, views)
+            door_lists = self._scan_doors(ready, m_all, poses, trace)
         self.timers["detector"] += time.perf_counter() - t
-        for e in live:
+        for j, e in enumerate(ready):
             s = e.slot
             ctx = ScanContext(free=m_all["free"][s], obstacle=m_all["obstacle"][s], explored=m_all["explored"][s],
                               robot_rc=poses[s, :2].astype(np.float64), new_doors=door_lists[s], step=e.steps)
-            ctxs[s] = ctx
-            walls[s] = e.selector.walls(ctx)
-            free_in[s], blocked[s], unknown[s] = fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored,
-                                                                     walls[s], cfg.inflate_cells)
-            seeds[s] = fr.wave_seed(free_in[s], poses[s, :2])
-            free_in[s, seeds[s, 0], seeds[s, 1]] = True  # the wave starts there even when boxed in
+            ctxs[j] = ctx
+            walls[j] = e.selector.walls(ctx)
+            free_in[j], blocked[j], unknown[j] = fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored,
+                                                                     walls[j], cfg.inflate_cells)
+            seeds[j] = fr.wave_seed(free_in[j], poses[s, :2])
+            free_in[j, seeds[j, 0], seeds[j, 1]] = True  # the wave starts there even when boxed in
         t = time.perf_counter()
         wave, distf = self.kernels.get("wavefront"), self.kernels.get("distance")
         region, frontier = fr.room_regions(free_in, blocked, unknown, seeds, wave)
         dist = fr.robot_distances(region | frontier, seeds, distf)
         self.timers["wavefront"] += time.perf_counter() - t
         goals = {}
-        for e in live:
-            s = e.slot
+        for j, e in enumerate(ready):
 
-            def recompute(new_walls, s=s):
+            def recompute(new_walls, j=j):
                 fi, bl, un = free_in.copy(), blocked.copy(), unknown.copy()
-                fi[s], bl[s], un[s] = fr.wavefront_inputs(ctxs[s].free, ctxs[s].obstacle, ctxs[s].explored,
+                fi[j], bl[j], un[j] = fr.wavefront_inputs(ctxs[j].free, ctxs[j].obstacle, ctxs[j].explored,
                                                           new_walls, cfg.inflate_cells)
-                fi[s, seeds[s, 0], seeds[s, 1]] = True
+                fi[j, seeds[j, 0], seeds[j, 1]] = True
                 r, f = fr.room_regions(fi, bl, un, seeds, wave)
-                return r[s], f[s]
+                return r[j], f[j]
 
-            goals[s] = e.selector.select(ctxs[s], region[s], frontier[s], dist[s], recompute)
+            goals[e.slot] = e.selector.select(ctxs[j], region[j], frontier[j], dist[j], recompute)
             if self.config.door_source == "gt":  # doors the topology kept are not offered again
                 kept = getattr(e.selector, "last_kept", range(len(e.pending)))
                 e.gt_known.update(e.pending[i] for i in kept)
         return goals
 
-    def _navigate_setup(self, nav, eps, poses):
-        b = len(eps)
+    def _navigate_setup(self, nav, ready, poses, finished):
+        b = finished.shape[0]
+        which = np.zeros(b, bool)
         goals = np.zeros((b, 2), np.float32)
-        active = np.zeros(b, bool)
         budgets = np.zeros(b, np.int32)
         radius = np.zeros(b, np.float32)
-        for e in eps:
-            if e.done or e.goal is None or e.goal.target_rc is None:
-                continue
+        for e in ready:
             s = e.slot
+            which[s] = True
+            if e.done:
+                continue
             goals[s] = e.goal.target_rc
-            active[s] = True
             if e.goal.kind == GoalKind.FRONTIER:
                 n = self.config.frontier_goal_steps
                 radius[s] = self.config.nav.success_radius_cells
-            else:
-                radius[s] = self.config.nav.waypoint_radius_cells  # a route through doors: enough steps for its length, turns included
+            else:  # a route through doors: enough steps for its length, turns included
+                radius[s] = self.config.nav.waypoint_radius_cells
                 pts = [poses[s, :2]] + list(e.goal.waypoints or [e.goal.target_rc])
                 length = sum(float(np.linalg.norm(np.asarray(a) - np.asarray(c))) for a, c in zip(pts, pts[1:]))
                 n = self.config.frontier_goal_steps + int(math.ceil(1.5 * length / self.config.nav.forward_cells))
-            budgets[s] = max(1, min(n, e.budget - e.steps, self.config.rollout_cap))
-        return nv.set_goals(nav, goals, active, budgets, radius)
+            # leave room for the scan that follows, so that an episode ends near its budget
+            budgets[s] = max(1, min(n, e.budget - e.steps - self.config.scan_steps))
+        return nv.set_goals(nav, which, goals, budgets, radius, finished)
 
     def time_split(self) -> dict:
         return dict(timers={k: round(v, 3) for k, v in self.timers.items()}, counts=dict(self.counts),
