@@ -221,7 +221,7 @@ class BatchRunner:
         self.selector_factory = selector_factory or (
             lambda spec, shape: RoomPolicy(spec.start[:2], shape, config.frontier))
         self.detector = detector
-        self.timers = dict(rollout=0.0, scan=0.0, wavefront=0.0, detector=0.0, host=0.0, write=0.0)
+        self.timers = dict(rollout=0.0, wavefront=0.0, detector=0.0, host=0.0, write=0.0)
         self.counts = dict(agent_steps=0, scans=0, rollouts=0)
         # kernels: {"wavefront", "distance", "stg", "steer"} overrides (tests); default roomseg_jax.kernels
         self.kernels = dict(kernels or {})
@@ -469,5 +469,10 @@ class BatchRunner:
         return nv.set_goals(nav, which, goals, budgets, radius, finished)
 
     def time_split(self) -> dict:
-        return dict(timers={k: round(v, 3) for k, v in self.timers.items()}, counts=dict(self.counts),
+        """Seconds per phase: rollout (device: render + map + plan, scans included), wavefront (device),
+        detector (door extraction incl. the detector), write (outputs), host (the rest of the host work)."""
+        t = dict(self.timers)
+        t["host"] = t["host"] - t["wavefront"] - t["detector"] - t["write"]  # host timer encloses those
+        t.pop("scan", None)
+        return dict(timers={k: round(v, 3) for k, v in t.items()}, counts=dict(self.counts),
                     wall_s=round(getattr(self, "wall_s", 0.0), 3))
