@@ -35,13 +35,18 @@ class SimEnv:
     """``runner.EnvAdapter`` over ``roomseg_jax.sim.env`` (the embedded world).
 
     The environment ends an agent on STOP; the runner uses STOP only to hold an agent still inside a
-    rollout, so the done flags are cleared before every step and scan (budgets are the runner's).
+    rollout, so the done flags are cleared before every step (budgets are the runner's). With
+    ``views`` the step also hands back the frames (the runner keeps each scan's 12 for the detector).
     """
 
-    def __init__(self, params=None):
+    def __init__(self, params=None, views: bool = True):
         from roomseg_jax.sim import env
         self.env = env
         self.params = params or env.EnvParams()
+        self.views = views
+        cam = self.params.camera
+        self.view_shape = (cam.height, cam.width) if views else None
+        self.cache_key = ("sim", self.params, views)
 
     def select(self, scenes, indices):
         from roomseg_jax.sim.scene import stack_scenes
@@ -53,11 +58,8 @@ class SimEnv:
     def step(self, scenes, state, actions):
         import jax.numpy as jnp
         state = state.replace(done=jnp.zeros_like(state.done))
-        return self.env.step(self.params, scenes, state, actions)[0]
-
-    def scan(self, scenes, state):
-        import jax.numpy as jnp
-        return self.env.scan(self.params, scenes, state.replace(done=jnp.zeros_like(state.done)))
+        state, obs = self.env.step(self.params, scenes, state, actions)
+        return state, (dict(rgb=obs.rgb, depth=obs.depth) if self.views else {})
 
     def pose(self, state):
         return state.odom
@@ -170,7 +172,7 @@ def parse_start(text: str, frame) -> np.ndarray:
 def run_batches(scenes, infos, specs, config, out, batch: int, seed: int, progress=None, env=None):
     """Runs ``specs`` in device batches of at most ``batch`` episodes; returns (results, time splits)."""
     from roomseg_jax.explore.runner import BatchRunner
-    env = env or SimEnv()
+    env = env or SimEnv(views=config.door_source != "gt")
     results, splits = [], []
     for i in range(0, len(specs), batch):
         chunk = specs[i:i + batch]
@@ -199,8 +201,8 @@ def add_arguments(p):
                    help="explicit start in map metres (repeatable; replaces the random starts)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="output folder (a killed run resumes there)")
-    p.add_argument("--door-source", choices=["gt", "detector"], default="gt",
-                   help="doors from the scene's ground truth or from the detector")
+    p.add_argument("--door-source", choices=["gt", "detector", "rays"], default="gt",
+                   help="doors: ground-truth room boundaries, the detector (paper), or ray gaps only")
     p.add_argument("--max-steps", type=int, help="step budget per episode (default: scaled to the free area)")
     p.add_argument("--batch", type=int, default=16, help="episodes per device batch")
 
