@@ -134,6 +134,9 @@ def markdown(rows: list[dict], methods, maps, command: str, seed: int) -> str:
              for k in ("precision", "recall", "precision_area", "recall_area")}
         lines.append(f"| {meth} | {100 * d['precision']:+.1f} | {100 * d['recall']:+.1f} | "
                      f"{100 * d['precision_area']:+.1f} | {100 * d['recall_area']:+.1f} |")
+    lines += ["", "Ports of ipa_room_segmentation with its default parameters (roomseg_jax/baselines; deviations in",
+              "each module's docstring). Furniture splits rooms into pieces: recall falls for every method; the",
+              "pieces lie inside one room each, so the per-room precision barely moves (area-weighted: see dP area)."]
     if "active" in methods:
         lines += ["", _active_check(idx, methods, maps)]
     return "\n".join(lines) + "\n"

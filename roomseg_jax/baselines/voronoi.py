@@ -81,7 +81,7 @@ def critical_points(graph: np.ndarray, dist: np.ndarray, neighborhood_index: int
                 open_px[r0, c0] = False
             hood += found
             frontier = found
-            if not (count <= eps and rings < max_iterations):
+            if not found or not (count <= eps and rings < max_iterations):  # nothing left: same result, sooner
                 break
         hood_d = np.array([dist[p] for p in hood])
         best = hood[0] if hood_d[0] == hood_d.min() else min(p for p, d in zip(hood, hood_d) if d == hood_d.min())
