@@ -23,17 +23,100 @@ def run_available() -> bool:
     return importlib.util.find_spec("roomseg_jax.commands.run") is not None
 
 
-def run_method(method: str, map_arg: str, starts: int, seed: int, out_dir: Path, extra=()) -> Path:
-    """``roomseg run --method method --map map_arg --starts K --seed S --out out_dir [extra]``; returns out_dir."""
+def _run_parser():
+    import argparse
+
+    from roomseg_jax.commands import run as run_cmd
+    p = argparse.ArgumentParser(prog="roomseg run")
+    run_cmd.add_arguments(p)
+    return p
+
+
+def _accepts_method() -> bool:
+    return any("--method" in a.option_strings for a in _run_parser()._actions)
+
+
+def run_method(method: str, map_args, starts: int, seed: int, out_dir: Path, extra=(),
+               overrides: dict | None = None) -> Path:
+    """``roomseg run --method M MAP_ARGS --starts K --seed S --out DIR [extra]``; returns out_dir.
+
+    ``map_args``: the map options, e.g. ``["--map", "A.png", "--furniture", "A_furnitures.png", "--gt", "A_gt.png"]``
+    (a plain string is taken as ``--map`` alone). ``overrides`` {name: value} sets fields of the
+    runner's configuration by name (``RunnerConfig``, its ``FrontierParams`` and ``NavParams``, the
+    world's ``EnvParams``; e.g. eps_cells, w_size, sensor_range_m). With overrides, or where
+    ``roomseg run`` has no ``--method`` option yet, the episodes run through the command's own
+    helpers (prepare, SimEnv, write_run_files) with the method's goal selector.
+    """
     if not run_available():
         raise RuntimeError("`roomseg run` is not available in this checkout yet (roomseg_jax/commands/run.py)")
-    from roomseg_jax.cli import main as roomseg
-    argv = ["run", "--method", method, "--map", str(map_arg), "--starts", str(starts), "--seed", str(seed),
-            "--out", str(out_dir), *map(str, extra)]
-    rc = roomseg(argv)
+    if method not in EXPLORATION_METHODS:
+        raise ValueError(f"unknown exploration method {method!r}; expected one of {EXPLORATION_METHODS}")
+    map_args = ["--map", map_args] if isinstance(map_args, (str, Path)) else list(map_args)
+    argv = [*map(str, map_args), "--starts", str(starts), "--seed", str(seed), "--out", str(out_dir),
+            *map(str, extra)]
+    if overrides:
+        rc = _run_in_process(method, argv, overrides)
+    elif _accepts_method():
+        rc = _cli(["run", "--method", method, *argv])
+    elif method == "ours":
+        rc = _cli(["run", *argv])
+    else:
+        rc = _run_in_process(method, argv, {})
     if rc != 0:
-        raise RuntimeError(f"roomseg {' '.join(argv)} exited with {rc}")
+        raise RuntimeError(f"roomseg run --method {method} {' '.join(argv)} exited with {rc}")
     return Path(out_dir)
+
+
+def _cli(argv) -> int:
+    from roomseg_jax.cli import main as roomseg
+    return roomseg(argv)
+
+
+def apply_overrides(config, env_params, overrides: dict):
+    """(config, env_params) with the named fields replaced; unknown names are an error listing the known ones."""
+    import dataclasses
+    groups = {"config": config, "frontier": config.frontier, "nav": config.nav, "env": env_params}
+    changes = {g: {} for g in groups}
+    for name, value in overrides.items():
+        owner = next((g for g, obj in groups.items() if name in {f.name for f in dataclasses.fields(obj)}), None)
+        if owner is None:
+            known = sorted({f.name for obj in groups.values() for f in dataclasses.fields(obj)})
+            raise ValueError(f"unknown parameter {name!r}; known: {', '.join(known)}")
+        changes[owner][name] = value
+    config = dataclasses.replace(config, frontier=dataclasses.replace(config.frontier, **changes["frontier"]),
+                                 nav=dataclasses.replace(config.nav, **changes["nav"]), **changes["config"])
+    return config, dataclasses.replace(env_params, **changes["env"])
+
+
+def _run_in_process(method: str, argv, overrides: dict) -> int:
+    """``roomseg run`` through the command's prepare / SimEnv / write helpers, with the method's selector."""
+    import sys
+    import time
+
+    from roomseg_jax.baselines.exploration import make_selector
+    from roomseg_jax.commands import run as run_cmd
+    from roomseg_jax.explore.runner import BatchRunner
+    from roomseg_jax.sim.env import EnvParams
+    args = _run_parser().parse_args(argv)
+    try:
+        scene, info, specs, config = run_cmd.prepare(args)
+    except run_cmd.InputError as e:
+        print(f"roomseg run: error: {e}", file=sys.stderr)
+        return 2
+    config, env_params = apply_overrides(config, EnvParams(), overrides)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    env, splits, t0 = run_cmd.SimEnv(env_params), [], time.perf_counter()
+    factory = None if method == "ours" else (
+        lambda spec, shape: make_selector(method, spec.start[:2], shape, config.frontier))
+    for i in range(0, len(specs), args.batch):
+        runner = BatchRunner(env, [scene], [info], specs[i:i + args.batch], config, out, seed=args.seed + i,
+                             selector_factory=factory)
+        runner.run()
+        splits.append(runner.time_split())
+    record = dict(vars(args), method=method, overrides=overrides, runner=repr(config), wall_s=time.perf_counter() - t0)
+    run_cmd.write_run_files(out, len(specs), record, splits)
+    return 0
 
 
 def episode_dirs(run_dir: Path) -> list[Path]:

@@ -5,9 +5,10 @@
 
 Offline methods (morphological | distance | voronoi) segment the real maps (plain and furnished)
 with each setting and report the mean precision / recall (roomseg_jax.metrics). Exploration
-methods (ours | wfd | ffd) run ``roomseg run ... --param NAME=VALUE`` per setting (all starts of a
-setting in one batch) and report coverage, steps and, where the runner scores them, precision /
-recall. Writes ``OUT/sweep_<method>.md`` and ``.csv`` with the command and seed.
+methods (ours | wfd | ffd) run their episodes per setting (all starts of a setting in one batch),
+the names being fields of the runner's configuration (``experiments._episodes.apply_overrides``:
+RunnerConfig, FrontierParams, NavParams, EnvParams), and report coverage, steps and, where the
+runner scores them, precision / recall. Writes ``OUT/sweep_<method>.md`` and ``.csv`` with the command and seed.
 """
 
 from __future__ import annotations
@@ -67,10 +68,10 @@ def offline_row(method: str, setting: dict, maps_dir: Path, maps) -> dict:
 def active_row(method: str, setting: dict, maps, starts: int, seed: int, runs: Path) -> dict:
     from experiments.table2_exploration import resolve_map
     tag = "_".join(f"{k}={v}" for k, v in setting.items()) or "default"
-    extra = sum((["--param", f"{k}={v}"] for k, v in setting.items()), [])
     eps = []
-    for scene, map_arg in (resolve_map(m) for m in maps):
-        eps += load_episodes(run_method(method, map_arg, starts, seed, runs / method / tag / scene, extra))
+    for scene, map_args in (resolve_map(m) for m in maps):
+        eps += load_episodes(run_method(method, map_args, starts, seed, runs / method / tag / scene,
+                                        overrides=setting))
     row = dict(setting, episodes=len(eps))
     for key in ("coverage_ratio", "coverage_m2", "steps", "wall_s", "precision", "recall"):
         if all(key in e for e in eps):
@@ -118,7 +119,7 @@ def main(argv=None) -> int:
             for s in tqdm(settings, desc=f"sweep {args.method}", disable=args.no_progress):
                 rows.append(offline_row(args.method, s, maps_dir, maps))
         else:
-            maps = args.maps or ("lab_ipa",)
+            maps = args.maps or ("procedural:apartment:seed=0",)
             for s in tqdm(settings, desc=f"sweep {args.method}", disable=args.no_progress):
                 rows.append(active_row(args.method, s, maps, args.starts, args.seed, args.runs))
     except (ValueError, TypeError, RuntimeError, FileNotFoundError) as err:

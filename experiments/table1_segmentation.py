@@ -10,7 +10,7 @@ al. definitions; per-room mean precision / recall, area-weighted variants in the
 Offline methods (morphological, distance, voronoi) run on the complete map. A method is a callable
 ``(gray uint8[H, W], resolution_m, seed) -> labels int32[H, W]``; ``METHODS`` is the registry.
 With ``--active K`` the active method runs K episodes per map and variant through ``roomseg run
---method ours --gt ...`` (episodes under ``--runs``, resumable); its column is the mean over the
+--map NAME.png [--furniture NAME_furnitures.png] --gt ...`` (episodes under ``--runs``, resumable); its column is the mean over the
 episodes of each episode's scores, and where the episodes saved the map they built
 (``episode_<k>/map_free.npy``) the offline methods also run on that map ("METHOD@explored").
 
@@ -81,8 +81,10 @@ def evaluate_active(maps_dir: Path, maps, starts: int, seed: int, runs: Path, pr
     for m, variant in tqdm([(m, v) for m in maps for v in VARIANTS], desc="table1 active", disable=not progress):
         gt_png = maps_dir / f"{m}_gt_segmentation.png"
         gt = ipa_gt_labels(read_gray(gt_png))
-        run_dir = run_method("ours", maps_dir / VARIANTS[variant].format(m), starts, seed, runs / m / variant,
-                             ["--gt", gt_png])
+        map_args = ["--map", maps_dir / f"{m}.png", "--gt", gt_png]
+        if variant == "furnished":
+            map_args += ["--furniture", maps_dir / f"{m}_furnitures.png"]
+        run_dir = run_method("ours", map_args, starts, seed, runs / m / variant)
         dirs = episode_dirs(run_dir)
         active = [segmentation_scores(np.load(d / "labels.npy"), gt) for d in dirs]
         rows.append(dict(map=m, variant=variant, method="active", **_mean_scores(active), episodes=len(dirs)))

@@ -4,8 +4,8 @@
 
 Every method runs ``--starts`` episodes per scene through ``roomseg run --method ours|wfd|ffd``
 (same world, mapping and planner; only the goal selection differs). MAP is whatever ``roomseg run
---map`` accepts (an ipa PNG, a ROS YAML, a procedural spec); a bare ipa name (e.g. ``lab_ipa``)
-stands for its furnished PNG in the shared maps. Episode outputs stay under ``--runs`` (a rerun
+--map`` accepts (an ipa PNG, a ROS YAML, ``procedural:apartment|office[:seed=N][:clutter=X]``); a bare
+ipa name (e.g. ``lab_ipa``) stands for its plain map with its furniture and ground truth. Episode outputs stay under ``--runs`` (a rerun
 resumes); the table goes to ``OUT/table2_exploration.md`` and ``.csv`` with the command and seed.
 """
 
@@ -19,17 +19,19 @@ from pathlib import Path
 
 from experiments._episodes import EXPLORATION_METHODS, load_episodes, mean_std, run_method
 
-DEFAULT_MAPS = ("lab_ipa", "lab_c_scan", "office_a", "office_d")
-QUICK = dict(maps=("lab_ipa",), starts=2)
+DEFAULT_MAPS = tuple(f"procedural:{kind}:seed={s}" for kind in ("apartment", "office") for s in range(3))
+QUICK = dict(maps=("procedural:apartment:seed=0",), starts=2)
 
 
-def resolve_map(arg: str) -> tuple[str, str]:
-    """(scene name, --map argument): a bare ipa name becomes its furnished PNG in the shared maps."""
+def resolve_map(arg: str) -> tuple[str, list[str]]:
+    """(scene name, map options of roomseg run): a bare ipa name becomes its plain PNG + furniture + GT."""
     from roomseg_jax import shared_data
     d = shared_data.ipa_maps_dir()
     if d is not None and (d / f"{arg}_furnitures.png").is_file():
-        return arg, str(d / f"{arg}_furnitures.png")
-    return Path(arg).stem, arg
+        return arg, ["--map", str(d / f"{arg}.png"), "--furniture", str(d / f"{arg}_furnitures.png"),
+                     "--gt", str(d / f"{arg}_gt_segmentation.png")]
+    name = arg.replace(":", "_") if arg.startswith("procedural:") else Path(arg).stem
+    return name, ["--map", arg]
 
 
 def summarise(scene: str, method: str, episodes: list[dict]) -> dict:

@@ -149,3 +149,20 @@ def test_table1_active_quick_with_the_runner(ipa_maps_dir, tmp_path):
     assert t1.main(["--maps", "lab_ipa", "--methods", "voronoi", "--active", "1", "--runs", str(tmp_path / "runs"),
                     "--out", str(tmp_path), "--no-progress"]) == 0
     assert "Active, furnished" in (tmp_path / "table1_segmentation.md").read_text()
+
+
+def test_sweep_overrides_reach_the_right_configuration():
+    import dataclasses
+    runner = pytest.importorskip("roomseg_jax.explore.runner")
+    from experiments._episodes import apply_overrides
+
+    @dataclasses.dataclass(frozen=True)
+    class Env:  # stand-in for roomseg_jax.sim.env.EnvParams
+        sensor_range_m: float = 3.0
+
+    cfg, env = apply_overrides(runner.RunnerConfig(), Env(),
+                               dict(eps_cells=5.0, success_radius_cells=4.0, max_steps=50, sensor_range_m=2.0))
+    assert (cfg.frontier.eps_cells, cfg.nav.success_radius_cells, cfg.max_steps, env.sensor_range_m) == (5.0, 4.0, 50, 2.0)
+    assert cfg.frontier.w_size == runner.RunnerConfig().frontier.w_size  # the rest untouched
+    with pytest.raises(ValueError, match="unknown parameter 'eps'.*eps_cells"):
+        apply_overrides(runner.RunnerConfig(), Env(), dict(eps=1))
