@@ -27,9 +27,9 @@ def _frontier(*segments):
     return f
 
 
-def _dist():
+def _dist(robot=ROBOT):
     rr, cc = np.mgrid[:SHAPE[0], :SHAPE[1]]
-    return np.hypot(rr + 0.5 - ROBOT[0], cc + 0.5 - ROBOT[1]).astype(np.float32)
+    return np.hypot(rr + 0.5 - robot[0], cc + 0.5 - robot[1]).astype(np.float32)
 
 
 NEAR_SMALL = (30, 32, 50)  # 18 cells, about 20 cells away
@@ -60,6 +60,30 @@ def test_wfd_blacklists_tried_goals_then_is_done():
     assert cols[-1].kind == GoalKind.DONE  # every cluster blacklisted piece by piece
     assert {int(g.target_rc[1]) for g in cols if g.kind == GoalKind.FRONTIER} == {30, 100}
 
+
+
+def _ctx_at(robot_rc):
+    explored = np.ones(SHAPE, bool)
+    return ScanContext(free=explored, obstacle=np.zeros(SHAPE, bool), explored=explored,
+                       robot_rc=np.asarray(robot_rc, np.float64))
+
+
+def test_wfd_blacklists_only_failed_or_unobservable_goals():
+    sel = WFDSelector(ROBOT, SHAPE, rank="nearest")
+    both = _frontier(NEAR_SMALL, FAR_LARGE)
+    g1 = sel.select(_ctx_at(ROBOT), None, both, _dist())
+    assert int(g1.target_rc[1]) == 30 and not sel.blacklist.any()
+    # the robot reached the goal and its frontier is gone: nothing is blacklisted, the far cluster is next
+    g2 = sel.select(_ctx_at(g1.target_rc), None, _frontier(FAR_LARGE), _dist(g1.target_rc))
+    assert int(g2.target_rc[1]) == 100 and not sel.blacklist.any()
+    # reached again, but the frontier there is still open (it cannot be observed): that spot is dropped
+    d = _dist(g2.target_rc)
+    g3 = sel.select(_ctx_at(g2.target_rc), None, both, d)
+    assert sel.blacklist[int(g2.target_rc[0]), int(g2.target_rc[1])]
+    assert g3.kind == GoalKind.FRONTIER and not (abs(g3.target_rc - g2.target_rc) <= 10).all()
+    # not reached (the robot is still far away): that goal is blacklisted at the next scan
+    sel.select(_ctx_at(ROBOT + [0, 60]), None, both, d)
+    assert sel.blacklist[int(g3.target_rc[0]), int(g3.target_rc[1])]
 
 def test_ffd_prefers_the_latest_scan():
     f, d = _frontier(NEAR_SMALL, FAR_LARGE), _dist()

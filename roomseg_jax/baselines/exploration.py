@@ -15,8 +15,11 @@ of the next frontier differs:
   (cells that are still frontiers); the robot falls back on them only when the latest scan yields no
   frontier cluster.
 
-A goal whose frontier cannot be reached gets its neighbourhood blacklisted (as in ours), and the
-episode is done when no frontier cluster is left. A frontier explorer finds no rooms itself: its
+A goal the robot did not reach (it ends the rollout farther than ``blacklist_radius`` cells from
+it), or a spot chosen again right after the robot reached it (its frontier cannot be observed),
+gets its neighbourhood blacklisted; the episode is done when no frontier cluster is left. (Ours
+blacklists every goal at once, which suits a room-bounded search; over the whole map it would
+hide the frontiers at doors the robot has passed by and end the episode early.) A frontier explorer finds no rooms itself: its
 ``labels(maps)`` are the connected components of the free space it saw, or, with
 ``segmenter="voronoi"`` (or another offline method), that segmenter run on the map it built.
 
@@ -56,7 +59,8 @@ class WFDSelector:
         self.segmenter, self.cell_m = segmenter, cell_m
         self.params = params
         self._rank_params = _ranking_params(params, rank)
-        self.blacklist = np.zeros(shape, bool)  # cells around frontier goals already tried
+        self.blacklist = np.zeros(shape, bool)  # cells around failed frontier goals
+        self.last_goal: np.ndarray | None = None  # float[2] (row, col) of the previous goal
         self.history: list[Goal] = []
 
     def walls(self, ctx: ScanContext) -> np.ndarray:
@@ -68,17 +72,29 @@ class WFDSelector:
         best = fr.best_frontier(clusters, dist, self._rank_params)
         return None if best is None else best[0]
 
-    def _finish(self, goal_rc) -> Goal:
-        if goal_rc is None:
-            goal = Goal(GoalKind.DONE)
-        else:
-            fr.blacklist_disk(self.blacklist, goal_rc, self.params.blacklist_radius)
-            goal = Goal(GoalKind.FRONTIER, np.asarray(goal_rc, np.float64))
-        self.history.append(goal)
-        return goal
+    def _best(self, candidates, dist):
+        """The goal of the first candidate frontier mask that yields one, or None."""
+        return next((g for g in (self._goal_from(f, dist) for f in candidates) if g is not None), None)
+
+    def _near(self, a, b) -> bool:
+        return float(np.hypot(*(np.asarray(a, np.float64) - b))) <= self.params.blacklist_radius
+
+    def _choose(self, ctx: ScanContext, candidates, dist: np.ndarray):
+        """Best goal over the candidate frontier masks (first non-empty wins), with the blacklist rules."""
+        robot = np.asarray(ctx.robot_rc, np.float64)
+        if self.last_goal is not None and not self._near(robot, self.last_goal):  # not reached: unreachable
+            fr.blacklist_disk(self.blacklist, self.last_goal, self.params.blacklist_radius)
+        goal = self._best(candidates, dist)
+        if goal is not None and self.last_goal is not None and self._near(goal, self.last_goal):
+            fr.blacklist_disk(self.blacklist, goal, self.params.blacklist_radius)  # reached, yet still a frontier
+            goal = self._best(candidates, dist)
+        self.last_goal = None if goal is None else np.asarray(goal, np.float64)
+        result = Goal(GoalKind.DONE) if goal is None else Goal(GoalKind.FRONTIER, self.last_goal)
+        self.history.append(result)
+        return result
 
     def select(self, ctx: ScanContext, region, frontier, dist, recompute=None) -> Goal:
-        return self._finish(self._goal_from(np.asarray(frontier, bool), np.asarray(dist)))
+        return self._choose(ctx, [np.asarray(frontier, bool)], np.asarray(dist))
 
     def labels(self, maps: dict) -> np.ndarray:
         """int32[H, W] rooms of the episode's own map (``maps["free"]`` bool[H, W]), 0 = none."""
@@ -104,12 +120,11 @@ class FFDSelector(WFDSelector):
         return frontier & near_new
 
     def select(self, ctx: ScanContext, region, frontier, dist, recompute=None) -> Goal:
-        frontier, dist = np.asarray(frontier, bool), np.asarray(dist)
-        goal_rc = self._goal_from(self.latest_frontier(ctx, frontier), dist)
-        if goal_rc is None:  # nothing new in this scan: the frontier database (all frontiers still open)
-            goal_rc = self._goal_from(frontier, dist)
+        frontier = np.asarray(frontier, bool)
+        # the latest scan's frontiers first; nothing there: the frontier database (all still open)
+        goal = self._choose(ctx, [self.latest_frontier(ctx, frontier), frontier], np.asarray(dist))
         self.seen_before = np.asarray(ctx.explored, bool).copy()
-        return self._finish(goal_rc)
+        return goal
 
 
 SELECTORS = {"wfd": WFDSelector, "ffd": FFDSelector}
