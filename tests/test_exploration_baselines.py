@@ -81,9 +81,17 @@ def test_wfd_blacklists_only_failed_or_unobservable_goals():
     g3 = sel.select(_ctx_at(g2.target_rc), None, both, d)
     assert sel.blacklist[int(g2.target_rc[0]), int(g2.target_rc[1])]
     assert g3.kind == GoalKind.FRONTIER and not (abs(g3.target_rc - g2.target_rc) <= 10).all()
-    # not reached (the robot is still far away): that goal is blacklisted at the next scan
-    sel.select(_ctx_at(ROBOT + [0, 60]), None, both, d)
+    # the robot got no closer to it (same distance field): that goal is blacklisted at the next scan
+    g4 = sel.select(_ctx_at(g2.target_rc), None, both, d)
     assert sel.blacklist[int(g3.target_rc[0]), int(g3.target_rc[1])]
+    # a far goal the robot is making progress to is pursued, not blacklisted
+    sel2 = WFDSelector(ROBOT, SHAPE, rank="nearest")
+    far = _frontier(FAR_LARGE)
+    a = sel2.select(_ctx_at(ROBOT), None, far, _dist())
+    halfway = (ROBOT + a.target_rc) / 2
+    b = sel2.select(_ctx_at(halfway), None, far, _dist(halfway))
+    assert not sel2.blacklist.any() and abs(b.target_rc - a.target_rc).max() <= 10
+    assert g4.kind == GoalKind.FRONTIER
 
 def test_ffd_prefers_the_latest_scan():
     f, d = _frontier(NEAR_SMALL, FAR_LARGE), _dist()

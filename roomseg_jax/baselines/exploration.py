@@ -15,9 +15,9 @@ of the next frontier differs:
   (cells that are still frontiers); the robot falls back on them only when the latest scan yields no
   frontier cluster.
 
-A goal the robot did not reach (it ends the rollout farther than ``blacklist_radius`` cells from
-it), or a spot chosen again right after the robot reached it (its frontier cannot be observed),
-gets its neighbourhood blacklisted; the episode is done when no frontier cluster is left. (Ours
+A goal the robot got no closer to during its rollout (geodesic distance down by less than one
+forward step, and not within ``blacklist_radius`` cells), or a spot chosen again right after the
+robot reached it (its frontier cannot be observed), gets its neighbourhood blacklisted; the episode is done when no frontier cluster is left. (Ours
 blacklists every goal at once, which suits a room-bounded search; over the whole map it would
 hide the frontiers at doors the robot has passed by and end the episode early.) A frontier explorer finds no rooms itself: its
 ``labels(maps)`` are the connected components of the free space it saw, or, with
@@ -41,6 +41,7 @@ from roomseg_jax.explore.policy import Goal, GoalKind, ScanContext
 __all__ = ["WFDSelector", "FFDSelector", "SELECTORS", "make_selector"]
 
 RANKS = ("cost", "nearest")
+MIN_PROGRESS_CELLS = 5.0  # one forward step (0.25 m): a goal the robot got no closer to is unreachable
 
 
 def _ranking_params(params: fr.FrontierParams, rank: str) -> fr.FrontierParams:
@@ -61,6 +62,7 @@ class WFDSelector:
         self._rank_params = _ranking_params(params, rank)
         self.blacklist = np.zeros(shape, bool)  # cells around failed frontier goals
         self.last_goal: np.ndarray | None = None  # float[2] (row, col) of the previous goal
+        self.last_goal_dist = np.inf               # its geodesic distance (cells) when it was chosen
         self.history: list[Goal] = []
 
     def walls(self, ctx: ScanContext) -> np.ndarray:
@@ -81,14 +83,19 @@ class WFDSelector:
 
     def _choose(self, ctx: ScanContext, candidates, dist: np.ndarray):
         """Best goal over the candidate frontier masks (first non-empty wins), with the blacklist rules."""
-        robot = np.asarray(ctx.robot_rc, np.float64)
-        if self.last_goal is not None and not self._near(robot, self.last_goal):  # not reached: unreachable
-            fr.blacklist_disk(self.blacklist, self.last_goal, self.params.blacklist_radius)
+        reached = False
+        if self.last_goal is not None:
+            reached = self._near(ctx.robot_rc, self.last_goal)
+            r, c = (int(v) for v in self.last_goal)
+            progress = self.last_goal_dist - float(dist[r, c])  # inf - inf is nan: no progress either
+            if not reached and not progress >= MIN_PROGRESS_CELLS:  # the robot got no closer: unreachable
+                fr.blacklist_disk(self.blacklist, self.last_goal, self.params.blacklist_radius)
         goal = self._best(candidates, dist)
-        if goal is not None and self.last_goal is not None and self._near(goal, self.last_goal):
+        if goal is not None and reached and self._near(goal, self.last_goal):
             fr.blacklist_disk(self.blacklist, goal, self.params.blacklist_radius)  # reached, yet still a frontier
             goal = self._best(candidates, dist)
         self.last_goal = None if goal is None else np.asarray(goal, np.float64)
+        self.last_goal_dist = np.inf if goal is None else float(dist[int(goal[0]), int(goal[1])])
         result = Goal(GoalKind.DONE) if goal is None else Goal(GoalKind.FRONTIER, self.last_goal)
         self.history.append(result)
         return result
