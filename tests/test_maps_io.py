@@ -127,3 +127,18 @@ def test_bad_inputs(tmp_path):
         maps_io.load_ros(tmp_path / "nores.yaml")
     with pytest.raises(ValueError, match="no free cell"):
         maps_io.load_ipa(_write(tmp_path, "black.png", np.zeros((20, 20), np.uint8)))
+
+
+# GT room counts of the shared maps (shared/data/README.md); the two largest maps are left out for time
+README_ROOMS = {"NLB": 56, "lab_a_scan": 46, "lab_b_scan": 24, "lab_c_scan": 17, "lab_f_scan": 63, "lab_ipa": 10,
+                "office_a": 27, "office_b": 30, "office_c": 34, "office_d": 25, "office_f": 27}
+
+
+def test_every_shared_map_extrudes_with_its_gt_rooms(ipa_maps_dir):
+    for name, n_rooms in README_ROOMS.items():
+        d = ipa_maps_dir
+        scene = maps_io.load_ipa(d / f"{name}.png", d / f"{name}_furnitures.png", d / f"{name}_gt_segmentation.png")
+        assert scene.room.max() == n_rooms, name
+        assert len(scene.doors) >= n_rooms // 4, f"{name}: only {len(scene.doors)} door frames"
+        widths = np.hypot(scene.doors[:, 2] - scene.doors[:, 0], scene.doors[:, 3] - scene.doors[:, 1]) * CELL_M
+        assert (widths <= maps_io.DOOR_MAX_M + 0.1).all(), name
