@@ -90,8 +90,12 @@ def test_maps_from_depth_and_wall_map(world):
     explored = np.asarray(st.amap.seen_free)
     obstacle = np.asarray(obstacle_2d(batch))
     assert (explored & ~obstacle).sum() > 0.9 * explored.sum()   # carved cells are really free
-    _, obs = env.step(PARAMS, batch, st, jnp.array([Action.STOP, Action.STOP]))
+    st, obs = env.step(PARAMS, batch, st, jnp.array([Action.FORWARD, Action.FORWARD]))
     assert bool((obs.coverage > world[4].coverage).all())     # the scan explored more than the first view
+    # the windowed running count equals a full recount
+    full = (np.asarray(st.amap.seen_free) | (np.asarray(st.amap.hits).sum(-1) > 0)) & np.asarray(st.explorable)
+    np.testing.assert_allclose(np.asarray(obs.coverage), full.sum((1, 2)) / np.asarray(st.explorable).sum((1, 2)),
+                               rtol=1e-6)
 
 
 def test_done_flags(world):

@@ -70,6 +70,8 @@ class EnvState:
     amap: AgentMap          # AgentMap[B] map built from depth (hits float32[B, H, W, 3], seen_free bool[B, H, W])
     wall_map: AgentMap      # AgentMap[B] the same from the top 3/5 of each frame only
     explorable: chex.Array  # bool[B, H, W] free cells connected to the start (coverage denominator)
+    n_explorable: chex.Array  # int32[B] explorable cells
+    n_explored: chex.Array  # int32[B] explored & explorable cells (kept up to date in a window per step)
     steps: chex.Array       # int32[B] actions taken
     done: chex.Array        # bool[B] STOP taken or max_steps reached
     key: chex.Array         # PRNG key (consumed by noise)
@@ -138,7 +140,8 @@ def _move(params: EnvParams, scene: Scene, pose, odom, action, done, key):
 
 
 def _sense(params: EnvParams, scenes: Scene, state: EnvState, key):
-    """Renders every agent, adds noise, updates both maps. Returns (state, rgb, depth, surface)."""
+    """Renders every agent, adds noise, updates both maps and the explored count.
+    Returns (state, rgb, depth, surface)."""
     cam = params.camera
     rgb, depth, surface = render_batch(scenes.render_arrays(), state.pose, cam, CELL_M)
     if params.depth_noise > 0:   # static: no random draws at all in the exact default
@@ -154,12 +157,33 @@ def _sense(params: EnvParams, scenes: Scene, state: EnvState, key):
 
     amap = jax.vmap(lambda a, d, p: project(a, d, p, None))(state.amap, seen, state.odom)
     wall_map = jax.vmap(lambda a, d, p: project(a, d, p, wall_mask))(state.wall_map, seen, state.odom)
-    return state.replace(amap=amap, wall_map=wall_map), rgb, depth, surface
+    window = _window(params, state.explorable.shape[1:])
+    before = jax.vmap(lambda a, e, p: _explored_near(a, e, p, window))(state.amap, state.explorable, state.odom)
+    after = jax.vmap(lambda a, e, p: _explored_near(a, e, p, window))(amap, state.explorable, state.odom)
+    return state.replace(amap=amap, wall_map=wall_map, n_explored=state.n_explored + after - before), rgb, depth, surface
+
+
+def _window(params: EnvParams, shape) -> tuple[int, int, int]:
+    """(rows, cols, reach): the square around the robot that one projection can change. Points lie
+    within ``sensor_range_m`` of planar depth, i.e. ``range * sqrt(1 + x_max^2)`` metres away."""
+    x_max = float(np.abs(params.camera.column_tangents()).max())
+    reach = int(math.ceil(params.sensor_range_m * math.sqrt(1.0 + x_max * x_max) / CELL_M)) + 3
+    return min(2 * reach + 1, shape[0]), min(2 * reach + 1, shape[1]), reach
+
+
+def _explored_near(amap: AgentMap, explorable, pose, window) -> chex.Array:
+    """int32[]: explored & explorable cells in the window around ``pose`` (one agent)."""
+    rows, cols, reach = window
+    H, W = explorable.shape
+    r0 = jnp.clip(jnp.floor(pose[0]).astype(jnp.int32) - reach, 0, H - rows)
+    c0 = jnp.clip(jnp.floor(pose[1]).astype(jnp.int32) - reach, 0, W - cols)
+    part = AgentMap(hits=jax.lax.dynamic_slice(amap.hits, (r0, c0, 0), (rows, cols, amap.hits.shape[-1])),
+                    seen_free=jax.lax.dynamic_slice(amap.seen_free, (r0, c0), (rows, cols)))
+    return jnp.sum(explored_map(part) & jax.lax.dynamic_slice(explorable, (r0, c0), (rows, cols)), dtype=jnp.int32)
 
 
 def _coverage(state: EnvState) -> chex.Array:
-    explored = jax.vmap(explored_map)(state.amap) & state.explorable
-    return explored.sum(axis=(1, 2)) / jnp.maximum(state.explorable.sum(axis=(1, 2)), 1)
+    return state.n_explored / jnp.maximum(state.n_explorable, 1)
 
 
 def _step(params: EnvParams, scenes: Scene, state: EnvState, actions):
@@ -187,6 +211,7 @@ def _reset(params: EnvParams, key, scenes: Scene, starts, explorable):
     H, W = scenes.top_m.shape[-2:]
     amap = jax.tree.map(lambda a: jnp.broadcast_to(a, (B,) + a.shape), init_agent_map(H, W))
     state = EnvState(pose=starts, odom=starts, amap=amap, wall_map=amap, explorable=explorable,
+                     n_explorable=explorable.sum(axis=(1, 2), dtype=jnp.int32), n_explored=jnp.zeros(B, jnp.int32),
                      steps=jnp.zeros(B, jnp.int32), done=jnp.zeros(B, bool), key=key)
     state, rgb, depth, surface = _sense(params, scenes, state, jax.random.fold_in(key, 1))
     obs = Observation(rgb=rgb, depth=depth, surface=surface, pose=state.odom, collided=jnp.zeros(B, bool),
