@@ -75,10 +75,13 @@ def init_nav(batch: int, shape: tuple[int, int], scan_turns: int = 12) -> NavSta
 
 
 def set_goals(nav: NavState, which: np.ndarray, goals: np.ndarray, budgets: np.ndarray, radius: np.ndarray,
-              finished: np.ndarray) -> NavState:
+              finished: np.ndarray, clear: np.ndarray | None = None) -> NavState:
     """Host decisions for the agents flagged ``which`` (bool[B]): new goals (float[B, 2] cells) with
-    step ``budgets`` (int[B]) and success ``radius`` (float[B], cells), or ``finished`` (bool[B])."""
+    step ``budgets`` (int[B]) and success ``radius`` (float[B], cells), or ``finished`` (bool[B]).
+    ``clear`` (bool[B]): forget those agents' collision marks (they may have sealed the agent in)."""
     w = jnp.asarray(which, bool)
+    if clear is not None:
+        nav = nav.replace(collision=jnp.where(jnp.asarray(clear, bool)[:, None, None], False, nav.collision))
     fin = jnp.asarray(finished, bool) & w
     go = w & ~fin
     return nav.replace(goal=jnp.where(go[:, None], jnp.asarray(goals, jnp.float32), nav.goal),

@@ -55,7 +55,7 @@ class RunnerConfig:
     rollout_cap: int = 40              # steps one rollout may run before the host looks again
     wake_fraction: float = 0.25        # a rollout ends once this share of the live agents waits for the host
     scan_steps: int = 12               # a 360-degree scan = 12 turns of 30 deg
-    max_idle: int = 4                  # rollouts in a row without a move -> "stuck"
+    max_idle: int = 8                  # goals in a row without a move -> "stuck"
     label_grow_cells: int = 1          # final labels take this ring of obstacle cells (depth points spill ~1 cell)
     gt_door_range_cells: float = 70.0  # gt doors: seen once their middle is explored and this near
     nav: nv.NavParams = nv.NavParams()
@@ -370,6 +370,10 @@ class BatchRunner:
             poses = np.asarray(self.env.pose(state))
             goals = self._decide(ready, m_all, poses, trace)
             finished = np.zeros(b, bool)
+            # a goal that got no move at all: the collision marks may have boxed the agent in
+            clear = np.zeros(b, bool)
+            for e in ready:
+                clear[e.slot] = e.goal is not None and goal_moves[e.slot] == 0 and not reached[e.slot]
             for e in ready:
                 m = {k: v[e.slot] for k, v in m_all.items()}
                 self._coverage(e, m["explored"])
@@ -388,7 +392,7 @@ class BatchRunner:
                         progress(1)
                 else:
                     e.goal = g
-            nav = self._navigate_setup(nav, ready, poses, finished)
+            nav = self._navigate_setup(nav, ready, poses, finished, clear)
             self.timers["host"] += time.perf_counter() - t
         self.wall_s = time.perf_counter() - t0
         return results
@@ -444,7 +448,7 @@ class BatchRunner:
                 e.gt_known.update(e.pending[i] for i in kept)
         return goals
 
-    def _navigate_setup(self, nav, ready, poses, finished):
+    def _navigate_setup(self, nav, ready, poses, finished, clear):
         b = finished.shape[0]
         which = np.zeros(b, bool)
         goals = np.zeros((b, 2), np.float32)
@@ -466,7 +470,7 @@ class BatchRunner:
                 n = self.config.frontier_goal_steps + int(math.ceil(1.5 * length / self.config.nav.forward_cells))
             # leave room for the scan that follows, so that an episode ends near its budget
             budgets[s] = max(1, min(n, e.budget - e.steps - self.config.scan_steps))
-        return nv.set_goals(nav, which, goals, budgets, radius, finished)
+        return nv.set_goals(nav, which, goals, budgets, radius, finished, clear)
 
     def time_split(self) -> dict:
         """Seconds per phase: rollout (device: render + map + plan, scans included), wavefront (device),
