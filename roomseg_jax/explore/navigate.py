@@ -1,7 +1,9 @@
-"""Device-side navigation rollout: every agent drives to its own goal, all in one jitted call.
+"""Device-side navigation rollout: every agent drives to its own goal and scans, all in one jitted call.
 
-One call of :func:`rollout` runs up to ``max_steps`` environment steps for the whole batch in a
-``lax.while_loop`` that stops as soon as no agent is still navigating. Per step and agent:
+One call of the function :func:`make_rollout` builds runs a ``lax.while_loop`` over environment steps
+for the whole batch. Each agent cycles: navigate to its goal, then a 360-degree scan (12 right turns),
+then wait for the host; the loop returns once ``min_waiting`` live agents wait (the host then
+serves only those), when every live agent waits, or after ``max_steps`` steps. Per step and agent:
 
 1. every ``replan_every`` steps (and after a collision) the geodesic distance to the goal on the
    agent's own map (``roomseg_jax.kernels.geodesic_distance``; obstacles and collision marks
@@ -11,11 +13,11 @@ One call of :func:`rollout` runs up to ``max_steps`` environment steps for the w
    until the heading error is under 15 degrees, then moves forward (paper Sec. IV-A);
 3. a forward move that advances less than ``stuck_frac`` of a step marks the cells ahead as
    blocked (collision marks, kept across rollouts) and forces a replan around them (recovery);
-4. an agent stops (STOP action) when it is within its goal's success radius, when its
-   per-goal step budget is spent, or when its goal is unreachable on its map.
+4. navigation ends within the goal's success radius, when the goal's step budget is spent, or when
+   the goal is unreachable on the agent's map; the scan starts on that very step.
 
-Actions are always one of FORWARD / TURN_LEFT / TURN_RIGHT / STOP (int32), never NaN or None.
-Host work happens only between rollouts.
+Actions are always one of FORWARD / TURN_LEFT / TURN_RIGHT / STOP (int32), never NaN or None;
+STOP only holds a waiting (or finished) agent still. Host work happens only between rollouts.
 """
 
 from __future__ import annotations
