@@ -68,10 +68,12 @@ def main(args) -> int:
     scenes, infos, specs = build(args.scenes, args.starts, args.seed0)
     config = RunnerConfig(door_source=args.door_source, max_steps=args.max_steps)
     todo = sum(not out_io.episode_done(out, s.k) for s in specs)
+    batch = args.batch or len(specs)
+    where = "in one batch" if batch >= len(specs) else f"in batches of {batch}"
     print(f"roomseg demo: {len(scenes)} procedural apartments x {args.starts} starts = {len(specs)} episodes "
-          f"in one batch ({todo} to run), door source: {args.door_source}")
+          f"{where} ({todo} to run), door source: {args.door_source}")
     with tqdm(total=len(specs), initial=len(specs) - todo, unit="episode") as bar:
-        _, splits = run_batches(scenes, infos, specs, config, out, batch=args.batch or len(specs), seed=0,
+        _, splits = run_batches(scenes, infos, specs, config, out, batch=batch, seed=0,
                                 progress=bar.update)
     record = dict(command="demo", scenes=[i.name for i in infos], starts=args.starts, runner=repr(config),
                   wall_s=time.perf_counter() - t0)
