@@ -146,6 +146,15 @@ def test_vmap_with_shared_map(single, rng):
         np.testing.assert_array_equal(out[b], np.asarray(single(jnp.asarray(trav[0]), jnp.asarray(srcs[b]))))
 
 
+def test_nested_vmap_equals_loop(single, rng):
+    trav, src = _maps(rng, 4, shape=(40, 40))
+    nested = jax.jit(jax.vmap(jax.vmap(geodesic_distance)))
+    out = np.asarray(nested(jnp.asarray(trav.reshape(2, 2, 40, 40)), jnp.asarray(src.reshape(2, 2, 40, 40))))
+    for b in range(4):
+        np.testing.assert_array_equal(out.reshape(4, 40, 40)[b],
+                                      np.asarray(geodesic_distance(jnp.asarray(trav[b]), jnp.asarray(src[b]))))
+
+
 def test_compiles_once(rng):
     def batch_fn(trav, src):
         return jax.vmap(geodesic_distance)(trav, src)
@@ -181,6 +190,15 @@ def test_corner_touching_obstacles_do_not_leak(single):
     out = np.asarray(single(jnp.asarray(trav), jnp.asarray(src)))
     assert np.all(np.isinf(out[:4, :4]))     # (3, 3) touches (4, 4) only at a corner
     assert np.isfinite(out[4, 4])
+
+
+@pytest.mark.parametrize("shape, source", [((1, 9), (0, 8)), ((9, 1), (8, 0)), ((1, 9), (0, 0)), ((9, 1), (0, 0))])
+def test_every_sweep_direction_runs(shape, source):
+    """A source at either end of a corridor: only one of the four sweeps can move it."""
+    src = np.zeros(shape, bool)
+    src[source] = True
+    out = np.asarray(geodesic_distance(jnp.ones(shape, bool), jnp.asarray(src))).ravel()
+    np.testing.assert_allclose(out, np.abs(np.arange(9.0) - sum(source)))
 
 
 def test_tiny_maps():

@@ -119,10 +119,13 @@ def _move(params: EnvParams, scene: Scene, pose, odom, action, done, key):
     d_heading = jnp.select([action == Action.TURN_LEFT, action == Action.TURN_RIGHT], [-turn, turn], 0.0)
     step = params.forward_m / CELL_M
     fwd = action == Action.FORWARD
-    true_heading = pose[2] + d_heading + jax.random.normal(k_turn) * math.radians(params.turn_noise_deg) \
-        * (action != Action.STOP)
+    true_heading = pose[2] + d_heading
+    if params.turn_noise_deg > 0:
+        true_heading += jax.random.normal(k_turn) * math.radians(params.turn_noise_deg) * (action != Action.STOP)
     direction = jnp.array([jnp.sin(pose[2]), jnp.cos(pose[2])])
-    target = pose[:2] + direction * step + jax.random.normal(k_pos, (2,)) * (params.motion_noise_m / CELL_M)
+    target = pose[:2] + direction * step
+    if params.motion_noise_m > 0:
+        target += jax.random.normal(k_pos, (2,)) * (params.motion_noise_m / CELL_M)
     radius = params.robot_radius_m / CELL_M
     blocked = collides(scene, 0.5 * (pose[:2] + target), radius) | collides(scene, target, radius)
     moved = fwd & ~blocked & ~done
@@ -138,21 +141,20 @@ def _sense(params: EnvParams, scenes: Scene, state: EnvState, key):
     """Renders every agent, adds noise, updates both maps. Returns (state, rgb, depth, surface)."""
     cam = params.camera
     rgb, depth, surface = render_batch(scenes.render_arrays(), state.pose, cam, CELL_M)
-    depth = depth * (1.0 + params.depth_noise * jax.random.normal(key, depth.shape))
+    if params.depth_noise > 0:   # static: no random draws at all in the exact default
+        depth = depth * (1.0 + params.depth_noise * jax.random.normal(key, depth.shape))
     rows = jnp.arange(cam.height) < int(round(params.wall_fraction * cam.height))
     wall_mask = jnp.broadcast_to(rows[:, None], (cam.height, cam.width))
-    active = ~state.done
+    # done agents project an all-invalid frame (depth 0 is ignored): their maps stay as they are
+    seen = jnp.where(state.done[:, None, None], 0.0, depth)
 
     def project(amap, d, p, mask):
         return project_depth(amap, d, p, cam, sensor_range_m=params.sensor_range_m, cell_m=CELL_M,
                              stride=params.stride, pixel_mask=mask)
 
-    amap = jax.vmap(lambda a, d, p: project(a, d, p, None))(state.amap, depth, state.odom)
-    wall_map = jax.vmap(lambda a, d, p: project(a, d, p, wall_mask))(state.wall_map, depth, state.odom)
-    keep = lambda new, old: jax.tree.map(  # noqa: E731
-        lambda n, o: jnp.where(active.reshape((-1,) + (1,) * (n.ndim - 1)), n, o), new, old)
-    state = state.replace(amap=keep(amap, state.amap), wall_map=keep(wall_map, state.wall_map))
-    return state, rgb, depth, surface
+    amap = jax.vmap(lambda a, d, p: project(a, d, p, None))(state.amap, seen, state.odom)
+    wall_map = jax.vmap(lambda a, d, p: project(a, d, p, wall_mask))(state.wall_map, seen, state.odom)
+    return state.replace(amap=amap, wall_map=wall_map), rgb, depth, surface
 
 
 def _coverage(state: EnvState) -> chex.Array:
@@ -177,6 +179,7 @@ def _step(params: EnvParams, scenes: Scene, state: EnvState, actions):
 
 
 _step_jit = jax.jit(_step, static_argnums=0)
+_step_donating = jax.jit(_step, static_argnums=0, donate_argnums=2)   # reuses the state's map buffers
 
 
 def _reset(params: EnvParams, key, scenes: Scene, starts, explorable):
@@ -232,12 +235,15 @@ def reset(params: EnvParams, key, scenes: Scene, starts):
     return _reset_jit(params, key, scenes, jnp.asarray(starts), jnp.asarray(_explorable(scenes, starts)))
 
 
-def step(params: EnvParams, scenes: Scene, state: EnvState, actions):
-    """One action per agent (int32[B], ``Action``); done agents stay put. Returns (state, obs)."""
+def step(params: EnvParams, scenes: Scene, state: EnvState, actions, donate: bool = False):
+    """One action per agent (int32[B], ``Action``); done agents stay put. Returns (state, obs).
+
+    ``donate=True`` hands the old state's buffers to the new state (the maps are updated in place,
+    ~2x faster at 480x480 x 64 agents); the old ``state`` must not be used afterwards."""
     actions = jnp.asarray(actions, jnp.int32)
     if actions.shape != state.steps.shape:
         raise ValueError(f"actions must be int32[{state.steps.shape[0]}], got shape {actions.shape}")
-    return _step_jit(params, scenes, state, actions)
+    return (_step_donating if donate else _step_jit)(params, scenes, state, actions)
 
 
 def _scan(params: EnvParams, scenes: Scene, state: EnvState):
@@ -254,9 +260,11 @@ def _scan(params: EnvParams, scenes: Scene, state: EnvState):
 
 
 _scan_jit = jax.jit(_scan, static_argnums=0)
+_scan_donating = jax.jit(_scan, static_argnums=0, donate_argnums=2)
 
 
-def scan(params: EnvParams, scenes: Scene, state: EnvState):
+def scan(params: EnvParams, scenes: Scene, state: EnvState, donate: bool = False):
     """A 360-degree scan: 12 right turns of 30 deg (12 steps). Returns (state, views) with
-    rgb uint8[B, 12, h, w, 3], depth float32[B, 12, h, w], surface int32[B, 12, h, w], pose float32[B, 12, 3]."""
-    return _scan_jit(params, scenes, state)
+    rgb uint8[B, 12, h, w, 3], depth float32[B, 12, h, w], surface int32[B, 12, h, w], pose float32[B, 12, 3].
+    ``donate`` as in ``step``."""
+    return (_scan_donating if donate else _scan_jit)(params, scenes, state)
