@@ -275,3 +275,28 @@ def test_roomseg_run_end_to_end_on_the_embedded_world(tmp_path, capsys):
     assert metrics["steps"] <= 120 + 12 and 0 <= metrics["precision"] <= 1 and metrics["coverage_ratio"] > 0.1
     summary = json.loads((out / "summary.json").read_text())
     assert summary["episodes"] == 1
+
+
+KILL_SCRIPT = """
+import os, sys
+sys.path.insert(0, {tests!r})
+from test_runner import make_runner
+runner = make_runner({out!r}, budget=120)
+runner.run(progress=lambda n: os._exit(3))  # killed right after the first episode is written
+"""
+
+
+@pytest.mark.slow
+def test_killed_run_resumes_with_every_episode_exactly_once(tmp_path):
+    import subprocess
+    out = tmp_path / "run"
+    tests = os.path.dirname(os.path.abspath(__file__))
+    env = dict(os.environ, PYTHONPATH=os.path.dirname(tests))
+    proc = subprocess.run([sys.executable, "-c", KILL_SCRIPT.format(tests=tests, out=str(out))], env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 3, proc.stderr[-2000:]
+    first = sorted(p.name for p in out.iterdir() if not p.name.endswith(".tmp"))
+    assert len(first) == 1
+    res = make_runner(out, budget=120).run()
+    assert sorted(r["episode"] for r in res) == sorted(set(range(3)) - {int(first[0].split("_")[1])})
+    assert sorted(p.name for p in out.iterdir()) == ["episode_0", "episode_1", "episode_2"]
