@@ -150,8 +150,9 @@ def _active_check(idx, methods, maps) -> str:
         return float(np.mean([idx[m, v, meth][k] for m in maps]))
     offline = [m for m in methods if m in SEGMENTER_NAMES]
     best = max(offline, key=lambda m: mean(m, "furnished")) if offline else None
-    text = (f"Active, furnished: precision {_pct(mean('active', 'furnished'))}"
-            f" (furnished minus plain {100 * (mean('active', 'furnished') - mean('active', 'plain')):+.1f} points)")
+    text = (f"Active, furnished: precision {_pct(mean('active', 'furnished'))}, recall "
+            f"{_pct(mean('active', 'furnished', 'recall'))}"
+            f" (precision furnished minus plain {100 * (mean('active', 'furnished') - mean('active', 'plain')):+.1f} points)")
     if best:
         text += (f"; best offline on the complete furnished maps: {best} {_pct(mean(best, 'furnished'))}"
                  f" -> difference {100 * (mean('active', 'furnished') - mean(best, 'furnished')):+.1f} points"

@@ -137,7 +137,7 @@ def test_table1_markdown_with_an_active_column():
     md = markdown(rows, ["voronoi", "distance", "active"], ["a"], "cmd", 3)
     assert md.startswith("# Table I: room segmentation")
     assert "| a | 90.0 / 90.0 | 89.0 / 90.0 | 85.0 / 90.0 | 84.0 / 90.0 | 97.0 / 90.0 | 96.0 / 90.0 |" in md
-    assert "Active, furnished: precision 96.0 (furnished minus plain -1.0 points)" in md
+    assert "Active, furnished: precision 96.0, recall 90.0 (precision furnished minus plain -1.0 points)" in md
     assert "best offline on the complete furnished maps: voronoi 89.0 -> difference +7.0 points" in md
 
 
