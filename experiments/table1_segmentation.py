@@ -72,7 +72,8 @@ def _mean_scores(score_list: list[dict]) -> dict:
     return {k: float(np.mean([s[k] for s in score_list])) for k in SCORE_KEYS}
 
 
-def evaluate_active(maps_dir: Path, maps, starts: int, seed: int, runs: Path, progress: bool = True) -> list[dict]:
+def evaluate_active(maps_dir: Path, maps, starts: int, seed: int, runs: Path, progress: bool = True,
+                    run_args=()) -> list[dict]:
     """Rows of the active method ("active") and of the offline methods on the explored maps ("M@explored")."""
     from tqdm import tqdm
 
@@ -84,7 +85,7 @@ def evaluate_active(maps_dir: Path, maps, starts: int, seed: int, runs: Path, pr
         map_args = ["--map", maps_dir / f"{m}.png", "--gt", gt_png]
         if variant == "furnished":
             map_args += ["--furniture", maps_dir / f"{m}_furnitures.png"]
-        run_dir = run_method("ours", map_args, starts, seed, runs / m / variant)
+        run_dir = run_method("ours", map_args, starts, seed, runs / m / variant, run_args)
         dirs = episode_dirs(run_dir)
         active = [segmentation_scores(np.load(d / "labels.npy"), gt) for d in dirs]
         rows.append(dict(map=m, variant=variant, method="active", **_mean_scores(active), episodes=len(dirs)))
@@ -178,6 +179,7 @@ def main(argv=None) -> int:
     ap.add_argument("--active", type=int, default=0, metavar="K",
                     help="also run the active method, K episodes per map and variant (needs roomseg run)")
     ap.add_argument("--runs", type=Path, default=Path("runs/table1"), help="episode outputs of --active (resumable)")
+    ap.add_argument("--run-arg", action="append", default=[], help="extra argument for roomseg run, e.g. --run-arg=--max-steps")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     maps_dir = shared_data.ipa_maps_dir()
@@ -193,7 +195,8 @@ def main(argv=None) -> int:
     methods = list(args.methods)
     if args.active:
         try:
-            active_rows = evaluate_active(maps_dir, maps, args.active, args.seed, args.runs, not args.no_progress)
+            active_rows = evaluate_active(maps_dir, maps, args.active, args.seed, args.runs, not args.no_progress,
+                                          args.run_arg)
         except (RuntimeError, FileNotFoundError) as err:
             print(f"table1_segmentation: {err}", file=sys.stderr)
             return 2

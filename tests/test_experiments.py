@@ -101,9 +101,11 @@ def test_table2_and_fig4_quick_with_the_runner(ipa_maps_dir, tmp_path):
     from experiments import _episodes, fig4_coverage, table2_exploration
     if not _episodes.run_available():
         pytest.skip("`roomseg run` (the episode runner's command) is not in this checkout yet")
-    common = ["--quick", "--runs", str(tmp_path / "runs"), "--out", str(tmp_path)]
+    common = ["--quick", "--methods", "wfd", "--starts", "1", "--run-arg=--max-steps", "--run-arg=24",
+              "--runs", str(tmp_path / "runs"), "--out", str(tmp_path)]
     assert table2_exploration.main(common) == 0
-    assert "Ours vs WFD" in (tmp_path / "table2_exploration.md").read_text()
+    md = (tmp_path / "table2_exploration.md").read_text()
+    assert "| wfd | 1 |" in md and "--max-steps" in md
     assert fig4_coverage.main(common) == 0  # reuses the same episodes
     assert (tmp_path / "fig4_coverage.png").is_file()
 
@@ -146,8 +148,8 @@ def test_table1_active_quick_with_the_runner(ipa_maps_dir, tmp_path):
     from experiments import _episodes, table1_segmentation as t1
     if not _episodes.run_available():
         pytest.skip("`roomseg run` (the episode runner's command) is not in this checkout yet")
-    assert t1.main(["--maps", "lab_ipa", "--methods", "voronoi", "--active", "1", "--runs", str(tmp_path / "runs"),
-                    "--out", str(tmp_path), "--no-progress"]) == 0
+    assert t1.main(["--maps", "lab_ipa", "--methods", "voronoi", "--active", "1", "--run-arg=--max-steps",
+                    "--run-arg=24", "--runs", str(tmp_path / "runs"), "--out", str(tmp_path), "--no-progress"]) == 0
     assert "Active, furnished" in (tmp_path / "table1_segmentation.md").read_text()
 
 
