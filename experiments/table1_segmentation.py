@@ -15,7 +15,8 @@ episodes of each episode's scores, and where the episodes saved the map they bui
 (``episode_<k>/map_free.npy``) the offline methods also run on that map ("METHOD@explored").
 
 Writes ``OUT/table1_offline.md`` (furnished vs plain side by side, the command and seed at the top)
-and ``OUT/table1_offline.csv`` (one row per map x variant x method).
+and ``OUT/table1_offline.csv`` (one row per map x variant x method); with ``--active``
+``OUT/table1_segmentation.md`` / ``.csv`` instead.
 """
 
 from __future__ import annotations
