@@ -223,3 +223,29 @@ def test_benchmark_quick_runs():
     from experiments.benchmarks import projection as bench
     rows = bench.run(quick=True)
     assert rows and all(r.ours_ms > 0 and r.ref_ms > 0 for r in rows)
+
+
+def test_window_holds_every_cell_a_frame_changes(rng):
+    """Points and carving on ``map_window`` equal both on the whole map (no window), bit for bit,
+    at every heading, near the map's edges too, with a wide-angle camera and full-range depth."""
+    for cam, rng_m in ((CAM, 2.0), (CameraIntrinsics(width=24, height=16, hfov_deg=120.0), 1.0)):
+        assert P.window_size(cam, rng_m, 0.05) < H                  # a real window, not the whole map
+        whole = jax.jit(lambda m, g, p, cam=cam, rng_m=rng_m: P.project_into_window(
+            m, (0, 0), (H, W), g, p, cam, sensor_range_m=rng_m, cell_m=0.05, stride=1))
+
+        @jax.jit
+        def windowed(m, g, p, cam=cam, rng_m=rng_m):
+            origin, size = P.map_window(p, (H, W), cam, rng_m, 0.05)
+            win = P.project_into_window(P.slice_window(m, origin, size), origin, (H, W), g, p, cam,
+                                        sensor_range_m=rng_m, cell_m=0.05, stride=1)
+            return P.update_window(m, win, origin)
+
+        for k in range(8):
+            heading = k * np.pi / 4 + rng.uniform(-0.1, 0.1)
+            pose = np.array([rng.uniform(5, H - 5), rng.uniform(5, W - 5), heading], np.float32)
+            depth = rng.uniform(0.8, 1.0, (cam.height, cam.width)).astype(np.float32) * rng_m   # reaches the range
+            g = P.frame_geometry(jnp.asarray(depth), jnp.asarray(pose), cam, 0.05)
+            a, b = whole(_empty(), g, jnp.asarray(pose)), windowed(_empty(), g, jnp.asarray(pose))
+            assert int(a.seen_free.sum()) > 0 and float(a.hits.sum()) > 0
+            np.testing.assert_array_equal(np.asarray(a.seen_free), np.asarray(b.seen_free))
+            np.testing.assert_array_equal(np.asarray(a.hits), np.asarray(b.hits))

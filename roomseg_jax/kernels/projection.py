@@ -24,8 +24,13 @@ a valid pixel but no obstacle point in range, 0 (nothing) for a column without a
 minimum over neighbours keeps a sector from carving past a grazing wall or a jamb that its
 centre ray misses.) The robot's own cell is
 carved too (the robot stands on it). Points in the low band (floor, < 25 cm) and the high band
-(lintels, ceiling) do not stop the carving. The carving is evaluated on a window of
-``(2K+1)^2`` cells around the robot, ``K = ceil(range / cell) + 1``, not on the whole map.
+(lintels, ceiling) do not stop the carving.
+
+Speed: a frame changes only cells in its view triangle (``fwd <= range``, ``|right| < fwd *
+tan(hfov/2)``), so carving is computed on that triangle's bounding box in a static square window
+(``map_window``: 126 cells at 3 m, 90 deg), cut with ``dynamic_slice`` and written back with
+``dynamic_update_slice`` (in place when the map is donated); the full map is never traversed.
+``project_into_window`` does points and carving on windows the caller cuts (the environment).
 """
 
 from __future__ import annotations
@@ -146,15 +151,48 @@ def _column_limits(depth_m, valid, height_m, sensor_range_m: float):
     return jnp.minimum(limit, jnp.minimum(jnp.concatenate([pad, limit[:-1]]), jnp.concatenate([limit[1:], pad])))
 
 
-def _carve(seen_free, pose, limits, camera: CameraIntrinsics, sensor_range_m: float, cell_m: float):
-    """bool[H, W]: ``seen_free`` OR the cells carved by the column limits (window around the robot)."""
-    H, W = seen_free.shape
-    K = int(math.ceil(sensor_range_m / cell_m)) + 1
-    Sr, Sc = min(2 * K + 1, H), min(2 * K + 1, W)
-    r0 = jnp.clip(jnp.floor(pose[0]).astype(jnp.int32) - K, 0, H - Sr)
-    c0 = jnp.clip(jnp.floor(pose[1]).astype(jnp.int32) - K, 0, W - Sc)
-    dr = ((r0 + jnp.arange(Sr, dtype=jnp.float32))[:, None] + 0.5 - pose[0]) * cell_m
-    dc = ((c0 + jnp.arange(Sc, dtype=jnp.float32))[None, :] + 0.5 - pose[1]) * cell_m
+def _view_triangle(camera: CameraIntrinsics, sensor_range_m: float, cell_m: float):
+    """(range, half-width) in cells of the triangle every changed cell lies in: ``0 < fwd <= range``
+    and ``|right| < fwd * tan(hfov / 2)`` (points: depth <= range, pixel tangents inside the view;
+    carving: limits <= range, cell centres inside a column's sector)."""
+    t = (camera.width / 2.0) / camera.focal_px
+    return sensor_range_m / cell_m, t * sensor_range_m / cell_m
+
+
+def window_size(camera: CameraIntrinsics, sensor_range_m: float, cell_m: float) -> int:
+    """Side (cells) of the square ``map_window``: the view triangle's extent along a map axis is at most
+    ``max(2 * half-width, |far corner|)`` at any heading, +6 cells for flooring and rounding."""
+    far, half = _view_triangle(camera, sensor_range_m, cell_m)
+    return int(math.ceil(max(2.0 * half, math.hypot(far, half)))) + 6
+
+
+def map_window(pose, map_shape: tuple[int, int], camera: CameraIntrinsics, sensor_range_m: float, cell_m: float):
+    """The square of the map that one frame at ``pose`` can change (points and carving): the bounding
+    box of the view triangle at the pose's heading, in a static square of ``window_size`` cells kept
+    on the map. Returns ``(r0, c0)`` int32[] (dynamic top-left cell) and ``(rows, cols)`` (static)."""
+    H, W = map_shape
+    size = window_size(camera, sensor_range_m, cell_m)
+    rows, cols = min(size, H), min(size, W)
+    far, half = _view_triangle(camera, sensor_range_m, cell_m)
+    s, c = jnp.sin(pose[2]), jnp.cos(pose[2])
+    corner_r = (far * s + half * c, far * s - half * c)      # the far corners, cells from the camera
+    corner_c = (far * c - half * s, far * c + half * s)
+    low_r = jnp.minimum(0.0, jnp.minimum(*corner_r))
+    low_c = jnp.minimum(0.0, jnp.minimum(*corner_c))
+    r0 = jnp.clip(jnp.floor(pose[0] + low_r).astype(jnp.int32) - 2, 0, H - rows)
+    c0 = jnp.clip(jnp.floor(pose[1] + low_c).astype(jnp.int32) - 2, 0, W - cols)
+    return (r0, c0), (rows, cols)
+
+
+def _carve(seen_free, origin, pose, limits, camera: CameraIntrinsics, cell_m: float):
+    """bool[rows, cols]: the window ``seen_free`` (its top-left map cell at ``origin``) OR the cells
+    carved by the column limits."""
+    Sr, Sc = seen_free.shape
+    r0, c0 = origin
+    rr = r0 + jnp.arange(Sr, dtype=jnp.int32)[:, None]
+    cc = c0 + jnp.arange(Sc, dtype=jnp.int32)[None, :]
+    dr = (rr.astype(jnp.float32) + 0.5 - pose[0]) * cell_m
+    dc = (cc.astype(jnp.float32) + 0.5 - pose[1]) * cell_m
     s, c = jnp.sin(pose[2]), jnp.cos(pose[2])
     fwd = dr * s + dc * c
     right = dr * c - dc * s
@@ -164,9 +202,63 @@ def _carve(seen_free, pose, limits, camera: CameraIntrinsics, sensor_range_m: fl
     in_view = ahead & (j >= 0) & (j < camera.width)
     limit = limits[jnp.clip(j, 0, camera.width - 1).astype(jnp.int32)]
     carved = in_view & (fwd <= limit)
-    own = (jnp.floor(pose[0]) == r0 + jnp.arange(Sr)[:, None]) & (jnp.floor(pose[1]) == c0 + jnp.arange(Sc)[None, :])
-    window = jax.lax.dynamic_slice(seen_free, (r0, c0), (Sr, Sc))
-    return jax.lax.dynamic_update_slice(seen_free, window | carved | own, (r0, c0))
+    own = (jnp.floor(pose[0]).astype(jnp.int32) == rr) & (jnp.floor(pose[1]).astype(jnp.int32) == cc)
+    return seen_free | carved | own
+
+
+def frame_geometry(depth_m, pose, camera: CameraIntrinsics, cell_m: float = 0.05):
+    """(depth float32[h, w], row, col, height): the frame's points, computed once for every map."""
+    depth = jnp.asarray(depth_m, jnp.float32)
+    return (depth,) + _world_points(depth, pose, camera, cell_m)
+
+
+def _add_points(hits, origin, map_shape: tuple[int, int], geometry, valid, *, sensor_range_m: float, stride: int):
+    """float32[rows, cols, 3]: ``hits`` (the map, or its window whose top-left is map cell ``origin``)
+    plus the frame's points in range (every ``stride``-th pixel row and column)."""
+    H, W = map_shape
+    Sr, Sc, n_bands = hits.shape
+    depth, row, col, height = geometry
+    sub = (slice(None, None, stride), slice(None, None, stride))
+    keep = valid[sub] & (depth[sub] <= sensor_range_m)
+    r = jnp.floor(row[sub]).astype(jnp.int32)
+    c = jnp.floor(col[sub]).astype(jnp.int32)
+    lr, lc = r - origin[0], c - origin[1]          # integer offsets: the same cells as on the full map
+    inside = (keep & (r >= 0) & (r < H) & (c >= 0) & (c < W) & jnp.isfinite(row[sub]) & jnp.isfinite(col[sub])
+              & (lr >= 0) & (lr < Sr) & (lc >= 0) & (lc < Sc))
+    idx = jnp.where(inside, (lr * Sc + lc) * n_bands + _band(height[sub]), Sr * Sc * n_bands).ravel()
+    return hits.reshape(-1).at[idx].add(1.0, mode="drop").reshape(Sr, Sc, n_bands)
+
+
+def project_into_window(window: AgentMap, origin, map_shape: tuple[int, int], geometry, pose,
+                        camera: CameraIntrinsics, *, sensor_range_m: float, cell_m: float, stride: int,
+                        pixel_mask=None) -> AgentMap:
+    """``project_depth`` on the window of a map at ``map_window``: the same points and carving.
+
+    window: ``AgentMap`` of the window (hits float32[rows, cols, 3], seen_free bool[rows, cols]) whose
+    top-left cell is map cell ``origin`` (int32 row, col) of a map of static ``map_shape``;
+    geometry: ``frame_geometry`` of the frame (shared by several maps of one frame)."""
+    valid = _valid_depth(geometry[0], pixel_mask)
+    hits = _add_points(window.hits, origin, map_shape, geometry, valid, sensor_range_m=sensor_range_m, stride=stride)
+    limits = _column_limits(geometry[0], valid, geometry[3], sensor_range_m)
+    return AgentMap(hits=hits, seen_free=_carve(window.seen_free, origin, pose, limits, camera, cell_m))
+
+
+def slice_window(amap: AgentMap, origin, size: tuple[int, int]) -> AgentMap:
+    """The ``size`` window of ``amap`` at ``origin`` (row, col); ``origin`` may start with indices into
+    leading batch axes of the map (``(b, row, col)`` picks agent ``b``'s window)."""
+    ones = (1,) * (len(origin) - 2)
+    n_bands = amap.hits.shape[-1]
+    return AgentMap(hits=jax.lax.dynamic_slice(amap.hits, (*origin, 0), ones + size + (n_bands,)).reshape(size + (n_bands,)),
+                    seen_free=jax.lax.dynamic_slice(amap.seen_free, tuple(origin), ones + size).reshape(size))
+
+
+def update_window(amap: AgentMap, window: AgentMap, origin) -> AgentMap:
+    """``amap`` with the window at ``origin`` (as in ``slice_window``) replaced: in place when the
+    map's buffer is donated or carried by a loop (a copy of the window, never of the map)."""
+    ones = (1,) * (len(origin) - 2)
+    return AgentMap(hits=jax.lax.dynamic_update_slice(amap.hits, window.hits.reshape(ones + window.hits.shape), (*origin, 0)),
+                    seen_free=jax.lax.dynamic_update_slice(amap.seen_free, window.seen_free.reshape(ones + window.seen_free.shape),
+                                                           tuple(origin)))
 
 
 # ----------------------------------------------------------------------------- public kernels
@@ -197,21 +289,17 @@ def project_depth(amap: AgentMap, depth_m, pose, camera: CameraIntrinsics, *, se
     if amap.hits.ndim != 3 or amap.hits.shape[-1] != 3 or amap.seen_free.shape != amap.hits.shape[:2]:
         raise ValueError(f"project_depth: amap must hold hits[H, W, 3] and seen_free[H, W], got "
                          f"{amap.hits.shape} and {amap.seen_free.shape} (vmap over a batch of maps)")
-    H, W = amap.seen_free.shape
     pose = jnp.asarray(pose, jnp.float32)
-    depth = jnp.asarray(depth_m, jnp.float32)
-    valid = _valid_depth(depth, pixel_mask)
-    row, col, height = _world_points(depth, pose, camera, cell_m)
-
-    sub = (slice(None, None, stride), slice(None, None, stride))
-    keep = valid[sub] & (depth[sub] <= sensor_range_m)
-    flat = _flat_cells(row[sub], col[sub], keep, H, W)
-    idx = jnp.where(flat < H * W, flat * 3 + _band(height[sub]), H * W * 3).ravel()
-    hits = amap.hits.reshape(-1).at[idx].add(1.0, mode="drop").reshape(H, W, 3)
-
-    limits = _column_limits(depth, valid, height, sensor_range_m)
-    seen_free = _carve(amap.seen_free, pose, limits, camera, sensor_range_m, cell_m)
-    return AgentMap(hits=hits, seen_free=seen_free)
+    shape = amap.seen_free.shape
+    geometry = frame_geometry(depth_m, pose, camera, cell_m)
+    valid = _valid_depth(geometry[0], pixel_mask)
+    # points go straight into the full map (a scatter of the points only, cheap under vmap too);
+    # carving is evaluated on the window of the map the frame can reach (map_window), written back
+    hits = _add_points(amap.hits, (0, 0), shape, geometry, valid, sensor_range_m=sensor_range_m, stride=stride)
+    origin, size = map_window(pose, shape, camera, sensor_range_m, cell_m)
+    limits = _column_limits(geometry[0], valid, geometry[3], sensor_range_m)
+    carved = _carve(jax.lax.dynamic_slice(amap.seen_free, origin, size), origin, pose, limits, camera, cell_m)
+    return AgentMap(hits=hits, seen_free=jax.lax.dynamic_update_slice(amap.seen_free, carved, origin))
 
 
 def project_masked_depth(mask, depth_m, pose, camera: CameraIntrinsics, map_shape: tuple[int, int], *,

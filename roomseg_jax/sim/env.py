@@ -24,7 +24,8 @@ import numpy as np
 from scipy import ndimage
 
 from roomseg_jax.kernels.camera import CameraIntrinsics
-from roomseg_jax.kernels.projection import AgentMap, explored_map, init_agent_map, project_depth
+from roomseg_jax.kernels import projection as P
+from roomseg_jax.kernels.projection import AgentMap, explored_map, init_agent_map
 from roomseg_jax.kernels.render import render_batch
 from roomseg_jax.sim.scene import CELL_M, CLEARANCE_M, Scene, passable
 
@@ -151,35 +152,41 @@ def _sense(params: EnvParams, scenes: Scene, state: EnvState, key):
     # done agents project an all-invalid frame (depth 0 is ignored): their maps stay as they are
     seen = jnp.where(state.done[:, None, None], 0.0, depth)
 
-    def project(amap, d, p, mask):
-        return project_depth(amap, d, p, cam, sensor_range_m=params.sensor_range_m, cell_m=CELL_M,
-                             stride=params.stride, pixel_mask=mask)
+    shape = state.explorable.shape[1:]
+    kw = dict(sensor_range_m=params.sensor_range_m, cell_m=CELL_M, stride=params.stride)
 
-    amap = jax.vmap(lambda a, d, p: project(a, d, p, None))(state.amap, seen, state.odom)
-    wall_map = jax.vmap(lambda a, d, p: project(a, d, p, wall_mask))(state.wall_map, seen, state.odom)
-    window = _window(params, state.explorable.shape[1:])
-    before = jax.vmap(lambda a, e, p: _explored_near(a, e, p, window))(state.amap, state.explorable, state.odom)
-    after = jax.vmap(lambda a, e, p: _explored_near(a, e, p, window))(amap, state.explorable, state.odom)
-    return state.replace(amap=amap, wall_map=wall_map, n_explored=state.n_explored + after - before), rgb, depth, surface
+    origins, size = jax.vmap(lambda p: P.map_window(p, shape, cam, params.sensor_range_m, CELL_M)[0])(state.odom), \
+        P.map_window(state.odom[0], shape, cam, params.sensor_range_m, CELL_M)[1]
+    # one frame changes only a window of each map: cut the windows out (one agent at a time: each a
+    # contiguous copy; vmapped they would be gathers / scatters of every cell), project into them,
+    # count, write them back in place (the maps are donated)
+    def cut(b):
+        at = (b, origins[0][b], origins[1][b])
+        near = jax.lax.dynamic_slice(state.explorable, at, (1,) + size)[0]
+        return P.slice_window(state.amap, at, size), P.slice_window(state.wall_map, at, size), near
+
+    win, wall_win, near = jax.lax.map(cut, jnp.arange(seen.shape[0]))
+
+    def sense_one(win, wall_win, near, d, p, r0, c0):
+        geometry = P.frame_geometry(d, p, cam, CELL_M)          # shared by both maps
+        new = P.project_into_window(win, (r0, c0), shape, geometry, p, cam, **kw)
+        new_wall = P.project_into_window(wall_win, (r0, c0), shape, geometry, p, cam, pixel_mask=wall_mask, **kw)
+        return new, new_wall, _explored_count(new, near) - _explored_count(win, near)
+
+    new, new_wall, gained = jax.vmap(sense_one)(win, wall_win, near, seen, state.odom, *origins)
+
+    def paste(b, maps):
+        at = (b, origins[0][b], origins[1][b])
+        pick = lambda w: jax.tree.map(lambda x: x[b], w)  # noqa: E731
+        return P.update_window(maps[0], pick(new), at), P.update_window(maps[1], pick(new_wall), at)
+
+    amap, wall_map = jax.lax.fori_loop(0, seen.shape[0], paste, (state.amap, state.wall_map))
+    return state.replace(amap=amap, wall_map=wall_map, n_explored=state.n_explored + gained), rgb, depth, surface
 
 
-def _window(params: EnvParams, shape) -> tuple[int, int, int]:
-    """(rows, cols, reach): the square around the robot that one projection can change. Points lie
-    within ``sensor_range_m`` of planar depth, i.e. ``range * sqrt(1 + x_max^2)`` metres away."""
-    x_max = float(np.abs(params.camera.column_tangents()).max())
-    reach = int(math.ceil(params.sensor_range_m * math.sqrt(1.0 + x_max * x_max) / CELL_M)) + 3
-    return min(2 * reach + 1, shape[0]), min(2 * reach + 1, shape[1]), reach
-
-
-def _explored_near(amap: AgentMap, explorable, pose, window) -> chex.Array:
-    """int32[]: explored & explorable cells in the window around ``pose`` (one agent)."""
-    rows, cols, reach = window
-    H, W = explorable.shape
-    r0 = jnp.clip(jnp.floor(pose[0]).astype(jnp.int32) - reach, 0, H - rows)
-    c0 = jnp.clip(jnp.floor(pose[1]).astype(jnp.int32) - reach, 0, W - cols)
-    part = AgentMap(hits=jax.lax.dynamic_slice(amap.hits, (r0, c0, 0), (rows, cols, amap.hits.shape[-1])),
-                    seen_free=jax.lax.dynamic_slice(amap.seen_free, (r0, c0), (rows, cols)))
-    return jnp.sum(explored_map(part) & jax.lax.dynamic_slice(explorable, (r0, c0), (rows, cols)), dtype=jnp.int32)
+def _explored_count(window: AgentMap, explorable) -> chex.Array:
+    """int32[]: explored & explorable cells of a map window (one agent)."""
+    return jnp.sum(explored_map(window) & explorable, dtype=jnp.int32)
 
 
 def _coverage(state: EnvState) -> chex.Array:
