@@ -51,7 +51,7 @@ class RenderArrays(NamedTuple):
     style: chex.Array          # float32[3] texture amplitude, noise amplitude, falloff per metre
 
 
-_CHUNK = 8           # major-axis steps per while_loop iteration
+_CHUNK = 4           # major-axis steps per while_loop iteration (4: 1.2x faster than 8 or 16 on CPU)
 
 
 def n_major_steps(camera: CameraIntrinsics, cell_m: float) -> int:
