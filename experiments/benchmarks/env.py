@@ -32,13 +32,18 @@ def _nbytes(tree) -> int:
 
 
 def _time_steps(params, scene, state, actions, n: int) -> float:
+    """Wall seconds per step (also prints process CPU seconds: less sensitive to a loaded machine)."""
     state, _ = env.step(params, scene, state, actions[0], donate=True)             # compile
     jax.block_until_ready(state.pose)
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     for k in range(n):
         state, obs = env.step(params, scene, state, actions[k % len(actions)], donate=True)
     jax.block_until_ready(obs.depth)
-    return (time.perf_counter() - t0) / n
+    wall, cpu = (time.perf_counter() - t0) / n, (time.process_time() - c0) / n
+    B = state.pose.shape[0]
+    print(f"[env] batch {B}: wall {wall / B * 1e3:.2f} ms/agent-step ({B / wall:.0f}/s), "
+          f"process CPU {cpu / B * 1e3:.2f} ms/agent-step ({B / cpu:.0f} per CPU-second)")
+    return wall
 
 
 def run(quick: bool = False) -> list[Row]:

@@ -46,6 +46,12 @@ def run(quick: bool = False) -> list[Row]:
     rows = []
     for name, fn in (("render_batch: lax.map", mapped), ("vmap", vmapped)):
         first, per_call = time_jax(fn, poses, reps=3)
+        c0 = time.process_time()                           # process CPU: less sensitive to a loaded machine
+        for _ in range(3):
+            jax.block_until_ready(fn(poses))
+        cpu = (time.process_time() - c0) / 3
+        print(f"[render] {name}: wall {per_call / B * 1e3:.2f} ms/frame ({B / per_call:.0f} fps), "
+              f"process CPU ~{cpu / B * 1e3:.2f} ms/frame")
         rows.append(Row(name=f"render_rgbd {size}x{size} RGB+depth+surface ({name})", batch=B,
                         ours_ms=per_call / B * 1e3, ref_ms=ref_ms,
                         reference="NumPy per-pixel ray march (dz 4 mm), depth+surface only",
