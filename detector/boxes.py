@@ -66,11 +66,16 @@ def decode_centernet(out: dict[str, torch.Tensor], max_dets: int, min_score: flo
     scores, idx = peaks.reshape(n, -1).topk(min(max_dets, c * gh * gw))
     cls, cell = idx // (gh * gw), idx % (gh * gw)
     ci, cj = cell // gw, cell % gw
-    size = out["size"].reshape(n, 2, -1).gather(2, cell[:, None].expand(-1, 2, -1)).exp()
-    off = out["offset"].reshape(n, 2, -1).gather(2, cell[:, None].expand(-1, 2, -1))
-    cx, cy = (cj + off[:, 0]) * STRIDE, (ci + off[:, 1]) * STRIDE
-    w, h = size[:, 0] * STRIDE, size[:, 1] * STRIDE
-    boxes = torch.stack([cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2], -1)
+    if "ltrb" in out:
+        from detector.losses import ltrb_boxes
+        all_boxes = ltrb_boxes(out["ltrb"]).reshape(n, 4, -1)
+        boxes = all_boxes.gather(2, cell[:, None].expand(-1, 4, -1)).permute(0, 2, 1) * STRIDE
+    else:
+        size = out["size"].reshape(n, 2, -1).gather(2, cell[:, None].expand(-1, 2, -1)).exp()
+        off = out["offset"].reshape(n, 2, -1).gather(2, cell[:, None].expand(-1, 2, -1))
+        cx, cy = (cj + off[:, 0]) * STRIDE, (ci + off[:, 1]) * STRIDE
+        w, h = size[:, 0] * STRIDE, size[:, 1] * STRIDE
+        boxes = torch.stack([cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2], -1)
     lim = torch.tensor([image_hw[1], image_hw[0], image_hw[1], image_hw[0]], dtype=boxes.dtype)
     boxes = torch.minimum(boxes.clamp(min=0), lim)
     return [_finish(b, s, l, min_score, nms_iou) for b, s, l in

@@ -11,7 +11,7 @@ import time
 import numpy as np
 import torch
 
-from detector.losses import centernet_loss, centernet_targets, set_loss
+from detector.losses import centernet_loss, centernet_targets, ltrb_loss, ltrb_targets, set_loss
 from detector.model import ModelConfig, build_model
 
 
@@ -62,7 +62,9 @@ def fit(images: np.ndarray, boxes: list[np.ndarray], labels: list[np.ndarray], c
             lb = [labels[i] for i in idx]
             x = torch.from_numpy(img).permute(0, 3, 1, 2).float()
             out = model(x)
-            if cfg.kind == "centernet":
+            if cfg.kind == "centernet" and cfg.box_head == "ltrb":
+                losses = ltrb_loss(out, ltrb_targets(bx, lb, hw))
+            elif cfg.kind == "centernet":
                 losses = centernet_loss(out, centernet_targets(bx, lb, hw))
             else:
                 losses = set_loss(out, bx, lb, hw)

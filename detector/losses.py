@@ -43,6 +43,57 @@ def centernet_targets(boxes: list[np.ndarray], labels: list[np.ndarray], image_h
             dict(heat=heat, size=size, offset=np.clip(offset, 0.0, 1.0), mask=mask).items()}
 
 
+def ltrb_targets(boxes: list[np.ndarray], labels: list[np.ndarray], image_hw: tuple[int, int]
+                 ) -> dict[str, torch.Tensor]:
+    """TTFNet-style dense targets: ``heat`` as in ``centernet_targets``; ``box`` float[N,4,H,W] the GT
+    box (xyxy, cells) of every cell inside a box's Gaussian (g >= 0.2, cell centre inside the box;
+    smaller boxes win overlaps); ``weight`` float[N,H,W] = g / sum(g) per box (each box counts once)."""
+    n = len(boxes)
+    gh, gw = image_hw[0] // STRIDE, image_hw[1] // STRIDE
+    heat = np.zeros((n, NUM_CLASSES, gh, gw), np.float32)
+    box = np.zeros((n, 4, gh, gw), np.float32)
+    weight = np.zeros((n, gh, gw), np.float32)
+    ys, xs = np.arange(gh, dtype=np.float32)[:, None], np.arange(gw, dtype=np.float32)[None, :]
+    for i, (bs, ls) in enumerate(zip(boxes, labels)):
+        bs = np.asarray(bs, np.float32).reshape(-1, 4) / STRIDE
+        order = np.argsort(-(bs[:, 2] - bs[:, 0]) * (bs[:, 3] - bs[:, 1]), kind="stable")
+        for (x0, y0, x1, y1), lab in zip(bs[order], np.asarray(ls)[order]):
+            w, h = max(x1 - x0, 0.25), max(y1 - y0, 0.25)
+            cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+            ci, cj = min(int(cy), gh - 1), min(int(cx), gw - 1)
+            sx, sy = max(w / 6.0, 0.5), max(h / 6.0, 0.5)
+            g = np.exp(-0.5 * (((xs - cj) / sx) ** 2 + ((ys - ci) / sy) ** 2))
+            heat[i, lab] = np.maximum(heat[i, lab], g)
+            inside = (xs + 0.5 > x0) & (xs + 0.5 < x1) & (ys + 0.5 > y0) & (ys + 0.5 < y1)
+            area = (g >= 0.2) & inside
+            area[ci, cj] = True
+            box[i][:, area] = np.array([x0, y0, x1, y1], np.float32)[:, None]
+            weight[i][area] = g[area] / g[area].sum()
+    return {k: torch.from_numpy(v) for k, v in dict(heat=heat, box=box, weight=weight).items()}
+
+
+def ltrb_boxes(ltrb: torch.Tensor) -> torch.Tensor:
+    """[N,4,H,W] log edge distances -> [N,4,H,W] boxes xyxy in cells (from each cell's centre)."""
+    n, _, gh, gw = ltrb.shape
+    cy = torch.arange(gh, dtype=ltrb.dtype).view(1, gh, 1) + 0.5
+    cx = torch.arange(gw, dtype=ltrb.dtype).view(1, 1, gw) + 0.5
+    d = ltrb.clamp(-4.0, 4.0).exp()
+    return torch.stack([cx - d[:, 0], cy - d[:, 1], cx + d[:, 2], cy + d[:, 3]], 1)
+
+
+def ltrb_loss(out: dict[str, torch.Tensor], tgt: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """heat focal loss + 5 x weighted GIoU loss of the boxes decoded at every target cell."""
+    heat = focal_loss(out["heat"], tgt["heat"])
+    m = tgt["weight"] > 0
+    pred = ltrb_boxes(out["ltrb"]).permute(0, 2, 3, 1)[m]
+    gt = tgt["box"].permute(0, 2, 3, 1)[m]
+    w = tgt["weight"][m]
+    nbox = w.sum().clamp(min=1.0)
+    giou = torch.diagonal(generalized_iou(pred, gt)) if len(gt) else pred.sum(-1) * 0
+    box = ((1 - giou) * w).sum() / nbox
+    return {"loss": heat + 5.0 * box, "heat": heat, "giou": box}
+
+
 def focal_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """CornerNet's penalty-reduced pixel focal loss (alpha 2, beta 4), normalised by the peak count."""
     p = torch.sigmoid(logits).clamp(1e-4, 1 - 1e-4)

@@ -35,6 +35,8 @@ class ModelConfig:
     """Architecture hyper-parameters, stored beside the weights so ``load`` rebuilds the same net."""
 
     kind: str = "centernet"        # "centernet" | "detr"
+    box_head: str = "size"         # centernet: "size" (log w, h + offset at the centre cell) or
+                                   # "ltrb" (log edge distances at every cell near the centre, GIoU; TTFNet)
     width: int = 32                # channels at stride 4; 1.5x at stride 8, 2x at stride 16
     num_queries: int = 10          # DETR only: number of set slots (the original used 10)
     decoder_layers: int = 2        # DETR only
@@ -72,7 +74,8 @@ class CenterNetDetector(nn.Module):
     """Anchor-free head on a two-level top-down pyramid (stride 16 -> 8).
 
     forward(images float[N,3,h,w] in 0..255) -> dict with, on the stride-8 grid ``[N, *, h/8, w/8]``:
-    ``heat`` logits (2 classes), ``size`` log(box w, h in cells), ``offset`` (centre - cell, 0..1).
+    ``heat`` logits (2 classes) and either ``ltrb`` (log distances in cells from the cell centre to
+    the box's left, top, right, bottom edges) or ``size`` log(box w, h in cells) + ``offset``.
     """
 
     def __init__(self, cfg: ModelConfig):
@@ -90,6 +93,8 @@ class CenterNetDetector(nn.Module):
         f8, f16 = self.backbone(images)
         p8 = self.smooth8(self.lat8(f8) + F.interpolate(f16, scale_factor=2.0, mode="nearest"))
         reg = self.reg(p8)
+        if self.cfg.box_head == "ltrb":
+            return {"heat": self.heat(p8), "ltrb": reg}
         return {"heat": self.heat(p8), "size": reg[:, :2], "offset": torch.sigmoid(reg[:, 2:])}
 
 

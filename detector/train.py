@@ -36,6 +36,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="training seed (init, batch order, augmentation)")
     ap.add_argument("--kind", default="centernet", choices=["centernet", "detr"])
     ap.add_argument("--width", type=int, default=16)
+    ap.add_argument("--box-head", default="ltrb", choices=["ltrb", "size"])
     ap.add_argument("--epochs", type=int, default=12)
     ap.add_argument("--batch", type=int, default=32)
     ap.add_argument("--lr", type=float, default=None, help="default 3e-3 (centernet), 5e-4 (detr)")
@@ -53,7 +54,7 @@ def main(argv=None) -> int:
     train = dataset.build_split(seeds["train"], TRAIN_VIEWS_PER_SCENE, log=log)
     log(f"data: {len(train)} train views")
 
-    cfg = ModelConfig(kind=args.kind, width=args.width)
+    cfg = ModelConfig(kind=args.kind, width=args.width, box_head=args.box_head)
     lr = args.lr if args.lr is not None else (3e-3 if args.kind == "centernet" else 5e-4)
     model = fit(train.images, train.boxes, train.labels, cfg, epochs=args.epochs, seed=args.seed,
                 batch=args.batch, lr=lr, log=log)
@@ -70,7 +71,7 @@ def main(argv=None) -> int:
 
     detector.save(model, cfg, hw, args.out, det.accept_score)
     detector.write_manifest(args.out, {
-        "config": {"kind": cfg.kind, "width": cfg.width, "num_queries": cfg.num_queries,
+        "config": {"kind": cfg.kind, "width": cfg.width, "box_head": cfg.box_head, "num_queries": cfg.num_queries,
                    "decoder_layers": cfg.decoder_layers},
         "parameters": count_parameters(model),
         "accept_score": det.accept_score,

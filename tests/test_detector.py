@@ -17,9 +17,9 @@ from detector.toy import toy_views
 
 @pytest.fixture(scope="module")
 def toy_model():
-    """A tiny CenterNet trained for a few seconds on drawn rectangles (64 x 64)."""
+    """A tiny CenterNet (dense ltrb box head) trained for a few seconds on drawn rectangles (64 x 64)."""
     torch.set_num_threads(2)
-    cfg = ModelConfig(width=16)
+    cfg = ModelConfig(width=16, box_head="ltrb")
     model = fit(*toy_views(240, seed=0), cfg, epochs=6, seed=0, batch=24, log=lambda *_: None)
     return detector.DoorDetector(model, cfg, (64, 64), accept_score=0.3)
 
@@ -123,6 +123,13 @@ def test_average_precision_known_values():
     wrong_class = [Detections(g.copy(), np.array([0.9], np.float32), np.array([1])) for g in gt]
     assert average_precision(wrong_class, gt, gl) == 0.0
     assert np.isnan(average_precision(perfect, gt, [np.array([1]), np.array([1])]))
+
+
+def test_size_head_trains_and_decodes():
+    cfg = ModelConfig(width=16, box_head="size")
+    model = fit(*toy_views(48, seed=4), cfg, epochs=1, seed=0, batch=16, log=lambda *_: None)
+    out = detector.DoorDetector(model, cfg, (64, 64)).detect(np.zeros((2, 64, 64, 3), np.uint8), 0.0)
+    assert len(out) == 2 and all(np.isfinite(d.boxes).all() for d in out)
 
 
 def test_detr_head_builds_and_decodes():
