@@ -145,7 +145,7 @@ def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obs
     lo, hi = params.min_width_m / params.cell_m, params.max_width_m / params.cell_m
     q = wall_rc + 0.5
     dist = np.hypot(*(q - p).T)
-    sel = (dist >= lo) & (dist <= hi)
+    sel = (dist - 1.0 >= lo) & (dist - 1.0 <= hi)   # clear width = centre distance - 1 cell
     q, dist = q[sel], dist[sel]
     if len(q) == 0:
         return None
