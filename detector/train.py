@@ -36,7 +36,7 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="training seed (init, batch order, augmentation)")
     ap.add_argument("--kind", default="centernet", choices=["centernet", "detr"])
     ap.add_argument("--width", type=int, default=16)
-    ap.add_argument("--box-head", default="ltrb", choices=["ltrb", "size"])
+    ap.add_argument("--box-head", default="size", choices=["size", "ltrb"])
     ap.add_argument("--epochs", type=int, default=12)
     ap.add_argument("--batch", type=int, default=32)
     ap.add_argument("--lr", type=float, default=None, help="default 3e-3 (centernet), 5e-4 (detr)")
