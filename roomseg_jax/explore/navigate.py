@@ -12,7 +12,8 @@ serves only those), when every live agent waits, or after ``max_steps`` steps. P
 2. ``short_term_goal`` picks the best cell within ``stg_radius_cells`` and ``steer_action`` turns
    until the heading error is under 15 degrees, then moves forward (paper Sec. IV-A);
 3. a forward move that advances less than ``stuck_frac`` of a step marks the cells ahead as
-   blocked (collision marks, kept across rollouts) and forces a replan around them (recovery);
+   blocked (collision marks, kept across rollouts), forces a replan, and starts a recovery: after
+   the k-th blocked forward in a row, k turns (alternating sides) then a forced forward;
 4. navigation ends within the goal's success radius, when the goal's step budget is spent, or when
    the goal is unreachable on the agent's map; the scan starts on that very step.
 
@@ -41,7 +42,7 @@ class NavParams:
     waypoint_radius_cells: float = 3.0   # door waypoints: close enough to be on the waypoint's side
     stg_radius_cells: float = 5.0        # short-term goal within one forward step
     turn_threshold_rad: float = float(np.deg2rad(15.0))
-    inflate_cells: int = 2               # obstacle inflation for planning (robot radius 0.18 m ~ 3.6 cells)
+    inflate_cells: int = 3               # obstacle inflation for planning: robot radius 0.18 m = 3.6 cells, less the ~1 cell the obstacle map is fatter
     replan_every: int = 5                # steps between distance-field recomputations
     forward_cells: float = 5.0           # one forward step, 0.25 m
     stuck_frac: float = 0.8              # a forward that advances less than this fraction is a collision
@@ -64,6 +65,8 @@ class NavState:
     collision: chex.Array   # bool[B, H, W] cells found blocked by failed forward moves (persistent)
     moves: chex.Array       # int32[B] actions taken by live agents in the last rollout (moves + turns)
     goal_moves: chex.Array  # int32[B] movement steps spent on the current goal
+    bumps: chex.Array       # int32[B] blocked forward moves in a row (recovery: 0 after a good move)
+    turns_left: chex.Array  # int32[B] recovery turns still to do before a forced forward move
 
 
 def init_nav(batch: int, shape: tuple[int, int], scan_turns: int = 12) -> NavState:
@@ -73,7 +76,8 @@ def init_nav(batch: int, shape: tuple[int, int], scan_turns: int = 12) -> NavSta
     return NavState(goal=jnp.zeros((batch, 2), jnp.float32), radius=jnp.zeros((batch,), jnp.float32),
                     active=zb, budget=zi, reached=zb, scan_left=jnp.full((batch,), scan_turns, jnp.int32),
                     waiting=zb, live=jnp.ones((batch,), bool),
-                    collision=jnp.zeros((batch,) + tuple(shape), bool), moves=zi, goal_moves=zi)
+                    collision=jnp.zeros((batch,) + tuple(shape), bool), moves=zi, goal_moves=zi,
+                    bumps=zi, turns_left=zi)
 
 
 def set_goals(nav: NavState, which: np.ndarray, goals: np.ndarray, budgets: np.ndarray, radius: np.ndarray,
@@ -92,7 +96,8 @@ def set_goals(nav: NavState, which: np.ndarray, goals: np.ndarray, budgets: np.n
                        active=jnp.where(w, go, nav.active), reached=jnp.where(w, False, nav.reached),
                        waiting=jnp.where(w, False, nav.waiting), live=nav.live & ~fin,
                        scan_left=jnp.where(w, 0, nav.scan_left),
-                       goal_moves=jnp.where(w, 0, nav.goal_moves))
+                       goal_moves=jnp.where(w, 0, nav.goal_moves), bumps=jnp.where(w, 0, nav.bumps),
+                       turns_left=jnp.where(w, 0, nav.turns_left))
 
 
 def _disk(shape, center, radius):
@@ -111,21 +116,26 @@ def _inflate(mask, cells: int):
 def plan_field(obstacle, collision, goal, pose, params: NavParams, distance_fn):
     """float32[H, W] geodesic distance (cells) to the goal disk for one agent."""
     shape = obstacle.shape
-    blocked = _inflate(obstacle | collision, params.inflate_cells)
+    # collision marks are contact points, not seen geometry: inflating them like obstacles would
+    # seal the narrow passage the robot is trying to get through
+    blocked = _inflate(obstacle, params.inflate_cells) | _inflate(collision, 1)
     sources = _disk(shape, goal, params.source_radius_cells + 0.5)
-    # the robot may stand inside the inflation margin after a bump: keep its own disk traversable
-    trav = ~blocked | sources | (_disk(shape, pose[:2], params.inflate_cells + 1.5) & ~obstacle)
+    # the robot may stand inside the inflation margin after a bump, even on a cell that wall points
+    # spilled into: keep its own cell's neighbourhood and its free disk traversable
+    trav = (~blocked | sources | (_disk(shape, pose[:2], params.inflate_cells + 1.5) & ~obstacle)
+            | _disk(shape, pose[:2], 1.5))
     return distance_fn(trav, sources)
 
 
 def _mark_collision(collision, pose, params: NavParams):
-    """Marks a 3-cell-wide strip 2-4 cells ahead of the pose as blocked."""
+    """Marks the cells 3-4 cells straight ahead of the pose as blocked (narrow: a wide strip seals
+    the passages the recovery turns are meant to find)."""
     shape = collision.shape
     ahead = jnp.stack([jnp.sin(pose[2]), jnp.cos(pose[2])])
     side = jnp.stack([ahead[1], -ahead[0]])
     mask = jnp.zeros(shape, bool)
-    for f in (2.0, 3.0, 4.0):
-        for s in (-1.0, 0.0, 1.0):
+    for f in (3.0, 4.0):
+        for s in (0.0,):
             p = pose[:2] + f * ahead + s * side
             r = jnp.clip(jnp.floor(p[0]).astype(jnp.int32), 0, shape[0] - 1)
             c = jnp.clip(jnp.floor(p[1]).astype(jnp.int32), 0, shape[1] - 1)
@@ -186,12 +196,15 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
         def body(carry):
             t, env_state, nav, dist, replan, trace = carry
             pose = get_pose(env_state)
-            need = (t % params.replan_every == 0) | replan
+            r = jnp.clip(pose[:, 0].astype(jnp.int32), 0, dist.shape[1] - 1)
+            c = jnp.clip(pose[:, 1].astype(jnp.int32), 0, dist.shape[2] - 1)
+            # an agent that drifted into the inflation margin since the last plan sees inf: replan
+            # first (the new plan keeps its own cell traversable), give up only if it stays inf
+            lost = jnp.any(nav.active & ~jnp.isfinite(dist[jnp.arange(b), r, c]))
+            need = (t % params.replan_every == 0) | replan | lost
             dist = jax.lax.cond(need & (t > 0),
                                 lambda: field_b(get_obstacle(env_state), nav.collision, nav.goal, pose),
                                 lambda: dist)
-            r = jnp.clip(pose[:, 0].astype(jnp.int32), 0, dist.shape[1] - 1)
-            c = jnp.clip(pose[:, 1].astype(jnp.int32), 0, dist.shape[2] - 1)
             here = dist[jnp.arange(b), r, c]
             near = jnp.linalg.norm(pose[:, :2] - nav.goal, axis=-1) <= nav.radius
             active = nav.active & ~near & (nav.budget > 0) & jnp.isfinite(here)
@@ -201,8 +214,15 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
             target = stg_b(dist, pose)
             act = steer_b(pose, target).astype(jnp.int32)
             # an active agent never idles: a STOP from the planner (no better cell near) becomes a turn
-            act = jnp.where(active, jnp.where(act == STOP, TURN_LEFT, act),
-                            jnp.where(scanning, TURN_RIGHT, STOP))
+            act = jnp.where(act == STOP, TURN_LEFT, act)
+            # recovery after the k-th blocked forward in a row: k turns (left for odd k, right for even),
+            # then a forced forward: the headings h-30, h+30, h-60, ... are tried in turn (30-degree
+            # turns cannot follow a narrow passage the planner's heading misses)
+            recovering = nav.turns_left > 0
+            forced = (nav.bumps > 0) & ~recovering
+            rec_turn = jnp.where(nav.bumps % 2 == 1, TURN_LEFT, TURN_RIGHT)
+            act = jnp.where(recovering, rec_turn, jnp.where(forced, FORWARD, act))
+            act = jnp.where(active, act, jnp.where(scanning, TURN_RIGHT, STOP))
             env_state, extras = env_step(scenes, env_state, act)
             new_pose = get_pose(env_state)
             if view_shape is not None:
@@ -211,14 +231,18 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
                              depth=store(trace["depth"], idx, scanning, extras["depth"]),
                              view_pose=store(trace["view_pose"], idx, scanning, new_pose))
             moved = jnp.linalg.norm(new_pose[:, :2] - pose[:, :2], axis=-1)
-            bumped = active & (act == FORWARD) & (moved < params.stuck_frac * params.forward_cells)
+            tried = active & (act == FORWARD)
+            bumped = tried & (moved < params.stuck_frac * params.forward_cells)
             collision = jnp.where(bumped[:, None, None], mark_b(nav.collision, pose), nav.collision)
+            bumps = jnp.where(bumped, jnp.minimum(nav.bumps + 1, 6), jnp.where(tried, 0, nav.bumps))
+            turns_left = jnp.where(bumped, bumps, jnp.where(active & recovering, nav.turns_left - 1, nav.turns_left))
             scan_left = scan_left - scanning.astype(jnp.int32)
             nav = nav.replace(active=active, reached=jnp.where(ended, near, nav.reached), collision=collision,
                               budget=nav.budget - active.astype(jnp.int32), scan_left=scan_left,
                               waiting=nav.waiting | (scanning & (scan_left == 0)),
                               moves=nav.moves + (active | scanning).astype(jnp.int32),
-                              goal_moves=nav.goal_moves + active.astype(jnp.int32))
+                              goal_moves=nav.goal_moves + active.astype(jnp.int32),
+                              bumps=jnp.where(active, bumps, 0), turns_left=jnp.where(active, turns_left, 0))
             trace = dict(trace, poses=trace["poses"].at[t].set(new_pose), actions=trace["actions"].at[t].set(act))
             return t + 1, env_state, nav, dist, jnp.any(bumped), trace
 
