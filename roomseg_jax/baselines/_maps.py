@@ -1,4 +1,4 @@
-"""Reading ipa-style map PNGs and writing label images (a small private reader; sim/maps_io.py is the full loader).
+"""ipa-style map helpers for the offline segmenters: free mask and label images (reading: sim/maps_io.py).
 
 ipa format (../shared/data/README.md): 8-bit gray, free space >= 250, anything darker is wall,
 furniture or unknown; 0.05 m per pixel.
@@ -11,23 +11,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from roomseg_jax.sim.maps_io import read_gray
+
+__all__ = ["FREE_MIN_GRAY", "IPA_RESOLUTION_M", "free_mask", "label_colours", "read_gray", "write_labels"]
+
 FREE_MIN_GRAY = 250  # ipa maps: free space >= 250 (the source client's threshold)
 IPA_RESOLUTION_M = 0.05
-
-
-def read_gray(path) -> np.ndarray:
-    """uint8[H, W] gray image of a PNG map; raises a clear error for a missing or unreadable file."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"map file not found: {path}")
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise ValueError(f"{path}: not a readable image")
-    if img.ndim == 3:
-        img = cv2.cvtColor(img[..., :3], cv2.COLOR_BGR2GRAY)
-    if img.dtype != np.uint8:
-        raise ValueError(f"{path}: expected an 8-bit map, got dtype {img.dtype}")
-    return img
 
 
 def free_mask(gray: np.ndarray) -> np.ndarray:
