@@ -75,7 +75,7 @@ class DoorDetector:
     @torch.inference_mode()
     def raw(self, images: np.ndarray) -> dict[str, torch.Tensor]:
         """The network's outputs for uint8[N,h,w,3] images (one forward pass)."""
-        x = torch.from_numpy(np.ascontiguousarray(images)).permute(0, 3, 1, 2).float()
+        x = torch.from_numpy(np.array(images, np.uint8)).permute(0, 3, 1, 2).float()  # a writable copy
         return self.model(x)
 
     def detect(self, images, min_score: float | None = None) -> list[Detections]:
