@@ -10,12 +10,13 @@ al. definitions; per-room mean precision / recall, area-weighted variants in the
 Offline methods (morphological, distance, voronoi) run on the complete map. A method is a callable
 ``(gray uint8[H, W], resolution_m, seed) -> labels int32[H, W]``; ``METHODS`` is the registry.
 With ``--active K`` the active method runs K episodes per map and variant through ``roomseg run
---method ours --gt ...`` (episodes under ``--runs``, resumable); its column is the mean over the
+--map NAME.png [--furniture NAME_furnitures.png] --gt ...`` (episodes under ``--runs``, resumable); its column is the mean over the
 episodes of each episode's scores, and where the episodes saved the map they built
 (``episode_<k>/map_free.npy``) the offline methods also run on that map ("METHOD@explored").
 
 Writes ``OUT/table1_offline.md`` (furnished vs plain side by side, the command and seed at the top)
-and ``OUT/table1_offline.csv`` (one row per map x variant x method).
+and ``OUT/table1_offline.csv`` (one row per map x variant x method); with ``--active``
+``OUT/table1_segmentation.md`` / ``.csv`` instead.
 """
 
 from __future__ import annotations
@@ -72,7 +73,8 @@ def _mean_scores(score_list: list[dict]) -> dict:
     return {k: float(np.mean([s[k] for s in score_list])) for k in SCORE_KEYS}
 
 
-def evaluate_active(maps_dir: Path, maps, starts: int, seed: int, runs: Path, progress: bool = True) -> list[dict]:
+def evaluate_active(maps_dir: Path, maps, starts: int, seed: int, runs: Path, progress: bool = True,
+                    run_args=()) -> list[dict]:
     """Rows of the active method ("active") and of the offline methods on the explored maps ("M@explored")."""
     from tqdm import tqdm
 
@@ -81,8 +83,10 @@ def evaluate_active(maps_dir: Path, maps, starts: int, seed: int, runs: Path, pr
     for m, variant in tqdm([(m, v) for m in maps for v in VARIANTS], desc="table1 active", disable=not progress):
         gt_png = maps_dir / f"{m}_gt_segmentation.png"
         gt = ipa_gt_labels(read_gray(gt_png))
-        run_dir = run_method("ours", maps_dir / VARIANTS[variant].format(m), starts, seed, runs / m / variant,
-                             ["--gt", gt_png])
+        map_args = ["--map", maps_dir / f"{m}.png", "--gt", gt_png]
+        if variant == "furnished":
+            map_args += ["--furniture", maps_dir / f"{m}_furnitures.png"]
+        run_dir = run_method("ours", map_args, starts, seed, runs / m / variant, run_args)
         dirs = episode_dirs(run_dir)
         active = [segmentation_scores(np.load(d / "labels.npy"), gt) for d in dirs]
         rows.append(dict(map=m, variant=variant, method="active", **_mean_scores(active), episodes=len(dirs)))
@@ -134,6 +138,9 @@ def markdown(rows: list[dict], methods, maps, command: str, seed: int) -> str:
              for k in ("precision", "recall", "precision_area", "recall_area")}
         lines.append(f"| {meth} | {100 * d['precision']:+.1f} | {100 * d['recall']:+.1f} | "
                      f"{100 * d['precision_area']:+.1f} | {100 * d['recall_area']:+.1f} |")
+    lines += ["", "Ports of ipa_room_segmentation with its default parameters (roomseg_jax/baselines; deviations in",
+              "each module's docstring). Furniture splits rooms into pieces: recall falls for every method; the",
+              "pieces lie inside one room each, so the per-room precision barely moves (area-weighted: see dP area)."]
     if "active" in methods:
         lines += ["", _active_check(idx, methods, maps)]
     return "\n".join(lines) + "\n"
@@ -145,8 +152,9 @@ def _active_check(idx, methods, maps) -> str:
         return float(np.mean([idx[m, v, meth][k] for m in maps]))
     offline = [m for m in methods if m in SEGMENTER_NAMES]
     best = max(offline, key=lambda m: mean(m, "furnished")) if offline else None
-    text = (f"Active, furnished: precision {_pct(mean('active', 'furnished'))}"
-            f" (furnished minus plain {100 * (mean('active', 'furnished') - mean('active', 'plain')):+.1f} points)")
+    text = (f"Active, furnished: precision {_pct(mean('active', 'furnished'))}, recall "
+            f"{_pct(mean('active', 'furnished', 'recall'))}"
+            f" (precision furnished minus plain {100 * (mean('active', 'furnished') - mean('active', 'plain')):+.1f} points)")
     if best:
         text += (f"; best offline on the complete furnished maps: {best} {_pct(mean(best, 'furnished'))}"
                  f" -> difference {100 * (mean('active', 'furnished') - mean(best, 'furnished')):+.1f} points"
@@ -172,6 +180,7 @@ def main(argv=None) -> int:
     ap.add_argument("--active", type=int, default=0, metavar="K",
                     help="also run the active method, K episodes per map and variant (needs roomseg run)")
     ap.add_argument("--runs", type=Path, default=Path("runs/table1"), help="episode outputs of --active (resumable)")
+    ap.add_argument("--run-arg", action="append", default=[], help="extra argument for roomseg run, e.g. --run-arg=--max-steps")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     maps_dir = shared_data.ipa_maps_dir()
@@ -187,7 +196,8 @@ def main(argv=None) -> int:
     methods = list(args.methods)
     if args.active:
         try:
-            active_rows = evaluate_active(maps_dir, maps, args.active, args.seed, args.runs, not args.no_progress)
+            active_rows = evaluate_active(maps_dir, maps, args.active, args.seed, args.runs, not args.no_progress,
+                                          args.run_arg)
         except (RuntimeError, FileNotFoundError) as err:
             print(f"table1_segmentation: {err}", file=sys.stderr)
             return 2

@@ -27,9 +27,9 @@ def _frontier(*segments):
     return f
 
 
-def _dist():
+def _dist(robot=ROBOT):
     rr, cc = np.mgrid[:SHAPE[0], :SHAPE[1]]
-    return np.hypot(rr + 0.5 - ROBOT[0], cc + 0.5 - ROBOT[1]).astype(np.float32)
+    return np.hypot(rr + 0.5 - robot[0], cc + 0.5 - robot[1]).astype(np.float32)
 
 
 NEAR_SMALL = (30, 32, 50)  # 18 cells, about 20 cells away
@@ -60,6 +60,38 @@ def test_wfd_blacklists_tried_goals_then_is_done():
     assert cols[-1].kind == GoalKind.DONE  # every cluster blacklisted piece by piece
     assert {int(g.target_rc[1]) for g in cols if g.kind == GoalKind.FRONTIER} == {30, 100}
 
+
+
+def _ctx_at(robot_rc):
+    explored = np.ones(SHAPE, bool)
+    return ScanContext(free=explored, obstacle=np.zeros(SHAPE, bool), explored=explored,
+                       robot_rc=np.asarray(robot_rc, np.float64))
+
+
+def test_wfd_blacklists_only_failed_or_unobservable_goals():
+    sel = WFDSelector(ROBOT, SHAPE, rank="nearest")
+    both = _frontier(NEAR_SMALL, FAR_LARGE)
+    g1 = sel.select(_ctx_at(ROBOT), None, both, _dist())
+    assert int(g1.target_rc[1]) == 30 and not sel.blacklist.any()
+    # the robot reached the goal and its frontier is gone: nothing is blacklisted, the far cluster is next
+    g2 = sel.select(_ctx_at(g1.target_rc), None, _frontier(FAR_LARGE), _dist(g1.target_rc))
+    assert int(g2.target_rc[1]) == 100 and not sel.blacklist.any()
+    # reached again, but the frontier there is still open (it cannot be observed): that spot is dropped
+    d = _dist(g2.target_rc)
+    g3 = sel.select(_ctx_at(g2.target_rc), None, both, d)
+    assert sel.blacklist[int(g2.target_rc[0]), int(g2.target_rc[1])]
+    assert g3.kind == GoalKind.FRONTIER and not (abs(g3.target_rc - g2.target_rc) <= 10).all()
+    # the robot got no closer to it (same distance field): that goal is blacklisted at the next scan
+    g4 = sel.select(_ctx_at(g2.target_rc), None, both, d)
+    assert sel.blacklist[int(g3.target_rc[0]), int(g3.target_rc[1])]
+    # a far goal the robot is making progress to is pursued, not blacklisted
+    sel2 = WFDSelector(ROBOT, SHAPE, rank="nearest")
+    far = _frontier(FAR_LARGE)
+    a = sel2.select(_ctx_at(ROBOT), None, far, _dist())
+    halfway = (ROBOT + a.target_rc) / 2
+    b = sel2.select(_ctx_at(halfway), None, far, _dist(halfway))
+    assert not sel2.blacklist.any() and abs(b.target_rc - a.target_rc).max() <= 10
+    assert g4.kind == GoalKind.FRONTIER
 
 def test_ffd_prefers_the_latest_scan():
     f, d = _frontier(NEAR_SMALL, FAR_LARGE), _dist()
@@ -103,3 +135,34 @@ def test_labels_of_a_frontier_explorer():
     assert not lab_v[~free].any() and lab_v.max() >= 2
     with pytest.raises(ValueError, match="unknown segmentation method"):
         WFDSelector(ROBOT, SHAPE, segmenter="magic")
+
+
+# ---- WFD / FFD through the batch runner on the explorer's toy world (perfect ray sensing) ----
+
+@pytest.fixture(scope="module")
+def toy_runs(tmp_path_factory):
+    """One run per baseline on the toy floor plan (the runner's own tests cover ours): only the selector changes."""
+    import test_runner as tr  # the explorer's toy world (tests/test_runner.py)
+    from roomseg_jax.explore import runner as rn
+    out = {}
+    for method in ("wfd", "ffd"):
+        d = tmp_path_factory.mktemp(method)
+        runner = tr.make_runner(d, starts=tr.STARTS[:2])
+        runner.selector_factory = lambda spec, shape, m=method, cfg=runner.config: make_selector(
+            m, spec.start[:2], shape, cfg.frontier)
+        out[method] = (d, runner.run())
+        assert isinstance(runner, rn.BatchRunner)
+    return out
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("method", ["wfd", "ffd"])
+def test_baseline_explores_the_toy_world(method, toy_runs):
+    d, res = toy_runs[method]
+    assert len(res) == 2
+    for r in res:
+        assert r["coverage_ratio"] >= 0.9, r
+        assert r["termination"] != "stuck", r
+        labels = np.load(d / f"episode_{r['episode']}" / "labels.npy")
+        assert labels.dtype == np.int32 and labels.max() >= 1
+

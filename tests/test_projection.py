@@ -186,6 +186,66 @@ def test_bad_input_raises_clear_errors():
 def test_map_edges_drop_points_off_the_map():
     small = P.init_agent_map(16, 16)
     pose = jnp.array([8.5, 8.5, 0.0])
-    amap = P.project_depth(small, jnp.asarray(wall_depth(CAM, 2.0)), pose, CAM, stride=1)
+    amap = jax.jit(functools.partial(P.project_depth, camera=CAM, stride=1))(small, jnp.asarray(wall_depth(CAM, 2.0)), pose)
     assert float(amap.hits[..., 1].sum()) == 0.0          # the wall is 40 cells away: off a 16-cell map
     assert np.asarray(amap.seen_free)[8, 8:].all()        # carving clipped to the map, no error
+
+
+@pytest.mark.slow
+def test_scan_of_a_rendered_scene_matches_its_geometry():
+    """Renderer -> projection: obstacle points sit on occupied cells, carved cells are free."""
+    from roomseg_jax.kernels.render import render_batch
+    from roomseg_jax.sim.generator import generate
+    from roomseg_jax.sim.scene import passable
+
+    cam = CameraIntrinsics(width=64, height=64)
+    scene = generate(3)
+    H, W = scene.shape
+    inner = np.argwhere(ndimage.binary_erosion(np.asarray(passable(scene)), iterations=8))
+    r, c = inner[len(inner) // 2]
+    poses = np.array([[r + 0.5, c + 0.5, k * np.pi / 6] for k in range(12)], np.float32)   # a 360-degree scan
+    _, depth, _ = render_batch(scene.render_arrays(), jnp.asarray(poses), cam)
+    step = jax.jit(functools.partial(P.project_depth, camera=cam, stride=1))
+    amap = P.init_agent_map(H, W)
+    for k in range(12):
+        amap = step(amap, depth[k], jnp.asarray(poses[k]))
+    top, bottom = np.asarray(scene.top_m), np.asarray(scene.bottom_m)
+    occupied = (top > 0.25) & (bottom < 1.5)                  # something in the obstacle band
+    obst, free = np.asarray(P.obstacle_map(amap)), np.asarray(P.free_map(amap))
+    assert obst.sum() > 100 and not (obst & ~ndimage.binary_dilation(occupied)).any()
+    wrong = free & occupied                                  # only where a sparse pixel grid missed a wall cell
+    assert free.sum() > 1000 and wrong.sum() <= 0.002 * free.sum()
+    assert not (wrong & ~ndimage.binary_dilation(obst)).any()
+    assert np.asarray(amap.seen_free)[r, c]
+
+
+def test_benchmark_quick_runs():
+    from experiments.benchmarks import projection as bench
+    rows = bench.run(quick=True)
+    assert rows and all(r.ours_ms > 0 and r.ref_ms > 0 for r in rows)
+
+
+def test_window_holds_every_cell_a_frame_changes(rng):
+    """Points and carving on ``map_window`` equal both on the whole map (no window), bit for bit,
+    at every heading, near the map's edges too, with a wide-angle camera and full-range depth."""
+    for cam, rng_m in ((CAM, 2.0), (CameraIntrinsics(width=24, height=16, hfov_deg=120.0), 1.0)):
+        assert P.window_size(cam, rng_m, 0.05) < H                  # a real window, not the whole map
+        whole = jax.jit(lambda m, g, p, cam=cam, rng_m=rng_m: P.project_into_window(
+            m, (0, 0), (H, W), g, p, cam, sensor_range_m=rng_m, cell_m=0.05, stride=1))
+
+        @jax.jit
+        def windowed(m, g, p, cam=cam, rng_m=rng_m):
+            origin, size = P.map_window(p, (H, W), cam, rng_m, 0.05)
+            win = P.project_into_window(P.slice_window(m, origin, size), origin, (H, W), g, p, cam,
+                                        sensor_range_m=rng_m, cell_m=0.05, stride=1)
+            return P.update_window(m, win, origin)
+
+        for k in range(8):
+            heading = k * np.pi / 4 + rng.uniform(-0.1, 0.1)
+            pose = np.array([rng.uniform(5, H - 5), rng.uniform(5, W - 5), heading], np.float32)
+            depth = rng.uniform(0.8, 1.0, (cam.height, cam.width)).astype(np.float32) * rng_m   # reaches the range
+            g = P.frame_geometry(jnp.asarray(depth), jnp.asarray(pose), cam, 0.05)
+            a, b = whole(_empty(), g, jnp.asarray(pose)), windowed(_empty(), g, jnp.asarray(pose))
+            assert int(a.seen_free.sum()) > 0 and float(a.hits.sum()) > 0
+            np.testing.assert_array_equal(np.asarray(a.seen_free), np.asarray(b.seen_free))
+            np.testing.assert_array_equal(np.asarray(a.hits), np.asarray(b.hits))

@@ -98,7 +98,7 @@ class ToyEnv:
         return ToyState(pose=jnp.asarray(starts), seen=z, hit=z)
 
     def step(self, scenes, state, actions):
-        return jax.vmap(self._step1)(scenes, state.pose, state.seen, state.hit, actions)
+        return jax.vmap(self._step1)(scenes, state.pose, state.seen, state.hit, actions), {}
 
     @staticmethod
     def _step1(obs, pose, seen, hit, a):
@@ -113,12 +113,6 @@ class ToyEnv:
         pose = jnp.concatenate([rc, head[None]])
         seen, hit = observe(obs, seen, hit, pose, np.pi / 2)
         return ToyState(pose=pose, seen=seen, hit=hit)
-
-    def scan(self, scenes, state):
-        def one(obs, pose, seen, hit):
-            seen, hit = observe(obs, seen, hit, pose, 2 * np.pi)
-            return ToyState(pose=pose, seen=seen, hit=hit)
-        return jax.jit(jax.vmap(one))(scenes, state.pose, state.seen, state.hit), None
 
     def pose(self, state):
         return state.pose
@@ -168,7 +162,8 @@ def make_runner(out, starts=STARTS, budget=400):
     info = rn.SceneInfo(passable=~obstacle, gt=gt, doors=doors,
                         frame=out_io.MapFrame(*obstacle.shape), crop=obstacle.shape, name="toy")
     specs = [rn.EpisodeSpec(k=i, scene=0, start=np.array(s, np.float32)) for i, s in enumerate(starts)]
-    cfg = rn.RunnerConfig(door_source="gt", max_steps=budget, rollout_cap=60)
+    # the toy's obstacle map is exact (no depth spill): no label growth into walls
+    cfg = rn.RunnerConfig(door_source="gt", max_steps=budget, rollout_cap=60, label_grow_cells=0)
     return rn.BatchRunner(ToyEnv(), obstacle[None], [info], specs, cfg, out, kernels=toy_kernels())
 
 
@@ -225,3 +220,83 @@ def test_step_budget_ends_an_episode(tmp_path):
 def test_zero_budget_is_an_error():
     with pytest.raises(ValueError, match="step budget"):
         rn.RunnerConfig(max_steps=0)
+
+
+# ----------------------------------------------------------------------------- CLI input checks
+def small_map(tmp_path, size=(60, 80), name="m.png"):
+    import cv2
+    img = np.zeros(size, np.uint8)
+    img[5:-5, 5:-5] = 255
+    path = tmp_path / name
+    cv2.imwrite(str(path), img)
+    return str(path)
+
+
+def run_cli(argv, capsys):
+    from roomseg_jax import cli
+    rc = cli.main(["run"] + argv)
+    return rc, capsys.readouterr().err
+
+
+@pytest.mark.parametrize("case", ["unreadable", "zero_starts", "zero_budget", "gt_size", "start_in_wall"])
+def test_bad_input_is_a_clear_error_before_work(case, tmp_path, capsys):
+    m = small_map(tmp_path)
+    out = tmp_path / "out"
+    argv = {"unreadable": ["--map", str(tmp_path / "nope.png"), "--starts", "1"],
+            "zero_starts": ["--map", m, "--starts", "0"],
+            "zero_budget": ["--map", m, "--starts", "1", "--max-steps", "0"],
+            "gt_size": ["--map", m, "--gt", small_map(tmp_path, (50, 50), "gt.png"), "--starts", "1"],
+            "start_in_wall": ["--map", m, "--start", "0.1,0.1"]}[case]
+    if case == "unreadable":
+        (tmp_path / "nope.png").write_bytes(b"not an image")
+    rc, err = run_cli(argv + ["--out", str(out)], capsys)
+    want = {"unreadable": "not a readable image", "zero_starts": "--starts must be at least 1",
+            "zero_budget": "step budget", "gt_size": "must be the same size",
+            "start_in_wall": "inside a wall"}[case]
+    assert rc == 2 and want in err, err
+    assert not out.exists()  # nothing was started
+
+
+@pytest.mark.slow
+def test_roomseg_run_end_to_end_on_the_embedded_world(tmp_path, capsys):
+    """`roomseg run` on a procedural apartment with the real environment: the CONTRACT files exist."""
+    from roomseg_jax import cli
+    out = tmp_path / "out"
+    rc = cli.main(["run", "--map", "procedural:apartment:seed=3:clutter=0.3", "--starts", "1", "--seed", "0",
+                   "--max-steps", "120", "--out", str(out)])
+    assert rc == 0, capsys.readouterr().err
+    ep = out / "episode_0"
+    for name in ("labels.npy", "labels.png", "labels.yaml", "topology.json", "metrics.json", "rooms.json"):
+        assert (ep / name).is_file(), name
+    from roomseg_jax.sim.maps_io import scene_from_spec
+    labels = np.load(ep / "labels.npy")
+    assert labels.dtype == np.int32 and labels.shape == scene_from_spec("procedural:apartment:seed=3:clutter=0.3").shape
+    metrics = json.loads((ep / "metrics.json").read_text())
+    assert metrics["steps"] <= 120 + 12 and 0 <= metrics["precision"] <= 1 and metrics["coverage_ratio"] > 0.1
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["episodes"] == 1
+
+
+KILL_SCRIPT = """
+import os, sys
+sys.path.insert(0, {tests!r})
+from test_runner import make_runner
+runner = make_runner({out!r}, budget=120)
+runner.run(progress=lambda n: os._exit(3))  # killed right after the first episode is written
+"""
+
+
+@pytest.mark.slow
+def test_killed_run_resumes_with_every_episode_exactly_once(tmp_path):
+    import subprocess
+    out = tmp_path / "run"
+    tests = os.path.dirname(os.path.abspath(__file__))
+    env = dict(os.environ, PYTHONPATH=os.path.dirname(tests))
+    proc = subprocess.run([sys.executable, "-c", KILL_SCRIPT.format(tests=tests, out=str(out))], env=env,
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 3, proc.stderr[-2000:]
+    first = sorted(p.name for p in out.iterdir() if not p.name.endswith(".tmp"))
+    assert len(first) == 1
+    res = make_runner(out, budget=120).run()
+    assert sorted(r["episode"] for r in res) == sorted(set(range(3)) - {int(first[0].split("_")[1])})
+    assert sorted(p.name for p in out.iterdir()) == ["episode_0", "episode_1", "episode_2"]

@@ -1,20 +1,23 @@
 """Batch runner: B episodes (any mix of scenes and starts) explore together until each is done.
 
-One iteration for the whole batch (paper Sec. III, ARCHITECTURE "data flow of one step"):
+The loop (paper Sec. III; ARCHITECTURE "data flow of one step"):
 
-1. device: every episode that is still running scans 360 degrees (``env.scan``);
-2. host, those episodes only: one map transfer; doors from the scan (``door_source="gt"``: the
-   scene's open doors once the agent has seen them, for tests and as a fallback; ``"detector"``:
-   one detector call for all views, then ``roomseg_jax.explore.doors``); the selector's virtual
-   walls;
-3. device: the bounded wavefront and the geodesic distance from each robot, batched;
-4. host: each episode's selector (``RoomPolicy`` by default) updates its topology map and returns
-   its goal; episodes that are done or out of steps are finished and written at once;
-5. device: one navigation rollout drives all agents to their goals (``navigate.make_rollout``).
+1. device: one navigation rollout (``navigate.make_rollout``) for the whole batch: each agent drives
+   to its goal, then scans 360 degrees (12 right turns, inside the same loop), then waits; the
+   rollout returns as soon as ``wake_fraction`` of the live agents wait (or after ``rollout_cap``
+   steps), so agents rarely idle while others finish;
+2. host, for the episodes that just finished a scan only: one map transfer; doors from the scan
+   (``door_source="gt"``: the boundaries between ground-truth rooms once the agent has seen them,
+   for tests and as a fallback; ``"detector"``: one detector call for all views of all those
+   episodes, Eq. 2 and the ray-gap candidates batched (``explore.door_evidence``), then
+   ``explore.doors`` per episode; ``"rays"``: the same with stage 1 only); the selector's walls;
+3. device: the bounded wavefront and the geodesic distance from each of those robots, batched;
+4. host: each of those episodes' selector (``RoomPolicy`` by default) updates its topology map and
+   returns its goal; episodes that are done or out of steps are finished and written at once.
 
 Steps: every environment action of an agent counts (moves and the 12 turns of a scan); an episode
 ends when its selector says done ("all rooms explored"), at its step budget ("step budget"), or
-after ``max_idle`` rollouts in a row without moving ("stuck"). Budget default: ``steps_per_m2`` x
+after ``max_idle`` goals in a row without moving ("stuck"). Budget default: ``steps_per_m2`` x
 the scene's free area (1000 steps for ~50 m2), at least ``min_budget``.
 
 Results are written as each episode ends (``outputs.write_episode``: temp folder, then rename);
@@ -28,6 +31,7 @@ import math
 import time
 from typing import Any, Callable, Protocol, Sequence
 
+import jax
 import numpy as np
 from scipy import ndimage
 
@@ -38,26 +42,28 @@ from roomseg_jax.explore.policy import Goal, GoalKind, RoomPolicy, ScanContext
 from roomseg_jax.explore.topology import Door
 
 CELL_M = 0.05
+_COMPILED: dict = {}   # (env key, planner setup) -> (jitted rollout, jitted maps)
 
 
 @dataclasses.dataclass(frozen=True)
 class RunnerConfig:
-    door_source: str = "gt"            # "gt" | "detector"
+    door_source: str = "gt"            # "gt" | "detector" | "rays"
     max_steps: int | None = None       # per-episode step budget; None: scaled to the free area
     steps_per_m2: float = 20.0         # 1000 steps for a ~50 m2 home
     min_budget: int = 300
     frontier_goal_steps: int = 20      # steps per frontier goal (the authors' 20)
-    rollout_cap: int = 120             # steps one rollout may run (static: the loop's length)
+    rollout_cap: int = 40              # steps one rollout may run before the host looks again
+    wake_fraction: float = 0.25        # a rollout ends once this share of the live agents waits for the host
     scan_steps: int = 12               # a 360-degree scan = 12 turns of 30 deg
-    max_idle: int = 4                  # rollouts in a row without a move -> "stuck"
-    label_fill: str = "free"           # outputs.final_labels fill ("rooms" for plans whose GT counts furniture)
+    max_idle: int = 8                  # goals in a row without a move -> "stuck"
+    label_grow_cells: int = 1          # final labels take this ring of obstacle cells (depth points spill ~1 cell)
     gt_door_range_cells: float = 70.0  # gt doors: seen once their middle is explored and this near
     nav: nv.NavParams = nv.NavParams()
     frontier: fr.FrontierParams = fr.FrontierParams()
 
     def __post_init__(self):
-        if self.door_source not in ("gt", "detector"):
-            raise ValueError(f"door_source must be 'gt' or 'detector', got {self.door_source!r}")
+        if self.door_source not in ("gt", "detector", "rays"):
+            raise ValueError(f"door_source must be 'gt', 'detector' or 'rays', got {self.door_source!r}")
         if self.max_steps is not None and self.max_steps <= 0:
             raise ValueError(f"max_steps (step budget) must be positive, got {self.max_steps}")
 
@@ -72,6 +78,7 @@ class SceneInfo:
     frame: out_io.MapFrame    # map_server frame of the output labels
     crop: tuple[int, int]     # (rows, cols) of the input map inside the (padded) grid
     name: str = ""
+    fill: str = "free"        # outputs.final_labels fill: "rooms" where the GT counts furniture as room
 
 
 @dataclasses.dataclass
@@ -86,8 +93,7 @@ class EnvAdapter(Protocol):
 
     def select(self, scenes, indices: Sequence[int]) -> Any: ...  # the batch of scenes, one per slot
     def reset(self, key, scenes, starts) -> Any: ...
-    def step(self, scenes, state, actions) -> Any: ...          # jittable
-    def scan(self, scenes, state) -> tuple[Any, Any]: ...
+    def step(self, scenes, state, actions) -> tuple[Any, dict]: ...  # jittable; (state, {"rgb", "depth"} or {})
     def pose(self, state): ...                                  # float32[B, 3], jittable
     def maps(self, state) -> dict: ...                          # free/obstacle/explored/wall bool[B, H, W], jittable
 
@@ -106,6 +112,7 @@ class _Episode:
     coverage: list = dataclasses.field(default_factory=list)   # (steps, ratio, area m2)
     gt_known: set = dataclasses.field(default_factory=set)   # gt door indices the topology kept
     pending: list = dataclasses.field(default_factory=list)  # gt door indices offered this scan
+    known_doors: list = dataclasses.field(default_factory=list)  # explore.doors.Door accepted so far
     explorable: np.ndarray | None = None
 
 
@@ -114,6 +121,45 @@ def step_budget(passable: np.ndarray, config: RunnerConfig) -> int:
         return int(config.max_steps)
     area = float(passable.sum()) * CELL_M * CELL_M
     return max(config.min_budget, int(round(config.steps_per_m2 * area)))
+
+
+def gt_separators(room: np.ndarray, min_cells: int = 4) -> np.ndarray:
+    """float32[D, 4] (r0, c0, r1, c1): every stretch of boundary between two ground-truth rooms.
+
+    The "gt" door source: door openings and open-plan cuts alike (a scene's door list misses the
+    latter, which its ground truth still splits). Each 8-connected run of cells of room a that touch
+    room b (4-neighbours) gives one segment along its principal axis, extended by a cell each way so
+    that the virtual wall meets the walls.
+    """
+    room = np.asarray(room)
+    out = []
+    pairs: dict = {}
+    for axis in (0, 1):
+        a = room if axis == 0 else room.T
+        u, v = a[:-1], a[1:]
+        touch = (u > 0) & (v > 0) & (u != v)
+        for i, j in np.argwhere(touch):
+            key = (min(u[i, j], v[i, j]), max(u[i, j], v[i, j]))
+            # the boundary point between the two cell centres, back in (row, col)
+            p = (i + 1.0, j + 0.5) if axis == 0 else (j + 0.5, i + 1.0)
+            pairs.setdefault(key, []).append(p)
+    for key in sorted(pairs):
+        pts = np.asarray(pairs[key])
+        mask = np.zeros(room.shape, bool)
+        cells = np.floor(pts).astype(int).clip(0, np.array(room.shape) - 1)
+        mask[cells[:, 0], cells[:, 1]] = True
+        lab, n = ndimage.label(ndimage.binary_dilation(mask, np.ones((3, 3), bool)), np.ones((3, 3), bool))
+        comp = lab[cells[:, 0], cells[:, 1]]
+        for k in range(1, n + 1):
+            q = pts[comp == k]
+            if len(q) < min_cells:
+                continue
+            mid = q.mean(0)
+            _, _, vt = np.linalg.svd(q - mid, full_matrices=False)
+            t = (q - mid) @ vt[0]
+            e0, e1 = mid + (t.min() - 1.0) * vt[0], mid + (t.max() + 1.0) * vt[0]
+            out.append([e0[0], e0[1], e1[0], e1[1]])
+    return np.asarray(out, np.float32).reshape(-1, 4)
 
 
 def gt_doors_seen(doors: np.ndarray, free: np.ndarray, explored: np.ndarray, robot_rc: np.ndarray,
@@ -175,24 +221,54 @@ class BatchRunner:
         self.selector_factory = selector_factory or (
             lambda spec, shape: RoomPolicy(spec.start[:2], shape, config.frontier))
         self.detector = detector
-        self.timers = dict(rollout=0.0, scan=0.0, wavefront=0.0, detector=0.0, host=0.0, write=0.0)
+        self.timers = dict(rollout=0.0, wavefront=0.0, detector=0.0, host=0.0, write=0.0)
         self.counts = dict(agent_steps=0, scans=0, rollouts=0)
         # kernels: {"wavefront", "distance", "stg", "steer"} overrides (tests); default roomseg_jax.kernels
         self.kernels = dict(kernels or {})
         k = self.kernels
-        self._rollout = nv.make_rollout(lambda sc, st, a: env.step(sc, st, a), env.pose,
-                                        lambda st: env.maps(st)["obstacle"], config.nav, config.rollout_cap,
-                                        distance_fn=k.get("distance"), stg_fn=k.get("stg"), steer_fn=k.get("steer"))
+        ck = (getattr(env, "cache_key", id(env)), config.nav, config.rollout_cap, tuple(sorted(k.items())))
+        if ck not in _COMPILED:  # one compile per environment / planner setup, shared by every runner
+            _COMPILED[ck] = (nv.make_rollout(lambda sc, st, a: env.step(sc, st, a), env.pose,
+                                             lambda st: env.maps(st)["obstacle"], config.nav, config.rollout_cap,
+                                             distance_fn=k.get("distance"), stg_fn=k.get("stg"),
+                                             steer_fn=k.get("steer"), scan_turns=config.scan_steps,
+                                             view_shape=getattr(env, "view_shape", None)),
+                             jax.jit(env.maps))
+        self._rollout, self._maps = _COMPILED[ck]
 
     # ------------------------------------------------------------------ host helpers
-    def _doors(self, ep: _Episode, m: dict, robot_rc, views, slot) -> list[Door]:
+    def _gt_doors(self, ep: _Episode, m: dict, robot_rc) -> list[Door]:
         info = self.infos[ep.spec.scene]
-        if self.config.door_source == "gt":
-            found = gt_doors_seen(info.doors, m["free"], m["explored"], robot_rc,
-                                  self.config.gt_door_range_cells, ep.gt_known)
-            ep.pending = [i for i, _ in found]
-            return [d for _, d in found]
-        return self.detector.doors(ep, m, robot_rc, views, slot)
+        found = gt_doors_seen(info.doors, m["free"], m["explored"], robot_rc,
+                              self.config.gt_door_range_cells, ep.gt_known)
+        ep.pending = [i for i, _ in found]
+        return [d for _, d in found]
+
+    def _scan_doors(self, live, m_all, poses, views) -> dict:
+        """Doors of every live episode's scan: one detector call and one Eq. 2 / ray call for all."""
+        from roomseg_jax.explore import door_evidence, doors
+        slots = np.array([e.slot for e in live])
+        det = self.detector if self.config.door_source == "detector" else None
+        if det is None and self.config.door_source == "detector":
+            import detector as det_pkg
+            det = self.detector = det_pkg.load()
+        if "rgb" not in views:
+            raise ValueError(f"door_source={self.config.door_source!r} needs the scan views: the environment "
+                             "adapter must set view_shape and return rgb / depth from step")
+        ev = door_evidence.scan_evidence(det, np.asarray(views["rgb"])[slots], np.asarray(views["depth"])[slots],
+                                         np.asarray(views["view_pose"])[slots], m_all["free"][slots],
+                                         poses[slots, :2].astype(np.float32))
+        mode = "fused" if det is not None else "rays"
+        out = {}
+        for e, evi in zip(live, ev):
+            s = e.slot
+            found = doors.extract_doors(wall=m_all["wall"][s], obstacle=m_all["obstacle"][s], free=m_all["free"][s],
+                                        robot_rc=poses[s, :2], ray_points=evi.ray_points, ray_valid=evi.ray_valid,
+                                        vision_score=evi.vision_score, mode=mode, known=tuple(e.known_doors))
+            e.known_doors += found
+            out[s] = [Door(ends=np.stack([d.p, d.q]).astype(np.float64), waypoints=np.asarray(d.waypoints, np.float64))
+                      for d in found]
+        return out
 
     def _finish(self, ep: _Episode, m: dict, reason: str, t0: float) -> dict:
         t = time.perf_counter()
@@ -200,7 +276,8 @@ class BatchRunner:
         rows, cols = info.crop
         topo = ep.selector.topo if hasattr(ep.selector, "topo") else None
         if topo is not None:
-            labels = out_io.final_labels(topo, m["free"], m["wall"], m["explored"], self.config.label_fill)
+            labels = out_io.final_labels(topo, m["free"], m["wall"], m["explored"], info.fill,
+                                         grow_cells=self.config.label_grow_cells)
         else:
             labels = ep.selector.labels(m)
         labels = labels[:rows, :cols]
@@ -239,42 +316,65 @@ class BatchRunner:
 
     # ------------------------------------------------------------------ main loop
     def run(self, progress: Callable[[int], None] | None = None) -> list[dict]:
-        import jax
         todo = [s for s in self.specs if not out_io.episode_done(self.out, s.k)]
         if not todo:
             return []
-        shape = self.infos[0].passable.shape
+        # scenes are padded at the bottom / right to the batch's largest grid (sim.scene.stack_scenes)
+        used = {s.scene for s in todo}
+        shape = tuple(max(self.infos[i].passable.shape[d] for i in used) for d in (0, 1))
         eps = []
         for slot, spec in enumerate(todo):
             info = self.infos[spec.scene]
             ep = _Episode(spec=spec, slot=slot, budget=step_budget(info.passable, self.config),
                           selector=self.selector_factory(spec, shape))
-            ep.explorable = explorable_from(info.passable, spec.start[:2])
+            passable = np.zeros(shape, bool)
+            passable[:info.passable.shape[0], :info.passable.shape[1]] = info.passable
+            ep.explorable = explorable_from(passable, spec.start[:2])
             ep.trajectory.append(spec.start[:2].tolist())
             eps.append(ep)
         b = len(eps)
         scenes = self.env.select(self.scenes, [e.spec.scene for e in eps])
-        key = jax.random.PRNGKey(self.seed)
-        state = self.env.reset(key, scenes, np.stack([e.spec.start for e in eps]).astype(np.float32))
-        nav = nv.init_nav(b, shape)
-        maps_fn = jax.jit(self.env.maps)
+        state = self.env.reset(jax.random.PRNGKey(self.seed), scenes,
+                               np.stack([e.spec.start for e in eps]).astype(np.float32))
+        nav = nv.init_nav(b, shape, self.config.scan_steps)
         t0 = time.perf_counter()
         results = []
-        while True:
-            t = time.perf_counter()
-            state, views = self.env.scan(scenes, state)
-            jax.block_until_ready(self.env.pose(state))
-            self.timers["scan"] += time.perf_counter() - t
+        while any(not e.done for e in eps):
             live = [e for e in eps if not e.done]
-            for e in live:
-                e.steps += self.config.scan_steps
-                self.counts["agent_steps"] += self.config.scan_steps
-            self.counts["scans"] += 1
             t = time.perf_counter()
-            m_all = {k: np.asarray(v) for k, v in maps_fn(state).items()}
-            poses = np.asarray(self.env.pose(state))
-            goals = self._decide(live, m_all, poses, views)
+            min_wait = max(1, int(math.ceil(self.config.wake_fraction * len(live))))
+            state, nav, trace = self._rollout(state, nav, scenes, np.int32(min_wait))
+            n = int(trace["n_steps"])
+            self.timers["rollout"] += time.perf_counter() - t
+            self.counts["rollouts"] += 1
+            t = time.perf_counter()
+            moves, waiting = np.asarray(nav.moves), np.asarray(nav.waiting)
+            reached, goal_moves = np.asarray(nav.reached), np.asarray(nav.goal_moves)
+            acts, tp = np.asarray(trace["actions"])[:n], np.asarray(trace["poses"])[:n]
             for e in live:
+                e.steps += int(moves[e.slot])
+                self.counts["agent_steps"] += int(moves[e.slot])
+                fwd = acts[:, e.slot] == nv.FORWARD
+                e.trajectory.extend(tp[fwd, e.slot, :2].round(2).tolist())
+            ready = [e for e in live if waiting[e.slot]]  # just finished a scan: host work for these only
+            if not ready:
+                self.timers["host"] += time.perf_counter() - t
+                continue
+            self.counts["scans"] += len(ready)
+            for e in ready:
+                if e.goal is not None:
+                    e.idle = e.idle + 1 if (goal_moves[e.slot] == 0 and not reached[e.slot]) else 0
+                    if hasattr(e.selector, "report"):
+                        e.selector.report(e.goal, bool(reached[e.slot]))
+            m_all = {k: np.asarray(v) for k, v in self._maps(state).items()}
+            poses = np.asarray(self.env.pose(state))
+            goals = self._decide(ready, m_all, poses, trace)
+            finished = np.zeros(b, bool)
+            # a goal that got no move at all: the collision marks may have boxed the agent in
+            clear = np.zeros(b, bool)
+            for e in ready:
+                clear[e.slot] = e.goal is not None and goal_moves[e.slot] == 0 and not reached[e.slot]
+            for e in ready:
                 m = {k: v[e.slot] for k, v in m_all.items()}
                 self._coverage(e, m["explored"])
                 g = goals[e.slot]
@@ -287,98 +387,96 @@ class BatchRunner:
                     reason = "stuck"
                 if reason:
                     results.append(self._finish(e, m, reason, t0))
+                    finished[e.slot] = True
                     if progress:
                         progress(1)
                 else:
                     e.goal = g
+            nav = self._navigate_setup(nav, ready, poses, finished, clear)
             self.timers["host"] += time.perf_counter() - t
-            live = [e for e in eps if not e.done]
-            if not live:
-                break
-            nav = self._navigate_setup(nav, eps, poses)
-            t = time.perf_counter()
-            state, nav, trace = self._rollout(state, nav, scenes)
-            n = int(trace["n_steps"])
-            self.timers["rollout"] += time.perf_counter() - t
-            self.counts["rollouts"] += 1
-            moves = np.asarray(nav.moves)
-            acts = np.asarray(trace["actions"])[:n]
-            tp = np.asarray(trace["poses"])[:n]
-            for e in live:
-                e.steps += int(moves[e.slot])
-                self.counts["agent_steps"] += int(moves[e.slot])
-                fwd = acts[:, e.slot] == nv.FORWARD
-                e.trajectory.extend(tp[fwd, e.slot, :2].round(2).tolist())
-                e.idle = e.idle + 1 if moves[e.slot] == 0 else 0
         self.wall_s = time.perf_counter() - t0
         return results
 
-    def _decide(self, live, m_all, poses, views) -> dict:
-        """Doors, batched wavefront + distance, then each live episode's goal."""
-        b, h, w = m_all["free"].shape
+    def _decide(self, ready, m_all, poses, trace) -> dict:
+        """Doors, batched wavefront + distance, then the goal of every episode that just scanned.
+
+        The device calls take the ready episodes padded to a power of two (few compiled shapes)."""
+        _, h, w = m_all["free"].shape
         cfg = self.config.frontier
+        nb = 1 << (len(ready) - 1).bit_length()
         ctxs, walls = {}, {}
-        free_in = np.zeros((b, h, w), bool)
-        blocked = np.ones((b, h, w), bool)
-        unknown = np.zeros((b, h, w), bool)
-        seeds = np.zeros((b, 2), np.int32)
+        free_in = np.zeros((nb, h, w), bool)
+        blocked = np.ones((nb, h, w), bool)
+        unknown = np.zeros((nb, h, w), bool)
+        seeds = np.zeros((nb, 2), np.int32)
         t = time.perf_counter()
-        door_lists = {e.slot: self._doors(e, {k: v[e.slot] for k, v in m_all.items()}, poses[e.slot, :2], views, e.slot)
-                      for e in live}
+        if self.config.door_source == "gt":
+            door_lists = {e.slot: self._gt_doors(e, {k: v[e.slot] for k, v in m_all.items()}, poses[e.slot, :2])
+                          for e in ready}
+        else:
+            door_lists = self._scan_doors(ready, m_all, poses, trace)
         self.timers["detector"] += time.perf_counter() - t
-        for e in live:
+        for j, e in enumerate(ready):
             s = e.slot
             ctx = ScanContext(free=m_all["free"][s], obstacle=m_all["obstacle"][s], explored=m_all["explored"][s],
                               robot_rc=poses[s, :2].astype(np.float64), new_doors=door_lists[s], step=e.steps)
-            ctxs[s] = ctx
-            walls[s] = e.selector.walls(ctx)
-            free_in[s], blocked[s], unknown[s] = fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored,
-                                                                     walls[s], cfg.inflate_cells)
-            seeds[s] = np.clip(poses[s, :2].astype(np.int32), 0, [h - 1, w - 1])
-            free_in[s, seeds[s, 0], seeds[s, 1]] = True  # the robot's own cell starts the wave
+            ctxs[j] = ctx
+            walls[j] = e.selector.walls(ctx)
+            free_in[j], blocked[j], unknown[j] = fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored,
+                                                                     walls[j], cfg.inflate_cells)
+            seeds[j] = fr.wave_seed(free_in[j], poses[s, :2])
+            free_in[j, seeds[j, 0], seeds[j, 1]] = True  # the wave starts there even when boxed in
         t = time.perf_counter()
         wave, distf = self.kernels.get("wavefront"), self.kernels.get("distance")
         region, frontier = fr.room_regions(free_in, blocked, unknown, seeds, wave)
         dist = fr.robot_distances(region | frontier, seeds, distf)
         self.timers["wavefront"] += time.perf_counter() - t
         goals = {}
-        for e in live:
-            s = e.slot
+        for j, e in enumerate(ready):
 
-            def recompute(new_walls, s=s):
+            def recompute(new_walls, j=j):
                 fi, bl, un = free_in.copy(), blocked.copy(), unknown.copy()
-                fi[s], bl[s], un[s] = fr.wavefront_inputs(ctxs[s].free, ctxs[s].obstacle, ctxs[s].explored,
+                fi[j], bl[j], un[j] = fr.wavefront_inputs(ctxs[j].free, ctxs[j].obstacle, ctxs[j].explored,
                                                           new_walls, cfg.inflate_cells)
-                fi[s, seeds[s, 0], seeds[s, 1]] = True
+                fi[j, seeds[j, 0], seeds[j, 1]] = True
                 r, f = fr.room_regions(fi, bl, un, seeds, wave)
-                return r[s], f[s]
+                return r[j], f[j]
 
-            goals[s] = e.selector.select(ctxs[s], region[s], frontier[s], dist[s], recompute)
+            goals[e.slot] = e.selector.select(ctxs[j], region[j], frontier[j], dist[j], recompute)
             if self.config.door_source == "gt":  # doors the topology kept are not offered again
                 kept = getattr(e.selector, "last_kept", range(len(e.pending)))
                 e.gt_known.update(e.pending[i] for i in kept)
         return goals
 
-    def _navigate_setup(self, nav, eps, poses):
-        b = len(eps)
+    def _navigate_setup(self, nav, ready, poses, finished, clear):
+        b = finished.shape[0]
+        which = np.zeros(b, bool)
         goals = np.zeros((b, 2), np.float32)
-        active = np.zeros(b, bool)
         budgets = np.zeros(b, np.int32)
-        for e in eps:
-            if e.done or e.goal is None or e.goal.target_rc is None:
-                continue
+        radius = np.zeros(b, np.float32)
+        for e in ready:
             s = e.slot
+            which[s] = True
+            if e.done:
+                continue
             goals[s] = e.goal.target_rc
-            active[s] = True
             if e.goal.kind == GoalKind.FRONTIER:
                 n = self.config.frontier_goal_steps
+                radius[s] = self.config.nav.success_radius_cells
             else:  # a route through doors: enough steps for its length, turns included
+                radius[s] = self.config.nav.waypoint_radius_cells
                 pts = [poses[s, :2]] + list(e.goal.waypoints or [e.goal.target_rc])
                 length = sum(float(np.linalg.norm(np.asarray(a) - np.asarray(c))) for a, c in zip(pts, pts[1:]))
                 n = self.config.frontier_goal_steps + int(math.ceil(1.5 * length / self.config.nav.forward_cells))
-            budgets[s] = max(1, min(n, e.budget - e.steps, self.config.rollout_cap))
-        return nv.set_goals(nav, goals, active, budgets)
+            # leave room for the scan that follows, so that an episode ends near its budget
+            budgets[s] = max(1, min(n, e.budget - e.steps - self.config.scan_steps))
+        return nv.set_goals(nav, which, goals, budgets, radius, finished, clear)
 
     def time_split(self) -> dict:
-        return dict(timers={k: round(v, 3) for k, v in self.timers.items()}, counts=dict(self.counts),
+        """Seconds per phase: rollout (device: render + map + plan, scans included), wavefront (device),
+        detector (door extraction incl. the detector), write (outputs), host (the rest of the host work)."""
+        t = dict(self.timers)
+        t["host"] = t["host"] - t["wavefront"] - t["detector"] - t["write"]  # host timer encloses those
+        t.pop("scan", None)
+        return dict(timers={k: round(v, 3) for k, v in t.items()}, counts=dict(self.counts),
                     wall_s=round(getattr(self, "wall_s", 0.0), 3))

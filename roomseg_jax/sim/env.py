@@ -24,7 +24,8 @@ import numpy as np
 from scipy import ndimage
 
 from roomseg_jax.kernels.camera import CameraIntrinsics
-from roomseg_jax.kernels.projection import AgentMap, explored_map, init_agent_map, project_depth
+from roomseg_jax.kernels import projection as P
+from roomseg_jax.kernels.projection import AgentMap, explored_map, init_agent_map
 from roomseg_jax.kernels.render import render_batch
 from roomseg_jax.sim.scene import CELL_M, CLEARANCE_M, Scene, passable
 
@@ -70,6 +71,8 @@ class EnvState:
     amap: AgentMap          # AgentMap[B] map built from depth (hits float32[B, H, W, 3], seen_free bool[B, H, W])
     wall_map: AgentMap      # AgentMap[B] the same from the top 3/5 of each frame only
     explorable: chex.Array  # bool[B, H, W] free cells connected to the start (coverage denominator)
+    n_explorable: chex.Array  # int32[B] explorable cells
+    n_explored: chex.Array  # int32[B] explored & explorable cells (kept up to date in a window per step)
     steps: chex.Array       # int32[B] actions taken
     done: chex.Array        # bool[B] STOP taken or max_steps reached
     key: chex.Array         # PRNG key (consumed by noise)
@@ -119,10 +122,13 @@ def _move(params: EnvParams, scene: Scene, pose, odom, action, done, key):
     d_heading = jnp.select([action == Action.TURN_LEFT, action == Action.TURN_RIGHT], [-turn, turn], 0.0)
     step = params.forward_m / CELL_M
     fwd = action == Action.FORWARD
-    true_heading = pose[2] + d_heading + jax.random.normal(k_turn) * math.radians(params.turn_noise_deg) \
-        * (action != Action.STOP)
+    true_heading = pose[2] + d_heading
+    if params.turn_noise_deg > 0:
+        true_heading += jax.random.normal(k_turn) * math.radians(params.turn_noise_deg) * (action != Action.STOP)
     direction = jnp.array([jnp.sin(pose[2]), jnp.cos(pose[2])])
-    target = pose[:2] + direction * step + jax.random.normal(k_pos, (2,)) * (params.motion_noise_m / CELL_M)
+    target = pose[:2] + direction * step
+    if params.motion_noise_m > 0:
+        target += jax.random.normal(k_pos, (2,)) * (params.motion_noise_m / CELL_M)
     radius = params.robot_radius_m / CELL_M
     blocked = collides(scene, 0.5 * (pose[:2] + target), radius) | collides(scene, target, radius)
     moved = fwd & ~blocked & ~done
@@ -135,29 +141,56 @@ def _move(params: EnvParams, scene: Scene, pose, odom, action, done, key):
 
 
 def _sense(params: EnvParams, scenes: Scene, state: EnvState, key):
-    """Renders every agent, adds noise, updates both maps. Returns (state, rgb, depth, surface)."""
+    """Renders every agent, adds noise, updates both maps and the explored count.
+    Returns (state, rgb, depth, surface)."""
     cam = params.camera
     rgb, depth, surface = render_batch(scenes.render_arrays(), state.pose, cam, CELL_M)
-    depth = depth * (1.0 + params.depth_noise * jax.random.normal(key, depth.shape))
+    if params.depth_noise > 0:   # static: no random draws at all in the exact default
+        depth = depth * (1.0 + params.depth_noise * jax.random.normal(key, depth.shape))
     rows = jnp.arange(cam.height) < int(round(params.wall_fraction * cam.height))
     wall_mask = jnp.broadcast_to(rows[:, None], (cam.height, cam.width))
-    active = ~state.done
+    # done agents project an all-invalid frame (depth 0 is ignored): their maps stay as they are
+    seen = jnp.where(state.done[:, None, None], 0.0, depth)
 
-    def project(amap, d, p, mask):
-        return project_depth(amap, d, p, cam, sensor_range_m=params.sensor_range_m, cell_m=CELL_M,
-                             stride=params.stride, pixel_mask=mask)
+    shape = state.explorable.shape[1:]
+    kw = dict(sensor_range_m=params.sensor_range_m, cell_m=CELL_M, stride=params.stride)
 
-    amap = jax.vmap(lambda a, d, p: project(a, d, p, None))(state.amap, depth, state.odom)
-    wall_map = jax.vmap(lambda a, d, p: project(a, d, p, wall_mask))(state.wall_map, depth, state.odom)
-    keep = lambda new, old: jax.tree.map(  # noqa: E731
-        lambda n, o: jnp.where(active.reshape((-1,) + (1,) * (n.ndim - 1)), n, o), new, old)
-    state = state.replace(amap=keep(amap, state.amap), wall_map=keep(wall_map, state.wall_map))
-    return state, rgb, depth, surface
+    origins, size = jax.vmap(lambda p: P.map_window(p, shape, cam, params.sensor_range_m, CELL_M)[0])(state.odom), \
+        P.map_window(state.odom[0], shape, cam, params.sensor_range_m, CELL_M)[1]
+    # one frame changes only a window of each map: cut the windows out (one agent at a time: each a
+    # contiguous copy; vmapped they would be gathers / scatters of every cell), project into them,
+    # count, write them back in place (the maps are donated)
+    def cut(b):
+        at = (b, origins[0][b], origins[1][b])
+        near = jax.lax.dynamic_slice(state.explorable, at, (1,) + size)[0]
+        return P.slice_window(state.amap, at, size), P.slice_window(state.wall_map, at, size), near
+
+    win, wall_win, near = jax.lax.map(cut, jnp.arange(seen.shape[0]))
+
+    def sense_one(win, wall_win, near, d, p, r0, c0):
+        geometry = P.frame_geometry(d, p, cam, CELL_M)          # shared by both maps
+        new = P.project_into_window(win, (r0, c0), shape, geometry, p, cam, **kw)
+        new_wall = P.project_into_window(wall_win, (r0, c0), shape, geometry, p, cam, pixel_mask=wall_mask, **kw)
+        return new, new_wall, _explored_count(new, near) - _explored_count(win, near)
+
+    new, new_wall, gained = jax.vmap(sense_one)(win, wall_win, near, seen, state.odom, *origins)
+
+    def paste(b, maps):
+        at = (b, origins[0][b], origins[1][b])
+        pick = lambda w: jax.tree.map(lambda x: x[b], w)  # noqa: E731
+        return P.update_window(maps[0], pick(new), at), P.update_window(maps[1], pick(new_wall), at)
+
+    amap, wall_map = jax.lax.fori_loop(0, seen.shape[0], paste, (state.amap, state.wall_map))
+    return state.replace(amap=amap, wall_map=wall_map, n_explored=state.n_explored + gained), rgb, depth, surface
+
+
+def _explored_count(window: AgentMap, explorable) -> chex.Array:
+    """int32[]: explored & explorable cells of a map window (one agent)."""
+    return jnp.sum(explored_map(window) & explorable, dtype=jnp.int32)
 
 
 def _coverage(state: EnvState) -> chex.Array:
-    explored = jax.vmap(explored_map)(state.amap) & state.explorable
-    return explored.sum(axis=(1, 2)) / jnp.maximum(state.explorable.sum(axis=(1, 2)), 1)
+    return state.n_explored / jnp.maximum(state.n_explorable, 1)
 
 
 def _step(params: EnvParams, scenes: Scene, state: EnvState, actions):
@@ -177,6 +210,7 @@ def _step(params: EnvParams, scenes: Scene, state: EnvState, actions):
 
 
 _step_jit = jax.jit(_step, static_argnums=0)
+_step_donating = jax.jit(_step, static_argnums=0, donate_argnums=2)   # reuses the state's map buffers
 
 
 def _reset(params: EnvParams, key, scenes: Scene, starts, explorable):
@@ -184,6 +218,7 @@ def _reset(params: EnvParams, key, scenes: Scene, starts, explorable):
     H, W = scenes.top_m.shape[-2:]
     amap = jax.tree.map(lambda a: jnp.broadcast_to(a, (B,) + a.shape), init_agent_map(H, W))
     state = EnvState(pose=starts, odom=starts, amap=amap, wall_map=amap, explorable=explorable,
+                     n_explorable=explorable.sum(axis=(1, 2), dtype=jnp.int32), n_explored=jnp.zeros(B, jnp.int32),
                      steps=jnp.zeros(B, jnp.int32), done=jnp.zeros(B, bool), key=key)
     state, rgb, depth, surface = _sense(params, scenes, state, jax.random.fold_in(key, 1))
     obs = Observation(rgb=rgb, depth=depth, surface=surface, pose=state.odom, collided=jnp.zeros(B, bool),
@@ -232,12 +267,15 @@ def reset(params: EnvParams, key, scenes: Scene, starts):
     return _reset_jit(params, key, scenes, jnp.asarray(starts), jnp.asarray(_explorable(scenes, starts)))
 
 
-def step(params: EnvParams, scenes: Scene, state: EnvState, actions):
-    """One action per agent (int32[B], ``Action``); done agents stay put. Returns (state, obs)."""
+def step(params: EnvParams, scenes: Scene, state: EnvState, actions, donate: bool = False):
+    """One action per agent (int32[B], ``Action``); done agents stay put. Returns (state, obs).
+
+    ``donate=True`` hands the old state's buffers to the new state (the maps are updated in place,
+    ~2x faster at 480x480 x 64 agents); the old ``state`` must not be used afterwards."""
     actions = jnp.asarray(actions, jnp.int32)
     if actions.shape != state.steps.shape:
         raise ValueError(f"actions must be int32[{state.steps.shape[0]}], got shape {actions.shape}")
-    return _step_jit(params, scenes, state, actions)
+    return (_step_donating if donate else _step_jit)(params, scenes, state, actions)
 
 
 def _scan(params: EnvParams, scenes: Scene, state: EnvState):
@@ -254,9 +292,11 @@ def _scan(params: EnvParams, scenes: Scene, state: EnvState):
 
 
 _scan_jit = jax.jit(_scan, static_argnums=0)
+_scan_donating = jax.jit(_scan, static_argnums=0, donate_argnums=2)
 
 
-def scan(params: EnvParams, scenes: Scene, state: EnvState):
+def scan(params: EnvParams, scenes: Scene, state: EnvState, donate: bool = False):
     """A 360-degree scan: 12 right turns of 30 deg (12 steps). Returns (state, views) with
-    rgb uint8[B, 12, h, w, 3], depth float32[B, 12, h, w], surface int32[B, 12, h, w], pose float32[B, 12, 3]."""
-    return _scan_jit(params, scenes, state)
+    rgb uint8[B, 12, h, w, 3], depth float32[B, 12, h, w], surface int32[B, 12, h, w], pose float32[B, 12, 3].
+    ``donate`` as in ``step``."""
+    return (_scan_donating if donate else _scan_jit)(params, scenes, state)
