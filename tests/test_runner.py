@@ -190,6 +190,9 @@ def test_episodes_find_the_rooms(first_run):
         rooms = json.loads((d / "rooms.json").read_text())
         assert len(rooms["rooms"]) == 4 and all(room["area_m2"] > 0 for room in rooms["rooms"])
         assert (d / "labels.yaml").is_file() and (d / "overlay.png").is_file()
+        free = np.load(d / "map_free.npy")  # the map the exploration built, in the labels' frame
+        assert free.dtype == bool and free.shape == labels.shape
+        assert free[labels > 0].all() and free.sum() >= 0.9 * (~toy_plan()[0]).sum()
 
 
 def test_same_seed_same_labels_and_graphs(first_run, tmp_path):
@@ -217,6 +220,24 @@ def test_step_budget_ends_an_episode(tmp_path):
     assert res[0]["termination"] == "step budget" and res[0]["steps"] <= 30 + 12
 
 
+def test_the_paper_detector_is_the_default_door_source():
+    assert rn.RunnerConfig().door_source == "detector"
+    with pytest.raises(ValueError, match="door_source"):
+        rn.RunnerConfig(door_source="oracle")
+
+
+def test_method_picks_the_selector():
+    from roomseg_jax.baselines.exploration import FFDSelector, WFDSelector
+    from roomseg_jax.commands import run as run_cmd
+    cfg = rn.RunnerConfig()
+    assert run_cmd.selector_factory("ours", cfg) is None  # the runner's RoomPolicy
+    spec = rn.EpisodeSpec(k=0, scene=0, start=np.array([10.0, 10.0, 0.0], np.float32))
+    assert isinstance(run_cmd.selector_factory("wfd", cfg)(spec, (32, 32)), WFDSelector)
+    assert isinstance(run_cmd.selector_factory("ffd", cfg)(spec, (32, 32)), FFDSelector)
+    with pytest.raises(run_cmd.InputError, match="--method"):
+        run_cmd.selector_factory("nbv", cfg)
+
+
 def test_zero_budget_is_an_error():
     with pytest.raises(ValueError, match="step budget"):
         rn.RunnerConfig(max_steps=0)
@@ -238,7 +259,8 @@ def run_cli(argv, capsys):
     return rc, capsys.readouterr().err
 
 
-@pytest.mark.parametrize("case", ["unreadable", "zero_starts", "zero_budget", "gt_size", "start_in_wall"])
+@pytest.mark.parametrize("case", ["unreadable", "zero_starts", "zero_budget", "gt_size", "start_in_wall",
+                                  "doors_for_a_baseline"])
 def test_bad_input_is_a_clear_error_before_work(case, tmp_path, capsys):
     m = small_map(tmp_path)
     out = tmp_path / "out"
@@ -246,24 +268,27 @@ def test_bad_input_is_a_clear_error_before_work(case, tmp_path, capsys):
             "zero_starts": ["--map", m, "--starts", "0"],
             "zero_budget": ["--map", m, "--starts", "1", "--max-steps", "0"],
             "gt_size": ["--map", m, "--gt", small_map(tmp_path, (50, 50), "gt.png"), "--starts", "1"],
-            "start_in_wall": ["--map", m, "--start", "0.1,0.1"]}[case]
+            "start_in_wall": ["--map", m, "--start", "0.1,0.1"],
+            "doors_for_a_baseline": ["--map", m, "--method", "wfd", "--door-source", "gt"]}[case]
     if case == "unreadable":
         (tmp_path / "nope.png").write_bytes(b"not an image")
     rc, err = run_cli(argv + ["--out", str(out)], capsys)
     want = {"unreadable": "not a readable image", "zero_starts": "--starts must be at least 1",
             "zero_budget": "step budget", "gt_size": "must be the same size",
-            "start_in_wall": "inside a wall"}[case]
+            "start_in_wall": "inside a wall", "doors_for_a_baseline": "does not apply to --method wfd"}[case]
     assert rc == 2 and want in err, err
     assert not out.exists()  # nothing was started
 
 
 @pytest.mark.slow
-def test_roomseg_run_end_to_end_on_the_embedded_world(tmp_path, capsys):
-    """`roomseg run` on a procedural apartment with the real environment: the CONTRACT files exist."""
+def test_roomseg_run_end_to_end_with_the_detector(tmp_path, capsys):
+    """`roomseg run --door-source detector` (the paper's pipeline: ray gaps, the torch detector with the
+    committed weights, Eq. 2, pairing) on a procedural apartment with the real environment: the CONTRACT
+    files exist, every output is finite and at least one room is found."""
     from roomseg_jax import cli
     out = tmp_path / "out"
     rc = cli.main(["run", "--map", "procedural:apartment:seed=3:clutter=0.3", "--starts", "1", "--seed", "0",
-                   "--max-steps", "120", "--out", str(out)])
+                   "--max-steps", "120", "--door-source", "detector", "--out", str(out)])
     assert rc == 0, capsys.readouterr().err
     ep = out / "episode_0"
     for name in ("labels.npy", "labels.png", "labels.yaml", "topology.json", "metrics.json", "rooms.json"):
@@ -273,6 +298,12 @@ def test_roomseg_run_end_to_end_on_the_embedded_world(tmp_path, capsys):
     assert labels.dtype == np.int32 and labels.shape == scene_from_spec("procedural:apartment:seed=3:clutter=0.3").shape
     metrics = json.loads((ep / "metrics.json").read_text())
     assert metrics["steps"] <= 120 + 12 and 0 <= metrics["precision"] <= 1 and metrics["coverage_ratio"] > 0.1
+    assert metrics["n_rooms_found"] >= 1 and (labels > 0).any()
+    for key in ("precision", "recall", "coverage_ratio", "coverage_m2", "wall_s"):
+        assert np.isfinite(metrics[key]), key
+    free = np.load(ep / "map_free.npy")
+    assert free.dtype == bool and free.shape == labels.shape and free.any()
+    assert json.loads((out / "config.json").read_text())["config"]["door_source"] == "detector"
     summary = json.loads((out / "summary.json").read_text())
     assert summary["episodes"] == 1
 

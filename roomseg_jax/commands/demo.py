@@ -21,8 +21,9 @@ def add_arguments(p):
     p.add_argument("--out", default="roomseg_demo", help="output folder (default: ./roomseg_demo)")
     p.add_argument("--scenes", type=int, default=len(DEMO_SEEDS), help="number of apartments")
     p.add_argument("--starts", type=int, default=DEMO_STARTS, help="starts per apartment")
-    p.add_argument("--door-source", choices=["gt", "detector", "rays"], default="gt",
-                   help="doors: ground-truth room boundaries, the detector (paper), or ray gaps only")
+    p.add_argument("--door-source", choices=["detector", "rays", "gt"], default="detector",
+                   help="doors: detector = the paper's method (ray gaps + the vision detector + Eq. 2; "
+                        "default); rays = ray gaps only; gt = ground-truth room boundaries, an oracle for testing")
     p.add_argument("--max-steps", type=int, default=None, help="step budget per episode (default: by area)")
     p.add_argument("--seed0", type=int, default=0, help="offset of the scene seeds (other apartments)")
     p.add_argument("--batch", type=int, default=None, help="episodes per device batch (default: all)")

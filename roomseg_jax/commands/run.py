@@ -1,11 +1,15 @@
 """``roomseg run``: K active-segmentation episodes on one map, batched.
 
-CONTRACT: ``roomseg run --map M.png [--furniture M_furnitures.png] [--gt M_gt_segmentation.png]
---starts K --seed S --out DIR`` writes ``DIR/episode_<k>/labels.npy`` (int32, M's shape, 0 = no room),
+CONTRACT: ``roomseg run [--method ours|wfd|ffd] --map M.png [--furniture M_furnitures.png]
+[--gt M_gt_segmentation.png] --starts K --seed S --out DIR`` writes ``DIR/episode_<k>/labels.npy`` (int32, M's shape, 0 = no room),
 ``labels.png``, ``topology.json``, ``metrics.json`` and ``DIR/summary.json``; no scores without --gt.
 ``--map`` also takes a ROS map_server YAML or a procedural spec
 ``procedural:apartment|office[:seed=N][:clutter=X]`` (the grammar of ``roomseg render``, parsed by
 ``roomseg_jax.sim.maps_io.scene_from_spec``); a procedural scene scores against its own rooms.
+``--method``: ``ours`` (the paper's room-by-room explorer, doors from ``--door-source``, default the
+detector) or the frontier baselines ``wfd`` / ``ffd`` (``roomseg_jax.baselines.exploration``; they
+look for no doors, so ``--door-source`` does not apply to them). Each episode folder also holds the
+free space of the map it built, ``map_free.npy`` (bool, the labels' frame).
 
 Every input is checked before any work starts (unreadable map, GT or furniture of another size,
 zero starts, a step budget of 0, a start inside a wall) and reported as ``roomseg run: error: ...``.
@@ -169,14 +173,29 @@ def parse_start(text: str, frame) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- running
-def run_batches(scenes, infos, specs, config, out, batch: int, seed: int, progress=None, env=None):
+METHODS = ("ours", "wfd", "ffd")
+
+
+def selector_factory(method: str, config):
+    """``BatchRunner``'s per-episode selector factory for ``method``; None: the runner's own (ours)."""
+    if method not in METHODS:
+        raise InputError(f"--method must be one of {', '.join(METHODS)}, got {method!r}")
+    if method == "ours":
+        return None
+    from roomseg_jax.baselines.exploration import make_selector
+    return lambda spec, shape: make_selector(method, spec.start[:2], shape, config.frontier)
+
+
+def run_batches(scenes, infos, specs, config, out, batch: int, seed: int, progress=None, env=None,
+                method: str = "ours"):
     """Runs ``specs`` in device batches of at most ``batch`` episodes; returns (results, time splits)."""
     from roomseg_jax.explore.runner import BatchRunner
-    env = env or SimEnv(views=config.door_source != "gt")
+    env = env or SimEnv(views=config.door_source in ("detector", "rays"))  # frames only for vision doors
+    factory = selector_factory(method, config)
     results, splits = [], []
     for i in range(0, len(specs), batch):
         chunk = specs[i:i + batch]
-        runner = BatchRunner(env, scenes, infos, chunk, config, out, seed=seed + i)
+        runner = BatchRunner(env, scenes, infos, chunk, config, out, seed=seed + i, selector_factory=factory)
         results += runner.run(progress)
         splits.append(runner.time_split())
     return results, splits
@@ -192,6 +211,8 @@ def write_run_files(out: Path, n: int, config: dict, splits: list) -> dict:
 
 
 def add_arguments(p):
+    p.add_argument("--method", choices=list(METHODS), default="ours",
+                   help="ours = the paper's room-by-room explorer (default); wfd / ffd = frontier baselines")
     p.add_argument("--map", required=True,
                    help="ipa PNG map, ROS map_server YAML, or procedural:apartment|office[:seed=N][:clutter=X]")
     p.add_argument("--furniture", help="furnished variant of an ipa map (NAME_furnitures.png)")
@@ -201,8 +222,10 @@ def add_arguments(p):
                    help="explicit start in map metres (repeatable; replaces the random starts)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="output folder (a killed run resumes there)")
-    p.add_argument("--door-source", choices=["gt", "detector", "rays"], default="gt",
-                   help="doors: ground-truth room boundaries, the detector (paper), or ray gaps only")
+    p.add_argument("--door-source", choices=["detector", "rays", "gt"], default=None,
+                   help="doors: detector = the paper's method (ray gaps + the vision detector + Eq. 2; "
+                        "default); rays = ray gaps only; gt = ground-truth room boundaries, an oracle for testing; "
+                        "not for --method wfd / ffd, which look for no doors")
     p.add_argument("--max-steps", type=int, help="step budget per episode (default: scaled to the free area)")
     p.add_argument("--batch", type=int, default=16, help="episodes per device batch")
 
@@ -228,8 +251,19 @@ def prepare(args):
     except ValueError as e:
         raise InputError(str(e)) from e
     specs = [EpisodeSpec(k=i, scene=0, start=s) for i, s in enumerate(starts)]
-    config = RunnerConfig(door_source=args.door_source, max_steps=args.max_steps)
+    config = RunnerConfig(door_source=door_source_of(args), max_steps=args.max_steps)
     return scene, info, specs, config
+
+
+def door_source_of(args) -> str:
+    """--door-source resolved: the detector for ours unless told; "none" for the frontier baselines."""
+    method = getattr(args, "method", "ours")
+    given = getattr(args, "door_source", None)
+    if method == "ours":
+        return given or "detector"
+    if given is not None:
+        raise InputError(f"--door-source does not apply to --method {method} (a frontier baseline looks for no doors)")
+    return "none"
 
 
 def main(args) -> int:
@@ -242,9 +276,10 @@ def main(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    _, splits = run_batches([scene], [info], specs, config, out, args.batch, args.seed)
-    record = dict(vars(args), runner=repr(config), wall_s=time.perf_counter() - t0)
+    _, splits = run_batches([scene], [info], specs, config, out, args.batch, args.seed, method=args.method)
+    record = dict(vars(args), door_source=config.door_source, runner=repr(config), wall_s=time.perf_counter() - t0)
     summary = write_run_files(out, len(specs), record, splits)
     print(out_io.format_table(summary))
-    print(f"outputs in {out}/episode_<k>/ (labels.npy, labels.png, overlay.png, topology.json, metrics.json)")
+    print(f"outputs in {out}/episode_<k>/ (labels.npy, labels.png, overlay.png, topology.json, metrics.json, "
+          "map_free.npy)")
     return 0

@@ -139,13 +139,22 @@ def episode_done(out: Path, k: int) -> bool:
 
 
 def write_episode(out: Path, k: int, files: dict, labels: np.ndarray, frame: MapFrame,
-                  extra_arrays: dict | None = None) -> Path:
-    """Writes one episode atomically: JSON-able ``files`` {name: obj}, labels, ``extra_arrays`` {name: array}."""
+                  extra_arrays: dict | None = None, map_free: np.ndarray | None = None) -> Path:
+    """Writes one episode atomically: JSON-able ``files`` {name: obj}, labels, ``extra_arrays`` {name: array}.
+
+    ``map_free`` bool[H, W] (the labels' frame): the free space of the map the exploration built, saved
+    as ``map_free.npy`` so that the offline segmenters can run on it (experiments/table1_segmentation.py).
+    """
+    if map_free is not None and np.shape(map_free) != np.shape(labels):
+        raise ValueError(f"map_free is {np.shape(map_free)} but the labels are {np.shape(labels)}: "
+                         "they must be in the same frame")
     final = episode_dir(out, k)
     tmp = final.with_name(final.name + ".tmp")
     shutil.rmtree(tmp, ignore_errors=True)
     tmp.mkdir(parents=True)
     write_label_files(tmp, labels, frame)
+    if map_free is not None:
+        np.save(tmp / "map_free.npy", np.asarray(map_free, bool))
     for name, arr in (extra_arrays or {}).items():
         np.save(tmp / name, arr)
     for name, obj in files.items():

@@ -7,10 +7,10 @@ The loop (paper Sec. III; ARCHITECTURE "data flow of one step"):
    rollout returns as soon as ``wake_fraction`` of the live agents wait (or after ``rollout_cap``
    steps), so agents rarely idle while others finish;
 2. host, for the episodes that just finished a scan only: one map transfer; doors from the scan
-   (``door_source="gt"``: the boundaries between ground-truth rooms once the agent has seen them,
-   for tests and as a fallback; ``"detector"``: one detector call for all views of all those
-   episodes, Eq. 2 and the ray-gap candidates batched (``explore.door_evidence``), then
-   ``explore.doors`` per episode; ``"rays"``: the same with stage 1 only); the selector's walls;
+   (``door_source="detector"``, the default and the paper's method: one detector call for all views
+   of all those episodes, Eq. 2 and the ray-gap candidates batched (``explore.door_evidence``), then
+   ``explore.doors`` per episode; ``"rays"``: the same with stage 1 only; ``"gt"``: an oracle for
+   tests, the boundaries between ground-truth rooms once the agent has seen them); the selector's walls;
 3. device: the bounded wavefront and the geodesic distance from each of those robots, batched;
 4. host: each of those episodes' selector (``RoomPolicy`` by default) updates its topology map and
    returns its goal; episodes that are done or out of steps are finished and written at once.
@@ -20,7 +20,8 @@ ends when its selector says done ("all rooms explored"), at its step budget ("st
 after ``max_idle`` goals in a row without moving ("stuck"). Budget default: ``steps_per_m2`` x
 the scene's free area (1000 steps for ~50 m2), at least ``min_budget``.
 
-Results are written as each episode ends (``outputs.write_episode``: temp folder, then rename);
+Results are written as each episode ends (``outputs.write_episode``: temp folder, then rename; the
+built map's free space goes with them as ``map_free.npy``, in the labels' frame);
 episodes whose outputs exist are skipped, so a killed run resumes without losing or repeating any.
 """
 
@@ -43,11 +44,13 @@ from roomseg_jax.explore.topology import Door
 
 CELL_M = 0.05
 _COMPILED: dict = {}   # (env key, planner setup) -> (jitted rollout, jitted maps)
+# "none": no doors at all (the frontier baselines WFD / FFD, which do not look for rooms)
+DOOR_SOURCES = ("detector", "rays", "gt", "none")
 
 
 @dataclasses.dataclass(frozen=True)
 class RunnerConfig:
-    door_source: str = "gt"            # "gt" | "detector" | "rays"
+    door_source: str = "detector"      # "detector" (the paper) | "rays" | "gt" (oracle, for tests) | "none"
     max_steps: int | None = None       # per-episode step budget; None: scaled to the free area
     steps_per_m2: float = 20.0         # 1000 steps for a ~50 m2 home
     min_budget: int = 300
@@ -62,8 +65,8 @@ class RunnerConfig:
     frontier: fr.FrontierParams = fr.FrontierParams()
 
     def __post_init__(self):
-        if self.door_source not in ("gt", "detector", "rays"):
-            raise ValueError(f"door_source must be 'gt', 'detector' or 'rays', got {self.door_source!r}")
+        if self.door_source not in DOOR_SOURCES:
+            raise ValueError(f"door_source must be one of {DOOR_SOURCES}, got {self.door_source!r}")
         if self.max_steps is not None and self.max_steps <= 0:
             raise ValueError(f"max_steps (step budget) must be positive, got {self.max_steps}")
 
@@ -305,7 +308,7 @@ class BatchRunner:
                                                    topo, np.asarray(ep.trajectory))
             except Exception as e:  # a picture must never lose an episode's results
                 metrics["overlay_error"] = repr(e)
-        out_io.write_episode(self.out, ep.spec.k, files, labels, info.frame)
+        out_io.write_episode(self.out, ep.spec.k, files, labels, info.frame, map_free=m["free"][:rows, :cols])
         self.timers["write"] += time.perf_counter() - t
         ep.done = True
         return metrics
@@ -413,6 +416,8 @@ class BatchRunner:
         if self.config.door_source == "gt":
             door_lists = {e.slot: self._gt_doors(e, {k: v[e.slot] for k, v in m_all.items()}, poses[e.slot, :2])
                           for e in ready}
+        elif self.config.door_source == "none":
+            door_lists = {e.slot: [] for e in ready}
         else:
             door_lists = self._scan_doors(ready, m_all, poses, trace)
         self.timers["detector"] += time.perf_counter() - t
