@@ -115,7 +115,8 @@ class _Episode:
     coverage: list = dataclasses.field(default_factory=list)   # (steps, ratio, area m2)
     gt_known: set = dataclasses.field(default_factory=set)   # gt door indices the topology kept
     pending: list = dataclasses.field(default_factory=list)  # gt door indices offered this scan
-    known_doors: list = dataclasses.field(default_factory=list)  # explore.doors.Door accepted so far
+    known_doors: list = dataclasses.field(default_factory=list)  # explore.doors.Door the topology kept
+    offered: list = dataclasses.field(default_factory=list)      # explore.doors.Door offered this scan
     explorable: np.ndarray | None = None
 
 
@@ -268,7 +269,7 @@ class BatchRunner:
             found = doors.extract_doors(wall=m_all["wall"][s], obstacle=m_all["obstacle"][s], free=m_all["free"][s],
                                         robot_rc=poses[s, :2], ray_points=evi.ray_points, ray_valid=evi.ray_valid,
                                         vision_score=evi.vision_score, mode=mode, known=tuple(e.known_doors))
-            e.known_doors += found
+            e.offered = found
             out[s] = [Door(ends=np.stack([d.p, d.q]).astype(np.float64), waypoints=np.asarray(d.waypoints, np.float64))
                       for d in found]
         return out
@@ -448,9 +449,13 @@ class BatchRunner:
                 return r[j], f[j]
 
             goals[e.slot] = e.selector.select(ctxs[j], region[j], frontier[j], dist[j], recompute)
-            if self.config.door_source == "gt":  # doors the topology kept are not offered again
+            # doors the topology kept are not offered again; those it rejected may be, from a later scan
+            if self.config.door_source == "gt":
                 kept = getattr(e.selector, "last_kept", range(len(e.pending)))
                 e.gt_known.update(e.pending[i] for i in kept)
+            elif self.config.door_source in ("detector", "rays"):
+                kept = getattr(e.selector, "last_kept", range(len(e.offered)))
+                e.known_doors += [e.offered[i] for i in kept]
         return goals
 
     def _navigate_setup(self, nav, ready, poses, finished, clear):
