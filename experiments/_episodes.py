@@ -93,11 +93,11 @@ def _run_in_process(method: str, argv, overrides: dict) -> int:
     import sys
     import time
 
-    from roomseg_jax.baselines.exploration import make_selector
     from roomseg_jax.commands import run as run_cmd
     from roomseg_jax.explore.runner import BatchRunner
     from roomseg_jax.sim.env import EnvParams
     args = _run_parser().parse_args(argv)
+    args.method = method  # prepare() picks the door source by method (WFD / FFD look for no doors)
     try:
         scene, info, specs, config = run_cmd.prepare(args)
     except run_cmd.InputError as e:
@@ -106,9 +106,9 @@ def _run_in_process(method: str, argv, overrides: dict) -> int:
     config, env_params = apply_overrides(config, EnvParams(), overrides)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    env, splits, t0 = run_cmd.SimEnv(env_params), [], time.perf_counter()
-    factory = None if method == "ours" else (
-        lambda spec, shape: make_selector(method, spec.start[:2], shape, config.frontier))
+    views = config.door_source in ("detector", "rays")  # camera frames only for vision doors
+    env, splits, t0 = run_cmd.SimEnv(env_params, views=views), [], time.perf_counter()
+    factory = run_cmd.selector_factory(method, config)
     for i in range(0, len(specs), args.batch):
         runner = BatchRunner(env, [scene], [info], specs[i:i + args.batch], config, out, seed=args.seed + i,
                              selector_factory=factory)
