@@ -169,3 +169,12 @@ def confidence_band(curves: np.ndarray, z: float = 1.96) -> tuple[np.ndarray, np
     mean = curves.mean(0)
     sem = curves.std(0, ddof=1) / math.sqrt(curves.shape[0]) if curves.shape[0] > 1 else np.zeros_like(mean)
     return mean, mean - z * sem, mean + z * sem
+
+
+def write_csv(rows: list[dict], path) -> None:
+    """Rows as a CSV at ``path``; the columns are every key seen, in first-seen order."""
+    import csv
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(dict.fromkeys(k for r in rows for k in r)))
+        w.writeheader()
+        w.writerows(rows)

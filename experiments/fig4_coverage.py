@@ -11,14 +11,13 @@ Writes ``OUT/fig4_coverage.png`` and ``OUT/fig4_coverage.csv`` (step, scene, met
 from __future__ import annotations
 
 import argparse
-import csv
 import shlex
 import sys
 from pathlib import Path
 
 import numpy as np
 
-from experiments._episodes import EXPLORATION_METHODS, confidence_band, coverage_curves, load_episodes, run_method
+from experiments._episodes import EXPLORATION_METHODS, confidence_band, coverage_curves, load_episodes, run_method, write_csv
 from experiments.table2_exploration import DEFAULT_MAPS, QUICK, resolve_map
 
 COLOURS = {"ours": "tab:red", "wfd": "tab:blue", "ffd": "tab:green"}
@@ -79,10 +78,7 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     command = ("python -m experiments.fig4_coverage " + shlex.join(argv)).strip()
     plot(per_scene, args.out / "fig4_coverage.png", f"{command}  (seed {args.seed}, {starts} starts)")
-    with open(args.out / "fig4_coverage.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_csv(rows, args.out / "fig4_coverage.csv")
     print(f"wrote {args.out / 'fig4_coverage.png'}")
     return 0
 

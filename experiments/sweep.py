@@ -14,7 +14,6 @@ runner scores them, precision / recall. Writes ``OUT/sweep_<method>.md`` and ``.
 from __future__ import annotations
 
 import argparse
-import csv
 import itertools
 import shlex
 import sys
@@ -22,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments._episodes import EXPLORATION_METHODS, load_episodes, mean_std, run_method
+from experiments._episodes import EXPLORATION_METHODS, load_episodes, mean_std, run_method, write_csv
 from roomseg_jax.baselines.offline import SEGMENTER_NAMES
 
 
@@ -128,10 +127,7 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     command = ("python -m experiments.sweep " + shlex.join(argv)).strip()
     (args.out / f"sweep_{args.method}.md").write_text(markdown(rows, args.method, command, args.seed))
-    with open(args.out / f"sweep_{args.method}.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_csv(rows, args.out / f"sweep_{args.method}.csv")
     print(f"wrote {args.out / f'sweep_{args.method}.md'}")
     return 0
 

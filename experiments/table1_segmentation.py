@@ -22,7 +22,6 @@ and ``OUT/table1_offline.csv`` (one row per map x variant x method); with ``--ac
 from __future__ import annotations
 
 import argparse
-import csv
 import shlex
 import sys
 import time
@@ -30,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments._episodes import write_csv
 from roomseg_jax import shared_data
 from roomseg_jax.baselines._maps import IPA_RESOLUTION_M, free_mask, read_gray
 from roomseg_jax.baselines.offline import SEGMENTER_NAMES, get_segmenter
@@ -162,11 +162,6 @@ def _active_check(idx, methods, maps) -> str:
     return text
 
 
-def write_csv(rows: list[dict], path: Path) -> None:
-    with open(path, "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(dict.fromkeys(k for r in rows for k in r)))
-        w.writeheader()
-        w.writerows(rows)
 
 
 def main(argv=None) -> int:

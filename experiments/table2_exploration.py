@@ -12,12 +12,11 @@ resumes); the table goes to ``OUT/table2_exploration.md`` and ``.csv`` with the 
 from __future__ import annotations
 
 import argparse
-import csv
 import shlex
 import sys
 from pathlib import Path
 
-from experiments._episodes import EXPLORATION_METHODS, load_episodes, mean_std, run_method
+from experiments._episodes import EXPLORATION_METHODS, load_episodes, mean_std, run_method, write_csv
 
 DEFAULT_MAPS = tuple(f"procedural:{kind}:seed={s}" for kind in ("apartment", "office") for s in range(3))
 QUICK = dict(maps=("procedural:apartment:seed=0",), starts=2)
@@ -103,10 +102,7 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     command = ("python -m experiments.table2_exploration " + shlex.join(argv)).strip()
     (args.out / "table2_exploration.md").write_text(markdown(rows, args.methods, command, args.seed, starts))
-    with open(args.out / "table2_exploration.csv", "w", newline="") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
+    write_csv(rows, args.out / "table2_exploration.csv")
     print(f"wrote {args.out / 'table2_exploration.md'}")
     return 0
 

@@ -41,6 +41,16 @@ def time_jax(fn: Callable, *args: Any, reps: int = 5) -> tuple[float, float]:
     return first, (time.perf_counter() - t0) / reps
 
 
+def best_time(fn: Callable[[], Any], reps: int) -> float:
+    """Best wall seconds of ``reps`` calls of ``fn()`` (its result is blocked on)."""
+    best = float("inf")
+    for _ in range(reps):
+        t0 = time.perf_counter()
+        jax.block_until_ready(fn())
+        best = min(best, time.perf_counter() - t0)
+    return best
+
+
 def time_host(fn: Callable, *args: Any, reps: int = 3) -> float:
     """Mean seconds per call of a host (NumPy / SciPy / Python) function."""
     t0 = time.perf_counter()

@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from roomseg_jax.benchmark import Row
+from roomseg_jax.benchmark import Row, best_time
 from roomseg_jax.kernels import projection as P
 from roomseg_jax.kernels.camera import CameraIntrinsics
 from roomseg_jax.reference import projection as R
@@ -30,13 +30,6 @@ def wall_frames(rng, cam: CameraIntrinsics, n: int) -> np.ndarray:
     return np.stack([np.minimum(floor, w) for w in walls]).astype(np.float32)
 
 
-def _best(fn, reps: int) -> float:
-    best = float("inf")
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn())
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def run(quick: bool = False) -> list[Row]:
@@ -48,8 +41,8 @@ def run(quick: bool = False) -> list[Row]:
     depth = wall_frames(rng, cam, B)
     poses = np.stack([rng.uniform(70, H - 70, B), rng.uniform(70, W - 70, B), rng.uniform(-np.pi, np.pi, B)], 1).astype(np.float32)
     hits, seen = np.zeros((H, W, 3), np.float32), np.zeros((H, W), bool)
-    ref_s = min(_best(lambda: [R.project_depth(hits, seen, depth[i], poses[i], cam) for i in range(min(4, B))], 1) / min(4, B) for _ in range(3))
-    counts_s = min(_best(lambda: [R.project_depth_counts_only(depth[i], poses[i], cam, H, W) for i in range(min(8, B))], 1) / min(8, B) for _ in range(3))
+    ref_s = min(best_time(lambda: [R.project_depth(hits, seen, depth[i], poses[i], cam) for i in range(min(4, B))], 1) / min(4, B) for _ in range(3))
+    counts_s = min(best_time(lambda: [R.project_depth_counts_only(depth[i], poses[i], cam, H, W) for i in range(min(8, B))], 1) / min(8, B) for _ in range(3))
     step = jax.vmap(functools.partial(P.project_depth, camera=cam))
     donated, copied = jax.jit(step, donate_argnums=0), jax.jit(step)
     rows = []
@@ -64,9 +57,9 @@ def run(quick: bool = False) -> list[Row]:
             state["amap"] = donated(state["amap"], d, p)
             return state["amap"]
 
-        ours_d = min(_best(call_donated, 5) for _ in range(3)) / b
+        ours_d = min(best_time(call_donated, 5) for _ in range(3)) / b
         copied(state["amap"], d, p)
-        ours_c = min(_best(lambda: copied(state["amap"], d, p), 5) for _ in range(3)) / b
+        ours_c = min(best_time(lambda: copied(state["amap"], d, p), 5) for _ in range(3)) / b
         name = f"project_depth 128x128 -> {H}x{W}"
         rows.append(Row(name + " (donated)", b, 1e3 * ours_d, 1e3 * ref_s, "NumPy reference, points + carving", compile_s, ">= 3x"))
         rows.append(Row(name + " (donated)", b, 1e3 * ours_d, 1e3 * counts_s, "NumPy counts only, no carving (original)", compile_s, ""))

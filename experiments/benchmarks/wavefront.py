@@ -14,19 +14,11 @@ import jax.numpy as jnp
 import numpy as np
 
 from experiments.benchmarks._maps import building_map, free_cell
-from roomseg_jax.benchmark import Row
+from roomseg_jax.benchmark import Row, best_time
 from roomseg_jax.kernels.wavefront import bounded_wavefront
 from roomseg_jax.reference.wavefront import wavefront_bfs, wavefront_label
 
 
-def best_seconds(fn, reps: int) -> float:
-    """Best wall time of ``reps`` calls (the result is blocked on)."""
-    best = float("inf")
-    for _ in range(reps):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn())
-        best = min(best, time.perf_counter() - t0)
-    return best
 
 
 def run(quick: bool = False) -> list[Row]:
@@ -39,7 +31,7 @@ def run(quick: bool = False) -> list[Row]:
     unknown = occ & (rng.random(occ.shape) < 0.5)
     seeds = np.stack([free_cell(rng, o) for o in occ]).astype(np.int32)
     fn = jax.jit(jax.vmap(bounded_wavefront))
-    bfs_s = best_seconds(lambda: wavefront_bfs(free[0], blocked[0], unknown[0], seeds[0]), 1)
+    bfs_s = best_time(lambda: wavefront_bfs(free[0], blocked[0], unknown[0], seeds[0]), 1)
     rows = []
     for b in batches:
         args = [jnp.asarray(a[:b]) for a in (free, blocked, unknown, seeds)]
@@ -48,13 +40,13 @@ def run(quick: bool = False) -> list[Row]:
         compile_s = time.perf_counter() - t0
         ours, label = float("inf"), float("inf")
         for _ in range(3 if quick else 5):       # interleaved
-            ours = min(ours, best_seconds(lambda: fn(*args), 3) / b)
-            label = min(label, best_seconds(lambda: [wavefront_label(free[i], blocked[i], unknown[i], seeds[i])
+            ours = min(ours, best_time(lambda: fn(*args), 3) / b)
+            label = min(label, best_time(lambda: [wavefront_label(free[i], blocked[i], unknown[i], seeds[i])
                                                      for i in range(b)], 1) / b)
         name = f"wavefront region+frontier {H}x{W}"
         rows.append(Row(name, b, 1e3 * ours, 1e3 * bfs_s, "Python deque BFS", compile_s, ">= 20x"))
         rows.append(Row(name, b, 1e3 * ours, 1e3 * label, "scipy.ndimage.label (+ frontier)", compile_s, ">= 1x"))
-        label_only = min(best_seconds(lambda: [__import__("scipy.ndimage").ndimage.label(free[i], np.ones((3, 3)))
+        label_only = min(best_time(lambda: [__import__("scipy.ndimage").ndimage.label(free[i], np.ones((3, 3)))
                                                for i in range(b)], 3) / b for _ in range(2))
         rows.append(Row(name, b, 1e3 * ours, 1e3 * label_only, "scipy.ndimage.label alone", compile_s, ">= 1x"))
     return rows + label_rows(quick)
@@ -76,7 +68,7 @@ def label_rows(quick: bool = False) -> list[Row]:
         t0 = time.perf_counter()
         jax.block_until_ready(fn(x))
         compile_s = time.perf_counter() - t0
-        ours = best_seconds(lambda: fn(x), 3) / b
-        ref = best_seconds(lambda: [ndimage.label(free[i], np.ones((3, 3))) for i in range(b)], 3) / b
+        ours = best_time(lambda: fn(x), 3) / b
+        ref = best_time(lambda: [ndimage.label(free[i], np.ones((3, 3))) for i in range(b)], 3) / b
         rows.append(Row(f"label_components 8-conn {H}x{W}", b, 1e3 * ours, 1e3 * ref, "scipy.ndimage.label", compile_s, ""))
     return rows
