@@ -13,6 +13,18 @@ from torch.nn import functional as F
 from detector.model import NUM_CLASSES, STRIDE
 
 
+
+def _box_peak(x0, y0, x1, y1, xs, ys):
+    """A box on the output grid (cells): its size (w, h), centre (cx, cy), centre cell (ci, cj) and the
+    anisotropic Gaussian ``g`` float[gh, gw] (sigma = size / 6, at least half a cell) peaking there."""
+    gh, gw = ys.shape[0], xs.shape[1]
+    w, h = max(x1 - x0, 0.25), max(y1 - y0, 0.25)
+    cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
+    ci, cj = min(int(cy), gh - 1), min(int(cx), gw - 1)
+    sx, sy = max(w / 6.0, 0.5), max(h / 6.0, 0.5)
+    g = np.exp(-0.5 * (((xs - cj) / sx) ** 2 + ((ys - ci) / sy) ** 2))
+    return w, h, cx, cy, ci, cj, g
+
 def centernet_targets(boxes: list[np.ndarray], labels: list[np.ndarray], image_hw: tuple[int, int]
                       ) -> dict[str, torch.Tensor]:
     """Dense targets on the output grid (stride ``STRIDE``) for a batch of N images.
@@ -30,11 +42,7 @@ def centernet_targets(boxes: list[np.ndarray], labels: list[np.ndarray], image_h
     ys, xs = np.arange(gh, dtype=np.float32)[:, None], np.arange(gw, dtype=np.float32)[None, :]
     for i, (bs, ls) in enumerate(zip(boxes, labels)):
         for (x0, y0, x1, y1), lab in zip(np.asarray(bs, np.float32) / STRIDE, ls):
-            w, h = max(x1 - x0, 0.25), max(y1 - y0, 0.25)
-            cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
-            ci, cj = min(int(cy), gh - 1), min(int(cx), gw - 1)
-            sx, sy = max(w / 6.0, 0.5), max(h / 6.0, 0.5)
-            g = np.exp(-0.5 * (((xs - cj) / sx) ** 2 + ((ys - ci) / sy) ** 2))
+            w, h, cx, cy, ci, cj, g = _box_peak(x0, y0, x1, y1, xs, ys)
             heat[i, lab] = np.maximum(heat[i, lab], g)
             size[i, :, ci, cj] = np.log([w, h])
             offset[i, :, ci, cj] = (cx - cj, cy - ci)
@@ -58,11 +66,7 @@ def ltrb_targets(boxes: list[np.ndarray], labels: list[np.ndarray], image_hw: tu
         bs = np.asarray(bs, np.float32).reshape(-1, 4) / STRIDE
         order = np.argsort(-(bs[:, 2] - bs[:, 0]) * (bs[:, 3] - bs[:, 1]), kind="stable")
         for (x0, y0, x1, y1), lab in zip(bs[order], np.asarray(ls)[order]):
-            w, h = max(x1 - x0, 0.25), max(y1 - y0, 0.25)
-            cx, cy = 0.5 * (x0 + x1), 0.5 * (y0 + y1)
-            ci, cj = min(int(cy), gh - 1), min(int(cx), gw - 1)
-            sx, sy = max(w / 6.0, 0.5), max(h / 6.0, 0.5)
-            g = np.exp(-0.5 * (((xs - cj) / sx) ** 2 + ((ys - ci) / sy) ** 2))
+            w, h, cx, cy, ci, cj, g = _box_peak(x0, y0, x1, y1, xs, ys)
             heat[i, lab] = np.maximum(heat[i, lab], g)
             inside = (xs + 0.5 > x0) & (xs + 0.5 < x1) & (ys + 0.5 > y0) & (ys + 0.5 < y1)
             area = (g >= 0.2) & inside

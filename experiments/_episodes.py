@@ -178,3 +178,15 @@ def write_csv(rows: list[dict], path) -> None:
         w = csv.DictWriter(f, fieldnames=list(dict.fromkeys(k for r in rows for k in r)))
         w.writeheader()
         w.writerows(rows)
+
+
+def add_exploration_arguments(ap, quick_help: str = "") -> None:
+    """The options shared by table2 and fig4 (fig4 reuses table2's episodes: same ``--runs``)."""
+    ap.add_argument("--maps", nargs="+")
+    ap.add_argument("--methods", nargs="+", choices=EXPLORATION_METHODS, default=list(EXPLORATION_METHODS))
+    ap.add_argument("--starts", type=int, default=10)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--runs", type=Path, default=Path("runs/table2"), help="episode outputs (resumable)")
+    ap.add_argument("--out", type=Path, default=Path("results"))
+    ap.add_argument("--quick", action="store_true", help=f"smoke configuration: {quick_help}")
+    ap.add_argument("--run-arg", action="append", default=[], help="extra argument for roomseg run (repeatable)")

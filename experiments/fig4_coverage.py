@@ -17,7 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments._episodes import EXPLORATION_METHODS, confidence_band, coverage_curves, load_episodes, run_method, write_csv
+from experiments._episodes import (add_exploration_arguments, confidence_band, coverage_curves, load_episodes,
+                                 run_method, write_csv)
 from experiments.table2_exploration import DEFAULT_MAPS, QUICK, resolve_map
 
 COLOURS = {"ours": "tab:red", "wfd": "tab:blue", "ffd": "tab:green"}
@@ -52,14 +53,7 @@ def plot(per_scene: dict[str, tuple], path: Path, title: str) -> None:
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--maps", nargs="+")
-    ap.add_argument("--methods", nargs="+", choices=EXPLORATION_METHODS, default=list(EXPLORATION_METHODS))
-    ap.add_argument("--starts", type=int, default=10)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--runs", type=Path, default=Path("runs/table2"))
-    ap.add_argument("--out", type=Path, default=Path("results"))
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--run-arg", action="append", default=[])
+    add_exploration_arguments(ap, quick_help=str(QUICK))
     args = ap.parse_args(argv)
     maps = args.maps or (QUICK["maps"] if args.quick else DEFAULT_MAPS)
     starts = QUICK["starts"] if args.quick and "--starts" not in argv else args.starts

@@ -16,7 +16,8 @@ import shlex
 import sys
 from pathlib import Path
 
-from experiments._episodes import EXPLORATION_METHODS, load_episodes, mean_std, run_method, write_csv
+from experiments._episodes import (add_exploration_arguments, load_episodes, mean_std, run_method,
+                                 write_csv)
 
 DEFAULT_MAPS = tuple(f"procedural:{kind}:seed={s}" for kind in ("apartment", "office") for s in range(3))
 QUICK = dict(maps=("procedural:apartment:seed=0",), starts=2)
@@ -78,14 +79,7 @@ def markdown(rows: list[dict], methods, command: str, seed: int, starts: int) ->
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--maps", nargs="+")
-    ap.add_argument("--methods", nargs="+", choices=EXPLORATION_METHODS, default=list(EXPLORATION_METHODS))
-    ap.add_argument("--starts", type=int, default=10)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--runs", type=Path, default=Path("runs/table2"), help="episode outputs (resumable)")
-    ap.add_argument("--out", type=Path, default=Path("results"))
-    ap.add_argument("--quick", action="store_true", help=f"smoke configuration: {QUICK}")
-    ap.add_argument("--run-arg", action="append", default=[], help="extra argument for roomseg run (repeatable)")
+    add_exploration_arguments(ap, quick_help=str(QUICK))
     args = ap.parse_args(argv)
     maps = args.maps or (QUICK["maps"] if args.quick else DEFAULT_MAPS)
     starts = QUICK["starts"] if args.quick and "--starts" not in argv else args.starts
