@@ -128,17 +128,6 @@ def _cell_index(arrays: RenderArrays, row: chex.Array, col: chex.Array) -> chex.
     return jnp.where(inside, row * W + col, H * W)
 
 
-def _lookup(arrays: RenderArrays, flat: chex.Array):
-    """top, bottom, surface of cells by flat index; off the grid is a floor-to-ceiling wall of surface 0."""
-    H, W = arrays.top_m.shape
-    inside = flat < H * W
-    idx = jnp.minimum(flat, H * W - 1)
-    top = jnp.where(inside, arrays.top_m.reshape(-1)[idx], arrays.ceiling_m)
-    bottom = jnp.where(inside, arrays.bottom_m.reshape(-1)[idx], 0.0)
-    surf = jnp.where(inside, arrays.surface.reshape(-1)[idx], NO_SURFACE)
-    return top, bottom, surf
-
-
 def _height_code(arrays: RenderArrays) -> chex.Array:
     """float32[H * W]: one number per cell for one gather: ``top`` of standing cells (0: empty),
     ``-bottom`` of hanging cells (their top is the ceiling, by the scene rule)."""
@@ -229,80 +218,155 @@ def render_rgbd(arrays: RenderArrays, pose: chex.Array, camera: CameraIntrinsics
     faster on CPU, with ``render_batch``.
     """
     chex.assert_shape(pose, (3,))
-    run_hi, run_lo, z_in, code = _frame_bounds(arrays, pose, camera, cell_m)
-    k_std, k_hang = _first_hits(run_hi, run_lo, camera.row_tangents())   # [h, w] event indices
-    return _frame_pixels(arrays, pose, z_in, code, k_std, k_hang, camera, cell_m)
+    z, shade, sid = _frame_hits(arrays, pose, camera, cell_m)
+    return _colour(arrays, pose, z, shade, sid, camera, cell_m), _depth(z, camera), sid
+
+
+class _CameraConstants(NamedTuple):
+    """Per-column / per-row constants of a camera, computed on the host once: folded by XLA, the
+    same expressions could round differently from one compiled context to another (jit, lax.map,
+    vmap), and the frames of ``render_batch`` and ``render_rgbd`` must be bit-identical."""
+
+    atan_x: np.ndarray       # float32[w] column direction relative to the heading, radians
+    z_per_cell: np.ndarray   # float32[w] planar metres per cell of ray length
+    cells_per_z: np.ndarray  # float32[w] its inverse
+    y: np.ndarray            # float32[h, 1] row tangents
+    inv_y: np.ndarray        # float32[h, 1] their inverses
+    z_floor: np.ndarray      # float32[h, 1] planar depth of the floor (rows below the horizon; else _FAR)
+
+
+@functools.lru_cache(maxsize=16)
+def _camera_constants(camera: CameraIntrinsics, cell_m: float) -> _CameraConstants:
+    x, y = camera.column_tangents().astype(np.float64), camera.row_tangents().astype(np.float64)
+    f32 = lambda a: np.asarray(a, np.float32)  # noqa: E731
+    return _CameraConstants(f32(np.arctan(x)), f32(cell_m / np.sqrt(1.0 + x * x)), f32(np.sqrt(1.0 + x * x) / cell_m),
+                            f32(y[:, None]), f32(1.0 / y[:, None]),
+                            f32(np.where(y < 0, camera.height_m / -np.minimum(y, -1e-9), _FAR)[:, None]))
 
 
 def _column_rays(pose: chex.Array, camera: CameraIntrinsics, cell_m: float):
-    x = jnp.asarray(camera.column_tangents())                 # [w]
-    angle = pose[2] + jnp.arctan(x)
-    z_per_cell = cell_m / jnp.sqrt(1.0 + x * x)               # planar metres per cell of ray length
-    return jnp.sin(angle), jnp.cos(angle), z_per_cell
+    angle = pose[2] + _camera_constants(camera, cell_m).atan_x
+    return jnp.sin(angle), jnp.cos(angle), jnp.asarray(_camera_constants(camera, cell_m).z_per_cell)
 
 
-def _frame_bounds(arrays: RenderArrays, pose, camera: CameraIntrinsics, cell_m: float):
-    """Stage 1 of a frame: the running bounds, entry depths and cells of every column's events."""
+def _depth(z: chex.Array, camera: CameraIntrinsics) -> chex.Array:
+    return jnp.minimum(z, camera.max_depth_m).astype(jnp.float32)
+
+
+def _frame_hits(arrays: RenderArrays, pose, camera: CameraIntrinsics, cell_m: float):
+    """Geometry of a frame: per pixel the planar depth z (float32[h, w], metres, unclipped; >= _FAR:
+    nothing), the face shading (float32[h, w]) and the surface row (int32[h, w]).
+
+    Rows below the horizon can only hit a standing cell or the floor, rows above it a standing
+    cell, a hanging cell or the ceiling: the two halves are resolved apart (fewer candidates, the
+    floor-material lookup only where a floor can be), then stacked."""
     d_row, d_col, z_per_cell = _column_rays(pose, camera, cell_m)
-    rays = _rays(pose[:2], d_row, d_col)
-    return _running_bounds(arrays, rays, z_per_cell, camera, cell_m)
+    run_hi, run_lo, z_in_ev, code_ev = _running_bounds(arrays, _rays(pose[:2], d_row, d_col), z_per_cell, camera,
+                                                       cell_m)
+    k_std, k_hang = _first_hits(run_hi, run_lo, camera.row_tangents())   # [h, w] event indices
+    n_up = int((camera.row_tangents() > 0).sum())
+    cc = _camera_constants(camera, cell_m)
+    up, low = slice(0, n_up), slice(n_up, camera.height)
+    ev = _EventTables(arrays, z_in_ev, code_ev)
+    upper = _surfaces(arrays, camera, cc.y[up], _upper_hits(arrays, camera, ev, cc.inv_y[up], k_std[up], k_hang[up]))
+    lower = _surfaces(arrays, camera, cc.y[low], _lower_hits(camera, ev, cc.inv_y[low], cc.z_floor[low], k_std[low]),
+                      floor_rays=(pose, d_row, d_col, cc.cells_per_z, cc.z_floor[low]))
+    return tuple(jnp.concatenate([u, v]) for u, v in zip(upper, lower))
 
 
-def _frame_pixels(arrays: RenderArrays, pose, z_in_ev, code_ev, k_std, k_hang, camera: CameraIntrinsics,
-                  cell_m: float):
-    """Stage 3 of a frame: depth, surface and colour of every pixel from its hit events."""
-    h_cam = camera.height_m
-    x = jnp.asarray(camera.column_tangents())
-    y = jnp.asarray(camera.row_tangents())
-    d_row, d_col, z_per_cell = _column_rays(pose, camera, cell_m)
-    n_ev = z_in_ev.shape[0]
-    cols = jnp.arange(x.shape[0])[None, :]
-    yy = y[:, None]
+class _EventTables:
+    """Per-pixel lookups of a frame's events (flat [E * w] tables) and of the cells they visit."""
+
+    def __init__(self, arrays: RenderArrays, z_in_ev, code_ev):
+        self.n_ev, self.w = z_in_ev.shape
+        self.z_in, self.code = z_in_ev.reshape(-1), code_ev.reshape(-1)
+        # one past the grid: a floor-to-ceiling wall of surface NO_SURFACE (index H * W)
+        self.height = jnp.concatenate([_height_code(arrays), arrays.ceiling_m[None]])
+        self.surface = jnp.concatenate([arrays.surface.reshape(-1), jnp.full((1,), NO_SURFACE, jnp.int32)])
+
+    def hit(self, k_ev):
+        """z_in, height code, surface and entry side of event ``k_ev`` int32[n, w] of each column."""
+        flat = jnp.minimum(k_ev, self.n_ev - 1) * self.w + jnp.arange(self.w)[None, :]
+        code = self.code[flat]
+        cell = code >> 1
+        return self.z_in[flat], self.height[cell], self.surface[cell], code & 1
+
+
+class _Hits(NamedTuple):
+    """The nearest surface of each pixel of a band of rows, float32 / int32[n, w]."""
+
+    z: chex.Array        # planar depth (metres; >= _FAR: nothing)
+    which: chex.Array    # 0 standing cell, 1 hanging cell, 2 floor, 3 ceiling
+    z_in: chex.Array     # entry depth of the hit cell (a hit deeper in it is its top / bottom face)
+    surface: chex.Array  # surface row of the hit cell
+    side: chex.Array     # entry side of the hit cell (0 a row boundary, 1 a column boundary)
+
+
+def _lower_hits(camera: CameraIntrinsics, ev: _EventTables, inv_y, z_floor, k_std) -> _Hits:
+    """Rows looking down (y < 0; inverse tangents and floor depths [n, 1]): the first standing cell
+    (its face or top) or the floor."""
+    zs_in, top, surf, side = ev.hit(k_std)
+    z_std = jnp.where(k_std < ev.n_ev, jnp.maximum(zs_in, (top - camera.height_m) * inv_y), _FAR)
+    is_std = z_std <= z_floor                                 # ties: the order of ``which``
+    return _Hits(jnp.minimum(z_std, z_floor), jnp.where(is_std, 0, 2), zs_in, surf, side)
+
+
+def _upper_hits(arrays: RenderArrays, camera: CameraIntrinsics, ev: _EventTables, inv_y, k_std, k_hang) -> _Hits:
+    """Rows looking up (y > 0; inverse tangents [n, 1]): the first standing cell's face, a hanging
+    cell (face or bottom) or the ceiling."""
+    zs_in, _, surf_s, side_s = ev.hit(k_std)
+    zh_in, code_h, surf_h, side_h = ev.hit(k_hang)
+    z_std = jnp.where(k_std < ev.n_ev, zs_in, _FAR)
+    bottom = jnp.maximum(-code_h, 0.0)
+    z_hang = jnp.where(k_hang < ev.n_ev, jnp.maximum(zh_in, (bottom - camera.height_m) * inv_y), _FAR)
+    z_ceil = (arrays.ceiling_m - camera.height_m) * inv_y
+    is_std = z_std <= jnp.minimum(z_hang, z_ceil)
+    is_hang = ~is_std & (z_hang <= z_ceil)
+    which = jnp.where(is_std, 0, jnp.where(is_hang, 1, 3))
+    z = jnp.minimum(z_std, jnp.minimum(z_hang, z_ceil))
+    return _Hits(z, which, jnp.where(is_std, zs_in, zh_in), jnp.where(is_std, surf_s, surf_h),
+                 jnp.where(is_std, side_s, side_h))
+
+
+def _surfaces(arrays: RenderArrays, camera: CameraIntrinsics, y, hits: _Hits, floor_rays=None):
+    """z float32[n, w], face shading float32[n, w] and surface row int32[n, w] of a band of rows
+    (tangents y [n, 1]); ``floor_rays`` (pose and column rays) for rows that can see the floor."""
     H, W = arrays.top_m.shape
-    ceiling = arrays.ceiling_m
+    z, which = hits.z, hits.which
+    obj = which <= 1
+    hgt = camera.height_m + y * z
+    out_of_band = (hgt < arrays.band_m[:, 0][hits.surface]) | (hgt > arrays.band_m[:, 1][hits.surface])
+    s_obj = jnp.where(out_of_band, arrays.band_surface[hits.surface], hits.surface)
+    if floor_rays is not None:                                # the floor's material under the floor point
+        pose, d_row, d_col, cells_per_z, z_floor = floor_rays
+        t_floor = z_floor * cells_per_z[None, :]
+        cell_r = jnp.clip(jnp.floor(pose[0] + t_floor * d_row[None, :]), 0, H - 1).astype(jnp.int32)
+        cell_c = jnp.clip(jnp.floor(pose[1] + t_floor * d_col[None, :]), 0, W - 1).astype(jnp.int32)
+        other, other_shade = arrays.floor_surface.reshape(-1)[cell_r * W + cell_c], 0.9
+    else:
+        other, other_shade = CEILING_SURFACE, 0.97
+    sid = jnp.where(obj, s_obj, other)
+    sid = jnp.where(z >= _FAR, NO_SURFACE, sid).astype(jnp.int32)
+    face_in = z <= hits.z_in + 1e-6
+    vertical = jnp.where(hits.side == 0, 1.0, 0.8)
+    object_shade = jnp.where(face_in, vertical, jnp.where(which == 0, 1.1, 0.7))
+    return z, jnp.where(obj, object_shade, other_shade), sid
 
-    def event(k_ev):
-        """The hit event of each pixel: z_in, top, bottom, surface, side."""
-        k_ev = jnp.minimum(k_ev, n_ev - 1)
-        code = code_ev[k_ev, cols]
-        top, bottom, surf = _lookup(arrays, code >> 1)
-        return z_in_ev[k_ev, cols], top, bottom, surf, code & 1
 
-    zs_in, top_s, _, surf_s, side_s = event(k_std)
-    zh_in, _, bottom_h, surf_h, side_h = event(k_hang)
-    z_std = jnp.where(yy < 0, jnp.maximum(zs_in, (top_s - h_cam) / jnp.minimum(yy, -1e-9)), zs_in)
-    z_std = jnp.where(k_std < n_ev, z_std, _FAR)
-    z_hang = jnp.where(yy > 0, jnp.maximum(zh_in, (bottom_h - h_cam) / jnp.maximum(yy, 1e-9)), zh_in)
-    z_hang = jnp.where(k_hang < n_ev, z_hang, _FAR)
-    z_floor = jnp.where(yy < 0, h_cam / jnp.maximum(-yy, 1e-9), _FAR) * jnp.ones_like(z_std)
-    z_ceil = jnp.where(yy > 0, (ceiling - h_cam) / jnp.maximum(yy, 1e-9), _FAR) * jnp.ones_like(z_std)
-    cand = jnp.stack([z_std, z_hang, z_floor, z_ceil])        # [4, h, w]
-    which = jnp.argmin(cand, axis=0)
-    z = jnp.min(cand, axis=0)
-    is_std = which == 0
-    z_ev_in = jnp.where(is_std, zs_in, zh_in)
-    surf_ev = jnp.where(is_std, surf_s, surf_h)
-    side_ev = jnp.where(is_std, side_s, side_h)
+def _colour(arrays: RenderArrays, pose, z, shade, sid, camera: CameraIntrinsics, cell_m: float):
+    """rgb uint8[h, w, 3] of a frame from its depth z, face shading and surface rows ([h, w]):
+    base colour x shading x distance falloff x (1 + a world-space texture) + pixel noise.
 
-    # hit point in the map (cells) and height (metres)
-    t_hit = z / z_per_cell[None, :]
+    Elementwise but for one small-table gather; kept apart from the geometry because XLA:CPU runs
+    a loop that fuses a gather with its index computation as scalar code (``render_batch`` runs
+    this stage vectorised over the whole batch)."""
+    d_row, d_col, _ = _column_rays(pose, camera, cell_m)
+    cc = _camera_constants(camera, cell_m)
+    y = cc.y
+    t_hit = z * cc.cells_per_z[None, :]                       # hit point in the map (cells)
     pr = pose[0] + t_hit * d_row[None, :]
     pc = pose[1] + t_hit * d_col[None, :]
-    hgt = h_cam + yy * z
-    cell_r = jnp.clip(jnp.floor(pr), 0, H - 1).astype(jnp.int32)
-    cell_c = jnp.clip(jnp.floor(pc), 0, W - 1).astype(jnp.int32)
-    s_obj = surf_ev
-    band = arrays.band_m[s_obj]
-    s_obj = jnp.where((hgt < band[..., 0]) | (hgt > band[..., 1]), arrays.band_surface[s_obj], s_obj)
-    s_floor = arrays.floor_surface[cell_r, cell_c]
-    sid = jnp.select([which <= 1, which == 2], [s_obj, s_floor], CEILING_SURFACE)
-    sid = jnp.where(z >= _FAR, NO_SURFACE, sid).astype(jnp.int32)
-
-    # shading: face orientation, distance falloff, world texture, pixel noise
-    face_in = z <= z_ev_in + 1e-6
-    vertical = jnp.where(side_ev == 0, 1.0, 0.8)
-    object_shade = jnp.where(face_in, vertical, jnp.where(which == 0, 1.1, 0.7))
-    shade = jnp.select([which <= 1, which == 2], [object_shade, 0.9], 0.97)
+    hgt = camera.height_m + y * z
     falloff = 1.0 / (1.0 + arrays.style[2] * jnp.minimum(z, camera.max_depth_m))
     tex = _hash01(jnp.floor(pr * 0.25).astype(jnp.int32), jnp.floor(pc * 0.25).astype(jnp.int32),
                   jnp.floor(hgt * 4.0).astype(jnp.int32)) - 0.5          # 20 cm x 25 cm tiles
@@ -312,24 +376,28 @@ def _frame_pixels(arrays: RenderArrays, pose, z_in_ev, code_ev, k_std, k_hang, c
     base = arrays.surface_rgb[sid]                            # [h, w, 3]
     lum = shade * falloff * (1.0 + arrays.style[0] * tex)
     rgb = base * lum[..., None] + arrays.style[1] * noise[..., None]
-    rgb = jnp.round(jnp.clip(rgb, 0.0, 1.0) * 255.0).astype(jnp.uint8)
-    depth = jnp.minimum(z, camera.max_depth_m).astype(jnp.float32)
-    return rgb, depth, sid
+    return jnp.round(jnp.clip(rgb, 0.0, 1.0) * 255.0).astype(jnp.uint8)
 
 
 @functools.partial(jax.jit, static_argnames=("camera", "cell_m"))
 def render_batch(arrays: RenderArrays, poses: chex.Array, camera: CameraIntrinsics = CameraIntrinsics(),
                  cell_m: float = 0.05):
-    """``render_rgbd`` over poses float32[B, ..., 3], one frame at a time (``lax.map``): each frame's
-    traversal loop stops on its own (under vmap the loop would run for the slowest frame, and its
-    buffer updates at per-frame offsets would become scatters), and its buffers stay in cache.
+    """``render_rgbd`` over poses float32[B, ..., 3]. The geometry runs one frame at a time
+    (``lax.map``): each frame's traversal loop stops on its own (under vmap the loop would run for
+    the slowest frame, and its buffer updates at per-frame offsets would become scatters), and its
+    buffers stay in cache; the colour stage then runs vectorised over all frames.
     ``arrays`` is one scene shared by all poses, or batched with the same leading axis B.
     Returns rgb [B, ..., h, w, 3], depth [B, ..., h, w], surface [B, ..., h, w]."""
     lead = poses.shape[:-1]
-    frame = lambda a, p: render_rgbd(a, p, camera, cell_m)  # noqa: E731
+    hits = lambda a, p: _frame_hits(a, p, camera, cell_m)  # noqa: E731
+    colour = lambda a, p, z, shade, sid: _colour(a, p, z, shade, sid, camera, cell_m)  # noqa: E731
     if arrays.top_m.ndim == 2:
-        out = jax.lax.map(lambda p: frame(arrays, p), poses.reshape(-1, 3))
+        flat = poses.reshape(-1, 3)
+        z, shade, sid = jax.lax.map(lambda p: hits(arrays, p), flat)
+        rgb = jax.vmap(functools.partial(colour, arrays))(flat, z, shade, sid)
     else:
         grouped = poses.reshape(arrays.top_m.shape[0], -1, 3)   # [scenes, poses per scene, 3]
-        out = jax.lax.map(lambda item: jax.lax.map(lambda p: frame(item[0], p), item[1]), (arrays, grouped))
-    return tuple(o.reshape(lead + o.shape[(1 if arrays.top_m.ndim == 2 else 2):]) for o in out)
+        z, shade, sid = jax.lax.map(lambda item: jax.lax.map(lambda p: hits(item[0], p), item[1]), (arrays, grouped))
+        rgb = jax.vmap(lambda a, *frames: jax.vmap(functools.partial(colour, a))(*frames))(arrays, grouped, z, shade, sid)
+    return tuple(o.reshape(lead + o.shape[(1 if arrays.top_m.ndim == 2 else 2):])
+                 for o in (rgb, _depth(z, camera), sid))
