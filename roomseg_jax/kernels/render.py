@@ -134,10 +134,10 @@ def _height_code(arrays: RenderArrays) -> chex.Array:
     return jnp.where(arrays.bottom_m > 0, -arrays.bottom_m, arrays.top_m).reshape(-1)
 
 
-def _blocking(code: chex.Array, ceiling, z_per_cell, h_cam: float, flat, t_in, t_out):
-    """hi, lo and z_in of events: standing cells block rows with tangent <= hi, hanging ones rows >= lo."""
-    n = code.shape[0]
-    v = jnp.where(flat < n, code[jnp.minimum(flat, n - 1)], ceiling)     # off the grid: a wall
+def _blocking(heights: chex.Array, ceiling, z_per_cell, h_cam: float, flat, t_in, t_out):
+    """hi, lo and z_in of events: standing cells block rows with tangent <= hi, hanging ones rows >= lo.
+    ``heights``: ``_height_code`` with one more entry, a floor-to-ceiling wall for cells off the grid."""
+    v = heights[flat]
     v = jnp.where(t_out > t_in, v, 0.0)                       # empty second cells block nothing
     z_in = jnp.maximum(t_in * z_per_cell, 1e-6)
     z_out = jnp.maximum(t_out * z_per_cell, 1e-6)
@@ -149,46 +149,78 @@ def _blocking(code: chex.Array, ceiling, z_per_cell, h_cam: float, flat, t_in, t
     return hi, lo, z_in
 
 
+def _running(values, start, op):
+    """Running ``op`` (max / min) down the rows of values [n, w], starting from ``start`` [w]
+    (a plain sequence of elementwise ops: it fuses with its producers, unlike lax.cummax)."""
+    out = []
+    for row in values:
+        start = op(start, row)
+        out.append(start)
+    return jnp.stack(out)
+
+
 def _running_bounds(arrays: RenderArrays, rays: _Rays, z_per_cell, camera: CameraIntrinsics, cell_m: float):
     """Per column, over its events in ray order, float32[E, w]: the running max of hi, the running
     min of lo, each event's entry depth z_in, and int32[E, w] ``code = 2 * flat cell index + side``.
 
     Chunks of ``_CHUNK`` major steps; stops when every column is resolved: its running max of hi
-    reaches the tangent of the ceiling at the current depth (a full-height wall), or max depth."""
+    reaches the tangent of the ceiling at the current depth (a full-height wall), or max depth.
+    The loop carries one buffer float32[4, E, w] (the code bit-cast) and its own "go on" flag: few
+    operations per iteration, since on CPU each costs a fixed dispatch time."""
     n_chunks = -(-n_major_steps(camera, cell_m) // _CHUNK)
     w = z_per_cell.shape[0]
     n_ev = 2 * _CHUNK
     lift = arrays.ceiling_m - camera.height_m
     step = jnp.arange(_CHUNK, dtype=jnp.float32)[:, None]
-    heights = _height_code(arrays)
+    heights = jnp.concatenate([_height_code(arrays), arrays.ceiling_m[None]])
 
-    def cond(c):
-        i, cur_hi = c[0], c[-2]
+    def go_on(i, cur_hi):
         z_cur = jnp.maximum(rays.first_u + (i * _CHUNK - 1.0) * rays.inv_u, 0.0) * z_per_cell
         done = (cur_hi * z_cur >= lift) | (z_cur > camera.max_depth_m)
         return (i < n_chunks) & ~jnp.all(done)
 
     def body(c):
-        i, buf_hi, buf_lo, buf_z, buf_code, cur_hi, cur_lo = c
+        i, buf, cur_hi, cur_lo, _ = c
         (ra, ca, ta, ua), (rb, cb, tb, ub), side_a = _step_cells(rays, step + (i * _CHUNK).astype(jnp.float32))
-        flat_a, flat_b = _cell_index(arrays, ra, ca), _cell_index(arrays, rb, cb)
-        hi_a, lo_a, z_a = _blocking(heights, arrays.ceiling_m, z_per_cell, camera.height_m, flat_a, ta, ua)
-        hi_b, lo_b, z_b = _blocking(heights, arrays.ceiling_m, z_per_cell, camera.height_m, flat_b, tb, ub)
         pair = lambda a, b: jnp.stack([a, b], axis=1).reshape(n_ev, w)  # noqa: E731  ray order: a, b
-        hi = jnp.maximum(jax.lax.cummax(pair(hi_a, hi_b), axis=0), cur_hi)
-        lo = jnp.minimum(jax.lax.cummin(pair(lo_a, lo_b), axis=0), cur_lo)
-        code = pair(2 * flat_a + side_a, 2 * flat_b + 1 - side_a)
-        at = (i * n_ev, 0)
-        return (i + 1, jax.lax.dynamic_update_slice(buf_hi, hi, at), jax.lax.dynamic_update_slice(buf_lo, lo, at),
-                jax.lax.dynamic_update_slice(buf_z, pair(z_a, z_b), at),
-                jax.lax.dynamic_update_slice(buf_code, code.astype(jnp.int32), at), hi[-1], lo[-1])
+        flat = pair(_cell_index(arrays, ra, ca), _cell_index(arrays, rb, cb))
+        hi, lo, z_in = _blocking(heights, arrays.ceiling_m, z_per_cell, camera.height_m, flat, pair(ta, tb), pair(ua, ub))
+        hi, lo = _running(hi, cur_hi, jnp.maximum), _running(lo, cur_lo, jnp.minimum)
+        code = 2 * flat + pair(jnp.broadcast_to(side_a, ra.shape), jnp.broadcast_to(1 - side_a, rb.shape))
+        update = jnp.stack([hi, lo, z_in, jax.lax.bitcast_convert_type(code.astype(jnp.int32), jnp.float32)])
+        return (i + 1, jax.lax.dynamic_update_slice(buf, update, (0, i * n_ev, 0)), hi[-1], lo[-1],
+                go_on(i + 1, hi[-1]))
 
     E = n_chunks * n_ev
-    init = (jnp.int32(0), jnp.full((E, w), -_FAR), jnp.full((E, w), _FAR), jnp.zeros((E, w)),
-            jnp.zeros((E, w), jnp.int32), jnp.full((w,), -_FAR), jnp.full((w,), _FAR))
-    n_done, run_hi, run_lo, z_in, code, last_hi, last_lo = jax.lax.while_loop(cond, body, init)
+    init_hi, init_lo = jnp.full((w,), -_FAR), jnp.full((w,), _FAR)
+    init = (jnp.int32(0), jnp.zeros((4, E, w)), init_hi, init_lo, go_on(jnp.int32(0), init_hi))
+    n_done, buf, last_hi, last_lo, _ = jax.lax.while_loop(lambda c: c[-1], body, init)
     unvisited = jnp.arange(E)[:, None] >= n_done * n_ev      # keep the arrays monotone (no hit there)
-    return jnp.where(unvisited, last_hi, run_hi), jnp.where(unvisited, last_lo, run_lo), z_in, code
+    code = jax.lax.bitcast_convert_type(buf[3], jnp.int32)
+    return jnp.where(unvisited, last_hi, buf[0]), jnp.where(unvisited, last_lo, buf[1]), buf[2], code
+
+
+def _count_below(arrays_and_queries) -> list:
+    """int32[n, w] per (a, q) pair: per column, how many of the values of a float32[E, w]
+    (ascending down each column) are < q float32[n, 1] (``searchsorted(side="left")``).
+
+    A branchless binary search on the flat arrays, log2(E) gather-compare steps, all pairs in one
+    ``fori_loop`` (its carry is what keeps XLA from fusing, and so repeating, the steps into every
+    consumer of the result); 2x faster on CPU than a vmapped ``jnp.searchsorted``."""
+    n_ev, w = arrays_and_queries[0][0].shape
+    col = jnp.arange(w)[None, :]
+    n_steps = n_ev.bit_length()
+
+    def body(i, ks):
+        step = jnp.left_shift(1, n_steps - 1 - i)
+        out = []
+        for (a, q), k in zip(arrays_and_queries, ks):         # invariant: a[k - 1] < q
+            cand = k + step
+            below = a.reshape(-1)[jnp.minimum(cand - 1, n_ev - 1) * w + col] < q
+            out.append(jnp.where((cand <= n_ev) & below, cand, k))
+        return out
+
+    return jax.lax.fori_loop(0, n_steps, body, [jnp.zeros((q.shape[0], w), jnp.int32) for _, q in arrays_and_queries])
 
 
 def _first_hits(run_hi: chex.Array, run_lo: chex.Array, y: np.ndarray):
@@ -196,12 +228,9 @@ def _first_hits(run_hi: chex.Array, run_lo: chex.Array, y: np.ndarray):
     <= y (rows above the horizon only: hanging cells start above the camera).
 
     run_hi, run_lo: float32[E, w]; y: float32[h] row tangents (descending). Returns int32[h, w]
-    twice (E: no hit)."""
-    search = jax.vmap(lambda a, v: jnp.searchsorted(a, v, side="left", method="scan"), in_axes=(1, None), out_axes=1)
+    and int32[n_up, w] for the n_up rows above the horizon (E: no hit)."""
     n_up = int((y > 0).sum())
-    k_std = search(run_hi, jnp.asarray(y))
-    k_up = search(-run_lo, -jnp.asarray(y[:n_up]))
-    k_hang = jnp.concatenate([k_up, jnp.full((y.shape[0] - n_up, run_lo.shape[1]), run_lo.shape[0], jnp.int32)])
+    k_std, k_hang = _count_below([(run_hi, jnp.asarray(y)[:, None]), (-run_lo, -jnp.asarray(y[:n_up])[:, None])])
     return k_std, k_hang
 
 
@@ -268,7 +297,7 @@ def _frame_hits(arrays: RenderArrays, pose, camera: CameraIntrinsics, cell_m: fl
     cc = _camera_constants(camera, cell_m)
     up, low = slice(0, n_up), slice(n_up, camera.height)
     ev = _EventTables(arrays, z_in_ev, code_ev)
-    upper = _surfaces(arrays, camera, cc.y[up], _upper_hits(arrays, camera, ev, cc.inv_y[up], k_std[up], k_hang[up]))
+    upper = _surfaces(arrays, camera, cc.y[up], _upper_hits(arrays, camera, ev, cc.inv_y[up], k_std[up], k_hang))
     lower = _surfaces(arrays, camera, cc.y[low], _lower_hits(camera, ev, cc.inv_y[low], cc.z_floor[low], k_std[low]),
                       floor_rays=(pose, d_row, d_col, cc.cells_per_z, cc.z_floor[low]))
     return tuple(jnp.concatenate([u, v]) for u, v in zip(upper, lower))
