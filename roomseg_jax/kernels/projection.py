@@ -70,7 +70,8 @@ def obstacle_map(amap: AgentMap, min_hits: int = 1) -> jax.Array:
 
 def explored_map(amap: AgentMap) -> jax.Array:
     """bool[H, W]: cells that received any point or were carved free."""
-    return amap.seen_free | (jnp.sum(amap.hits, axis=-1) > 0)
+    h = amap.hits                 # three band adds: XLA:CPU's reduction over a minor axis of 3 is ~8x slower
+    return amap.seen_free | ((h[..., 0] + h[..., 1] + h[..., 2]) > 0)
 
 
 def free_map(amap: AgentMap, min_hits: int = 1) -> jax.Array:
