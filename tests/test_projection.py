@@ -249,3 +249,25 @@ def test_window_holds_every_cell_a_frame_changes(rng):
             assert int(a.seen_free.sum()) > 0 and float(a.hits.sum()) > 0
             np.testing.assert_array_equal(np.asarray(a.seen_free), np.asarray(b.seen_free))
             np.testing.assert_array_equal(np.asarray(a.hits), np.asarray(b.hits))
+
+
+def test_project_into_windows_equals_the_per_window_loop(rng):
+    """The batched, staged ``project_into_windows`` gives each window what ``project_into_window`` does."""
+    B, mask = 3, np.arange(CAM.height)[:, None] < 20 * np.ones((1, CAM.width), bool)
+    poses = np.stack([random_pose(rng) for _ in range(B)])
+    depths = np.stack([random_depth(rng) for _ in range(B)])
+    origins, size = jax.vmap(lambda p: P.map_window(p, (H, W), CAM, 3.0, 0.05)[0])(jnp.asarray(poses)), \
+        P.map_window(jnp.asarray(poses[0]), (H, W), CAM, 3.0, 0.05)[1]
+    base = P.init_agent_map(*size)
+    windows = P.AgentMap(hits=jnp.asarray(rng.integers(0, 2, (B,) + base.hits.shape), jnp.float32),
+                         seen_free=jnp.asarray(rng.random((B,) + base.seen_free.shape) < 0.3))
+    geometry = jax.vmap(lambda d, p: P.frame_geometry(d, p, CAM, 0.05))(jnp.asarray(depths), jnp.asarray(poses))
+    kw = dict(sensor_range_m=3.0, cell_m=0.05, stride=2, pixel_mask=jnp.asarray(mask))
+    out = jax.jit(lambda w, o, g, p: P.project_into_windows(w, o, (H, W), g, p, CAM, **kw))(windows, origins, geometry,
+                                                                                             jnp.asarray(poses))
+    for b in range(B):
+        pick = lambda t: jax.tree.map(lambda x: x[b], t)  # noqa: E731
+        one = P.project_into_window(pick(windows), (origins[0][b], origins[1][b]), (H, W), pick(geometry),
+                                    jnp.asarray(poses[b]), CAM, **kw)
+        np.testing.assert_array_equal(np.asarray(out.hits[b]), np.asarray(one.hits))
+        np.testing.assert_array_equal(np.asarray(out.seen_free[b]), np.asarray(one.seen_free))

@@ -244,6 +244,25 @@ def project_into_window(window: AgentMap, origin, map_shape: tuple[int, int], ge
     return AgentMap(hits=hits, seen_free=_carve(window.seen_free, origin, pose, limits, camera, cell_m))
 
 
+def project_into_windows(windows: AgentMap, origins, map_shape: tuple[int, int], geometry, poses,
+                         camera: CameraIntrinsics, *, sensor_range_m: float, cell_m: float, stride: int,
+                         pixel_mask=None) -> AgentMap:
+    """``project_into_window`` over a batch of B windows (leading axis B on ``windows``, ``origins``
+    (int32[B] rows, int32[B] cols), ``geometry`` and ``poses``); the same result as vmapping it.
+
+    Staged for XLA:CPU: points and column limits vmapped (a scatter and a reduction), carving one
+    window at a time (``lax.map``) with its limits already in memory: vmapped, its per-cell lookup
+    of the limits is a batched gather (~3x slower); in one per-window body XLA fuses the limits'
+    reduction into that lookup."""
+    valid = jax.vmap(lambda g: _valid_depth(g[0], pixel_mask))(geometry)
+    hits = jax.vmap(lambda h, r0, c0, g, v: _add_points(h, (r0, c0), map_shape, g, v, sensor_range_m=sensor_range_m,
+                                                        stride=stride))(windows.hits, *origins, geometry, valid)
+    limits = jax.vmap(lambda g, v: _column_limits(g[0], v, g[3], sensor_range_m))(geometry, valid)
+    seen_free = jax.lax.map(lambda a: _carve(a[0], (a[1], a[2]), a[3], a[4], camera, cell_m),
+                            (windows.seen_free, *origins, poses, limits))
+    return AgentMap(hits=hits, seen_free=seen_free)
+
+
 def slice_window(amap: AgentMap, origin, size: tuple[int, int]) -> AgentMap:
     """The ``size`` window of ``amap`` at ``origin`` (row, col); ``origin`` may start with indices into
     leading batch axes of the map (``(b, row, col)`` picks agent ``b``'s window)."""

@@ -134,6 +134,19 @@ def _height_code(arrays: RenderArrays) -> chex.Array:
     return jnp.where(arrays.bottom_m > 0, -arrays.bottom_m, arrays.top_m).reshape(-1)
 
 
+class _CellTables(NamedTuple):
+    """Flat per-cell lookups of one scene, with one entry past the grid (index H * W, cells off the
+    grid): a floor-to-ceiling wall of surface NO_SURFACE. Built once per scene, not per frame."""
+
+    height: chex.Array   # float32[H * W + 1] ``_height_code``
+    surface: chex.Array  # int32[H * W + 1]
+
+
+def _cell_tables(arrays: RenderArrays) -> _CellTables:
+    return _CellTables(jnp.concatenate([_height_code(arrays), arrays.ceiling_m[None]]),
+                       jnp.concatenate([arrays.surface.reshape(-1), jnp.full((1,), NO_SURFACE, jnp.int32)]))
+
+
 def _blocking(heights: chex.Array, ceiling, z_per_cell, h_cam: float, flat, t_in, t_out):
     """hi, lo and z_in of events: standing cells block rows with tangent <= hi, hanging ones rows >= lo.
     ``heights``: ``_height_code`` with one more entry, a floor-to-ceiling wall for cells off the grid."""
@@ -159,7 +172,7 @@ def _running(values, start, op):
     return jnp.stack(out)
 
 
-def _running_bounds(arrays: RenderArrays, rays: _Rays, z_per_cell, camera: CameraIntrinsics, cell_m: float):
+def _running_bounds(arrays: RenderArrays, heights, rays: _Rays, z_per_cell, camera: CameraIntrinsics, cell_m: float):
     """Per column, over its events in ray order, float32[E, w]: the running max of hi, the running
     min of lo, each event's entry depth z_in, and int32[E, w] ``code = 2 * flat cell index + side``.
 
@@ -172,7 +185,6 @@ def _running_bounds(arrays: RenderArrays, rays: _Rays, z_per_cell, camera: Camer
     n_ev = 2 * _CHUNK
     lift = arrays.ceiling_m - camera.height_m
     step = jnp.arange(_CHUNK, dtype=jnp.float32)[:, None]
-    heights = jnp.concatenate([_height_code(arrays), arrays.ceiling_m[None]])
 
     def go_on(i, cur_hi):
         z_cur = jnp.maximum(rays.first_u + (i * _CHUNK - 1.0) * rays.inv_u, 0.0) * z_per_cell
@@ -247,7 +259,7 @@ def render_rgbd(arrays: RenderArrays, pose: chex.Array, camera: CameraIntrinsics
     faster on CPU, with ``render_batch``.
     """
     chex.assert_shape(pose, (3,))
-    z, shade, sid = _frame_hits(arrays, pose, camera, cell_m)
+    z, shade, sid = _frame_hits(arrays, _cell_tables(arrays), pose, camera, cell_m)
     return _colour(arrays, pose, z, shade, sid, camera, cell_m), _depth(z, camera), sid
 
 
@@ -282,7 +294,7 @@ def _depth(z: chex.Array, camera: CameraIntrinsics) -> chex.Array:
     return jnp.minimum(z, camera.max_depth_m).astype(jnp.float32)
 
 
-def _frame_hits(arrays: RenderArrays, pose, camera: CameraIntrinsics, cell_m: float):
+def _frame_hits(arrays: RenderArrays, tables: _CellTables, pose, camera: CameraIntrinsics, cell_m: float):
     """Geometry of a frame: per pixel the planar depth z (float32[h, w], metres, unclipped; >= _FAR:
     nothing), the face shading (float32[h, w]) and the surface row (int32[h, w]).
 
@@ -290,13 +302,13 @@ def _frame_hits(arrays: RenderArrays, pose, camera: CameraIntrinsics, cell_m: fl
     cell, a hanging cell or the ceiling: the two halves are resolved apart (fewer candidates, the
     floor-material lookup only where a floor can be), then stacked."""
     d_row, d_col, z_per_cell = _column_rays(pose, camera, cell_m)
-    run_hi, run_lo, z_in_ev, code_ev = _running_bounds(arrays, _rays(pose[:2], d_row, d_col), z_per_cell, camera,
-                                                       cell_m)
+    run_hi, run_lo, z_in_ev, code_ev = _running_bounds(arrays, tables.height, _rays(pose[:2], d_row, d_col),
+                                                       z_per_cell, camera, cell_m)
     k_std, k_hang = _first_hits(run_hi, run_lo, camera.row_tangents())   # [h, w] event indices
     n_up = int((camera.row_tangents() > 0).sum())
     cc = _camera_constants(camera, cell_m)
     up, low = slice(0, n_up), slice(n_up, camera.height)
-    ev = _EventTables(arrays, z_in_ev, code_ev)
+    ev = _EventTables(tables, z_in_ev, code_ev)
     upper = _surfaces(arrays, camera, cc.y[up], _upper_hits(arrays, camera, ev, cc.inv_y[up], k_std[up], k_hang))
     lower = _surfaces(arrays, camera, cc.y[low], _lower_hits(camera, ev, cc.inv_y[low], cc.z_floor[low], k_std[low]),
                       floor_rays=(pose, d_row, d_col, cc.cells_per_z, cc.z_floor[low]))
@@ -306,12 +318,10 @@ def _frame_hits(arrays: RenderArrays, pose, camera: CameraIntrinsics, cell_m: fl
 class _EventTables:
     """Per-pixel lookups of a frame's events (flat [E * w] tables) and of the cells they visit."""
 
-    def __init__(self, arrays: RenderArrays, z_in_ev, code_ev):
+    def __init__(self, tables: _CellTables, z_in_ev, code_ev):
         self.n_ev, self.w = z_in_ev.shape
         self.z_in, self.code = z_in_ev.reshape(-1), code_ev.reshape(-1)
-        # one past the grid: a floor-to-ceiling wall of surface NO_SURFACE (index H * W)
-        self.height = jnp.concatenate([_height_code(arrays), arrays.ceiling_m[None]])
-        self.surface = jnp.concatenate([arrays.surface.reshape(-1), jnp.full((1,), NO_SURFACE, jnp.int32)])
+        self.height, self.surface = tables
 
     def hit(self, k_ev):
         """z_in, height code, surface and entry side of event ``k_ev`` int32[n, w] of each column."""
@@ -418,15 +428,15 @@ def render_batch(arrays: RenderArrays, poses: chex.Array, camera: CameraIntrinsi
     ``arrays`` is one scene shared by all poses, or batched with the same leading axis B.
     Returns rgb [B, ..., h, w, 3], depth [B, ..., h, w], surface [B, ..., h, w]."""
     lead = poses.shape[:-1]
-    hits = lambda a, p: _frame_hits(a, p, camera, cell_m)  # noqa: E731
+    hits = lambda a, tables, ps: jax.lax.map(lambda p: _frame_hits(a, tables, p, camera, cell_m), ps)  # noqa: E731
     colour = lambda a, p, z, shade, sid: _colour(a, p, z, shade, sid, camera, cell_m)  # noqa: E731
     if arrays.top_m.ndim == 2:
         flat = poses.reshape(-1, 3)
-        z, shade, sid = jax.lax.map(lambda p: hits(arrays, p), flat)
+        z, shade, sid = hits(arrays, _cell_tables(arrays), flat)   # the cell tables once for all frames
         rgb = jax.vmap(functools.partial(colour, arrays))(flat, z, shade, sid)
     else:
         grouped = poses.reshape(arrays.top_m.shape[0], -1, 3)   # [scenes, poses per scene, 3]
-        z, shade, sid = jax.lax.map(lambda item: jax.lax.map(lambda p: hits(item[0], p), item[1]), (arrays, grouped))
+        z, shade, sid = jax.lax.map(lambda item: hits(item[0], _cell_tables(item[0]), item[1]), (arrays, grouped))
         rgb = jax.vmap(lambda a, *frames: jax.vmap(functools.partial(colour, a))(*frames))(arrays, grouped, z, shade, sid)
     return tuple(o.reshape(lead + o.shape[(1 if arrays.top_m.ndim == 2 else 2):])
                  for o in (rgb, _depth(z, camera), sid))

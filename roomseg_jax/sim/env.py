@@ -158,10 +158,9 @@ def _sense(params: EnvParams, scenes: Scene, state: EnvState, key):
     origins, size = jax.vmap(lambda p: P.map_window(p, shape, cam, params.sensor_range_m, CELL_M)[0])(state.odom), \
         P.map_window(state.odom[0], shape, cam, params.sensor_range_m, CELL_M)[1]
     # one frame changes only a window of each map: cut the windows out, project into them, count,
-    # write them back in place (the maps are donated), one agent at a time: vmapped, the cuts and
-    # pastes would be gathers / scatters of every cell and the carving's lookups batched gathers
-    # (~3x slower). (One loop doing all three copies every map per iteration: XLA won't update
-    # a buffer in place that the same iteration also reads.)
+    # write them back in place (the maps are donated). Cuts and pastes one agent at a time: vmapped,
+    # they would be gathers / scatters of every cell; one loop doing both copies every map per
+    # iteration (XLA won't update in place a buffer that the same iteration also reads).
     def cut(b):
         at = (b, origins[0][b], origins[1][b])
         near = jax.lax.dynamic_slice(state.explorable, at, (1,) + size)[0]
@@ -169,13 +168,10 @@ def _sense(params: EnvParams, scenes: Scene, state: EnvState, key):
 
     win, wall_win, near = jax.lax.map(cut, jnp.arange(seen.shape[0]))
 
-    def sense_one(win, wall_win, near, d, p, r0, c0):
-        geometry = P.frame_geometry(d, p, cam, CELL_M)          # shared by both maps
-        new = P.project_into_window(win, (r0, c0), shape, geometry, p, cam, **kw)
-        new_wall = P.project_into_window(wall_win, (r0, c0), shape, geometry, p, cam, pixel_mask=wall_mask, **kw)
-        return new, new_wall, _explored_count(new, near) - _explored_count(win, near)
-
-    new, new_wall, gained = jax.lax.map(lambda a: sense_one(*a), (win, wall_win, near, seen, state.odom, *origins))
+    geometry = jax.vmap(lambda d, p: P.frame_geometry(d, p, cam, CELL_M))(seen, state.odom)   # shared by both maps
+    new = P.project_into_windows(win, origins, shape, geometry, state.odom, cam, **kw)
+    new_wall = P.project_into_windows(wall_win, origins, shape, geometry, state.odom, cam, pixel_mask=wall_mask, **kw)
+    gained = jax.vmap(lambda n, w, e: _explored_count(n, e) - _explored_count(w, e))(new, win, near)
 
     def paste(b, maps):
         at = (b, origins[0][b], origins[1][b])
