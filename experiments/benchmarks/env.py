@@ -7,6 +7,7 @@ Scene: a procedural office padded to 480x480 cells (24 m x 24 m maps); random ac
 
 from __future__ import annotations
 
+import os
 import time
 
 import jax
@@ -32,18 +33,22 @@ def _nbytes(tree) -> int:
 
 
 def _time_steps(params, scene, state, actions, n: int) -> float:
-    """Wall seconds per step (also prints process CPU seconds: less sensitive to a loaded machine)."""
+    """Best wall seconds of one step over ``n`` steps (the machine is shared; also prints the mean
+    process CPU seconds, less sensitive to load)."""
     state, _ = env.step(params, scene, state, actions[0], donate=True)             # compile
     jax.block_until_ready(state.pose)
-    t0, c0 = time.perf_counter(), time.process_time()
+    best, c0 = float("inf"), time.process_time()
     for k in range(n):
+        t0 = time.perf_counter()
         state, obs = env.step(params, scene, state, actions[k % len(actions)], donate=True)
-    jax.block_until_ready(obs.depth)
-    wall, cpu = (time.perf_counter() - t0) / n, (time.process_time() - c0) / n
+        jax.block_until_ready(obs.depth)
+        best = min(best, time.perf_counter() - t0)
+    cpu = (time.process_time() - c0) / n
     B = state.pose.shape[0]
-    print(f"[env] batch {B}: wall {wall / B * 1e3:.2f} ms/agent-step ({B / wall:.0f}/s), "
-          f"process CPU {cpu / B * 1e3:.2f} ms/agent-step ({B / cpu:.0f} per CPU-second)")
-    return wall
+    print(f"[env] batch {B}: best wall {best / B * 1e3:.2f} ms/agent-step ({B / best:.0f}/s), "
+          f"process CPU {cpu / B * 1e3:.2f} ms/agent-step ({B / cpu:.0f} per CPU-second); "
+          f"load average {os.getloadavg()[0]:.1f}")
+    return best
 
 
 def run(quick: bool = False) -> list[Row]:
@@ -58,7 +63,7 @@ def run(quick: bool = False) -> list[Row]:
     state, _ = env.reset(params, jax.random.PRNGKey(0), scene, starts)
     state_mb = _nbytes(state) / B / 2**20
     t0 = time.perf_counter()
-    ours = _time_steps(params, scene, state, actions, 2 if quick else 5)
+    ours = _time_steps(params, scene, state, actions, 2 if quick else 8)
     compile_s = time.perf_counter() - t0
     one, _ = env.reset(params, jax.random.PRNGKey(0), scene, starts[:1])
     n_one = 2 if quick else 4

@@ -6,13 +6,14 @@ Scene: a procedural cluttered apartment (seed 0, clutter 0.5); poses at random f
 
 from __future__ import annotations
 
+import os
 import time
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from roomseg_jax.benchmark import Row, time_jax
+from roomseg_jax.benchmark import Row, best_time, time_jax
 from roomseg_jax.kernels.camera import CameraIntrinsics
 from roomseg_jax.kernels.render import render_batch, render_rgbd
 from roomseg_jax.reference.render import render_depth_surface
@@ -45,13 +46,14 @@ def run(quick: bool = False) -> list[Row]:
     vmapped = jax.jit(jax.vmap(lambda p: render_rgbd(arrays, p, cam)))
     rows = []
     for name, fn in (("render_batch: lax.map", mapped), ("vmap", vmapped)):
-        first, per_call = time_jax(fn, poses, reps=3)
+        first, _ = time_jax(fn, poses, reps=1)
+        per_call = best_time(lambda: fn(poses), reps=3 if quick else 7)   # best of: the machine is shared
         c0 = time.process_time()                           # process CPU: less sensitive to a loaded machine
         for _ in range(3):
             jax.block_until_ready(fn(poses))
         cpu = (time.process_time() - c0) / 3
-        print(f"[render] {name}: wall {per_call / B * 1e3:.2f} ms/frame ({B / per_call:.0f} fps), "
-              f"process CPU ~{cpu / B * 1e3:.2f} ms/frame")
+        print(f"[render] {name}: best wall {per_call / B * 1e3:.2f} ms/frame ({B / per_call:.0f} frames/s), "
+              f"process CPU ~{cpu / B * 1e3:.2f} ms/frame; load average {os.getloadavg()[0]:.1f}")
         rows.append(Row(name=f"render_rgbd {size}x{size} RGB+depth+surface ({name})", batch=B,
                         ours_ms=per_call / B * 1e3, ref_ms=ref_ms,
                         reference="NumPy per-pixel ray march (dz 4 mm), depth+surface only",
