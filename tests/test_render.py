@@ -191,6 +191,10 @@ def test_render_batch_over_scenes_and_views(scenes):
     poses = jnp.asarray(poses, jnp.float32)                              # [2 scenes, 3 views, 3]
     rgb, depth, surface = render_batch(batch.render_arrays(), poses, CAM)
     assert rgb.shape == (2, 3, 32, 32, 3) and depth.shape == (2, 3, 32, 32)
+    # vmap over scenes and views (render_rgbd's vmap rule) gives the same frames
+    nested = jax.vmap(jax.vmap(lambda a, p: render_rgbd(a, p, CAM), in_axes=(None, 0)))(batch.render_arrays(), poses)
+    for k, item in enumerate((rgb, depth, surface)):
+        np.testing.assert_array_equal(np.asarray(nested[k]), np.asarray(item))
     for i in range(2):
         item = jax.tree.map(jnp.asarray, unstack_scene(batch, i).render_arrays())
         for v in range(3):

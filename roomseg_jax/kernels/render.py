@@ -178,8 +178,8 @@ def _running_bounds(arrays: RenderArrays, heights, rays: _Rays, z_per_cell, came
 
     Chunks of ``_CHUNK`` major steps; stops when every column is resolved: its running max of hi
     reaches the tangent of the ceiling at the current depth (a full-height wall), or max depth.
-    The loop carries one buffer float32[4, E, w] (the code bit-cast) and its own "go on" flag: few
-    operations per iteration, since on CPU each costs a fixed dispatch time."""
+    The loop carries one buffer float32[4, E, w] (the code bit-cast, one in-place update per
+    iteration) and its own "go on" flag, computed with the chunk."""
     n_chunks = -(-n_major_steps(camera, cell_m) // _CHUNK)
     w = z_per_cell.shape[0]
     n_ev = 2 * _CHUNK
@@ -255,12 +255,34 @@ def render_rgbd(arrays: RenderArrays, pose: chex.Array, camera: CameraIntrinsics
     pose: float32[3] (row, col, heading) in cells and radians (camera at ``camera.height_m``).
     Returns ``rgb uint8[h, w, 3]``, ``depth float32[h, w]`` (planar z-depth, metres, clipped at
     ``camera.max_depth_m``) and ``surface int32[h, w]`` (surface row hit; the floor's material row
-    for floor pixels, ``CEILING_SURFACE`` for the ceiling). Batch with ``jax.vmap`` (any axes) or,
-    faster on CPU, with ``render_batch``.
+    for floor pixels, ``CEILING_SURFACE`` for the ceiling). Batch with ``jax.vmap`` (any axes: it
+    runs as ``render_batch``) or ``render_batch``.
     """
     chex.assert_shape(pose, (3,))
-    z, shade, sid = _frame_hits(arrays, _cell_tables(arrays), pose, camera, cell_m)
-    return _colour(arrays, pose, z, shade, sid, camera, cell_m), _depth(z, camera), sid
+    return _frame_fn(camera, cell_m)(arrays, pose)
+
+
+@functools.lru_cache(maxsize=16)
+def _frame_fn(camera: CameraIntrinsics, cell_m: float):
+    """One frame, with a vmap rule: vmapped, it runs as ``render_batch`` (the same bits; vmapping
+    the traversal loop itself runs it for the slowest frame, ~20x slower on CPU)."""
+
+    @jax.custom_batching.custom_vmap
+    def frame(arrays, pose):
+        z, shade, sid = _frame_hits(arrays, _cell_tables(arrays), pose, camera, cell_m)
+        return _colour(arrays, pose, z, shade, sid, camera, cell_m), _depth(z, camera), sid
+
+    @frame.def_vmap
+    def frame_batched(axis_size, in_batched, arrays, pose):
+        arrays_batched, pose_batched = in_batched
+        if not pose_batched:
+            pose = jnp.broadcast_to(pose, (axis_size,) + pose.shape)
+        if any(jax.tree.leaves(arrays_batched)):              # a scene per frame: batch every field
+            arrays = jax.tree.map(lambda x, b: x if b else jnp.broadcast_to(x, (axis_size,) + x.shape),
+                                  arrays, arrays_batched)
+        return render_batch(arrays, pose, camera, cell_m), (True, True, True)
+
+    return frame
 
 
 class _CameraConstants(NamedTuple):
