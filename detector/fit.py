@@ -11,7 +11,8 @@ import time
 import numpy as np
 import torch
 
-from detector.losses import centernet_loss, centernet_targets, ltrb_loss, ltrb_targets, set_loss
+from detector.losses import (ignore_mask, centernet_loss, centernet_targets, ltrb_loss, ltrb_targets, set_loss,
+                             split_ignored)
 from detector.model import ModelConfig, build_model
 
 
@@ -37,8 +38,11 @@ def augment(images: np.ndarray, boxes: list[np.ndarray], rng: np.random.Generato
 
 def fit(images: np.ndarray, boxes: list[np.ndarray], labels: list[np.ndarray], cfg: ModelConfig,
         *, epochs: int, seed: int, batch: int = 32, lr: float = 3e-3, weight_decay: float = 1e-4,
-        time_limit_s: float | None = None, log=print) -> torch.nn.Module:
+        time_limit_s: float | None = None, ignore: list[np.ndarray] | None = None, log=print) -> torch.nn.Module:
     """Train a fresh ``cfg`` model on uint8[N,h,w,3] images; returns it in eval mode.
+
+    ``ignore`` (per image bool[k], optional) marks boxes too small to judge: the CenterNet heads
+    learn neither a peak nor background on them (the evaluation treats them as neutral too).
 
     ``time_limit_s`` stops early (at a batch boundary) so the training command keeps its budget;
     the LR schedule is planned for the full run, so a stop only loses the last epochs.
@@ -58,14 +62,16 @@ def fit(images: np.ndarray, boxes: list[np.ndarray], labels: list[np.ndarray], c
         running = 0.0
         for s in range(steps_per_epoch):
             idx = order[s * batch:(s + 1) * batch]
-            img, bx = augment(images[idx], [boxes[i] for i in idx], rng)
-            lb = [labels[i] for i in idx]
+            bx, lb, ib = split_ignored([boxes[i] for i in idx], [labels[i] for i in idx],
+                                       None if ignore is None else [ignore[i] for i in idx])
+            img, both = augment(images[idx], [np.concatenate([a, b]) for a, b in zip(bx, ib)], rng)
+            bx, ib = [b[:len(a)] for a, b in zip(bx, both)], [b[len(a):] for a, b in zip(bx, both)]
             x = torch.from_numpy(img).permute(0, 3, 1, 2).float()
             out = model(x)
-            if cfg.kind == "centernet" and cfg.box_head == "ltrb":
-                losses = ltrb_loss(out, ltrb_targets(bx, lb, hw))
-            elif cfg.kind == "centernet":
-                losses = centernet_loss(out, centernet_targets(bx, lb, hw))
+            if cfg.kind == "centernet":
+                tgt = (ltrb_targets if cfg.box_head == "ltrb" else centernet_targets)(bx, lb, hw)
+                tgt["care"] = ignore_mask(ib, hw)
+                losses = (ltrb_loss if cfg.box_head == "ltrb" else centernet_loss)(out, tgt)
             else:
                 losses = set_loss(out, bx, lb, hw)
             opt.zero_grad(set_to_none=True)

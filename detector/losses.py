@@ -25,6 +25,29 @@ def _box_peak(x0, y0, x1, y1, xs, ys):
     g = np.exp(-0.5 * (((xs - cj) / sx) ** 2 + ((ys - ci) / sy) ** 2))
     return w, h, cx, cy, ci, cj, g
 
+def ignore_mask(ignored: list[np.ndarray], image_hw: tuple[int, int]) -> torch.Tensor:
+    """float[N,1,H,W]: 0 on the output cells covered by an ignored box (too small to judge), else 1.
+
+    Ignored boxes are neither positives nor negatives: the heat loss skips their cells, as AP does."""
+    gh, gw = image_hw[0] // STRIDE, image_hw[1] // STRIDE
+    care = np.ones((len(ignored), 1, gh, gw), np.float32)
+    for i, bs in enumerate(ignored):
+        for x0, y0, x1, y1 in np.asarray(bs, np.float32).reshape(-1, 4) / STRIDE:
+            care[i, 0, int(y0):int(np.ceil(y1)), int(x0):int(np.ceil(x1))] = 0.0
+    return torch.from_numpy(care)
+
+
+def split_ignored(boxes: list[np.ndarray], labels: list[np.ndarray], ignore: list[np.ndarray] | None):
+    """(kept boxes, kept labels, ignored boxes) per image; ``ignore=None`` keeps every box."""
+    if ignore is None:
+        return list(boxes), list(labels), [np.zeros((0, 4), np.float32)] * len(boxes)
+    kb, kl, ib = [], [], []
+    for b, l, ig in zip(boxes, labels, ignore):
+        b, ig = np.asarray(b, np.float32).reshape(-1, 4), np.asarray(ig, bool)
+        kb.append(b[~ig]), kl.append(np.asarray(l)[~ig]), ib.append(b[ig])
+    return kb, kl, ib
+
+
 def centernet_targets(boxes: list[np.ndarray], labels: list[np.ndarray], image_hw: tuple[int, int]
                       ) -> dict[str, torch.Tensor]:
     """Dense targets on the output grid (stride ``STRIDE``) for a batch of N images.
@@ -87,7 +110,7 @@ def ltrb_boxes(ltrb: torch.Tensor) -> torch.Tensor:
 
 def ltrb_loss(out: dict[str, torch.Tensor], tgt: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     """heat focal loss + 5 x weighted GIoU loss of the boxes decoded at every target cell."""
-    heat = focal_loss(out["heat"], tgt["heat"])
+    heat = focal_loss(out["heat"], tgt["heat"], tgt.get("care"))
     m = tgt["weight"] > 0
     pred = ltrb_boxes(out["ltrb"]).permute(0, 2, 3, 1)[m]
     gt = tgt["box"].permute(0, 2, 3, 1)[m]
@@ -98,12 +121,16 @@ def ltrb_loss(out: dict[str, torch.Tensor], tgt: dict[str, torch.Tensor]) -> dic
     return {"loss": heat + 5.0 * box, "heat": heat, "giou": box}
 
 
-def focal_loss(logits: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """CornerNet's penalty-reduced pixel focal loss (alpha 2, beta 4), normalised by the peak count."""
+def focal_loss(logits: torch.Tensor, target: torch.Tensor, care: torch.Tensor | None = None) -> torch.Tensor:
+    """CornerNet's penalty-reduced pixel focal loss (alpha 2, beta 4), normalised by the peak count.
+
+    ``care`` float[N,1,H,W] (optional) zeroes the negative term on cells of ignored boxes."""
     p = torch.sigmoid(logits).clamp(1e-4, 1 - 1e-4)
     pos = target.eq(1.0).float()
     pos_loss = -torch.log(p) * (1 - p) ** 2 * pos
     neg_loss = -torch.log(1 - p) * p ** 2 * (1 - target) ** 4 * (1 - pos)
+    if care is not None:
+        neg_loss = neg_loss * care
     return (pos_loss.sum() + neg_loss.sum()) / pos.sum().clamp(min=1.0)
 
 
@@ -111,7 +138,7 @@ def centernet_loss(out: dict[str, torch.Tensor], tgt: dict[str, torch.Tensor]) -
     """heat focal loss + 1.0 x L1(log size) + 1.0 x L1(offset) at the centre cells."""
     m = tgt["mask"].unsqueeze(1)
     npos = m.sum().clamp(min=1.0)
-    heat = focal_loss(out["heat"], tgt["heat"])
+    heat = focal_loss(out["heat"], tgt["heat"], tgt.get("care"))
     size = (F.l1_loss(out["size"], tgt["size"], reduction="none") * m).sum() / npos
     off = (F.l1_loss(out["offset"], tgt["offset"], reduction="none") * m).sum() / npos
     return {"loss": heat + size + off, "heat": heat, "size": size, "offset": off}

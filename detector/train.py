@@ -35,9 +35,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=0, help="training seed (init, batch order, augmentation)")
     ap.add_argument("--kind", default="centernet", choices=["centernet", "detr"])
-    ap.add_argument("--width", type=int, default=16)
-    ap.add_argument("--box-head", default="size", choices=["size", "ltrb"])
-    ap.add_argument("--epochs", type=int, default=12)
+    ap.add_argument("--width", type=int, default=32)
+    ap.add_argument("--box-head", default="ltrb", choices=["size", "ltrb"])
+    ap.add_argument("--epochs", type=int, default=20)
     ap.add_argument("--batch", type=int, default=32)
     ap.add_argument("--lr", type=float, default=None, help="default 3e-3 (centernet), 5e-4 (detr)")
     ap.add_argument("--train-scenes", type=int, default=len(dataset.SPLIT_SEEDS["train"]))
@@ -57,7 +57,7 @@ def main(argv=None) -> int:
     cfg = ModelConfig(kind=args.kind, width=args.width, box_head=args.box_head)
     lr = args.lr if args.lr is not None else (3e-3 if args.kind == "centernet" else 5e-4)
     model = fit(train.images, train.boxes, train.labels, cfg, epochs=args.epochs, seed=args.seed,
-                batch=args.batch, lr=lr, log=log)
+                batch=args.batch, lr=lr, ignore=train.ignore, log=log)
     hw = tuple(train.images.shape[1:3])
     det = detector.DoorDetector(model, cfg, hw)
     detector.save(model, cfg, hw, args.out, 0.5)  # kept if the evaluation below fails

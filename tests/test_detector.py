@@ -138,3 +138,22 @@ def test_detr_head_builds_and_decodes():
     det = detector.DoorDetector(model, cfg, (64, 64))
     out = det.detect(np.zeros((2, 64, 64, 3), np.uint8), min_score=0.0)
     assert len(out) == 2 and all(len(d) <= cfg.num_queries for d in out)
+
+
+def test_ignored_boxes_are_neither_peaks_nor_background():
+    """An ignored box (too small to judge) gets no heat peak and no negative loss on its cells."""
+    from detector.losses import focal_loss, ignore_mask, ltrb_targets, split_ignored
+    boxes = [np.array([[8, 8, 40, 60], [80, 16, 96, 48]], np.float32)]
+    labels, ignore = [np.array([0, 0])], [np.array([False, True])]
+    kept_b, kept_l, ign_b = split_ignored(boxes, labels, ignore)
+    np.testing.assert_array_equal(kept_b[0], boxes[0][:1])
+    np.testing.assert_array_equal(ign_b[0], boxes[0][1:])
+    tgt = ltrb_targets(kept_b, kept_l, (128, 128))
+    care = ignore_mask(ign_b, (128, 128))
+    assert care.shape == (1, 1, 16, 16)
+    assert care[0, 0, 2:6, 10:12].eq(0).all() and care[0, 0, 8:, :].eq(1).all()
+    assert tgt["heat"][0, 0, 2:6, 10:12].max() < 0.05      # no peak on the ignored box
+    # confident "door" logits on the ignored cells cost nothing once they are masked
+    logits = torch.full((1, 2, 16, 16), -6.0)
+    logits[0, 0, 2:6, 10:12] = 6.0
+    assert focal_loss(logits, tgt["heat"], care) < focal_loss(logits, tgt["heat"]) - 1.0
