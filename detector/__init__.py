@@ -52,8 +52,9 @@ class DoorDetector:
     """A loaded detector in eval mode. Build it with ``detector.load``."""
 
     def __init__(self, model: torch.nn.Module, cfg: ModelConfig, image_hw: tuple[int, int],
-                 accept_score: float = 0.5, max_dets: int = 16, chunk: int = 128):
+                 accept_score: float = 0.5, max_dets: int = 16, chunk: int = 128, flip_test: bool = False):
         self.model = model.eval()
+        self.flip_test = bool(flip_test)  # average the ltrb head over the image and its mirror
         self.cfg = cfg
         self.image_hw = tuple(image_hw)
         self.accept_score = float(accept_score)
@@ -76,7 +77,13 @@ class DoorDetector:
     def raw(self, images: np.ndarray) -> dict[str, torch.Tensor]:
         """The network's outputs for uint8[N,h,w,3] images (one forward pass)."""
         x = torch.from_numpy(np.array(images, np.uint8)).permute(0, 3, 1, 2).float()  # a writable copy
-        return self.model(x)
+        out = self.model(x)
+        if self.flip_test and "ltrb" in out:
+            # mirror test: a door seen mirrored is still a door; left and right edge distances swap
+            m = self.model(x.flip(-1))
+            out = {"heat": 0.5 * (out["heat"] + m["heat"].flip(-1)),
+                   "ltrb": 0.5 * (out["ltrb"] + m["ltrb"].flip(-1)[:, [2, 1, 0, 3]])}
+        return out
 
     def detect(self, images, min_score: float | None = None) -> list[Detections]:
         """uint8[N,h,w,3] -> N ``Detections`` with score >= ``min_score`` (default: ``accept_score``)."""
@@ -135,7 +142,7 @@ def load(path: str | Path | None = None, verify: bool = True) -> DoorDetector:
     except Exception as e:  # torch raises many kinds of errors for a damaged file
         raise WeightsError(f"detector weights {path} are corrupt or incompatible: {e}") from e
     accept = manifest.get("accept_score", blob.get("accept_score", 0.5))
-    return DoorDetector(model, cfg, image_hw, accept_score=accept)
+    return DoorDetector(model, cfg, image_hw, accept_score=accept, flip_test=manifest.get("flip_test", False))
 
 
 def save(model: torch.nn.Module, cfg: ModelConfig, image_hw: tuple[int, int], path: Path,

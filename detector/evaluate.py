@@ -62,6 +62,17 @@ def choose_accept_score(dets: list[Detections], views: ViewSet, max_hard_fp: flo
     return best
 
 
+def choose_flip_test(det, views: ViewSet) -> bool:
+    """Mirror-test inference on or off, whichever gives the higher open-door AP50 on the
+    *validation* views (it doubles the inference cost, so it must earn its place)."""
+    ap = {}
+    for flip in (False, True):
+        det.flip_test = flip
+        dets = det.detect(views.images, min_score=0.01)
+        ap[flip] = average_precision(dets, views.boxes, views.labels, 0, 0.5, views.ignore)
+    return bool(ap[True] > ap[False])
+
+
 def view_metrics(det, views: ViewSet, accept_score: float | None = None) -> dict:
     """AP50 (open, closed), precision / recall of open doors and the hard-negative false-alarm
     rate at the operating point, and the counts they come from."""

@@ -3,7 +3,8 @@
 1. render the train / val / test views from their scene seeds (``detector.dataset``; cached);
 2. train the CenterNet head (``detector.fit``) with a fixed number of epochs (no wall-clock stop,
    so the same seed gives the same weights);
-3. choose the operating score on the validation views (``evaluate.choose_accept_score``);
+3. choose the inference settings on the validation views: mirror test on or off
+   (``evaluate.choose_flip_test``) and the operating score (``evaluate.choose_accept_score``);
 4. measure the test views (never seen in training) and write ``detector/weights/door_detector.pt``
    and ``manifest.json`` (data seeds, metrics, sha256; ``detector.load`` verifies the checksum).
 
@@ -64,6 +65,7 @@ def main(argv=None) -> int:
     val = dataset.build_split(seeds["val"], VAL_VIEWS_PER_SCENE, log=log)
     test = evaluate.test_views(log=log)
     log(f"data: {len(val)} val, {len(test)} test views")
+    det.flip_test = evaluate.choose_flip_test(det, val)
     val_dets = det.detect(val.images, min_score=0.01)
     det.accept_score = evaluate.choose_accept_score(val_dets, val)
     metrics = {"val": evaluate.view_metrics(det, val), "test": evaluate.view_metrics(det, test)}
@@ -75,6 +77,7 @@ def main(argv=None) -> int:
                    "decoder_layers": cfg.decoder_layers},
         "parameters": count_parameters(model),
         "accept_score": det.accept_score,
+        "flip_test": det.flip_test,
         "data_seeds": seeds,
         "views_per_scene": {"train": TRAIN_VIEWS_PER_SCENE, "val": VAL_VIEWS_PER_SCENE,
                             "test": evaluate.TEST_VIEWS_PER_SCENE, "ipa_test": evaluate.IPA_VIEWS_PER_MAP},

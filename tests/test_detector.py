@@ -157,3 +157,20 @@ def test_ignored_boxes_are_neither_peaks_nor_background():
     logits = torch.full((1, 2, 16, 16), -6.0)
     logits[0, 0, 2:6, 10:12] = 6.0
     assert focal_loss(logits, tgt["heat"], care) < focal_loss(logits, tgt["heat"]) - 1.0
+
+
+def test_mirror_test_inference_is_mirror_symmetric(toy_model):
+    """With ``flip_test`` a mirrored image gives exactly the mirrored boxes (same scores)."""
+    images = toy_views(6, seed=5)[0]
+    toy_model.flip_test = True
+    try:
+        a = toy_model.detect(images, min_score=0.05)
+        b = toy_model.detect(np.ascontiguousarray(images[:, :, ::-1]), min_score=0.05)
+    finally:
+        toy_model.flip_test = False
+    assert sum(len(d) for d in a) > 0
+    for da, db in zip(a, b):
+        mirrored = np.stack([64 - db.boxes[:, 2], db.boxes[:, 1], 64 - db.boxes[:, 0], db.boxes[:, 3]], 1)
+        ka, kb = np.lexsort((da.boxes[:, 0], -da.scores)), np.lexsort((mirrored[:, 0], -db.scores))
+        np.testing.assert_allclose(da.scores[ka], db.scores[kb], atol=1e-5)
+        np.testing.assert_allclose(da.boxes[ka], mirrored[kb], atol=1e-3)
