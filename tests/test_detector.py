@@ -138,3 +138,39 @@ def test_detr_head_builds_and_decodes():
     det = detector.DoorDetector(model, cfg, (64, 64))
     out = det.detect(np.zeros((2, 64, 64, 3), np.uint8), min_score=0.0)
     assert len(out) == 2 and all(len(d) <= cfg.num_queries for d in out)
+
+
+def test_ignored_boxes_are_neither_peaks_nor_background():
+    """An ignored box (too small to judge) gets no heat peak and no negative loss on its cells."""
+    from detector.losses import focal_loss, ignore_mask, ltrb_targets, split_ignored
+    boxes = [np.array([[8, 8, 40, 60], [80, 16, 96, 48]], np.float32)]
+    labels, ignore = [np.array([0, 0])], [np.array([False, True])]
+    kept_b, kept_l, ign_b = split_ignored(boxes, labels, ignore)
+    np.testing.assert_array_equal(kept_b[0], boxes[0][:1])
+    np.testing.assert_array_equal(ign_b[0], boxes[0][1:])
+    tgt = ltrb_targets(kept_b, kept_l, (128, 128))
+    care = ignore_mask(ign_b, (128, 128))
+    assert care.shape == (1, 1, 16, 16)
+    assert care[0, 0, 2:6, 10:12].eq(0).all() and care[0, 0, 8:, :].eq(1).all()
+    assert tgt["heat"][0, 0, 2:6, 10:12].max() < 0.05      # no peak on the ignored box
+    # confident "door" logits on the ignored cells cost nothing once they are masked
+    logits = torch.full((1, 2, 16, 16), -6.0)
+    logits[0, 0, 2:6, 10:12] = 6.0
+    assert focal_loss(logits, tgt["heat"], care) < focal_loss(logits, tgt["heat"]) - 1.0
+
+
+def test_mirror_test_inference_is_mirror_symmetric(toy_model):
+    """With ``flip_test`` a mirrored image gives exactly the mirrored boxes (same scores)."""
+    images = toy_views(6, seed=5)[0]
+    toy_model.flip_test = True
+    try:
+        a = toy_model.detect(images, min_score=0.05)
+        b = toy_model.detect(np.ascontiguousarray(images[:, :, ::-1]), min_score=0.05)
+    finally:
+        toy_model.flip_test = False
+    assert sum(len(d) for d in a) > 0
+    for da, db in zip(a, b):
+        mirrored = np.stack([64 - db.boxes[:, 2], db.boxes[:, 1], 64 - db.boxes[:, 0], db.boxes[:, 3]], 1)
+        ka, kb = np.lexsort((da.boxes[:, 0], -da.scores)), np.lexsort((mirrored[:, 0], -db.scores))
+        np.testing.assert_allclose(da.scores[ka], db.scores[kb], atol=1e-5)
+        np.testing.assert_allclose(da.boxes[ka], mirrored[kb], atol=1e-3)
