@@ -269,7 +269,7 @@ def _frame_fn(camera: CameraIntrinsics, cell_m: float):
 
     @jax.custom_batching.custom_vmap
     def frame(arrays, pose):
-        z, shade, sid = _frame_hits(arrays, _cell_tables(arrays), pose, camera, cell_m)
+        z, shade, sid = _stack_halves(*_frame_hits(arrays, _cell_tables(arrays), pose, camera, cell_m))
         return _colour(arrays, pose, z, shade, sid, camera, cell_m), _depth(z, camera), sid
 
     @frame.def_vmap
@@ -316,13 +316,19 @@ def _depth(z: chex.Array, camera: CameraIntrinsics) -> chex.Array:
     return jnp.minimum(z, camera.max_depth_m).astype(jnp.float32)
 
 
+def _stack_halves(upper, lower, axis: int = 0):
+    """(z, shade, surface) of the whole image from those of its rows above / below the horizon."""
+    return tuple(jnp.concatenate([u, v], axis=axis) for u, v in zip(upper, lower))
+
+
 def _frame_hits(arrays: RenderArrays, tables: _CellTables, pose, camera: CameraIntrinsics, cell_m: float):
     """Geometry of a frame: per pixel the planar depth z (float32[h, w], metres, unclipped; >= _FAR:
     nothing), the face shading (float32[h, w]) and the surface row (int32[h, w]).
 
     Rows below the horizon can only hit a standing cell or the floor, rows above it a standing
     cell, a hanging cell or the ceiling: the two halves are resolved apart (fewer candidates, the
-    floor-material lookup only where a floor can be), then stacked."""
+    floor-material lookup only where a floor can be); returned apart, (upper, lower): stacked in
+    the frame, XLA fuses their whole computation into the stacking, a scalar loop on CPU."""
     d_row, d_col, z_per_cell = _column_rays(pose, camera, cell_m)
     run_hi, run_lo, z_in_ev, code_ev = _running_bounds(arrays, tables.height, _rays(pose[:2], d_row, d_col),
                                                        z_per_cell, camera, cell_m)
@@ -334,7 +340,7 @@ def _frame_hits(arrays: RenderArrays, tables: _CellTables, pose, camera: CameraI
     upper = _surfaces(arrays, camera, cc.y[up], _upper_hits(arrays, camera, ev, cc.inv_y[up], k_std[up], k_hang))
     lower = _surfaces(arrays, camera, cc.y[low], _lower_hits(camera, ev, cc.inv_y[low], cc.z_floor[low], k_std[low]),
                       floor_rays=(pose, d_row, d_col, cc.cells_per_z, cc.z_floor[low]))
-    return tuple(jnp.concatenate([u, v]) for u, v in zip(upper, lower))
+    return upper, lower
 
 
 class _EventTables:
@@ -454,11 +460,12 @@ def render_batch(arrays: RenderArrays, poses: chex.Array, camera: CameraIntrinsi
     colour = lambda a, p, z, shade, sid: _colour(a, p, z, shade, sid, camera, cell_m)  # noqa: E731
     if arrays.top_m.ndim == 2:
         flat = poses.reshape(-1, 3)
-        z, shade, sid = hits(arrays, _cell_tables(arrays), flat)   # the cell tables once for all frames
+        z, shade, sid = _stack_halves(*hits(arrays, _cell_tables(arrays), flat), axis=1)   # cell tables once
         rgb = jax.vmap(functools.partial(colour, arrays))(flat, z, shade, sid)
     else:
         grouped = poses.reshape(arrays.top_m.shape[0], -1, 3)   # [scenes, poses per scene, 3]
-        z, shade, sid = jax.lax.map(lambda item: hits(item[0], _cell_tables(item[0]), item[1]), (arrays, grouped))
+        z, shade, sid = _stack_halves(*jax.lax.map(lambda item: hits(item[0], _cell_tables(item[0]), item[1]),
+                                                   (arrays, grouped)), axis=2)
         rgb = jax.vmap(lambda a, *frames: jax.vmap(functools.partial(colour, a))(*frames))(arrays, grouped, z, shade, sid)
     return tuple(o.reshape(lead + o.shape[(1 if arrays.top_m.ndim == 2 else 2):])
                  for o in (rgb, _depth(z, camera), sid))
