@@ -82,3 +82,37 @@ def test_room_regions_stop_at_door_walls_and_batch():
     assert region[0, 10, 10] and not region[0, 50, 10] and not frontier[0].any()
     assert region[1, 50, 10] and frontier[1].any()
     assert not (region & frontier).any()
+
+
+def test_small_frontier_groups_are_goals_only_when_no_cluster_is_left():
+    """A 10-cell frontier forms no DBSCAN cluster (min_samples 15) but is still a goal (no early room
+    closure); a real cluster, when present, keeps the paper's choice; tiny scraps end the room."""
+    f = strip(np.zeros((64, 64), bool), 30, 31, 40, 50)   # 10 cells in a row
+    assert fr.cluster_frontiers(f) == []
+    dist = np.full((64, 64), np.inf)
+    dist[f] = 5.0
+    groups = fr.leftover_groups(f, [])
+    assert [g.size for g in groups] == [10]
+    goal = fr.frontier_goal(f, dist)
+    assert goal is not None and 30 <= goal[0] < 31 and 40 <= goal[1] < 50
+    strip(f, 5, 7, 5, 25)       # a 40-cell cluster, geodesically farther than the small group
+    dist[5:7, 5:25] = 60.0
+    goal = fr.frontier_goal(f, dist)
+    assert goal[0] < 7          # the cluster wins: leftovers are only a fallback
+    scraps = np.zeros((64, 64), bool)
+    scraps[[10, 40, 60], [10, 30, 50]] = True   # 1-cell groups, > eps apart
+    assert fr.leftover_groups(scraps, []) == []
+    assert fr.frontier_goal(scraps, np.zeros((64, 64))) is None
+
+
+def test_leftover_groups_skip_clusters_blacklist_and_unreachable_cells():
+    f = strip(np.zeros((64, 64), bool), 5, 7, 5, 25)       # cluster
+    strip(f, 40, 41, 40, 48)                               # 8-cell group
+    strip(f, 50, 51, 5, 13)                                # another, to be blacklisted
+    cl = fr.cluster_frontiers(f)
+    ignore = np.zeros_like(f)
+    fr.blacklist_disk(ignore, np.array([50.5, 9.0]), 6)
+    groups = fr.leftover_groups(f, cl, ignore=ignore)
+    assert [g.size for g in groups] == [8] and (groups[0].cells[:, 0] == 40).all()
+    dist = np.full((64, 64), np.inf)
+    assert fr.frontier_goal(f & ~ignore & (np.arange(64)[:, None] > 30), dist) is None

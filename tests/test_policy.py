@@ -71,3 +71,21 @@ def test_room_policy_explores_frontier_then_finishes():
     region = region_from(free, walls, rc)
     goal = policy.select(ctx, region, np.zeros_like(free), dist, recompute=None)
     assert goal.kind == pol.GoalKind.DONE
+
+
+def test_room_policy_does_not_close_a_room_on_a_small_frontier():
+    """A 10-cell frontier (no DBSCAN cluster) far from the robot is still a goal; one within the
+    blacklist radius of the robot (its scan just failed to clear it) is skipped: the room is done."""
+    free, _ = parse("#########\n#.......#\n#.......#\n#.......#\n#########")
+    policy = pol.RoomPolicy(cell(1, 1), free.shape)
+    rc = np.array([6.0, 6.0])
+    ctx = _ctx(free, rc, [])
+    region = region_from(free, policy.walls(ctx), rc)
+    frontier = np.zeros_like(free)
+    frontier[14, 20:30] = True
+    dist = np.where(region | frontier, 1.0, np.inf)
+    goal = policy.select(ctx, region, frontier, dist, recompute=None)
+    assert goal.kind == pol.GoalKind.FRONTIER and goal.target_rc[0] == 14.5
+    ctx = _ctx(free, goal.target_rc, [])
+    goal = policy.select(ctx, region, frontier, dist, recompute=None)
+    assert goal.kind == pol.GoalKind.DONE

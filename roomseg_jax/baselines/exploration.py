@@ -70,9 +70,7 @@ class WFDSelector:
         return np.zeros(ctx.free.shape, bool)
 
     def _goal_from(self, frontier: np.ndarray, dist: np.ndarray):
-        clusters = fr.cluster_frontiers(frontier, self.params, ignore=self.blacklist)
-        best = fr.best_frontier(clusters, dist, self._rank_params)
-        return None if best is None else best[0]
+        return fr.frontier_goal(frontier, dist, self._rank_params, ignore=self.blacklist)
 
     def _best(self, candidates, dist):
         """The goal of the first candidate frontier mask that yields one, or None."""

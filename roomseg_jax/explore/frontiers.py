@@ -9,7 +9,10 @@ the room's Map Close List (MCL), the unknown cells bordering them its frontier;
 Host part (per episode, NumPy + scikit-learn): :func:`cluster_frontiers` groups frontier cells with
 DBSCAN (eps 10 cells, min_samples 15), :func:`best_frontier` scores each cluster with
 ``cost = w_dist * geodesic distance - w_size * cluster size`` (cells; 1.0 and 2.0 as the authors) on
-its reachable cell nearest to the centroid. The room is finished when no cluster is left.
+its reachable cell nearest to the centroid. :func:`frontier_goal` adds one fallback to the paper's
+rule: when no reachable cluster is left, the frontier cells DBSCAN called noise are grouped
+(:func:`leftover_groups`) and groups of ``min_group_cells`` or more are ranked by the same cost; the
+room is finished only when neither is left (see :func:`frontier_goal` for why).
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ class FrontierParams:
     door_thickness: int = 3        # virtual wall thickness of a known door (cells)
     inflate_cells: int = 1         # obstacles dilated by this many cells (3x3 for 1) before the wavefront
     blacklist_radius: int = 10     # cells around a tried goal whose frontier is ignored afterwards
+    min_group_cells: int = 5       # smallest leftover (DBSCAN noise) frontier group still worth a visit
 
 
 @dataclasses.dataclass(frozen=True)
@@ -132,6 +136,43 @@ def best_frontier(clusters: list[Cluster], dist: np.ndarray,
         if best is None or cost < best[1]:
             best = (cells[i].astype(np.float64) + 0.5, cost)
     return best
+
+
+def leftover_groups(frontier: np.ndarray, clusters: list[Cluster], params: FrontierParams = FrontierParams(),
+                    ignore: np.ndarray | None = None) -> list[Cluster]:
+    """The frontier cells of ``frontier`` bool[H, W] outside every cluster (DBSCAN noise, blacklist
+    ``ignore`` removed), grouped by single linkage at ``eps_cells`` (cells chained at most eps apart);
+    groups smaller than ``min_group_cells`` are dropped. Sorted by their first cell (deterministic)."""
+    rest = frontier if ignore is None else frontier & ~ignore
+    rest = rest.copy()
+    for cl in clusters:
+        rest[cl.cells[:, 0], cl.cells[:, 1]] = False
+    cells = np.argwhere(rest)
+    if len(cells) < params.min_group_cells:
+        return []
+    labels = DBSCAN(eps=params.eps_cells, min_samples=1).fit_predict(cells.astype(np.float64))
+    groups = [cells[labels == k] for k in range(labels.max() + 1)]
+    return [Cluster(cells=g, centroid=g.mean(0)) for g in groups if len(g) >= params.min_group_cells]
+
+
+def frontier_goal(frontier: np.ndarray, dist: np.ndarray, params: FrontierParams = FrontierParams(),
+                  ignore: np.ndarray | None = None) -> np.ndarray | None:
+    """The next frontier goal (row, col float[2]) of a frontier mask bool[H, W], or None when done.
+
+    First the paper's rule: the best reachable DBSCAN cluster (:func:`best_frontier`). If none is
+    left, the leftover groups (:func:`leftover_groups`) ranked by the same cost. Why: with the
+    paper's eps = 10 cells and min_samples = 15, a frontier shorter than ~15 cells (a doorway seen
+    edge-on, a corridor end glimpsed past furniture, the strip of unknown floor left at the edge of
+    one scan) forms no cluster at all, and the paper's rule would close the room while reachable
+    unknown space remains: measured on development apartments, 1 episode in 10 lost rooms that way.
+    Falling back only when no cluster is left keeps the paper's choice whenever it has one; the
+    blacklist (goals reached or missed are not chosen again) still bounds the extra visits.
+    """
+    clusters = cluster_frontiers(frontier, params, ignore=ignore)
+    best = best_frontier(clusters, dist, params)
+    if best is None:
+        best = best_frontier(leftover_groups(frontier, clusters, params, ignore), dist, params)
+    return None if best is None else best[0]
 
 
 def blacklist_disk(mask: np.ndarray, rc: np.ndarray, radius: int) -> None:
