@@ -154,3 +154,16 @@ def test_batch_equals_single_and_compiles_once(rollout):
     s3, n3 = start(poses[::-1], goals[::-1], [80, 80])
     rollout(s3, n3, None, np.int32(2))
     assert TRACES["n"] == before  # same shapes, new values: no retrace
+
+
+def test_avoid_cells_block_the_path(rollout):
+    """A goal's ``avoid`` cells (a room's door walls) are not crossed: sealing the wall's open end
+    makes the goal unreachable for that agent only (it scans at once); the other still arrives."""
+    state, nav = start([[10.0, 10.0, 0.0], [10.0, 10.0, 0.0]], [[50.0, 10.0], [50.0, 10.0]], [80, 80])
+    avoid = np.zeros((2, H, W), bool)
+    avoid[0, 29:34, 40:W] = True   # agent 0: a 5-cell-thick line over the gap beside the wall
+    nav = nv.set_goals(nav, np.ones(2, bool), np.asarray(nav.goal), np.array([80, 80]), np.full(2, 10.0),
+                       np.zeros(2, bool), avoid=avoid)
+    state, nav, trace = rollout(state, nav, None, np.int32(2))
+    assert not bool(nav.reached[0]) and int(nav.goal_moves[0]) == 0
+    assert bool(nav.reached[1])

@@ -89,3 +89,26 @@ def test_room_policy_does_not_close_a_room_on_a_small_frontier():
     ctx = _ctx(free, goal.target_rc, [])
     goal = policy.select(ctx, region, frontier, dist, recompute=None)
     assert goal.kind == pol.GoalKind.DONE
+
+
+def test_room_policy_drops_a_missed_goal_only_without_progress():
+    """A frontier goal missed within its step budget is kept while the robot gets closer, and
+    blacklisted (the other cluster is chosen) once a rollout brings it no closer."""
+    free, _ = parse("#########\n#.......#\n#.......#\n#.......#\n#########")
+    policy = pol.RoomPolicy(cell(1, 1), free.shape)
+    rc = np.array([6.0, 6.0])
+    ctx = _ctx(free, rc, [])
+    region = region_from(free, policy.walls(ctx), rc)
+    frontier = np.zeros_like(free)
+    frontier[14, 10:30] = True    # big cluster: chosen first
+    frontier[2, 25:41] = True     # smaller one
+    dist = np.where(region | frontier, 40.0, np.inf)
+    first = policy.select(ctx, region, frontier, dist, recompute=None)
+    assert first.kind == pol.GoalKind.FRONTIER and first.target_rc[0] == 14.5
+    for d in (30.0, 20.0):   # two budgets missed, 10 cells of progress each: still the goal
+        policy.report(first, reached=False)
+        again = policy.select(ctx, region, frontier, np.where(region | frontier, d, np.inf), recompute=None)
+        np.testing.assert_allclose(again.target_rc, first.target_rc)
+    policy.report(again, reached=False)
+    other = policy.select(ctx, region, frontier, np.where(region | frontier, 20.0, np.inf), recompute=None)
+    assert other.kind == pol.GoalKind.FRONTIER and other.target_rc[0] == 2.5

@@ -7,7 +7,9 @@ serves only those), when every live agent waits, or after ``max_steps`` steps. P
 
 1. every ``replan_every`` steps (and after a collision) the geodesic distance to the goal on the
    agent's own map (``roomseg_jax.kernels.geodesic_distance``; obstacles and collision marks
-   inflated by ``inflate_cells``, unknown counted as free, as the paper's planner) is recomputed
+   inflated by ``inflate_cells``, unknown counted as free, as the paper's planner; plus the goal's
+   ``avoid`` cells: for a frontier goal the room's door walls, so that the path stays in the room and
+   the robot does not leave it by a shortcut through a door, which costs an escape) is recomputed
    for all agents at once: a 480x480 field costs ~8 ms per agent, so not every step;
 2. ``short_term_goal`` picks the best cell within ``stg_radius_cells`` and ``steer_action`` turns
    until the heading error is under 15 degrees, then moves forward (paper Sec. IV-A);
@@ -63,6 +65,7 @@ class NavState:
     waiting: chex.Array     # bool[B] scan done: waiting for the host's next goal
     live: chex.Array        # bool[B] the episode is still running (finished ones stay put)
     collision: chex.Array   # bool[B, H, W] cells found blocked by failed forward moves (persistent)
+    avoid: chex.Array       # bool[B, H, W] cells the current goal's path must not cross (the room's door walls)
     moves: chex.Array       # int32[B] actions taken by live agents in the last rollout (moves + turns)
     goal_moves: chex.Array  # int32[B] movement steps spent on the current goal
     bumps: chex.Array       # int32[B] blocked forward moves in a row (recovery: 0 after a good move)
@@ -76,16 +79,20 @@ def init_nav(batch: int, shape: tuple[int, int], scan_turns: int = 12) -> NavSta
     return NavState(goal=jnp.zeros((batch, 2), jnp.float32), radius=jnp.zeros((batch,), jnp.float32),
                     active=zb, budget=zi, reached=zb, scan_left=jnp.full((batch,), scan_turns, jnp.int32),
                     waiting=zb, live=jnp.ones((batch,), bool),
-                    collision=jnp.zeros((batch,) + tuple(shape), bool), moves=zi, goal_moves=zi,
+                    collision=jnp.zeros((batch,) + tuple(shape), bool),
+                    avoid=jnp.zeros((batch,) + tuple(shape), bool), moves=zi, goal_moves=zi,
                     bumps=zi, turns_left=zi)
 
 
 def set_goals(nav: NavState, which: np.ndarray, goals: np.ndarray, budgets: np.ndarray, radius: np.ndarray,
-              finished: np.ndarray, clear: np.ndarray | None = None) -> NavState:
+              finished: np.ndarray, clear: np.ndarray | None = None, avoid: np.ndarray | None = None) -> NavState:
     """Host decisions for the agents flagged ``which`` (bool[B]): new goals (float[B, 2] cells) with
     step ``budgets`` (int[B]) and success ``radius`` (float[B], cells), or ``finished`` (bool[B]).
-    ``clear`` (bool[B]): forget those agents' collision marks (they may have sealed the agent in)."""
+    ``clear`` (bool[B]): forget those agents' collision marks (they may have sealed the agent in).
+    ``avoid`` (bool[B, H, W]): cells the new goals' paths must not cross (none where not given)."""
     w = jnp.asarray(which, bool)
+    if avoid is not None:
+        nav = nav.replace(avoid=jnp.where(w[:, None, None], jnp.asarray(avoid, bool), nav.avoid))
     if clear is not None:
         nav = nav.replace(collision=jnp.where(jnp.asarray(clear, bool)[:, None, None], False, nav.collision))
     fin = jnp.asarray(finished, bool) & w
@@ -113,12 +120,15 @@ def _inflate(mask, cells: int):
     return jax.lax.reduce_window(mask, False, jax.lax.bitwise_or, (k, k), (1, 1), "SAME")
 
 
-def plan_field(obstacle, collision, goal, pose, params: NavParams, distance_fn):
-    """float32[H, W] geodesic distance (cells) to the goal disk for one agent."""
+def plan_field(obstacle, collision, goal, pose, params: NavParams, distance_fn, avoid=None):
+    """float32[H, W] geodesic distance (cells) to the goal disk for one agent; ``avoid`` bool[H, W]:
+    extra blocked cells, not inflated (a room's door walls: a 3-cell line no 4-connected path crosses)."""
     shape = obstacle.shape
     # collision marks are contact points, not seen geometry: inflating them like obstacles would
     # seal the narrow passage the robot is trying to get through
     blocked = _inflate(obstacle, params.inflate_cells) | _inflate(collision, 1)
+    if avoid is not None:
+        blocked = blocked | avoid
     sources = _disk(shape, goal, params.source_radius_cells + 0.5)
     # the robot may stand inside the inflation margin after a bump, even on a cell that wall points
     # spilled into: keep its own cell's neighbourhood and its free disk traversable
@@ -162,7 +172,7 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
         distance_fn = distance_fn or kernels.geodesic_distance
         stg_fn = stg_fn or kernels.short_term_goal
         steer_fn = steer_fn or kernels.steer_action
-    field_b = jax.vmap(lambda o, c, g, p: plan_field(o, c, g, p, params, distance_fn))
+    field_b = jax.vmap(lambda o, c, g, p, a: plan_field(o, c, g, p, params, distance_fn, a))
     stg_b = jax.vmap(lambda d, p: stg_fn(d, p, params.stg_radius_cells))
     steer_b = jax.vmap(lambda p, t: steer_fn(p, t, params.turn_threshold_rad))
     mark_b = jax.vmap(lambda c, p: _mark_collision(c, p, params))
@@ -177,7 +187,7 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
     def rollout(env_state, nav: NavState, scenes, min_waiting):
         pose0 = get_pose(env_state)
         b = pose0.shape[0]
-        dist0 = field_b(get_obstacle(env_state), nav.collision, nav.goal, pose0)
+        dist0 = field_b(get_obstacle(env_state), nav.collision, nav.goal, pose0, nav.avoid)
         trace = dict(poses=jnp.zeros((max_steps, b, 3), jnp.float32),
                      actions=jnp.zeros((max_steps, b), jnp.int32))
         if view_shape is not None:
@@ -203,7 +213,7 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
             lost = jnp.any(nav.active & ~jnp.isfinite(dist[jnp.arange(b), r, c]))
             need = (t % params.replan_every == 0) | replan | lost
             dist = jax.lax.cond(need & (t > 0),
-                                lambda: field_b(get_obstacle(env_state), nav.collision, nav.goal, pose),
+                                lambda: field_b(get_obstacle(env_state), nav.collision, nav.goal, pose, nav.avoid),
                                 lambda: dist)
             here = dist[jnp.arange(b), r, c]
             near = jnp.linalg.norm(pose[:, :2] - nav.goal, axis=-1) <= nav.radius

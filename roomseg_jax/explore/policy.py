@@ -112,13 +112,15 @@ class RoomPolicy:
     """The paper's active room segmentation policy for one episode (implements GoalSelector)."""
 
     def __init__(self, start_rc: Sequence[float], shape: tuple[int, int],
-                 params: fr.FrontierParams = fr.FrontierParams(), max_escapes: int = 3, max_failures: int = 2):
+                 params: fr.FrontierParams = fr.FrontierParams(), max_escapes: int = 3,
+                 min_progress_cells: float = 5.0):
         self.topo = TopologyMap(start_rc)
         self.params = params
         self.blacklist = np.zeros(shape, bool)   # cells around frontier goals already tried
         self.max_escapes = max_escapes
-        self.max_failures = max_failures
-        self._failures: dict[tuple[int, int], int] = {}   # frontier goal cell -> rollouts that missed it
+        self.min_progress_cells = min_progress_cells  # one forward step (0.25 m)
+        self._missed: np.ndarray | None = None   # float[2] last frontier goal, not reached: judged at the next select
+        self._goal_dist = np.inf                  # its geodesic distance (cells) when it was chosen
         self._escapes = 0
         self.history: list[Goal] = []
         self.last_kept: list[int] = []           # indices of the last scan's new doors the map kept
@@ -149,10 +151,25 @@ class RoomPolicy:
             self._escapes = 0
         goal_rc = None
         if not res.escaped:
+            self._judge_missed(dist)
             goal_rc = self._frontier_goal(frontier, dist, np.asarray(ctx.robot_rc, np.float64))
         goal = decide(topo, res, goal_rc, np.asarray(ctx.robot_rc, np.float64))
+        if goal.kind == GoalKind.FRONTIER:
+            self._goal_dist = float(dist[int(goal.target_rc[0]), int(goal.target_rc[1])])
         self.history.append(goal)
         return goal
+
+    def _judge_missed(self, dist) -> None:
+        """A frontier goal missed in its step budget is dropped (blacklisted) unless the robot got at
+        least ``min_progress_cells`` closer to it (geodesically): a far goal takes several budgets, but
+        one the robot cannot approach (blocked on its map, or a frontier no path reaches) would
+        otherwise be chosen again and again, the cluster's goal cell moving a little each time."""
+        if self._missed is None:
+            return
+        g, self._missed = self._missed, None
+        progress = self._goal_dist - float(dist[int(g[0]), int(g[1])])
+        if not progress >= self.min_progress_cells:   # inf - inf is nan: no progress either
+            fr.blacklist_disk(self.blacklist, g, self.params.blacklist_radius)
 
     def _frontier_goal(self, frontier, dist, robot_rc, tries: int = 4):
         """The best frontier goal not already within ``blacklist_radius`` of the robot: the robot has
@@ -167,11 +184,13 @@ class RoomPolicy:
         return fr.frontier_goal(frontier, dist, self.params, ignore=self.blacklist)
 
     def report(self, goal: Goal, reached: bool) -> None:
-        """A frontier goal reached (and scanned from) or missed ``max_failures`` times is not chosen
-        again: its disk goes on the blacklist, which also guarantees that every room finishes."""
+        """A frontier goal reached (and scanned from) is not chosen again: its disk goes on the
+        blacklist. A missed one is judged by the progress toward it at the next select
+        (:meth:`_judge_missed`). Both bound the goals a room can take, so every room finishes."""
+        self._missed = None
         if goal.kind != GoalKind.FRONTIER:
             return
-        cell = (int(goal.target_rc[0]), int(goal.target_rc[1]))
-        self._failures[cell] = self._failures.get(cell, 0) + (0 if reached else 1)
-        if reached or self._failures[cell] >= self.max_failures:
+        if reached:
             fr.blacklist_disk(self.blacklist, goal.target_rc, self.params.blacklist_radius)
+        else:
+            self._missed = np.asarray(goal.target_rc, np.float64)

@@ -441,12 +441,13 @@ class BatchRunner:
         for j, e in enumerate(ready):
 
             def recompute(new_walls, j=j):
-                fi, bl, un = free_in.copy(), blocked.copy(), unknown.copy()
-                fi[j], bl[j], un[j] = fr.wavefront_inputs(ctxs[j].free, ctxs[j].obstacle, ctxs[j].explored,
-                                                          new_walls, cfg.inflate_cells)
-                fi[j, seeds[j, 0], seeds[j, 1]] = True
-                r, f = fr.room_regions(fi, bl, un, seeds, wave)
-                return r[j], f[j]
+                """(region, frontier) of this episode's map with ``new_walls`` (a batch of one, not the
+                whole padded batch again)."""
+                fi, bl, un = fr.wavefront_inputs(ctxs[j].free, ctxs[j].obstacle, ctxs[j].explored,
+                                                 new_walls, cfg.inflate_cells)
+                fi[seeds[j, 0], seeds[j, 1]] = True
+                r, f = fr.room_regions(fi[None], bl[None], un[None], seeds[j:j + 1], wave)
+                return r[0], f[0]
 
             goals[e.slot] = e.selector.select(ctxs[j], region[j], frontier[j], dist[j], recompute)
             # doors the topology kept are not offered again; those it rejected may be, from a later scan
@@ -464,6 +465,7 @@ class BatchRunner:
         goals = np.zeros((b, 2), np.float32)
         budgets = np.zeros(b, np.int32)
         radius = np.zeros(b, np.float32)
+        avoid = np.zeros((b,) + tuple(nav.avoid.shape[1:]), bool)
         for e in ready:
             s = e.slot
             which[s] = True
@@ -473,6 +475,9 @@ class BatchRunner:
             if e.goal.kind == GoalKind.FRONTIER:
                 n = self.config.frontier_goal_steps
                 radius[s] = self.config.nav.success_radius_cells
+                topo = getattr(e.selector, "topo", None)
+                if topo is not None:  # the goal is in the room: the path must not leave it through a door
+                    avoid[s] = topo.door_walls(avoid.shape[1:], self.config.frontier.door_thickness)
             else:  # a route through doors: enough steps for its length, turns included
                 radius[s] = self.config.nav.waypoint_radius_cells
                 pts = [poses[s, :2]] + list(e.goal.waypoints or [e.goal.target_rc])
@@ -480,7 +485,7 @@ class BatchRunner:
                 n = self.config.frontier_goal_steps + int(math.ceil(1.5 * length / self.config.nav.forward_cells))
             # leave room for the scan that follows, so that an episode ends near its budget
             budgets[s] = max(1, min(n, e.budget - e.steps - self.config.scan_steps))
-        return nv.set_goals(nav, which, goals, budgets, radius, finished, clear)
+        return nv.set_goals(nav, which, goals, budgets, radius, finished, clear, avoid)
 
     def time_split(self) -> dict:
         """Seconds per phase: rollout (device: render + map + plan, scans included), wavefront (device),
