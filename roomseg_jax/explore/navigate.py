@@ -5,12 +5,13 @@ for the whole batch. Each agent cycles: navigate to its goal, then a 360-degree 
 then wait for the host; the loop returns once ``min_waiting`` live agents wait (the host then
 serves only those), when every live agent waits, or after ``max_steps`` steps. Per step and agent:
 
-1. every ``replan_every`` steps (and after a collision) the geodesic distance to the goal on the
+1. every ``replan_every`` steps (staggered over the agents), after its own collision, and when it
+   stands on a cell its plan says is unreachable, each driving agent's geodesic distance to the goal on the
    agent's own map (``roomseg_jax.kernels.geodesic_distance``; obstacles and collision marks
    inflated by ``inflate_cells``, unknown counted as free, as the paper's planner; plus the goal's
    ``avoid`` cells: for a frontier goal the room's door walls, so that the path stays in the room and
    the robot does not leave it by a shortcut through a door, which costs an escape) is recomputed
-   for all agents at once: a 480x480 field costs ~8 ms per agent, so not every step;
+   only for those agents: a 480x480 field costs ~8 ms per agent, so not every step;
 2. ``short_term_goal`` picks the best cell within ``stg_radius_cells`` and ``steer_action`` turns
    until the heading error is under 15 degrees, then moves forward (paper Sec. IV-A);
 3. a forward move that advances less than ``stuck_frac`` of a step marks the cells ahead as
@@ -172,7 +173,14 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
         distance_fn = distance_fn or kernels.geodesic_distance
         stg_fn = stg_fn or kernels.short_term_goal
         steer_fn = steer_fn or kernels.steer_action
-    field_b = jax.vmap(lambda o, c, g, p, a: plan_field(o, c, g, p, params, distance_fn, a))
+    def replan_b(need, obstacle, nav, pose, dist):
+        """float32[B, H, W]: new fields for the agents flagged ``need`` (bool[B]), the old ones
+        elsewhere. ``lax.map`` + ``cond`` skips the others for real (under vmap a cond runs both
+        branches); a field costs ~2.5 ms per agent on a 190 x 250 map, most of a step's planning."""
+        def one(x):
+            n, o, c, g, p, a, d = x
+            return jax.lax.cond(n, lambda: plan_field(o, c, g, p, params, distance_fn, a), lambda: d)
+        return jax.lax.map(one, (need, obstacle, nav.collision, nav.goal, pose, nav.avoid, dist))
     stg_b = jax.vmap(lambda d, p: stg_fn(d, p, params.stg_radius_cells))
     steer_b = jax.vmap(lambda p, t: steer_fn(p, t, params.turn_threshold_rad))
     mark_b = jax.vmap(lambda c, p: _mark_collision(c, p, params))
@@ -187,7 +195,8 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
     def rollout(env_state, nav: NavState, scenes, min_waiting):
         pose0 = get_pose(env_state)
         b = pose0.shape[0]
-        dist0 = field_b(get_obstacle(env_state), nav.collision, nav.goal, pose0, nav.avoid)
+        obstacle0 = get_obstacle(env_state)
+        dist0 = replan_b(nav.active, obstacle0, nav, pose0, jnp.full(obstacle0.shape, jnp.inf, jnp.float32))
         trace = dict(poses=jnp.zeros((max_steps, b, 3), jnp.float32),
                      actions=jnp.zeros((max_steps, b), jnp.int32))
         if view_shape is not None:
@@ -210,11 +219,11 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
             c = jnp.clip(pose[:, 1].astype(jnp.int32), 0, dist.shape[2] - 1)
             # an agent that drifted into the inflation margin since the last plan sees inf: replan
             # first (the new plan keeps its own cell traversable), give up only if it stays inf
-            lost = jnp.any(nav.active & ~jnp.isfinite(dist[jnp.arange(b), r, c]))
-            need = (t % params.replan_every == 0) | replan | lost
-            dist = jax.lax.cond(need & (t > 0),
-                                lambda: field_b(get_obstacle(env_state), nav.collision, nav.goal, pose, nav.avoid),
-                                lambda: dist)
+            lost = nav.active & ~jnp.isfinite(dist[jnp.arange(b), r, c])
+            # per agent, staggered by slot so that about a 1/replan_every of them plan each step
+            due = (t + jnp.arange(b)) % params.replan_every == 0
+            need = nav.active & (due | replan | lost) & (t > 0)
+            dist = replan_b(need, get_obstacle(env_state), nav, pose, dist)
             here = dist[jnp.arange(b), r, c]
             near = jnp.linalg.norm(pose[:, :2] - nav.goal, axis=-1) <= nav.radius
             active = nav.active & ~near & (nav.budget > 0) & jnp.isfinite(here)
@@ -254,9 +263,9 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
                               goal_moves=nav.goal_moves + active.astype(jnp.int32),
                               bumps=jnp.where(active, bumps, 0), turns_left=jnp.where(active, turns_left, 0))
             trace = dict(trace, poses=trace["poses"].at[t].set(new_pose), actions=trace["actions"].at[t].set(act))
-            return t + 1, env_state, nav, dist, jnp.any(bumped), trace
+            return t + 1, env_state, nav, dist, bumped, trace
 
-        carry = (jnp.int32(0), env_state, nav, dist0, jnp.bool_(False), trace)
+        carry = (jnp.int32(0), env_state, nav, dist0, jnp.zeros((b,), bool), trace)
         t, env_state, nav, _, _, trace = jax.lax.while_loop(cond, body, carry)
         return env_state, nav, dict(trace, n_steps=t)
 
