@@ -107,12 +107,13 @@ def test_small_frontier_groups_are_goals_only_when_no_cluster_is_left():
 
 def test_leftover_groups_skip_clusters_blacklist_and_unreachable_cells():
     f = strip(np.zeros((64, 64), bool), 5, 7, 5, 25)       # cluster
-    strip(f, 40, 41, 40, 48)                               # 8-cell group
-    strip(f, 50, 51, 5, 13)                                # another, to be blacklisted
+    strip(f, 40, 41, 40, 52)                               # 12-cell group
+    strip(f, 50, 51, 5, 17)                                # another, to be blacklisted
+    strip(f, 60, 61, 30, 36)                               # 6 cells: below min_group_cells
     cl = fr.cluster_frontiers(f)
     ignore = np.zeros_like(f)
-    fr.blacklist_disk(ignore, np.array([50.5, 9.0]), 6)
+    fr.blacklist_disk(ignore, np.array([50.5, 11.0]), 7)
     groups = fr.leftover_groups(f, cl, ignore=ignore)
-    assert [g.size for g in groups] == [8] and (groups[0].cells[:, 0] == 40).all()
+    assert [g.size for g in groups] == [12] and (groups[0].cells[:, 0] == 40).all()
     dist = np.full((64, 64), np.inf)
     assert fr.frontier_goal(f & ~ignore & (np.arange(64)[:, None] > 30), dist) is None

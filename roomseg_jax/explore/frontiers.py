@@ -34,7 +34,7 @@ class FrontierParams:
     door_thickness: int = 3        # virtual wall thickness of a known door (cells)
     inflate_cells: int = 1         # obstacles dilated by this many cells (3x3 for 1) before the wavefront
     blacklist_radius: int = 10     # cells around a tried goal whose frontier is ignored afterwards
-    min_group_cells: int = 5       # smallest leftover (DBSCAN noise) frontier group still worth a visit
+    min_group_cells: int = 10      # smallest leftover (DBSCAN noise) frontier group still worth a visit (0.5 m)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -166,7 +166,10 @@ def frontier_goal(frontier: np.ndarray, dist: np.ndarray, params: FrontierParams
     one scan) forms no cluster at all, and the paper's rule would close the room while reachable
     unknown space remains: measured on development apartments, 1 episode in 10 lost rooms that way.
     Falling back only when no cluster is left keeps the paper's choice whenever it has one; the
-    blacklist (goals reached or missed are not chosen again) still bounds the extra visits.
+    blacklist (goals reached or missed are not chosen again) still bounds the extra visits. Groups
+    under ``min_group_cells`` (10 cells, 0.5 m of frontier) are left out: on the development
+    apartments (seeds 101-105, ground-truth doors) admitting groups from 5 cells cost 10 % more
+    steps for 0.2 points of coverage; from 15 cells, 7 % fewer steps for 0.7 points less.
     """
     clusters = cluster_frontiers(frontier, params, ignore=ignore)
     best = best_frontier(clusters, dist, params)
