@@ -112,3 +112,27 @@ def test_room_policy_drops_a_missed_goal_only_without_progress():
     policy.report(again, reached=False)
     other = policy.select(ctx, region, frontier, np.where(region | frontier, 20.0, np.inf), recompute=None)
     assert other.kind == pol.GoalKind.FRONTIER and other.target_rc[0] == 2.5
+
+
+def test_room_policy_gives_up_an_escape_it_could_not_drive():
+    """Outside its room (crossed door 1 into B): ESCAPE; once that way back is missed, the next scan
+    still outside gives up escaping and carries on from the room it stands in."""
+    free, doors = parse()
+    policy = pol.RoomPolicy(cell(3, 3), free.shape)
+    none = np.zeros_like(free)
+
+    def select_at(rc, new_doors, frontier=none):
+        ctx = _ctx(free, rc, new_doors)
+        region = region_from(free, policy.walls(ctx), rc)
+        return policy.select(ctx, region, frontier, np.where(region, 1.0, np.inf),
+                             recompute=lambda walls: (region_from(free, walls, rc), none))
+
+    left = none.copy()
+    left[24, 6:22] = True   # room A still has a frontier: it stays the room being explored
+    first = select_at(cell(1, 1), [doors["1"], doors["2"]], left)
+    assert first.kind == pol.GoalKind.FRONTIER
+    goal = select_at(cell(2, 10), [])
+    assert goal.kind == pol.GoalKind.ESCAPE and goal.node == 0
+    policy.report(goal, reached=False)
+    goal = select_at(cell(2, 10), [])
+    assert goal.kind != pol.GoalKind.ESCAPE and policy.topo.status(0) == EXPLORED

@@ -188,6 +188,10 @@ class RoomPolicy:
         blacklist. A missed one is judged by the progress toward it at the next select
         (:meth:`_judge_missed`). Both bound the goals a room can take, so every room finishes."""
         self._missed = None
+        if goal.kind == GoalKind.ESCAPE and not reached:
+            # its budget covers the route, so a missed way back is one the robot cannot drive: give
+            # up escaping at the next scan instead of spending up to max_escapes more scans on it
+            self._escapes = self.max_escapes
         if goal.kind != GoalKind.FRONTIER:
             return
         if reached:
