@@ -167,3 +167,16 @@ def test_avoid_cells_block_the_path(rollout):
     state, nav, trace = rollout(state, nav, None, np.int32(2))
     assert not bool(nav.reached[0]) and int(nav.goal_moves[0]) == 0
     assert bool(nav.reached[1])
+
+
+def test_a_goal_inside_the_inflation_margin_is_reachable():
+    """In a 5-cell corridor every cell is inside the 3-cell inflation: the robot's own margin disk
+    and the goal's (not only its 2.5-cell source disk) must join for a goal 8 cells away to be
+    reachable (a door waypoint next to a jamb was an island: its room was never entered)."""
+    d, _, _ = kernels_or_toy()
+    obs = np.ones((H, W), bool)
+    obs[20:25, 5:60] = False                      # the corridor, rows 20-24
+    goal, pose = np.array([22.5, 28.5]), np.array([22.5, 20.5, 0.0])
+    field = nv.plan_field(jnp.asarray(obs), jnp.zeros((H, W), bool), jnp.asarray(goal, jnp.float32),
+                          jnp.asarray(pose, jnp.float32), nv.NavParams(), d)
+    assert np.isfinite(np.asarray(field)[22, 20])

@@ -133,8 +133,10 @@ def plan_field(obstacle, collision, goal, pose, params: NavParams, distance_fn, 
     sources = _disk(shape, goal, params.source_radius_cells + 0.5)
     # the robot may stand inside the inflation margin after a bump, even on a cell that wall points
     # spilled into: keep its own cell's neighbourhood and its free disk traversable
-    trav = (~blocked | sources | (_disk(shape, pose[:2], params.inflate_cells + 1.5) & ~obstacle)
-            | _disk(shape, pose[:2], 1.5))
+    # likewise a goal inside the margin (a door waypoint near a jamb) joins the free space around it
+    open_ = ~obstacle if avoid is None else ~obstacle & ~avoid
+    trav = (~blocked | sources | (_disk(shape, pose[:2], params.inflate_cells + 1.5) & open_)
+            | (_disk(shape, goal, params.inflate_cells + 1.5) & open_) | _disk(shape, pose[:2], 1.5))
     return distance_fn(trav, sources)
 
 
