@@ -71,3 +71,68 @@ def test_room_policy_explores_frontier_then_finishes():
     region = region_from(free, walls, rc)
     goal = policy.select(ctx, region, np.zeros_like(free), dist, recompute=None)
     assert goal.kind == pol.GoalKind.DONE
+
+
+def test_room_policy_does_not_close_a_room_on_a_small_frontier():
+    """A 10-cell frontier (no DBSCAN cluster) far from the robot is still a goal; one within the
+    blacklist radius of the robot (its scan just failed to clear it) is skipped: the room is done."""
+    free, _ = parse("#########\n#.......#\n#.......#\n#.......#\n#########")
+    policy = pol.RoomPolicy(cell(1, 1), free.shape)
+    rc = np.array([6.0, 6.0])
+    ctx = _ctx(free, rc, [])
+    region = region_from(free, policy.walls(ctx), rc)
+    frontier = np.zeros_like(free)
+    frontier[14, 20:30] = True
+    dist = np.where(region | frontier, 1.0, np.inf)
+    goal = policy.select(ctx, region, frontier, dist, recompute=None)
+    assert goal.kind == pol.GoalKind.FRONTIER and goal.target_rc[0] == 14.5
+    ctx = _ctx(free, goal.target_rc, [])
+    goal = policy.select(ctx, region, frontier, dist, recompute=None)
+    assert goal.kind == pol.GoalKind.DONE
+
+
+def test_room_policy_drops_a_missed_goal_only_without_progress():
+    """A frontier goal missed within its step budget is kept while the robot gets closer, and
+    blacklisted (the other cluster is chosen) once a rollout brings it no closer."""
+    free, _ = parse("#########\n#.......#\n#.......#\n#.......#\n#########")
+    policy = pol.RoomPolicy(cell(1, 1), free.shape)
+    rc = np.array([6.0, 6.0])
+    ctx = _ctx(free, rc, [])
+    region = region_from(free, policy.walls(ctx), rc)
+    frontier = np.zeros_like(free)
+    frontier[14, 10:30] = True    # big cluster: chosen first
+    frontier[2, 25:41] = True     # smaller one
+    dist = np.where(region | frontier, 40.0, np.inf)
+    first = policy.select(ctx, region, frontier, dist, recompute=None)
+    assert first.kind == pol.GoalKind.FRONTIER and first.target_rc[0] == 14.5
+    for d in (30.0, 20.0):   # two budgets missed, 10 cells of progress each: still the goal
+        policy.report(first, reached=False)
+        again = policy.select(ctx, region, frontier, np.where(region | frontier, d, np.inf), recompute=None)
+        np.testing.assert_allclose(again.target_rc, first.target_rc)
+    policy.report(again, reached=False)
+    other = policy.select(ctx, region, frontier, np.where(region | frontier, 20.0, np.inf), recompute=None)
+    assert other.kind == pol.GoalKind.FRONTIER and other.target_rc[0] == 2.5
+
+
+def test_room_policy_gives_up_an_escape_it_could_not_drive():
+    """Outside its room (crossed door 1 into B): ESCAPE; once that way back is missed, the next scan
+    still outside gives up escaping and carries on from the room it stands in."""
+    free, doors = parse()
+    policy = pol.RoomPolicy(cell(3, 3), free.shape)
+    none = np.zeros_like(free)
+
+    def select_at(rc, new_doors, frontier=none):
+        ctx = _ctx(free, rc, new_doors)
+        region = region_from(free, policy.walls(ctx), rc)
+        return policy.select(ctx, region, frontier, np.where(region, 1.0, np.inf),
+                             recompute=lambda walls: (region_from(free, walls, rc), none))
+
+    left = none.copy()
+    left[24, 6:22] = True   # room A still has a frontier: it stays the room being explored
+    first = select_at(cell(1, 1), [doors["1"], doors["2"]], left)
+    assert first.kind == pol.GoalKind.FRONTIER
+    goal = select_at(cell(2, 10), [])
+    assert goal.kind == pol.GoalKind.ESCAPE and goal.node == 0
+    policy.report(goal, reached=False)
+    goal = select_at(cell(2, 10), [])
+    assert goal.kind != pol.GoalKind.ESCAPE and policy.topo.status(0) == EXPLORED
