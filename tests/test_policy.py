@@ -73,15 +73,19 @@ def test_room_policy_explores_frontier_then_finishes():
     assert goal.kind == pol.GoalKind.DONE
 
 
-def test_room_policy_does_not_close_a_room_on_a_small_frontier():
-    """A 10-cell frontier (no DBSCAN cluster) far from the robot is still a goal; one within the
-    blacklist radius of the robot (its scan just failed to clear it) is skipped: the room is done."""
+def _open_room():
+    """A 3 x 7-cell room (no doors), its policy, the robot at its centre, its region, an empty frontier."""
     free, _ = parse("#########\n#.......#\n#.......#\n#.......#\n#########")
     policy = pol.RoomPolicy(cell(1, 1), free.shape)
     rc = np.array([6.0, 6.0])
     ctx = _ctx(free, rc, [])
-    region = region_from(free, policy.walls(ctx), rc)
-    frontier = np.zeros_like(free)
+    return free, policy, rc, ctx, region_from(free, policy.walls(ctx), rc), np.zeros_like(free)
+
+
+def test_room_policy_does_not_close_a_room_on_a_small_frontier():
+    """A 10-cell frontier (no DBSCAN cluster) far from the robot is still a goal; one within the
+    blacklist radius of the robot (its scan just failed to clear it) is skipped: the room is done."""
+    free, policy, rc, ctx, region, frontier = _open_room()
     frontier[14, 20:30] = True
     dist = np.where(region | frontier, 1.0, np.inf)
     goal = policy.select(ctx, region, frontier, dist, recompute=None)
@@ -94,12 +98,7 @@ def test_room_policy_does_not_close_a_room_on_a_small_frontier():
 def test_room_policy_drops_a_missed_goal_only_without_progress():
     """A frontier goal missed within its step budget is kept while the robot gets closer, and
     blacklisted (the other cluster is chosen) once a rollout brings it no closer."""
-    free, _ = parse("#########\n#.......#\n#.......#\n#.......#\n#########")
-    policy = pol.RoomPolicy(cell(1, 1), free.shape)
-    rc = np.array([6.0, 6.0])
-    ctx = _ctx(free, rc, [])
-    region = region_from(free, policy.walls(ctx), rc)
-    frontier = np.zeros_like(free)
+    free, policy, rc, ctx, region, frontier = _open_room()
     frontier[14, 10:30] = True    # big cluster: chosen first
     frontier[2, 25:41] = True     # smaller one
     dist = np.where(region | frontier, 40.0, np.inf)

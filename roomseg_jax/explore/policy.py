@@ -64,18 +64,6 @@ class GoalSelector(Protocol):
                recompute: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]) -> Goal:
         """Next goal. ``recompute(walls) -> (region, frontier)`` reruns the wavefront for this episode."""
 
-    def _frontier_goal(self, frontier, dist, robot_rc, tries: int = 4):
-        """The best frontier goal not already within ``blacklist_radius`` of the robot: the robot has
-        just scanned from here, so a frontier that close is one this spot cannot clear (occluded);
-        driving zero steps and scanning again would only spend a scan's 12 turns before
-        :meth:`report` blacklists it anyway."""
-        for _ in range(tries):
-            goal_rc = fr.frontier_goal(frontier, dist, self.params, ignore=self.blacklist)
-            if goal_rc is None or np.hypot(*(goal_rc - robot_rc)) > self.params.blacklist_radius:
-                return goal_rc
-            fr.blacklist_disk(self.blacklist, goal_rc, self.params.blacklist_radius)
-        return fr.frontier_goal(frontier, dist, self.params, ignore=self.blacklist)
-
     def report(self, goal: Goal, reached: bool) -> None:
         """After the rollout toward ``goal``: whether the agent got within the success radius."""
 
