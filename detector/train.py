@@ -38,7 +38,7 @@ def main(argv=None) -> int:
     ap.add_argument("--kind", default="centernet", choices=["centernet", "detr"])
     ap.add_argument("--width", type=int, default=32)
     ap.add_argument("--box-head", default="ltrb", choices=["size", "ltrb"])
-    ap.add_argument("--epochs", type=int, default=20)
+    ap.add_argument("--epochs", type=int, default=32)
     ap.add_argument("--batch", type=int, default=32)
     ap.add_argument("--lr", type=float, default=None, help="default 3e-3 (centernet), 5e-4 (detr)")
     ap.add_argument("--train-scenes", type=int, default=len(dataset.SPLIT_SEEDS["train"]))
