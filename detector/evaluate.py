@@ -65,11 +65,12 @@ def choose_accept_score(dets: list[Detections], views: ViewSet, max_hard_fp: flo
 def choose_flip_test(det, views: ViewSet) -> bool:
     """Mirror-test inference on or off, whichever gives the higher open-door AP50 on the
     *validation* views (it doubles the inference cost, so it must earn its place)."""
-    ap = {}
+    ap, kept = {}, det.flip_test
     for flip in (False, True):
         det.flip_test = flip
         dets = det.detect(views.images, min_score=0.01)
         ap[flip] = average_precision(dets, views.boxes, views.labels, 0, 0.5, views.ignore)
+    det.flip_test = kept  # the caller decides; this only measures
     return bool(ap[True] > ap[False])
 
 

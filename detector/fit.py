@@ -11,29 +11,35 @@ import time
 import numpy as np
 import torch
 
-from detector.losses import (ignore_mask, centernet_loss, centernet_targets, ltrb_loss, ltrb_targets, set_loss,
+from detector.losses import (centernet_loss, centernet_targets, ignore_mask, ltrb_loss, ltrb_targets, set_loss,
                              split_ignored)
 from detector.model import ModelConfig, build_model
 
 
-def augment(images: np.ndarray, boxes: list[np.ndarray], rng: np.random.Generator
-            ) -> tuple[np.ndarray, list[np.ndarray]]:
-    """Random horizontal flip (boxes mirrored) and per-image brightness / contrast / colour gain."""
-    n, h, w, _ = images.shape
+def mirror_boxes(boxes: list[np.ndarray], flip: np.ndarray, width: int) -> list[np.ndarray]:
+    """Per image float32[k,4] xyxy boxes, mirrored left-right where ``flip`` bool[N] is set."""
+    out = []
+    for f, b in zip(flip, boxes):
+        b = np.asarray(b, np.float32).reshape(-1, 4).copy()
+        if f:
+            b[:, [0, 2]] = width - b[:, [2, 0]]
+        out.append(b)
+    return out
+
+
+def augment(images: np.ndarray, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+    """Random horizontal flip and per-image brightness / contrast / colour gain of uint8[N,h,w,3].
+
+    Returns the images and the flip mask bool[N] (mirror the boxes with :func:`mirror_boxes`)."""
+    n = images.shape[0]
     x = images.astype(np.float32)
     flip = rng.random(n) < 0.5
     x[flip] = x[flip, :, ::-1]
-    out_boxes = []
-    for i, b in enumerate(boxes):
-        b = np.asarray(b, np.float32).reshape(-1, 4).copy()
-        if flip[i]:
-            b[:, [0, 2]] = w - b[:, [2, 0]]
-        out_boxes.append(b)
     gain = rng.uniform(0.7, 1.3, (n, 1, 1, 1)) * rng.uniform(0.9, 1.1, (n, 1, 1, 3))
     bias = rng.uniform(-20, 20, (n, 1, 1, 1))
     mean = x.mean(axis=(1, 2, 3), keepdims=True)
     x = (x - mean) * gain + mean + bias
-    return np.clip(x, 0, 255).astype(np.uint8), out_boxes
+    return np.clip(x, 0, 255).astype(np.uint8), flip
 
 
 def fit(images: np.ndarray, boxes: list[np.ndarray], labels: list[np.ndarray], cfg: ModelConfig,
@@ -64,8 +70,8 @@ def fit(images: np.ndarray, boxes: list[np.ndarray], labels: list[np.ndarray], c
             idx = order[s * batch:(s + 1) * batch]
             bx, lb, ib = split_ignored([boxes[i] for i in idx], [labels[i] for i in idx],
                                        None if ignore is None else [ignore[i] for i in idx])
-            img, both = augment(images[idx], [np.concatenate([a, b]) for a, b in zip(bx, ib)], rng)
-            bx, ib = [b[:len(a)] for a, b in zip(bx, both)], [b[len(a):] for a, b in zip(bx, both)]
+            img, flip = augment(images[idx], rng)
+            bx, ib = mirror_boxes(bx, flip, hw[1]), mirror_boxes(ib, flip, hw[1])
             x = torch.from_numpy(img).permute(0, 3, 1, 2).float()
             out = model(x)
             if cfg.kind == "centernet":

@@ -13,7 +13,6 @@ from torch.nn import functional as F
 from detector.model import NUM_CLASSES, STRIDE
 
 
-
 def _box_peak(x0, y0, x1, y1, xs, ys):
     """A box on the output grid (cells): its size (w, h), centre (cx, cy), centre cell (ci, cj) and the
     anisotropic Gaussian ``g`` float[gh, gw] (sigma = size / 6, at least half a cell) peaking there."""
@@ -24,6 +23,7 @@ def _box_peak(x0, y0, x1, y1, xs, ys):
     sx, sy = max(w / 6.0, 0.5), max(h / 6.0, 0.5)
     g = np.exp(-0.5 * (((xs - cj) / sx) ** 2 + ((ys - ci) / sy) ** 2))
     return w, h, cx, cy, ci, cj, g
+
 
 def ignore_mask(ignored: list[np.ndarray], image_hw: tuple[int, int]) -> torch.Tensor:
     """float[N,1,H,W]: 0 on the output cells covered by an ignored box (too small to judge), else 1.

@@ -143,8 +143,7 @@ def leftover_groups(frontier: np.ndarray, clusters: list[Cluster], params: Front
     """The frontier cells of ``frontier`` bool[H, W] outside every cluster (DBSCAN noise, blacklist
     ``ignore`` removed), grouped by single linkage at ``eps_cells`` (cells chained at most eps apart);
     groups smaller than ``min_group_cells`` are dropped. Sorted by their first cell (deterministic)."""
-    rest = frontier if ignore is None else frontier & ~ignore
-    rest = rest.copy()
+    rest = frontier.copy() if ignore is None else frontier & ~ignore
     for cl in clusters:
         rest[cl.cells[:, 0], cl.cells[:, 1]] = False
     cells = np.argwhere(rest)
