@@ -118,20 +118,103 @@ def test_room_policy_gives_up_an_escape_it_could_not_drive():
     still outside gives up escaping and carries on from the room it stands in."""
     free, doors = parse()
     policy = pol.RoomPolicy(cell(3, 3), free.shape)
-    none = np.zeros_like(free)
-
-    def select_at(rc, new_doors, frontier=none):
-        ctx = _ctx(free, rc, new_doors)
-        region = region_from(free, policy.walls(ctx), rc)
-        return policy.select(ctx, region, frontier, np.where(region, 1.0, np.inf),
-                             recompute=lambda walls: (region_from(free, walls, rc), none))
-
-    left = none.copy()
+    left = np.zeros_like(free)
     left[24, 6:22] = True   # room A still has a frontier: it stays the room being explored
-    first = select_at(cell(1, 1), [doors["1"], doors["2"]], left)
+
+    def recompute(walls, rc, seed_rc=None):
+        region = region_from(free, walls, rc if seed_rc is None else seed_rc)
+        return region, left & region
+
+    def select_at(rc, new_doors):
+        ctx = _ctx(free, rc, new_doors)
+        region, frontier = recompute(policy.walls(ctx), rc)
+        return policy.select(ctx, region, frontier, np.where(region, 1.0, np.inf),
+                             recompute=lambda walls, seed_rc=None: recompute(walls, rc, seed_rc))
+
+    first = select_at(cell(1, 1), [doors["1"], doors["2"]])
     assert first.kind == pol.GoalKind.FRONTIER
     goal = select_at(cell(2, 10), [])
     assert goal.kind == pol.GoalKind.ESCAPE and goal.node == 0
     policy.report(goal, reached=False)
     goal = select_at(cell(2, 10), [])
     assert goal.kind != pol.GoalKind.ESCAPE and policy.topo.status(0) == EXPLORED
+
+
+TWO_ROOMS = """
+#################
+#......#........#
+#......#........#
+#......1........#
+#......#........#
+#......#........#
+#################
+"""
+
+
+def _finish_room_a(unknown_in_b=None, skip=True):
+    """Robot in room A (left) sees door 1 and, through it, room B; A has no frontier left.
+    Returns (goal, policy, door) of the select after that scan."""
+    import dataclasses
+    free, doors = parse(TWO_ROOMS)
+    unknown = np.zeros_like(free) if unknown_in_b is None else unknown_in_b(free)
+    known = free & ~unknown
+    params = dataclasses.replace(pol.fr.FrontierParams(), skip_seen_rooms=skip)
+    policy = pol.RoomPolicy(cell(3, 3), free.shape, params)
+    rc = cell(3, 3)
+
+    def recompute(walls, seed_rc=None):
+        region = region_from(known, walls, rc if seed_rc is None else seed_rc)
+        return region, unknown & ndimage.binary_dilation(region, np.ones((3, 3), bool))
+
+    ctx = _ctx(known, rc, [doors["1"]])
+    region, _ = recompute(policy.walls(ctx))
+    goal = policy.select(ctx, region, np.zeros_like(free), np.where(region, 1.0, np.inf), recompute)
+    return goal, policy, doors["1"]
+
+
+def test_a_room_seen_whole_through_its_door_is_not_visited():
+    goal, policy, door = _finish_room_a()
+    assert goal.kind == pol.GoalKind.DONE and policy.topo.all_explored()
+    b = policy.topo.graph.nodes[1]["region"]
+    assert b is not None and b.sum() >= policy.min_room_cells
+    assert in_region_of(b, door.waypoints[1]) and not in_region_of(b, door.waypoints[0])
+
+
+def test_a_room_with_unknown_space_behind_its_door_is_still_visited():
+    def corner(free):
+        u = np.zeros_like(free)
+        u[4:16, 50:64] = free[4:16, 50:64]   # a 12 x 14-cell unseen corner of room B
+        return u
+    goal, policy, door = _finish_room_a(corner)
+    assert goal.kind == pol.GoalKind.NEXT_ROOM and goal.node == 1
+    np.testing.assert_allclose(goal.target_rc, door.waypoints[1])
+
+
+def test_skip_seen_rooms_off_keeps_the_papers_visit():
+    goal, _, door = _finish_room_a(skip=False)
+    assert goal.kind == pol.GoalKind.NEXT_ROOM and goal.node == 1
+
+
+def test_an_escape_from_a_room_with_nothing_left_carries_on_where_it_stands():
+    """Outside its room (crossed door 1 into B) with nothing left to see in room A: no way back."""
+    free, doors = parse()
+    policy = pol.RoomPolicy(cell(3, 3), free.shape)
+    none = np.zeros_like(free)
+    frontier_a = np.zeros_like(free)
+    frontier_a[24, 6:22] = True
+
+    def select_at(rc, new_doors, left):
+        ctx = _ctx(free, rc, new_doors)
+        rec = lambda walls, seed_rc=None: (  # noqa: E731
+            region_from(free, walls, rc if seed_rc is None else seed_rc), left)
+        region = rec(policy.walls(ctx))[0]
+        return policy.select(ctx, region, left & region, np.where(region, 1.0, np.inf), recompute=rec)
+
+    assert select_at(cell(1, 1), [doors["1"], doors["2"]], frontier_a).kind == pol.GoalKind.FRONTIER
+    goal = select_at(cell(2, 10), [], none)    # in B, and A's strip has been seen meanwhile
+    assert goal.kind != pol.GoalKind.ESCAPE and policy.topo.status(0) == EXPLORED
+    assert policy.topo.current != 0
+
+
+def in_region_of(region, rc):
+    return bool(region[int(rc[0]), int(rc[1])])

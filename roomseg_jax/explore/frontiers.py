@@ -35,6 +35,8 @@ class FrontierParams:
     inflate_cells: int = 1         # obstacles dilated by this many cells (3x3 for 1) before the wavefront
     blacklist_radius: int = 10     # cells around a tried goal whose frontier is ignored afterwards
     min_group_cells: int = 10      # smallest leftover (DBSCAN noise) frontier group still worth a visit (0.5 m)
+    skip_seen_rooms: bool = True   # a room seen whole through its door is marked explored, not visited
+                                   # (``policy.RoomPolicy._seen_from_outside``); False: the paper's visit
 
 
 @dataclasses.dataclass(frozen=True)

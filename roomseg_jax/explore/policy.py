@@ -22,9 +22,10 @@ import enum
 from typing import Callable, Protocol, Sequence
 
 import numpy as np
+from scipy import ndimage
 
 from roomseg_jax.explore import frontiers as fr
-from roomseg_jax.explore.topology import Door, TopologyMap, UpdateResult, draw_segment
+from roomseg_jax.explore.topology import Door, TopologyMap, UpdateResult, draw_segment, in_region
 
 
 class GoalKind(str, enum.Enum):
@@ -61,8 +62,9 @@ class GoalSelector(Protocol):
         """bool[H, W] virtual walls for this scan's wavefront."""
 
     def select(self, ctx: ScanContext, region: np.ndarray, frontier: np.ndarray, dist: np.ndarray,
-               recompute: Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]) -> Goal:
-        """Next goal. ``recompute(walls) -> (region, frontier)`` reruns the wavefront for this episode."""
+               recompute: Callable[..., tuple[np.ndarray, np.ndarray]]) -> Goal:
+        """Next goal. ``recompute(walls, seed_rc=None) -> (region, frontier)`` reruns the wavefront for
+        this episode's map, from the robot or from the cell ``seed_rc`` (row, col)."""
 
     def report(self, goal: Goal, reached: bool) -> None:
         """After the rollout toward ``goal``: whether the agent got within the success radius."""
@@ -74,8 +76,11 @@ def nearest(points: Sequence[np.ndarray], rc: np.ndarray) -> np.ndarray:
 
 
 def decide(topo: TopologyMap, res: UpdateResult, frontier_goal: np.ndarray | None,
-           robot_rc: np.ndarray) -> Goal:
-    """The four rules of Sec. III-D on an updated topology map (mutates statuses / current node)."""
+           robot_rc: np.ndarray, seen_from_outside: Callable[[int], bool] | None = None) -> Goal:
+    """The four rules of Sec. III-D on an updated topology map (mutates statuses / current node).
+
+    ``seen_from_outside(node) -> bool`` (optional): whether an unexplored room is already fully seen
+    (it then records the room's region); such rooms are marked explored and not driven to."""
     cur = topo.current
     if res.escaped:  # rule 1: escape -> nearest waypoint of the original node
         return Goal(GoalKind.ESCAPE, nearest(topo.anchors(cur), robot_rc), node=cur)
@@ -83,6 +88,9 @@ def decide(topo: TopologyMap, res: UpdateResult, frontier_goal: np.ndarray | Non
         return Goal(GoalKind.FRONTIER, np.asarray(frontier_goal, np.float64), node=cur)
     topo.set_explored(cur)
     nxt = topo.next_room(robot_rc)
+    while nxt is not None and seen_from_outside is not None and seen_from_outside(nxt[0]):
+        topo.set_explored(nxt[0])
+        nxt = topo.next_room(robot_rc)
     if nxt is None:  # unexplored nodes no route reaches (e.g. created on an escape): nearest seed
         rest = topo.nodes_with("unexplored")
         if rest:
@@ -101,12 +109,13 @@ class RoomPolicy:
 
     def __init__(self, start_rc: Sequence[float], shape: tuple[int, int],
                  params: fr.FrontierParams = fr.FrontierParams(), max_escapes: int = 3,
-                 min_progress_cells: float = 5.0):
+                 min_progress_cells: float = 5.0, min_room_cells: int = 400):
         self.topo = TopologyMap(start_rc)
         self.params = params
         self.blacklist = np.zeros(shape, bool)   # cells around frontier goals already tried
         self.max_escapes = max_escapes
         self.min_progress_cells = min_progress_cells  # one forward step (0.25 m)
+        self.min_room_cells = min_room_cells  # a room judged from outside needs this region (1 m2)
         self._missed: np.ndarray | None = None   # float[2] last frontier goal, not reached: judged at the next select
         self._goal_dist = np.inf                  # its geodesic distance (cells) when it was chosen
         self._escapes = 0
@@ -129,9 +138,13 @@ class RoomPolicy:
         self.last_kept = [i for i in range(len(ctx.new_doors)) if i not in res.rejected]
         if res.merged:  # walls moved: this episode's frontier comes from the new region
             region, frontier = recompute(topo.door_walls(ctx.free.shape, self.params.door_thickness))
+        seen = None
+        if self.params.skip_seen_rooms and recompute is not None:
+            seen = lambda node: self._seen_from_outside(node, ctx, recompute)  # noqa: E731
         if res.escaped:
             self._escapes += 1
-            if self._escapes > self.max_escapes:  # cannot get back: carry on from where it stands
+            # it cannot get back, or the room it left has nothing left to see: carry on from where it stands
+            if self._escapes > self.max_escapes or (seen is not None and seen(topo.current)):
                 topo.set_explored(topo.current)
                 topo.enter(res.robot_node)
                 res = dataclasses.replace(res, escaped=False)
@@ -141,11 +154,47 @@ class RoomPolicy:
         if not res.escaped:
             self._judge_missed(dist)
             goal_rc = self._frontier_goal(frontier, dist, np.asarray(ctx.robot_rc, np.float64))
-        goal = decide(topo, res, goal_rc, np.asarray(ctx.robot_rc, np.float64))
+        goal = decide(topo, res, goal_rc, np.asarray(ctx.robot_rc, np.float64), seen)
         if goal.kind == GoalKind.FRONTIER:
             self._goal_dist = float(dist[int(goal.target_rc[0]), int(goal.target_rc[1])])
         self.history.append(goal)
         return goal
+
+    def _seen_from_outside(self, node: int, ctx: ScanContext, recompute) -> bool:
+        """Whether room ``node`` needs no (further) visit: the bounded wavefront from its seed (the
+        start, or the entry waypoint it was created from; on this scan's map, every known door a wall)
+        leaves no frontier cluster or leftover group, i.e. the robot already saw the whole room, e.g.
+        through its door. Adds that region to the room's. The paper drives into every room and scans
+        there, and drives back into a room it left through an undetected door (escape) even when
+        nothing is left to see there; on the development scenes (apartments and offices 101-10x)
+        1 next-room trip in 2 ended in a room with nothing left to see (18-39 % of all steps).
+
+        Guards (otherwise the room is visited as before): the region must hold ``min_room_cells``
+        (a seed the map does not know yet gives a sliver) and no other room's anchor (the wavefront
+        leaked through an undetected door into a known room, or a loop: a visit's update sorts those
+        out). The stored regions of other rooms are not a guard: they were grown scan by scan, some
+        before the door between was found, so they overlap their neighbours (measured: 7 of 7 refusals
+        on a development office); the output labels come from the final map and doors, not from them."""
+        topo = self.topo
+        walls = topo.door_walls(ctx.free.shape, self.params.door_thickness)
+        region, frontier = recompute(walls, topo.graph.nodes[node]["seed"])
+        if region.sum() < self.min_room_cells:
+            return False
+        if any(in_region(region, a) for n in topo.graph.nodes if n != node for a in topo.anchors(n)):
+            return False
+        # the room's open rim: frontier cells, and cells seen but neither free nor obstacle (sparse depth
+        # points far through a door); such a rim hides a frontier, e.g. an undetected exit (measured:
+        # with the frontier alone, one development apartment lost 12 points of coverage)
+        blocked = walls | ndimage.binary_dilation(ctx.obstacle, np.ones((3, 3), bool),
+                                                  iterations=max(self.params.inflate_cells, 1))
+        rim = ndimage.binary_dilation(region, np.ones((3, 3), bool)) & ~region & ~blocked
+        rim |= frontier
+        clusters = fr.cluster_frontiers(rim, self.params, ignore=self.blacklist)
+        if clusters or fr.leftover_groups(rim, clusters, self.params, ignore=self.blacklist):
+            return False
+        data = topo.graph.nodes[node]
+        data["region"] = region.copy() if data["region"] is None else (data["region"] | region)
+        return True
 
     def _judge_missed(self, dist) -> None:
         """A frontier goal missed in its step budget is dropped (blacklisted) unless the robot got at
