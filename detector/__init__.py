@@ -52,8 +52,12 @@ class DoorDetector:
     """A loaded detector in eval mode. Build it with ``detector.load``."""
 
     def __init__(self, model: torch.nn.Module, cfg: ModelConfig, image_hw: tuple[int, int],
-                 accept_score: float = 0.5, max_dets: int = 16, chunk: int = 128, flip_test: bool = False):
+                 accept_score: float = 0.5, max_dets: int = 16, chunk: int = 128, flip_test: bool = False,
+                 door_score: float | None = None):
         self.model = model.eval()
+        # the score from which a box counts as door evidence in a scan (``explore.door_evidence``);
+        # chosen on the validation scan sequences (``door_eval.choose_door_score``); None: accept_score
+        self.door_score = None if door_score is None else float(door_score)
         self.flip_test = bool(flip_test)  # average the ltrb head over the image and its mirror
         self.cfg = cfg
         self.image_hw = tuple(image_hw)
@@ -81,8 +85,8 @@ class DoorDetector:
         if self.flip_test and "ltrb" in out:
             # mirror test: a door seen mirrored is still a door; left and right edge distances swap
             m = self.model(x.flip(-1))
-            out = {"heat": 0.5 * (out["heat"] + m["heat"].flip(-1)),
-                   "ltrb": 0.5 * (out["ltrb"] + m["ltrb"].flip(-1)[:, [2, 1, 0, 3]])}
+            out = {k: 0.5 * (v + (m[k].flip(-1)[:, [2, 1, 0, 3]] if k.startswith("ltrb") else m[k].flip(-1)))
+                   for k, v in out.items()}
         return out
 
     def detect(self, images, min_score: float | None = None) -> list[Detections]:
@@ -142,7 +146,8 @@ def load(path: str | Path | None = None, verify: bool = True) -> DoorDetector:
     except Exception as e:  # torch raises many kinds of errors for a damaged file
         raise WeightsError(f"detector weights {path} are corrupt or incompatible: {e}") from e
     accept = manifest.get("accept_score", blob.get("accept_score", 0.5))
-    return DoorDetector(model, cfg, image_hw, accept_score=accept, flip_test=manifest.get("flip_test", False))
+    return DoorDetector(model, cfg, image_hw, accept_score=accept, flip_test=manifest.get("flip_test", False),
+                        door_score=manifest.get("door_score"))
 
 
 def save(model: torch.nn.Module, cfg: ModelConfig, image_hw: tuple[int, int], path: Path,

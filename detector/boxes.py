@@ -11,7 +11,7 @@ import numpy as np
 import torch
 from torch.nn import functional as F
 
-from detector.model import NUM_CLASSES, STRIDE
+from detector.model import NUM_CLASSES, STRIDE, STRIDE_LARGE
 
 
 @dataclasses.dataclass(frozen=True)
@@ -57,28 +57,41 @@ def nms(boxes: np.ndarray, scores: np.ndarray, iou_threshold: float) -> np.ndarr
     return np.asarray(keep, np.int64)
 
 
-def decode_centernet(out: dict[str, torch.Tensor], max_dets: int, min_score: float,
-                     image_hw: tuple[int, int], nms_iou: float = 0.6) -> list[Detections]:
-    """Heat-map peaks (3x3 max-pool) -> top-k boxes per image, class-agnostic NMS, clipped to the image."""
-    heat = torch.sigmoid(out["heat"])
+def _level_peaks(heat_logits: torch.Tensor, max_dets: int):
+    """Heat-map peaks (3x3 max-pool) of one level: top-k (scores, classes, cell indices), each [N, k]."""
+    heat = torch.sigmoid(heat_logits)
     peaks = heat * (F.max_pool2d(heat, 3, 1, 1) == heat)
     n, c, gh, gw = peaks.shape
     scores, idx = peaks.reshape(n, -1).topk(min(max_dets, c * gh * gw))
-    cls, cell = idx // (gh * gw), idx % (gh * gw)
-    ci, cj = cell // gw, cell % gw
-    if "ltrb" in out:
-        from detector.losses import ltrb_boxes
-        all_boxes = ltrb_boxes(out["ltrb"]).reshape(n, 4, -1)
-        boxes = all_boxes.gather(2, cell[:, None].expand(-1, 4, -1)).permute(0, 2, 1) * STRIDE
-    else:
-        size = out["size"].reshape(n, 2, -1).gather(2, cell[:, None].expand(-1, 2, -1)).exp()
-        off = out["offset"].reshape(n, 2, -1).gather(2, cell[:, None].expand(-1, 2, -1))
-        cx, cy = (cj + off[:, 0]) * STRIDE, (ci + off[:, 1]) * STRIDE
-        w, h = size[:, 0] * STRIDE, size[:, 1] * STRIDE
-        boxes = torch.stack([cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2], -1)
+    return scores, idx // (gh * gw), idx % (gh * gw)
+
+
+def decode_centernet(out: dict[str, torch.Tensor], max_dets: int, min_score: float,
+                     image_hw: tuple[int, int], nms_iou: float = 0.6) -> list[Detections]:
+    """Heat-map peaks (3x3 max-pool) of every level -> top-k boxes per image, class-agnostic NMS
+    (which also removes a door found on both levels), clipped to the image."""
+    from detector.losses import ltrb_boxes
+    levels = [("heat", "ltrb", STRIDE)] + ([("heat16", "ltrb16", STRIDE_LARGE)] if "heat16" in out else [])
+    all_scores, all_cls, all_boxes = [], [], []
+    for heat_key, reg_key, stride in levels:
+        scores, cls, cell = _level_peaks(out[heat_key], max_dets)
+        n = scores.shape[0]
+        if reg_key in out:
+            cand = ltrb_boxes(out[reg_key]).reshape(n, 4, -1)
+            boxes = cand.gather(2, cell[:, None].expand(-1, 4, -1)).permute(0, 2, 1) * stride
+        else:
+            gw = out[heat_key].shape[-1]
+            ci, cj = cell // gw, cell % gw
+            size = out["size"].reshape(n, 2, -1).gather(2, cell[:, None].expand(-1, 2, -1)).exp()
+            off = out["offset"].reshape(n, 2, -1).gather(2, cell[:, None].expand(-1, 2, -1))
+            cx, cy = (cj + off[:, 0]) * stride, (ci + off[:, 1]) * stride
+            w, h = size[:, 0] * stride, size[:, 1] * stride
+            boxes = torch.stack([cx - w / 2, cy - h / 2, cx + w / 2, cy + h / 2], -1)
+        all_scores.append(scores), all_cls.append(cls), all_boxes.append(boxes)
+    scores, cls, boxes = torch.cat(all_scores, 1), torch.cat(all_cls, 1), torch.cat(all_boxes, 1)
     lim = torch.tensor([image_hw[1], image_hw[0], image_hw[1], image_hw[0]], dtype=boxes.dtype)
     boxes = torch.minimum(boxes.clamp(min=0), lim)
-    return [_finish(b, s, l, min_score, nms_iou) for b, s, l in
+    return [_finish(b, s, l, min_score, nms_iou, max_dets) for b, s, l in
             zip(boxes.numpy(), scores.numpy(), cls.numpy())]
 
 
@@ -97,10 +110,10 @@ def decode_set(out: dict[str, torch.Tensor], min_score: float, image_hw: tuple[i
             zip(boxes.numpy(), scores.numpy(), cls.numpy())]
 
 
-def _finish(boxes, scores, labels, min_score, nms_iou) -> Detections:
+def _finish(boxes, scores, labels, min_score, nms_iou, max_dets: int | None = None) -> Detections:
     ok = scores >= min_score
     d = Detections(boxes[ok].astype(np.float32), scores[ok].astype(np.float32), labels[ok].astype(np.int64))
-    return d.select(nms(d.boxes, d.scores, nms_iou)) if len(d) else d
+    return d.select(nms(d.boxes, d.scores, nms_iou)[:max_dets]) if len(d) else d
 
 
 def average_precision(dets: list[Detections], gt_boxes: list[np.ndarray], gt_labels: list[np.ndarray],

@@ -32,7 +32,7 @@ EDGE_MIN_W = 12                    # a box cut by the left / right image edge ne
 
 # scene seeds of each split (disjoint); ``detector.train`` records them in the manifest
 SPLIT_SEEDS = {
-    "train": list(range(1000, 1120)),
+    "train": list(range(1000, 1200)),
     "val": list(range(5000, 5024)),   # 24 scenes: enough hard negatives to set the operating point
     "test": list(range(9000, 9024)),
 }

@@ -171,6 +171,29 @@ def door_table(det, seeds=None, tol_m: float = 0.3, log=print) -> dict:
             "modes": rows}
 
 
+DOOR_SCORES = (0.35, 0.45, 0.55, 0.65, 0.75, 0.85)
+
+
+def choose_door_score(det, seeds, scores=DOOR_SCORES, log=print) -> float:
+    """The detector score from which a box counts as door evidence: the best fused-door F1 of the
+    scan-sequence table over the *validation* scenes ``seeds`` (ties: the lower score). Chosen apart
+    from the view operating point: a box good enough for view-level F1 is not always one whose
+    jambs project onto a door (measured on the validation scenes: fused door precision 0.87 at the
+    view operating point 0.35, 0.95 at 0.85, for the same recall within 0.01)."""
+    kept, best, best_f1 = det.door_score, float(scores[0]), -1.0
+    try:
+        for s in scores:
+            det.door_score = float(s)
+            r = door_table(det, seeds, log=lambda *_: None)["modes"]["fused"]
+            f1 = 2 * r["precision"] * r["recall"] / max(r["precision"] + r["recall"], 1e-9)
+            log(f"[door score] {s:.2f}: fused P {r['precision']:.3f} R {r['recall']:.3f} F1 {f1:.3f}")
+            if f1 > best_f1 + 1e-9:
+                best, best_f1 = float(s), f1
+    finally:
+        det.door_score = kept
+    return best
+
+
 def format_table(table: dict) -> str:
     lines = ["| doors from | true doors | reported | correct | precision | recall |",
              "|---|---:|---:|---:|---:|---:|"]

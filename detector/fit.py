@@ -11,8 +11,8 @@ import time
 import numpy as np
 import torch
 
-from detector.losses import (centernet_loss, centernet_targets, ignore_mask, ltrb_loss, ltrb_targets, set_loss,
-                             split_ignored)
+from detector.losses import (centernet_loss, centernet_targets, ignore_mask, ltrb_loss, ltrb_targets,
+                             pyramid_loss, pyramid_targets, set_loss, split_ignored)
 from detector.model import ModelConfig, build_model
 
 
@@ -74,7 +74,9 @@ def fit(images: np.ndarray, boxes: list[np.ndarray], labels: list[np.ndarray], c
             bx, ib = mirror_boxes(bx, flip, hw[1]), mirror_boxes(ib, flip, hw[1])
             x = torch.from_numpy(img).permute(0, 3, 1, 2).float()
             out = model(x)
-            if cfg.kind == "centernet":
+            if cfg.kind == "centernet" and cfg.levels == 2:
+                losses = pyramid_loss(out, pyramid_targets(bx, lb, ib, hw))
+            elif cfg.kind == "centernet":
                 tgt = (ltrb_targets if cfg.box_head == "ltrb" else centernet_targets)(bx, lb, hw)
                 tgt["care"] = ignore_mask(ib, hw)
                 losses = (ltrb_loss if cfg.box_head == "ltrb" else centernet_loss)(out, tgt)

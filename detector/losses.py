@@ -10,7 +10,7 @@ import torch
 from scipy.optimize import linear_sum_assignment
 from torch.nn import functional as F
 
-from detector.model import NUM_CLASSES, STRIDE
+from detector.model import NUM_CLASSES, SCALE_SPLIT_PX, STRIDE, STRIDE_LARGE
 
 
 def _box_peak(x0, y0, x1, y1, xs, ys):
@@ -25,14 +25,15 @@ def _box_peak(x0, y0, x1, y1, xs, ys):
     return w, h, cx, cy, ci, cj, g
 
 
-def ignore_mask(ignored: list[np.ndarray], image_hw: tuple[int, int]) -> torch.Tensor:
-    """float[N,1,H,W]: 0 on the output cells covered by an ignored box (too small to judge), else 1.
+def ignore_mask(ignored: list[np.ndarray], image_hw: tuple[int, int], stride: int = STRIDE) -> torch.Tensor:
+    """float[N,1,H,W]: 0 on the output cells (``stride`` pixels) covered by an ignored box (too small
+    to judge), else 1.
 
     Ignored boxes are neither positives nor negatives: the heat loss skips their cells, as AP does."""
-    gh, gw = image_hw[0] // STRIDE, image_hw[1] // STRIDE
+    gh, gw = image_hw[0] // stride, image_hw[1] // stride
     care = np.ones((len(ignored), 1, gh, gw), np.float32)
     for i, bs in enumerate(ignored):
-        for x0, y0, x1, y1 in np.asarray(bs, np.float32).reshape(-1, 4) / STRIDE:
+        for x0, y0, x1, y1 in np.asarray(bs, np.float32).reshape(-1, 4) / stride:
             care[i, 0, int(y0):int(np.ceil(y1)), int(x0):int(np.ceil(x1))] = 0.0
     return torch.from_numpy(care)
 
@@ -74,19 +75,20 @@ def centernet_targets(boxes: list[np.ndarray], labels: list[np.ndarray], image_h
             dict(heat=heat, size=size, offset=np.clip(offset, 0.0, 1.0), mask=mask).items()}
 
 
-def ltrb_targets(boxes: list[np.ndarray], labels: list[np.ndarray], image_hw: tuple[int, int]
-                 ) -> dict[str, torch.Tensor]:
-    """TTFNet-style dense targets: ``heat`` as in ``centernet_targets``; ``box`` float[N,4,H,W] the GT
-    box (xyxy, cells) of every cell inside a box's Gaussian (g >= 0.2, cell centre inside the box;
-    smaller boxes win overlaps); ``weight`` float[N,H,W] = g / sum(g) per box (each box counts once)."""
+def ltrb_targets(boxes: list[np.ndarray], labels: list[np.ndarray], image_hw: tuple[int, int],
+                 stride: int = STRIDE) -> dict[str, torch.Tensor]:
+    """TTFNet-style dense targets on the ``stride`` grid: ``heat`` as in ``centernet_targets``; ``box``
+    float[N,4,H,W] the GT box (xyxy, cells) of every cell inside a box's Gaussian (g >= 0.2, cell
+    centre inside the box; smaller boxes win overlaps); ``weight`` float[N,H,W] = g / sum(g) per box
+    (each box counts once)."""
     n = len(boxes)
-    gh, gw = image_hw[0] // STRIDE, image_hw[1] // STRIDE
+    gh, gw = image_hw[0] // stride, image_hw[1] // stride
     heat = np.zeros((n, NUM_CLASSES, gh, gw), np.float32)
     box = np.zeros((n, 4, gh, gw), np.float32)
     weight = np.zeros((n, gh, gw), np.float32)
     ys, xs = np.arange(gh, dtype=np.float32)[:, None], np.arange(gw, dtype=np.float32)[None, :]
     for i, (bs, ls) in enumerate(zip(boxes, labels)):
-        bs = np.asarray(bs, np.float32).reshape(-1, 4) / STRIDE
+        bs = np.asarray(bs, np.float32).reshape(-1, 4) / stride
         order = np.argsort(-(bs[:, 2] - bs[:, 0]) * (bs[:, 3] - bs[:, 1]), kind="stable")
         for (x0, y0, x1, y1), lab in zip(bs[order], np.asarray(ls)[order]):
             w, h, cx, cy, ci, cj, g = _box_peak(x0, y0, x1, y1, xs, ys)
@@ -119,6 +121,38 @@ def ltrb_loss(out: dict[str, torch.Tensor], tgt: dict[str, torch.Tensor]) -> dic
     giou = torch.diagonal(generalized_iou(pred, gt)) if len(gt) else pred.sum(-1) * 0
     box = ((1 - giou) * w).sum() / nbox
     return {"loss": heat + 5.0 * box, "heat": heat, "giou": box}
+
+
+def split_by_scale(boxes: list[np.ndarray], labels: list[np.ndarray], split_px: float = SCALE_SPLIT_PX):
+    """Scale assignment of the two-level head: per image ``(small boxes, small labels, large boxes,
+    large labels)``; a box is large when sqrt(w h) >= ``split_px`` pixels (it goes to stride 16)."""
+    sb, sl, lb, ll = [], [], [], []
+    for b, l in zip(boxes, labels):
+        b, l = np.asarray(b, np.float32).reshape(-1, 4), np.asarray(l, np.int64)
+        big = np.sqrt(np.clip(b[:, 2] - b[:, 0], 0, None) * np.clip(b[:, 3] - b[:, 1], 0, None)) >= split_px
+        sb.append(b[~big]), sl.append(l[~big]), lb.append(b[big]), ll.append(l[big])
+    return sb, sl, lb, ll
+
+
+def pyramid_targets(boxes, labels, ignored, image_hw: tuple[int, int]) -> list[dict[str, torch.Tensor]]:
+    """``ltrb_targets`` (+ ``care``) of the two levels: [stride 8 (small boxes), stride 16 (large)].
+
+    Each box is a positive on its own level and background on the other (FCOS-style assignment);
+    ignored boxes are neutral on both."""
+    sb, sl, lb, ll = split_by_scale(boxes, labels)
+    out = []
+    for b, l, stride in ((sb, sl, STRIDE), (lb, ll, STRIDE_LARGE)):
+        t = ltrb_targets(b, l, image_hw, stride)
+        t["care"] = ignore_mask(ignored, image_hw, stride)
+        out.append(t)
+    return out
+
+
+def pyramid_loss(out: dict[str, torch.Tensor], tgts: list[dict[str, torch.Tensor]]) -> dict[str, torch.Tensor]:
+    """Sum of ``ltrb_loss`` over the stride-8 (``heat`` / ``ltrb``) and stride-16 (``heat16`` / ``ltrb16``) levels."""
+    a = ltrb_loss({"heat": out["heat"], "ltrb": out["ltrb"]}, tgts[0])
+    b = ltrb_loss({"heat": out["heat16"], "ltrb": out["ltrb16"]}, tgts[1])
+    return {"loss": a["loss"] + b["loss"], "heat": a["heat"] + b["heat"], "giou": a["giou"] + b["giou"]}
 
 
 def focal_loss(logits: torch.Tensor, target: torch.Tensor, care: torch.Tensor | None = None) -> torch.Tensor:

@@ -5,6 +5,10 @@ Two heads share one small convolutional backbone:
 * ``CenterNetDetector`` (the default, committed one): anchor-free, one Gaussian peak per door centre
   on a stride-8 heat map with 2 classes, plus log box size and sub-cell offset per cell
   (Zhou et al., "Objects as Points", 2019). Dense targets make it converge in minutes on a CPU.
+  With ``levels=2`` a second heat map + box head on the stride-16 features takes the large boxes
+  (scale-assigned as in FCOS, ``SCALE_SPLIT_PX``): a door seen through another door has nearly the
+  same image centre as it, and one heat map cannot hold two peaks in one cell (measured on the
+  validation views: 24 % of open doors are nested so, 65 % of them found vs 95 % of the others).
 * ``SetDetector``: a DETR-style set predictor (learned queries, a 2-layer transformer decoder over
   the stride-16 features, Hungarian matching in ``detector.losses``), like the paper's DETR but small.
   Kept for the measured comparison that justified the choice (see ``detector/weights/manifest.json``).
@@ -24,6 +28,9 @@ from torch.nn import functional as F
 
 NUM_CLASSES = 2
 STRIDE = 8  # output stride of the CenterNet heat map, pixels per cell
+STRIDE_LARGE = 16  # stride of the second level (``levels=2``)
+SCALE_SPLIT_PX = 44.0  # levels=2: boxes with sqrt(w h) >= this (pixels) go to the stride-16 level;
+                       # separates 76 % of the nested pairs of the training views (their size ratio is ~2.2)
 
 # Per-channel statistics of rendered indoor views, in 0..255 (fixed, not learned, part of the weights).
 _PIXEL_MEAN = (128.0, 124.0, 118.0)
@@ -38,6 +45,7 @@ class ModelConfig:
     box_head: str = "size"         # centernet: "size" (log w, h + offset at the centre cell) or
                                    # "ltrb" (log edge distances at every cell near the centre, GIoU; TTFNet)
     width: int = 32                # channels at stride 4; 1.5x at stride 8, 2x at stride 16
+    levels: int = 1                # centernet: 1 = stride-8 head only; 2 = + a stride-16 head for large boxes
     num_queries: int = 10          # DETR only: number of set slots (the original used 10)
     decoder_layers: int = 2        # DETR only
 
@@ -76,6 +84,7 @@ class CenterNetDetector(nn.Module):
     forward(images float[N,3,h,w] in 0..255) -> dict with, on the stride-8 grid ``[N, *, h/8, w/8]``:
     ``heat`` logits (2 classes) and either ``ltrb`` (log distances in cells from the cell centre to
     the box's left, top, right, bottom edges) or ``size`` log(box w, h in cells) + ``offset``.
+    With ``levels=2`` (ltrb only) also ``heat16`` / ``ltrb16`` on the stride-16 grid ``[N, *, h/16, w/16]``.
     """
 
     def __init__(self, cfg: ModelConfig):
@@ -88,13 +97,24 @@ class CenterNetDetector(nn.Module):
         self.heat = nn.Sequential(_conv_bn(c8, cfg.width), nn.Conv2d(cfg.width, NUM_CLASSES, 1))
         self.reg = nn.Sequential(_conv_bn(c8, cfg.width), nn.Conv2d(cfg.width, 4, 1))
         nn.init.constant_(self.heat[-1].bias, -2.19)  # prior 0.1 (focal-loss initialisation)
+        if cfg.levels not in (1, 2):
+            raise ValueError(f"levels must be 1 or 2, got {cfg.levels}")
+        if cfg.levels == 2:
+            if cfg.box_head != "ltrb":
+                raise ValueError("levels=2 needs box_head='ltrb'")
+            self.heat16 = nn.Sequential(_conv_bn(c16, cfg.width), nn.Conv2d(cfg.width, NUM_CLASSES, 1))
+            self.reg16 = nn.Sequential(_conv_bn(c16, cfg.width), nn.Conv2d(cfg.width, 4, 1))
+            nn.init.constant_(self.heat16[-1].bias, -2.19)
 
     def forward(self, images: torch.Tensor) -> dict[str, torch.Tensor]:
         f8, f16 = self.backbone(images)
         p8 = self.smooth8(self.lat8(f8) + F.interpolate(f16, scale_factor=2.0, mode="nearest"))
         reg = self.reg(p8)
         if self.cfg.box_head == "ltrb":
-            return {"heat": self.heat(p8), "ltrb": reg}
+            out = {"heat": self.heat(p8), "ltrb": reg}
+            if self.cfg.levels == 2:
+                out.update(heat16=self.heat16(f16), ltrb16=self.reg16(f16))
+            return out
         return {"heat": self.heat(p8), "size": reg[:, :2], "offset": torch.sigmoid(reg[:, 2:])}
 
 

@@ -4,7 +4,9 @@
 2. train the CenterNet head (``detector.fit``) with a fixed number of epochs (no wall-clock stop,
    so the same seed gives the same weights);
 3. choose the inference settings on the validation views: mirror test on or off
-   (``evaluate.choose_flip_test``) and the operating score (``evaluate.choose_accept_score``);
+   (``evaluate.choose_flip_test``) and the operating score (``evaluate.choose_accept_score``); and on
+   the validation scan sequences the score from which a box is door evidence
+   (``door_eval.choose_door_score``);
 4. measure the test views (never seen in training) and write ``detector/weights/door_detector.pt``
    and ``manifest.json`` (data seeds, metrics, sha256; ``detector.load`` verifies the checksum).
 
@@ -24,7 +26,7 @@ import numpy as np
 import torch
 
 import detector
-from detector import dataset, evaluate
+from detector import dataset, door_eval, evaluate
 from detector.fit import fit
 from detector.model import ModelConfig, count_parameters
 
@@ -38,11 +40,14 @@ def main(argv=None) -> int:
     ap.add_argument("--kind", default="centernet", choices=["centernet", "detr"])
     ap.add_argument("--width", type=int, default=32)
     ap.add_argument("--box-head", default="ltrb", choices=["size", "ltrb"])
-    ap.add_argument("--epochs", type=int, default=32)
+    ap.add_argument("--levels", type=int, default=2, choices=[1, 2],
+                    help="centernet heat-map levels: 1 = stride 8; 2 = + stride 16 for large boxes")
+    ap.add_argument("--epochs", type=int, default=40)
     ap.add_argument("--batch", type=int, default=32)
     ap.add_argument("--lr", type=float, default=None, help="default 3e-3 (centernet), 5e-4 (detr)")
     ap.add_argument("--train-scenes", type=int, default=len(dataset.SPLIT_SEEDS["train"]))
-    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--threads", type=int, default=1,
+                    help="torch threads (1: deterministic and measured robust to a busy second core)")
     ap.add_argument("--out", type=Path, default=detector.DEFAULT_WEIGHTS)
     args = ap.parse_args(argv)
     torch.set_num_threads(args.threads)
@@ -55,7 +60,8 @@ def main(argv=None) -> int:
     train = dataset.build_split(seeds["train"], TRAIN_VIEWS_PER_SCENE, log=log)
     log(f"data: {len(train)} train views")
 
-    cfg = ModelConfig(kind=args.kind, width=args.width, box_head=args.box_head)
+    cfg = ModelConfig(kind=args.kind, width=args.width, box_head=args.box_head,
+                      levels=args.levels if args.kind == "centernet" else 1)
     lr = args.lr if args.lr is not None else (3e-3 if args.kind == "centernet" else 5e-4)
     model = fit(train.images, train.boxes, train.labels, cfg, epochs=args.epochs, seed=args.seed,
                 batch=args.batch, lr=lr, ignore=train.ignore, log=log)
@@ -68,15 +74,18 @@ def main(argv=None) -> int:
     det.flip_test = evaluate.choose_flip_test(det, val)
     val_dets = det.detect(val.images, min_score=0.01)
     det.accept_score = evaluate.choose_accept_score(val_dets, val)
+    det.door_score = door_eval.choose_door_score(det, seeds["val"], log=log)
     metrics = {"val": evaluate.view_metrics(det, val), "test": evaluate.view_metrics(det, test)}
     log(f"metrics: {json.dumps(metrics)}")
 
     detector.save(model, cfg, hw, args.out, det.accept_score)
     detector.write_manifest(args.out, {
-        "config": {"kind": cfg.kind, "width": cfg.width, "box_head": cfg.box_head, "num_queries": cfg.num_queries,
+        "config": {"kind": cfg.kind, "width": cfg.width, "box_head": cfg.box_head, "levels": cfg.levels,
+                   "num_queries": cfg.num_queries,
                    "decoder_layers": cfg.decoder_layers},
         "parameters": count_parameters(model),
         "accept_score": det.accept_score,
+        "door_score": det.door_score,
         "flip_test": det.flip_test,
         "data_seeds": seeds,
         "views_per_scene": {"train": TRAIN_VIEWS_PER_SCENE, "val": VAL_VIEWS_PER_SCENE,

@@ -174,3 +174,72 @@ def test_mirror_test_inference_is_mirror_symmetric(toy_model):
         ka, kb = np.lexsort((da.boxes[:, 0], -da.scores)), np.lexsort((mirrored[:, 0], -db.scores))
         np.testing.assert_allclose(da.scores[ka], db.scores[kb], atol=1e-5)
         np.testing.assert_allclose(da.boxes[ka], mirrored[kb], atol=1e-3)
+
+
+def test_two_level_targets_assign_boxes_by_scale():
+    """levels=2: a small door and the large door around it (a door seen through a door) get their
+    heat peaks on different levels, so one cell never has to hold both."""
+    from detector.losses import pyramid_targets
+    from detector.model import SCALE_SPLIT_PX
+    small = np.array([56, 40, 72, 88], np.float32)    # sqrt(16 x 48) = 27.7 px  -> stride 8
+    large = np.array([40, 8, 88, 120], np.float32)    # sqrt(48 x 112) = 73.3 px -> stride 16
+    assert np.sqrt(16 * 48) < SCALE_SPLIT_PX <= np.sqrt(48 * 112)
+    t8, t16 = pyramid_targets([np.stack([small, large])], [np.array([0, 0])], [np.zeros((0, 4), np.float32)],
+                              (128, 128))
+    assert t8["heat"].shape == (1, 2, 16, 16) and t16["heat"].shape == (1, 2, 8, 8)
+    assert t8["heat"][0, 0, 8, 8] == 1.0 and t16["heat"][0, 0, 4, 4] == 1.0
+    assert t8["heat"].eq(1.0).sum() == 1 and t16["heat"].eq(1.0).sum() == 1
+    np.testing.assert_allclose(t8["box"][0, :, 8, 8].numpy(), small / 8)
+    np.testing.assert_allclose(t16["box"][0, :, 4, 4].numpy(), large / 16)
+    assert t8["care"].shape == (1, 1, 16, 16) and t16["care"].eq(1).all()
+
+
+def test_two_level_decoding_keeps_a_nested_pair():
+    """A peak on each level at the same image centre decodes to two boxes, each at its own stride."""
+    from detector.boxes import decode_centernet
+    out = {"heat": torch.full((1, 2, 16, 16), -8.0), "ltrb": torch.zeros((1, 4, 16, 16)),
+           "heat16": torch.full((1, 2, 8, 8), -8.0), "ltrb16": torch.zeros((1, 4, 8, 8))}
+    out["heat"][0, 0, 7, 7] = 4.0       # cell centre (60, 60) px
+    out["ltrb"][0, :, 7, 7] = torch.log(torch.tensor([1.0, 3.0, 1.0, 3.0]))   # 16 x 48 px box
+    out["heat16"][0, 0, 3, 3] = 3.0     # cell centre (56, 56) px
+    out["ltrb16"][0, :, 3, 3] = torch.log(torch.tensor([1.5, 3.0, 1.5, 3.0]))  # 48 x 96 px box
+    d = decode_centernet(out, max_dets=16, min_score=0.3, image_hw=(128, 128))[0]
+    assert len(d) == 2 and d.labels.tolist() == [0, 0]
+    np.testing.assert_allclose(d.boxes[0], [52, 36, 68, 84], atol=1e-4)
+    np.testing.assert_allclose(d.boxes[1], [32, 8, 80, 104], atol=1e-4)
+
+
+def test_two_level_head_trains_decodes_and_mirrors():
+    cfg = ModelConfig(width=16, box_head="ltrb", levels=2)
+    model = fit(*toy_views(48, seed=6), cfg, epochs=1, seed=0, batch=16, log=lambda *_: None)
+    det = detector.DoorDetector(model, cfg, (64, 64), flip_test=True)
+    images = toy_views(4, seed=7)[0]
+    a = det.detect(images, min_score=0.0)
+    b = det.detect(np.ascontiguousarray(images[:, :, ::-1]), min_score=0.0)
+    assert len(a) == 4 and all(np.isfinite(d.boxes).all() and len(d) <= det.max_dets for d in a)
+    for da, db in zip(a, b):  # the mirror test stays exactly mirror-symmetric with two levels
+        np.testing.assert_allclose(np.sort(da.scores), np.sort(db.scores), atol=1e-5)
+    with pytest.raises(ValueError, match="ltrb"):
+        build_model(ModelConfig(box_head="size", levels=2))
+
+
+def test_scan_evidence_takes_boxes_from_the_door_score():
+    """Door evidence counts boxes from the detector's ``door_score`` (chosen on validation scans),
+    falling back to its ``accept_score``; an explicit ``accept_score`` wins."""
+    from roomseg_jax.explore.door_evidence import scan_evidence
+
+    class Probe:
+        def __init__(self, door_score):
+            self.door_score, self.seen = door_score, []
+
+        def detect(self, images, min_score=None):
+            self.seen.append(min_score)
+            return [Detections(np.zeros((0, 4), np.float32), np.zeros(0, np.float32), np.zeros(0, np.int64))
+                    for _ in images]
+
+    args = (np.zeros((1, 2, 32, 32, 3), np.uint8), np.ones((1, 2, 32, 32), np.float32),
+            np.zeros((1, 2, 3), np.float32), np.ones((1, 40, 40), bool), np.full((1, 2), 20.0, np.float32))
+    for door_score, explicit, expected in ((0.85, None, 0.85), (None, None, None), (0.85, 0.4, 0.4)):
+        probe = Probe(door_score)
+        scan_evidence(probe, *args, accept_score=explicit)
+        assert probe.seen == [expected]

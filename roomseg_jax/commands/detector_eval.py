@@ -29,7 +29,8 @@ def main(args) -> int:
 
     torch.set_num_threads(2)
     det = detector.load(args.weights)
-    out = {"weights": str(args.weights or detector.DEFAULT_WEIGHTS), "accept_score": det.accept_score}
+    out = {"weights": str(args.weights or detector.DEFAULT_WEIGHTS), "accept_score": det.accept_score,
+           "door_score": det.door_score}
     if not args.skip_views:
         views = evaluate.test_views()
         m = evaluate.view_metrics(det, views)
@@ -47,7 +48,7 @@ def main(args) -> int:
         table = door_eval.door_table(det, SPLIT_SEEDS["test"][:args.door_scenes])
         out["doors"] = table
         print(f"\ndoors after a full scan sequence, {len(table['scenes'])} unseen scenes, "
-              f"end points within {table['tol_m']} m:")
+              f"end points within {table['tol_m']} m (boxes from score {det.door_score or det.accept_score}):")
         print(door_eval.format_table(table))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -99,13 +99,16 @@ def scan_evidence(detector, rgb: np.ndarray, depth_m: np.ndarray, view_poses: np
 
     rgb uint8[B,V,h,w,3], depth_m float32[B,V,h,w], view_poses float32[B,V,3] (cells, rad),
     free bool[B,H,W] (the scan's free cells), robot_rc float32[B,2]. ``detector`` may be None
-    (rays only: empty vision scores). Returns B ``ScanEvidence``.
+    (rays only: empty vision scores). Boxes count from ``accept_score`` (default: the detector's
+    ``door_score``, else its ``accept_score``). Returns B ``ScanEvidence``.
     """
     B, V = rgb.shape[:2]
     H, W = free.shape[1:]
     if depth_m.shape[:2] != (B, V) or view_poses.shape != (B, V, 3) or free.shape[0] != B:
         raise ValueError(f"scan_evidence: batch shapes disagree: rgb {rgb.shape}, depth {depth_m.shape}, "
                          f"poses {view_poses.shape}, free {free.shape}")
+    if detector is not None and accept_score is None:  # the detector's door operating point, if it has one
+        accept_score = getattr(detector, "door_score", None)
     dets = (detector.detect(rgb.reshape(B * V, *rgb.shape[2:]), min_score=accept_score)
             if detector is not None else [None] * (B * V))
     masks, views, scores = [], [], []
