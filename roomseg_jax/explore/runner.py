@@ -374,10 +374,13 @@ class BatchRunner:
             poses = np.asarray(self.env.pose(state))
             goals = self._decide(ready, m_all, poses, trace)
             finished = np.zeros(b, bool)
-            # a goal that got no move at all: the collision marks may have boxed the agent in
+            # a goal that got no move at all, or a missed route to a room (door waypoints): the collision
+            # marks may have boxed the agent in or sealed a doorway (measured on a held-out office: a
+            # missed way back into a room made the policy give that room up at 17 % coverage)
             clear = np.zeros(b, bool)
             for e in ready:
-                clear[e.slot] = e.goal is not None and goal_moves[e.slot] == 0 and not reached[e.slot]
+                missed = e.goal is not None and not reached[e.slot]
+                clear[e.slot] = missed and (goal_moves[e.slot] == 0 or e.goal.kind in (GoalKind.NEXT_ROOM, GoalKind.ESCAPE))
             for e in ready:
                 m = {k: v[e.slot] for k, v in m_all.items()}
                 self._coverage(e, m["explored"])
