@@ -331,3 +331,17 @@ def test_killed_run_resumes_with_every_episode_exactly_once(tmp_path):
     res = make_runner(out, budget=120).run()
     assert sorted(r["episode"] for r in res) == sorted(set(range(3)) - {int(first[0].split("_")[1])})
     assert sorted(p.name for p in out.iterdir()) == ["episode_0", "episode_1", "episode_2"]
+
+
+def test_collision_marks_are_cleared_after_a_missed_route_or_a_goal_without_moves():
+    import numpy as np
+
+    from roomseg_jax.explore.policy import Goal, GoalKind
+    from roomseg_jax.explore.runner import clear_collision_marks
+    rc = np.array([5.0, 5.0])
+    frontier, room = Goal(GoalKind.FRONTIER, rc), Goal(GoalKind.NEXT_ROOM, rc, (rc,))
+    assert not clear_collision_marks(None, False, 0)
+    assert not clear_collision_marks(frontier, True, 0) and not clear_collision_marks(room, True, 3)
+    assert clear_collision_marks(frontier, False, 0) and not clear_collision_marks(frontier, False, 7)
+    assert clear_collision_marks(room, False, 7)                        # a missed route to a room
+    assert clear_collision_marks(Goal(GoalKind.ESCAPE, rc), False, 7)  # a missed way back

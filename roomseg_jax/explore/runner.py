@@ -204,6 +204,16 @@ def gt_doors_seen(doors: np.ndarray, free: np.ndarray, explored: np.ndarray, rob
     return out
 
 
+def clear_collision_marks(goal: Goal | None, reached: bool, goal_moves: int) -> bool:
+    """Whether an agent's collision marks are forgotten before its next goal: after a goal that got
+    no move at all (the marks may have boxed it in), or a missed route to a room (next room or
+    escape: the marks may have sealed a doorway; measured on a held-out office, a missed way back
+    into a room made the policy give that room up at 17 % coverage)."""
+    if goal is None or reached:
+        return False
+    return goal_moves == 0 or goal.kind in (GoalKind.NEXT_ROOM, GoalKind.ESCAPE)
+
+
 def explorable_from(passable: np.ndarray, start_rc: np.ndarray) -> np.ndarray:
     """bool[H, W]: passable cells 8-connected to the start (coverage denominator)."""
     lab, _ = ndimage.label(passable, structure=np.ones((3, 3), bool))
@@ -374,13 +384,9 @@ class BatchRunner:
             poses = np.asarray(self.env.pose(state))
             goals = self._decide(ready, m_all, poses, trace)
             finished = np.zeros(b, bool)
-            # a goal that got no move at all, or a missed route to a room (door waypoints): the collision
-            # marks may have boxed the agent in or sealed a doorway (measured on a held-out office: a
-            # missed way back into a room made the policy give that room up at 17 % coverage)
             clear = np.zeros(b, bool)
             for e in ready:
-                missed = e.goal is not None and not reached[e.slot]
-                clear[e.slot] = missed and (goal_moves[e.slot] == 0 or e.goal.kind in (GoalKind.NEXT_ROOM, GoalKind.ESCAPE))
+                clear[e.slot] = clear_collision_marks(e.goal, bool(reached[e.slot]), int(goal_moves[e.slot]))
             for e in ready:
                 m = {k: v[e.slot] for k, v in m_all.items()}
                 self._coverage(e, m["explored"])
