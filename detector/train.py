@@ -17,6 +17,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 import time
@@ -80,9 +81,7 @@ def main(argv=None) -> int:
 
     detector.save(model, cfg, hw, args.out, det.accept_score)
     detector.write_manifest(args.out, {
-        "config": {"kind": cfg.kind, "width": cfg.width, "box_head": cfg.box_head, "levels": cfg.levels,
-                   "num_queries": cfg.num_queries,
-                   "decoder_layers": cfg.decoder_layers},
+        "config": dataclasses.asdict(cfg),
         "parameters": count_parameters(model),
         "accept_score": det.accept_score,
         "door_score": det.door_score,

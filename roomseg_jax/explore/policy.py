@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import enum
+import functools
 from typing import Callable, Protocol, Sequence
 
 import numpy as np
@@ -140,7 +141,14 @@ class RoomPolicy:
             region, frontier = recompute(topo.door_walls(ctx.free.shape, self.params.door_thickness))
         seen = None
         if self.params.skip_seen_rooms and recompute is not None:
-            seen = lambda node: self._seen_from_outside(node, ctx, recompute)  # noqa: E731
+
+            @functools.cache
+            def grids():  # this scan's door walls and the wavefront's blocked cells, once per select
+                walls = topo.door_walls(ctx.free.shape, self.params.door_thickness)
+                return walls, fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored, walls,
+                                                  self.params.inflate_cells)[1]
+
+            seen = lambda node: self._seen_from_outside(node, *grids(), recompute)  # noqa: E731
         if res.escaped:
             self._escapes += 1
             # it cannot get back, or the room it left has nothing left to see: carry on from where it stands
@@ -160,7 +168,7 @@ class RoomPolicy:
         self.history.append(goal)
         return goal
 
-    def _seen_from_outside(self, node: int, ctx: ScanContext, recompute) -> bool:
+    def _seen_from_outside(self, node: int, walls: np.ndarray, blocked: np.ndarray, recompute) -> bool:
         """Whether room ``node`` needs no (further) visit: the bounded wavefront from its seed (the
         start, or the entry waypoint it was created from; on this scan's map, every known door a wall)
         leaves no frontier cluster or leftover group, i.e. the robot already saw the whole room, e.g.
@@ -174,9 +182,11 @@ class RoomPolicy:
         leaked through an undetected door into a known room, or a loop: a visit's update sorts those
         out). The stored regions of other rooms are not a guard: they were grown scan by scan, some
         before the door between was found, so they overlap their neighbours (measured: 7 of 7 refusals
-        on a development office); the output labels come from the final map and doors, not from them."""
+        on a development office); the output labels come from the final map and doors, not from them.
+
+        ``walls`` bool[H, W]: every known door drawn as a wall; ``blocked`` bool[H, W]: the cells the
+        wavefront may not enter (``frontiers.wavefront_inputs``)."""
         topo = self.topo
-        walls = topo.door_walls(ctx.free.shape, self.params.door_thickness)
         region, frontier = recompute(walls, topo.graph.nodes[node]["seed"])
         if region.sum() < self.min_room_cells:
             return False
@@ -185,8 +195,6 @@ class RoomPolicy:
         # the room's open rim: frontier cells, and cells seen but neither free nor obstacle (sparse depth
         # points far through a door); such a rim hides a frontier, e.g. an undetected exit (measured:
         # with the frontier alone, one development apartment lost 12 points of coverage)
-        blocked = walls | ndimage.binary_dilation(ctx.obstacle, np.ones((3, 3), bool),
-                                                  iterations=max(self.params.inflate_cells, 1))
         rim = ndimage.binary_dilation(region, np.ones((3, 3), bool)) & ~region & ~blocked
         rim |= frontier
         clusters = fr.cluster_frontiers(rim, self.params, ignore=self.blacklist)
