@@ -63,6 +63,38 @@ def test_both_jambs_give_one_door(house):
     assert len(doors) == 1
 
 
+def test_a_snap_behind_the_jamb_still_pairs_with_exact_edges(house):
+    """The nearest wall cell may lie a few cells back from the jamb's end (a blob centroid beside
+    the jamb): the segment then runs through wall first; the opening is its one clear run."""
+    doors = _extract(house, [[29.0, 16.5]])        # snaps to wall cell (30, 16), 4 cells behind
+    assert len(doors) == 1
+    (_, c0), (_, c1) = _ends(doors[0])
+    assert c0 == pytest.approx(DOOR_COLS[0], abs=1e-3) and c1 == pytest.approx(DOOR_COLS[1], abs=1e-3)
+    assert doors[0].width_m == pytest.approx(0.9, abs=1e-4)
+    assert _extract(house, [[29.0, 16.5]], params=dx.DoorParams(jamb_run_cells=2)) == []
+
+
+def _corner_house():
+    """A 3-cell wall (rows 30-32) from the building's 3-cell side wall (cols 0-2) to the right,
+    with an 18-cell door right beside the side wall (cols 3-20): one jamb is the crossing wall."""
+    wall = np.zeros((H, W), bool)
+    wall[[0, -1], :] = True
+    wall[:, [0, -1]] = True
+    wall[:, 0:3] = True
+    wall[30:33, 21:] = True
+    return dict(wall=wall, obstacle=wall.copy(), free=~wall)
+
+
+def test_a_door_beside_a_crossing_wall_is_found():
+    corner = _corner_house()
+    doors = _extract(corner, [[33.5, 21.6]], robot=(45.0, 12.0))
+    assert len(doors) == 1
+    (_, c0), (_, c1) = _ends(doors[0])
+    assert c0 == pytest.approx(3.0, abs=1e-3) and c1 == pytest.approx(21.0, abs=1e-3)
+    assert _extract(corner, [[33.5, 21.6]], robot=(45.0, 12.0),
+                    params=dx.DoorParams(corner_jambs=False)) == []
+
+
 def test_width_range_is_configurable(house):
     wide = [[33.5, 59.5]]
     assert _extract(house, wide) == []

@@ -17,8 +17,9 @@ each side, its width and a score. Three candidate sources share one pairing / fi
 
 Rules after the authors' code (``shared/notes/original_implementation.md``) with its defects fixed:
 the accepted width range is a parameter (default 0.6-1.3 m instead of (0.5, 1.0]); a candidate is
-paired only across a clear opening that continues its own wall line; every filter skips a rejected
-door and goes on (never stops at the first one).
+paired only across a clear opening that continues its own wall line (or ends at a crossing wall:
+a door beside a corner), measured at the opening's edges wherever along the jamb the candidate
+snapped; every filter skips a rejected door and goes on (never stops at the first one).
 """
 
 from __future__ import annotations
@@ -39,8 +40,11 @@ class DoorParams:
     max_width_m: float = 1.3
     cell_m: float = CELL_M
     snap_radius: int = 3               # candidate -> nearest wall cell within this many cells
+    jamb_run_cells: int = 4            # the snapped cell may lie this far back from the jamb's end
     match_radius_cells: int = 2        # fused: ray candidate needs door points this near (original: 2)
     behind_fraction: float = 0.7       # the wall must continue behind both jambs (``_wall_behind``)
+    corner_jambs: bool = True          # ... or meet a crossing wall (a door beside a corner)
+    crossing_reach: float = 1.0        # cells: the crossing wall's tolerance (tilted chords fail it)
     dedup_cells: float = 8.0           # mid points nearer than this: the same door (original: 8)
     parallel_dedup_cells: float = 25.0  # ... or parallel, this near and not separated by an obstacle
     waypoint_factor: float = 0.85      # waypoint at mid +- factor x width along the normal
@@ -114,53 +118,110 @@ def _lookup(grid: np.ndarray, pts: np.ndarray) -> np.ndarray:
 
 
 def _wall_behind(wall: np.ndarray, ends: np.ndarray, u: np.ndarray, params: "DoorParams") -> np.ndarray:
-    """bool[Q]: the wall continues behind each end point, away from the opening (direction -u).
+    """bool[Q]: each end point is a jamb: its wall goes on behind it, away from the opening (-u).
 
-    ends float[Q,2], u float[Q,2] unit vectors pointing into the opening. At distances 2..8 cells
-    behind the end, a wall cell must lie within 1.5 cells of the line in >= ``behind_fraction`` of
-    the samples. Works on hollow walls (only the two faces seen); rejects corners and lone blobs.
+    ends float[Q,2] (the jamb's last wall cell centre), u float[Q,2] unit vectors pointing into the
+    opening. A wall cell within 1.5 cells of a sample point counts as wall there (within
+    ``crossing_reach`` for the crossing wall, so that a chord a few degrees off it fails). Either
+
+    * the wall line continues: wall at >= ``behind_fraction`` of the distances 2..8 cells behind; or
+    * (``corner_jambs``) a door beside a crossing wall: the wall runs unbroken from the end to a
+      perpendicular wall 1..6 cells behind it, and that wall covers >= ``behind_fraction`` of the
+      distances 2..8 cells along the normal on both sides (a wall passing the jamb's end, not the
+      jamb's own wall seen end-on: an opening that leaves a wall's end at right angles is no door).
+
+    Works on hollow walls (only the two faces seen); rejects a corner of a room as a jamb (the
+    opening of a corner chord runs diagonally, no wall crosses behind its ends) and lone blobs.
     """
-    k = np.arange(2.0, 9.0)
-    lateral = np.arange(-1.5, 1.51, 0.5)
     n = np.stack([-u[:, 1], u[:, 0]], -1)
-    pts = (ends[:, None, None, :] - k[None, :, None, None] * u[:, None, None, :]
-           + lateral[None, None, :, None] * n[:, None, None, :])
-    return _lookup(wall, pts).any(-1).mean(-1) >= params.behind_fraction
+
+    def wall_at(points, across, reach):
+        """points [Q, ..., 2] -> bool[Q, ...]: a wall cell within ``reach`` cells along ``across``."""
+        lateral = np.arange(-reach, reach + 0.01, 0.5)
+        pts = points[..., None, :] + lateral[:, None] * across.reshape((-1,) + (1,) * (points.ndim - 1) + (2,))
+        return _lookup(wall, pts).any(-1)
+
+    k = np.arange(1.0, 9.0)
+    behind = wall_at(ends[:, None, :] - k[None, :, None] * u[:, None, :], n, 1.5)     # [Q, 8]
+    ok = behind[:, 1:].mean(-1) >= params.behind_fraction
+    if not params.corner_jambs or ok.all():
+        return ok
+    d = np.arange(1.0, 7.0)
+    m = np.arange(2.0, 9.0)
+    base = ends[:, None, :] - d[None, :, None] * u[:, None, :]                      # [Q, D, 2]
+    sides = [wall_at(base[:, :, None, :] + sgn * m[None, None, :, None] * n[:, None, None, :], u,
+                     params.crossing_reach)
+             for sgn in (1.0, -1.0)]                                                 # [Q, D, M]
+    crossing = np.minimum(sides[0].mean(-1), sides[1].mean(-1)) >= params.behind_fraction   # [Q, D]
+    reached = np.cumprod(np.concatenate([np.ones((len(u), 1), bool), behind[:, :5]], 1), 1).astype(bool)
+    return ok | (crossing & reached).any(-1)
 
 
 # ---------------------------------------------------------------------------------------- pairing
+_SAMPLES = 128   # samples along a candidate opening: < 0.3 cells apart at the longest one
+
+
+def _edge(blocked: np.ndarray, a: np.ndarray, u: np.ndarray, s_blocked: np.ndarray, s_clear: np.ndarray,
+          iters: int = 16) -> np.ndarray:
+    """float[Q]: where the rays a + s u cross from a blocked into a clear cell, by bisection
+    between the known blocked and clear distances (exact to 2**-iters of a sample step)."""
+    s_blocked, s_clear = s_blocked.astype(np.float64), s_clear.astype(np.float64)
+    for _ in range(iters):
+        mid = 0.5 * (s_blocked + s_clear)
+        hit = _lookup(blocked, a[None, :] + mid[:, None] * u)
+        s_blocked = np.where(hit, mid, s_blocked)
+        s_clear = np.where(hit, s_clear, mid)
+    return 0.5 * (s_blocked + s_clear)
+
+
 def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obstacle: np.ndarray,
                    params: "DoorParams") -> tuple[np.ndarray, np.ndarray] | None:
-    """Candidate -> (p, q): p the nearest wall cell, q the nearest wall cell across a clear opening.
+    """Candidate -> (p, q), the two edges of the clear opening nearest to it in a wall line.
 
-    q must lie at a door width from p (``[min_width_m, max_width_m]``), the segment p->q must cross
-    no wall / obstacle cell, and the wall must continue behind both p and q along p->q (a doorway
-    is a gap in a wall line; this rejects room corners and gaps between furniture blobs).
-    Returned as the points where the segment between the two cells' centres leaves them (the
-    opening's edges), so that |p - q| is the clear width.
+    The candidate snaps to the nearest wall cell a; every wall cell b whose segment a->b reads
+    *wall, one clear run, wall* (no obstacle in the run; up to ``jamb_run_cells`` of wall at each
+    end, so a snap a few cells back from the jamb end still pairs) is an opening of that run's
+    width. Kept: widths in ``[min_width_m, max_width_m]`` whose wall continues behind both edges
+    along a->b (a doorway is a gap in a wall line; this rejects room corners and gaps between
+    furniture blobs); returned: the narrowest (then the shortest a->b), as the points where the
+    segment leaves the wall (the jamb faces), so that |p - q| is the clear width.
     """
-    p = snap_to_wall(wall_rc, np.asarray(point, np.float64), params.snap_radius)
-    if p is None:
+    a = snap_to_wall(wall_rc, np.asarray(point, np.float64), params.snap_radius)
+    if a is None:
         return None
     lo, hi = params.min_width_m / params.cell_m, params.max_width_m / params.cell_m
-    q = wall_rc + 0.5
-    dist = np.hypot(*(q - p).T)
-    sel = (dist - 1.0 >= lo) & (dist - 1.0 <= hi)   # clear width = centre distance - 1 cell
-    q, dist = q[sel], dist[sel]
-    if len(q) == 0:
+    run = params.jamb_run_cells
+    b = wall_rc + 0.5
+    dist = np.hypot(*(b - a).T)
+    sel = (dist - 1.0 >= lo) & (dist - 1.0 <= hi + 2 * run)
+    b, dist = b[sel], dist[sel]
+    if len(b) == 0:
         return None
-    u = (q - p) / dist[:, None]
-    t = np.linspace(0.0, 1.0, 48)[None, :, None]
-    seg = p[None, None, :] + t * (q - p)[:, None, :]                       # [Q, 48, 2]
-    inner = (t[..., 0] * dist[:, None] > 1.0) & ((1 - t[..., 0]) * dist[:, None] > 1.0)
-    ok = ~(((_lookup(wall, seg) | _lookup(obstacle, seg)) & inner).any(-1))
-    ok[ok] = _wall_behind(wall, np.broadcast_to(p, q.shape)[ok], u[ok], params)
-    ok[ok] = _wall_behind(wall, q[ok], -u[ok], params)
+    u = (b - a) / dist[:, None]
+    t = np.linspace(0.0, 1.0, _SAMPLES)[None, :]
+    seg = a[None, None, :] + t[..., None] * (b - a)[:, None, :]               # [Q, S, 2]
+    on_wall = _lookup(wall, seg)
+    clear = ~(on_wall | _lookup(obstacle, seg))
+    # one clear run: its first / last sample, and no blocked sample between them
+    first = np.argmax(clear, axis=1)
+    last = _SAMPLES - 1 - np.argmax(clear[:, ::-1], axis=1)
+    idx = np.arange(_SAMPLES)[None, :]
+    inside = (idx >= first[:, None]) & (idx <= last[:, None])
+    ok = clear.any(1) & ~(inside & ~clear).any(1) & ~(~inside & ~on_wall).any(1)
+    step = dist / (_SAMPLES - 1)
+    s0 = _edge(wall | obstacle, a, u, (first - 1) * step, first * step)
+    s1 = _edge(wall | obstacle, a, u, (last + 1) * step, last * step)
+    width = s1 - s0
+    ok &= (width >= lo) & (width <= hi) & (s0 <= run + 0.5) & (dist - s1 <= run + 0.5)
+    p_edge = a[None, :] + s0[:, None] * u
+    q_edge = a[None, :] + s1[:, None] * u
+    ok[ok] = _wall_behind(wall, p_edge[ok] - 0.5 * u[ok], u[ok], params)
+    ok[ok] = _wall_behind(wall, q_edge[ok] + 0.5 * u[ok], -u[ok], params)
     if not ok.any():
         return None
-    k = int(np.flatnonzero(ok)[np.argmin(dist[ok])])
-    # from the wall cells' centres to the opening's edges (the jamb faces)
-    return (p + 0.5 * u[k]).astype(np.float32), (q[k] - 0.5 * u[k]).astype(np.float32)
+    cand = np.flatnonzero(ok)
+    k = int(cand[np.lexsort((dist[cand], np.round(width[cand], 3)))[0]])
+    return p_edge[k].astype(np.float32), q_edge[k].astype(np.float32)
 
 
 # ---------------------------------------------------------------------------------------- filters
