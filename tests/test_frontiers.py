@@ -117,3 +117,35 @@ def test_leftover_groups_skip_clusters_blacklist_and_unreachable_cells():
     assert [g.size for g in groups] == [12] and (groups[0].cells[:, 0] == 40).all()
     dist = np.full((64, 64), np.inf)
     assert fr.frontier_goal(f & ~ignore & (np.arange(64)[:, None] > 30), dist) is None
+
+
+def test_the_rim_is_a_goal_only_with_unseen_space_behind_it():
+    """A room seen free up to row 30; past it, floor seen only as points (observed, never carved
+    free) leads to space never observed: no frontier, yet the rim is a goal. A strip of such floor
+    boxed in by obstacles hides nothing: no goal, the room may close."""
+    h = w = 64
+    free = np.zeros((h, w), bool)
+    free[32:63, 1:63] = True                          # the seen-free room, wall to wall
+    blocked = np.zeros((h, w), bool)
+    blocked[[0, -1], :] = blocked[:, [0, -1]] = True  # outer walls
+    explored = free.copy()
+    explored[20:32, 1:63] = True                      # points only: observed, not free
+    region = free.copy()
+    dist = np.full((h, w), np.inf)
+    dist[region] = 5.0
+    calls = []
+
+    def goal_of(mask, d):
+        calls.append(mask.copy())
+        return fr.frontier_goal(mask, d)
+
+    goal, d = fr.rim_goal(region, blocked, explored, dist, goal_of)
+    assert goal is not None and 31 <= goal[0] < 32          # on the rim row next to the room
+    assert np.isfinite(d[31, 1:63]).all() and d[31, 10] == pytest.approx(6.0)   # one step past the room
+    assert not (calls[0] & region).any()
+    boxed = blocked.copy()
+    boxed[19, :] = True                                # walled off beyond row 19, and that part seen
+    explored2 = explored.copy()
+    explored2[1:19, 1:63] = True
+    goal, d = fr.rim_goal(region, boxed, explored2, dist, goal_of)
+    assert goal is None and d is dist

@@ -76,10 +76,20 @@ class WFDSelector:
         """The goal of the first candidate frontier mask that yields one, or None."""
         return next((g for g in (self._goal_from(f, dist) for f in candidates) if g is not None), None)
 
+    def _best_or_rim(self, ctx: ScanContext, region, candidates, dist):
+        """(goal, distances): :meth:`_best`, else the explorer's fallback (``frontiers.rim_goal``) on the
+        whole known region: the same world and the same rule to stop as ours."""
+        goal = self._best(candidates, dist)
+        if goal is not None or region is None:   # no region (a caller with frontiers only): no rim
+            return goal, dist
+        blocked = fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored, self.walls(ctx),
+                                      self.params.inflate_cells)[1]
+        return fr.rim_goal(np.asarray(region, bool), blocked, ctx.explored, dist, self._goal_from, self.params)
+
     def _near(self, a, b) -> bool:
         return float(np.hypot(*(np.asarray(a, np.float64) - b))) <= self.params.blacklist_radius
 
-    def _choose(self, ctx: ScanContext, candidates, dist: np.ndarray):
+    def _choose(self, ctx: ScanContext, region, candidates, dist: np.ndarray):
         """Best goal over the candidate frontier masks (first non-empty wins), with the blacklist rules."""
         reached = False
         if self.last_goal is not None:
@@ -88,10 +98,10 @@ class WFDSelector:
             progress = self.last_goal_dist - float(dist[r, c])  # inf - inf is nan: no progress either
             if not reached and not progress >= MIN_PROGRESS_CELLS:  # the robot got no closer: unreachable
                 fr.blacklist_disk(self.blacklist, self.last_goal, self.params.blacklist_radius)
-        goal = self._best(candidates, dist)
+        goal, dist = self._best_or_rim(ctx, region, candidates, dist)
         if goal is not None and reached and self._near(goal, self.last_goal):
             fr.blacklist_disk(self.blacklist, goal, self.params.blacklist_radius)  # reached, yet still a frontier
-            goal = self._best(candidates, dist)
+            goal, dist = self._best_or_rim(ctx, region, candidates, dist)
         self.last_goal = None if goal is None else np.asarray(goal, np.float64)
         self.last_goal_dist = np.inf if goal is None else float(dist[int(goal[0]), int(goal[1])])
         result = Goal(GoalKind.DONE) if goal is None else Goal(GoalKind.FRONTIER, self.last_goal)
@@ -99,7 +109,7 @@ class WFDSelector:
         return result
 
     def select(self, ctx: ScanContext, region, frontier, dist, recompute=None) -> Goal:
-        return self._choose(ctx, [np.asarray(frontier, bool)], np.asarray(dist))
+        return self._choose(ctx, region, [np.asarray(frontier, bool)], np.asarray(dist))
 
     def labels(self, maps: dict) -> np.ndarray:
         """int32[H, W] rooms of the episode's own map (``maps["free"]`` bool[H, W]), 0 = none."""
@@ -127,7 +137,7 @@ class FFDSelector(WFDSelector):
     def select(self, ctx: ScanContext, region, frontier, dist, recompute=None) -> Goal:
         frontier = np.asarray(frontier, bool)
         # the latest scan's frontiers first; nothing there: the frontier database (all still open)
-        goal = self._choose(ctx, [self.latest_frontier(ctx, frontier), frontier], np.asarray(dist))
+        goal = self._choose(ctx, region, [self.latest_frontier(ctx, frontier), frontier], np.asarray(dist))
         self.seen_before = np.asarray(ctx.explored, bool).copy()
         return goal
 

@@ -35,6 +35,7 @@ class FrontierParams:
     inflate_cells: int = 1         # obstacles dilated by this many cells (3x3 for 1) before the wavefront
     blacklist_radius: int = 10     # cells around a tried goal whose frontier is ignored afterwards
     min_group_cells: int = 10      # smallest leftover (DBSCAN noise) frontier group still worth a visit (0.5 m)
+    rim_min_unseen_cells: int = 50  # a room's rim is a goal only with this much unseen space behind (``rim_goal``)
     skip_seen_rooms: bool = True   # a room seen whole through its door is marked explored, not visited
                                    # (``policy.RoomPolicy._seen_from_outside``); False: the paper's visit
 
@@ -177,6 +178,49 @@ def frontier_goal(frontier: np.ndarray, dist: np.ndarray, params: FrontierParams
     if best is None:
         best = best_frontier(leftover_groups(frontier, clusters, params, ignore), dist, params)
     return None if best is None else best[0]
+
+
+def open_rim(region: np.ndarray, blocked: np.ndarray) -> np.ndarray:
+    """bool[H, W]: the cells 8-adjacent to ``region`` that are neither in it nor ``blocked``.
+
+    That is the region's frontier (never-observed cells) plus the cells observed but never seen free:
+    floor or ceiling points beyond a column's nearest obstacle, where the carving stopped
+    (``kernels.projection``), e.g. the floor glimpsed past a table. The wavefront cannot enter them
+    and they are no frontier, yet space behind them may be unseen.
+    """
+    return ndimage.binary_dilation(region, np.ones((3, 3), bool)) & ~region & ~blocked
+
+
+def rim_distances(dist: np.ndarray, region: np.ndarray, rim: np.ndarray) -> np.ndarray:
+    """float[H, W]: ``dist`` (geodesic cells over region + frontier) extended one step onto ``rim``."""
+    inside = np.where(region, dist, np.inf)
+    step = ndimage.minimum_filter(inside, size=3, mode="constant", cval=np.inf) + 1.0
+    return np.where(rim & ~np.isfinite(dist), step, dist)
+
+
+def rim_goal(region: np.ndarray, blocked: np.ndarray, explored: np.ndarray, dist: np.ndarray,
+             goal_of: Callable, params: FrontierParams = FrontierParams()) -> tuple[np.ndarray | None, np.ndarray]:
+    """(goal or None, the distances it was ranked with): a selector's goal rule ``goal_of(mask, dist)``
+    on the region's :func:`open_rim`, for when its frontier left no goal, before the room (or, for a
+    frontier baseline, the episode) is given up. Why: a room whose far part the robot glimpsed only
+    past furniture has no frontier there and closed early (development apartment 600 of the demo set
+    ``--seed0 500``: an episode ended at 32 % coverage, its exit door never seen). Only rim cells
+    whose connected unblocked space outside the region holds >= ``rim_min_unseen_cells`` cells never
+    observed count: the strip of floor glimpsed behind a sofa against a wall hides nothing (with every
+    rim cell a goal, development episodes took 36 % more steps for 1.4 points of coverage).
+    ``blocked`` bool[H, W]: the wavefront's blocked cells (every door of the region a wall);
+    ``explored`` bool[H, W]: cells observed at all (points or carving)."""
+    rim = open_rim(region, blocked)
+    if not rim.any():
+        return None, dist
+    lab, n = ndimage.label(~region & ~blocked, structure=np.ones((3, 3), bool))
+    unseen = np.bincount(lab[~explored], minlength=n + 1)
+    unseen[0] = 0
+    rim &= (unseen >= params.rim_min_unseen_cells)[lab]
+    if not rim.any():
+        return None, dist
+    dist = rim_distances(dist, region, rim)
+    return goal_of(rim, dist), dist
 
 
 def blacklist_disk(mask: np.ndarray, rc: np.ndarray, radius: int) -> None:

@@ -23,7 +23,6 @@ import functools
 from typing import Callable, Protocol, Sequence
 
 import numpy as np
-from scipy import ndimage
 
 from roomseg_jax.explore import frontiers as fr
 from roomseg_jax.explore.topology import Door, TopologyMap, UpdateResult, draw_segment, in_region
@@ -161,7 +160,15 @@ class RoomPolicy:
         goal_rc = None
         if not res.escaped:
             self._judge_missed(dist)
-            goal_rc = self._frontier_goal(frontier, dist, np.asarray(ctx.robot_rc, np.float64))
+            robot = np.asarray(ctx.robot_rc, np.float64)
+            goal_rc = self._frontier_goal(frontier, dist, robot)
+            if goal_rc is None:
+                # the rim must not run out through a door: every door of this select blocks
+                walls = self.walls(ctx) | topo.door_walls(ctx.free.shape, self.params.door_thickness)
+                blocked = fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored, walls,
+                                              self.params.inflate_cells)[1]
+                goal_rc, dist = fr.rim_goal(region, blocked, ctx.explored, dist,
+                                            lambda m, d: self._frontier_goal(m, d, robot), self.params)
         goal = decide(topo, res, goal_rc, np.asarray(ctx.robot_rc, np.float64), seen)
         if goal.kind == GoalKind.FRONTIER:
             self._goal_dist = float(dist[int(goal.target_rc[0]), int(goal.target_rc[1])])
@@ -192,11 +199,10 @@ class RoomPolicy:
             return False
         if any(in_region(region, a) for n in topo.graph.nodes if n != node for a in topo.anchors(n)):
             return False
-        # the room's open rim: frontier cells, and cells seen but neither free nor obstacle (sparse depth
-        # points far through a door); such a rim hides a frontier, e.g. an undetected exit (measured:
-        # with the frontier alone, one development apartment lost 12 points of coverage)
-        rim = ndimage.binary_dilation(region, np.ones((3, 3), bool)) & ~region & ~blocked
-        rim |= frontier
+        # the room's open rim (its frontier, and cells seen but never carved free: sparse depth points
+        # far through a door); such a rim hides a frontier, e.g. an undetected exit (measured: with
+        # the frontier alone, one development apartment lost 12 points of coverage)
+        rim = fr.open_rim(region, blocked) | frontier
         clusters = fr.cluster_frontiers(rim, self.params, ignore=self.blacklist)
         if clusters or fr.leftover_groups(rim, clusters, self.params, ignore=self.blacklist):
             return False
