@@ -95,6 +95,20 @@ def test_a_door_beside_a_crossing_wall_is_found():
                     params=dx.DoorParams(corner_jambs=False)) == []
 
 
+def test_a_cut_across_a_corridor_from_a_t_junction_is_no_door():
+    """A 1.1 m corridor (rows 23-44) whose upper wall meets a room wall (T junction, cols 50-52):
+    from the T across to the lower wall looks like a door beside a crossing wall, but its upper
+    end is no wall's end (the corridor wall runs on across it)."""
+    wall = np.zeros((H, W), bool)
+    wall[[0, -1], :] = True
+    wall[:, [0, -1]] = True
+    wall[20:23, :] = True
+    wall[45:48, :] = True
+    wall[0:23, 50:53] = True
+    corridor = dict(wall=wall, obstacle=wall.copy(), free=~wall)
+    assert _extract(corridor, [[23.5, 51.5]], robot=(34.0, 30.0)) == []
+
+
 def test_width_range_is_configurable(house):
     wide = [[33.5, 59.5]]
     assert _extract(house, wide) == []

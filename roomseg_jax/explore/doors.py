@@ -145,7 +145,7 @@ def _wall_behind(wall: np.ndarray, ends: np.ndarray, u: np.ndarray, params: "Doo
     behind = wall_at(ends[:, None, :] - k[None, :, None] * u[:, None, :], n, 1.5)     # [Q, 8]
     ok = behind[:, 1:].mean(-1) >= params.behind_fraction
     if not params.corner_jambs or ok.all():
-        return ok
+        return ok, ok
     d = np.arange(1.0, 7.0)
     m = np.arange(2.0, 9.0)
     base = ends[:, None, :] - d[None, :, None] * u[:, None, :]                      # [Q, D, 2]
@@ -154,7 +154,22 @@ def _wall_behind(wall: np.ndarray, ends: np.ndarray, u: np.ndarray, params: "Doo
              for sgn in (1.0, -1.0)]                                                 # [Q, D, M]
     crossing = np.minimum(sides[0].mean(-1), sides[1].mean(-1)) >= params.behind_fraction   # [Q, D]
     reached = np.cumprod(np.concatenate([np.ones((len(u), 1), bool), behind[:, :5]], 1), 1).astype(bool)
-    return ok | (crossing & reached).any(-1)
+    return ok | (crossing & reached).any(-1), ok
+
+
+def _wall_end(wall: np.ndarray, ends: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """bool[Q]: each jamb end is the end of its wall, not a point on the face of a wall running
+    across the opening's line (a T junction): at 4..8 cells along the normal, on at least one side,
+    under 70 % of the samples have wall within 1.5 cells into the opening to 3 cells behind the end."""
+    n = np.stack([-u[:, 1], u[:, 0]], -1)
+    m = np.arange(4.0, 9.0)
+    back = np.arange(-1.5, 3.01, 0.5)   # across the wall's thickness: a slanted opening's normal leaves it
+    sides = []
+    for sgn in (1.0, -1.0):
+        pts = (ends[:, None, None, :] + sgn * m[None, :, None, None] * n[:, None, None, :]
+               - back[None, None, :, None] * u[:, None, None, :])
+        sides.append(_lookup(wall, pts).any(-1).mean(-1))
+    return np.minimum(*sides) < 0.7
 
 
 # ---------------------------------------------------------------------------------------- pairing
@@ -215,8 +230,18 @@ def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obs
     ok &= (width >= lo) & (width <= hi) & (s0 <= run + 0.5) & (dist - s1 <= run + 0.5)
     p_edge = a[None, :] + s0[:, None] * u
     q_edge = a[None, :] + s1[:, None] * u
-    ok[ok] = _wall_behind(wall, p_edge[ok] - 0.5 * u[ok], u[ok], params)
-    ok[ok] = _wall_behind(wall, q_edge[ok] + 0.5 * u[ok], -u[ok], params)
+    p_end, q_end = p_edge - 0.5 * u, q_edge + 0.5 * u      # the jambs' last wall cells
+    line_p, line_q = np.zeros_like(ok), np.zeros_like(ok)
+    for end, line, sgn in ((p_end, line_p, 1.0), (q_end, line_q, -1.0)):
+        k = np.flatnonzero(ok)
+        ok[k], line[k] = _wall_behind(wall, end[k], sgn * u[k], params)
+    # a door beside a crossing wall needs its other jamb to end a wall: otherwise it is a cut across a
+    # corridor from a T junction (or a jamb) to the opposite wall (development office 108)
+    corner = ok & ~(line_p & line_q)
+    if corner.any():
+        k = np.flatnonzero(corner)
+        ends = np.where(line_p[k, None], p_end[k], q_end[k])
+        ok[k] = _wall_end(wall, ends, u[k]) & (line_p[k] | line_q[k])
     if not ok.any():
         return None
     cand = np.flatnonzero(ok)
