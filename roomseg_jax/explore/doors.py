@@ -117,8 +117,10 @@ def _lookup(grid: np.ndarray, pts: np.ndarray) -> np.ndarray:
     return ok & grid[np.clip(r, 0, grid.shape[0] - 1), np.clip(c, 0, grid.shape[1] - 1)]
 
 
-def _wall_behind(wall: np.ndarray, ends: np.ndarray, u: np.ndarray, params: "DoorParams") -> np.ndarray:
-    """bool[Q]: each end point is a jamb: its wall goes on behind it, away from the opening (-u).
+def _wall_behind(wall: np.ndarray, ends: np.ndarray, u: np.ndarray, params: "DoorParams"
+                 ) -> tuple[np.ndarray, np.ndarray]:
+    """(jamb, line) bool[Q] each: the end point is a jamb, its wall going on behind it away from
+    the opening (-u); and whether by the first rule below (its wall line continues).
 
     ends float[Q,2] (the jamb's last wall cell centre), u float[Q,2] unit vectors pointing into the
     opening. A wall cell within 1.5 cells of a sample point counts as wall there (within
@@ -198,7 +200,8 @@ def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obs
     end, so a snap a few cells back from the jamb end still pairs) is an opening of that run's
     width. Kept: widths in ``[min_width_m, max_width_m]`` whose wall continues behind both edges
     along a->b (a doorway is a gap in a wall line; this rejects room corners and gaps between
-    furniture blobs); returned: the narrowest (then the shortest a->b), as the points where the
+    furniture blobs), or behind one edge a crossing wall while the other edge ends its wall
+    (``_wall_behind``, ``_wall_end``); returned: the narrowest (then the shortest a->b), as the points where the
     segment leaves the wall (the jamb faces), so that |p - q| is the clear width.
     """
     a = snap_to_wall(wall_rc, np.asarray(point, np.float64), params.snap_radius)
