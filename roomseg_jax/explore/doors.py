@@ -227,8 +227,13 @@ def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obs
     inside = (idx >= first[:, None]) & (idx <= last[:, None])
     ok = clear.any(1) & ~(inside & ~clear).any(1) & ~(~inside & ~on_wall).any(1)
     step = dist / (_SAMPLES - 1)
-    s0 = _edge(wall | obstacle, a, u, (first - 1) * step, first * step)
-    s1 = _edge(wall | obstacle, a, u, (last + 1) * step, last * step)
+    # the sampled run is within a step of the exact one: cheap bounds first, bisection on the rest
+    ok &= ((last - first + 2) * step >= lo) & ((last - first) * step <= hi)
+    ok &= ((first - 1) * step <= run + 0.5) & (dist - (last + 1) * step <= run + 0.5)
+    k = np.flatnonzero(ok)
+    s0, s1 = np.zeros(len(b)), np.zeros(len(b))
+    s0[k] = _edge(wall | obstacle, a, u[k], (first[k] - 1) * step[k], first[k] * step[k])
+    s1[k] = _edge(wall | obstacle, a, u[k], (last[k] + 1) * step[k], last[k] * step[k])
     width = s1 - s0
     ok &= (width >= lo) & (width <= hi) & (s0 <= run + 0.5) & (dist - s1 <= run + 0.5)
     p_edge = a[None, :] + s0[:, None] * u
