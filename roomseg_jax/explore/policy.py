@@ -138,15 +138,14 @@ class RoomPolicy:
         self.last_kept = [i for i in range(len(ctx.new_doors)) if i not in res.rejected]
         if res.merged:  # walls moved: this episode's frontier comes from the new region
             region, frontier = recompute(topo.door_walls(ctx.free.shape, self.params.door_thickness))
+        @functools.cache
+        def grids():  # the known doors' walls and the wavefront's blocked cells, once per select
+            walls = topo.door_walls(ctx.free.shape, self.params.door_thickness)
+            return walls, fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored, walls,
+                                              self.params.inflate_cells)[1]
+
         seen = None
         if self.params.skip_seen_rooms and recompute is not None:
-
-            @functools.cache
-            def grids():  # this scan's door walls and the wavefront's blocked cells, once per select
-                walls = topo.door_walls(ctx.free.shape, self.params.door_thickness)
-                return walls, fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored, walls,
-                                                  self.params.inflate_cells)[1]
-
             seen = lambda node: self._seen_from_outside(node, *grids(), recompute)  # noqa: E731
         if res.escaped:
             self._escapes += 1
@@ -163,10 +162,8 @@ class RoomPolicy:
             robot = np.asarray(ctx.robot_rc, np.float64)
             goal_rc = self._frontier_goal(frontier, dist, robot)
             if goal_rc is None:
-                # the rim must not run out through a door: every door of this select blocks
-                walls = self.walls(ctx) | topo.door_walls(ctx.free.shape, self.params.door_thickness)
-                blocked = fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored, walls,
-                                              self.params.inflate_cells)[1]
+                # the rim must not run out through a door: this scan's new doors block too
+                blocked = grids()[1] | self.walls(ctx)
                 goal_rc, dist = fr.rim_goal(region, blocked, ctx.explored, dist,
                                             lambda m, d: self._frontier_goal(m, d, robot), self.params)
         goal = decide(topo, res, goal_rc, np.asarray(ctx.robot_rc, np.float64), seen)
