@@ -135,8 +135,10 @@ def test_budget_and_unreachable_goal(rollout):
     state, nav, trace = rollout(state, nav, None, np.int32(len(nav.live)))
     assert int(nav.goal_moves[0]) == 3 and not bool(nav.reached[0])
     assert int(nav.goal_moves[1]) == 0 and not bool(nav.reached[1])
-    # each goal ends with a 12-turn scan, then the agent waits for the host
-    assert np.asarray(nav.waiting).all() and np.asarray(nav.moves).tolist() == [3 + 12, 12]
+    # a goal ends with a 12-turn scan, then the agent waits for the host; one it never moved for
+    # skips the scan (it stands where it scanned last: the same views again)
+    assert np.asarray(nav.waiting).all() and np.asarray(nav.moves).tolist() == [3 + 12, 0]
+    assert np.asarray(nav.scanned).tolist() == [True, False]
 
 
 def test_batch_equals_single_and_compiles_once(rollout):

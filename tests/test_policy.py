@@ -218,3 +218,27 @@ def test_an_escape_from_a_room_with_nothing_left_carries_on_where_it_stands():
 
 def in_region_of(region, rc):
     return bool(region[int(rc[0]), int(rc[1])])
+
+
+def test_a_seen_room_whose_rim_hides_nothing_is_not_visited():
+    """Room B seen through door 1, its far strip against the outer wall only as depth points (observed,
+    never carved free): that rim borders no unseen space, so B needs no visit."""
+    from test_topology import S
+    free, doors = parse(TWO_ROOMS)
+    strip = np.zeros_like(free)
+    strip[:, 15 * S:16 * S] = free[:, 15 * S:16 * S]
+    known = free & ~strip
+    rc = cell(3, 3)
+    policy = pol.RoomPolicy(rc, free.shape)
+
+    def recompute(walls, seed_rc=None):
+        return region_from(known, walls, rc if seed_rc is None else seed_rc), np.zeros_like(free)
+
+    ctx = pol.ScanContext(free=known, obstacle=~free, explored=np.ones_like(free), robot_rc=rc,
+                          new_doors=[doors["1"]])
+    region_b = region_from(known, policy.walls(ctx), cell(3, 12))
+    blocked = ndimage.binary_dilation(~free, np.ones((3, 3), bool)) | policy.walls(ctx)
+    assert (pol.fr.open_rim(region_b, blocked) & strip).sum() >= policy.params.min_samples  # a cluster's worth
+    region, _ = recompute(policy.walls(ctx))
+    goal = policy.select(ctx, region, np.zeros_like(free), np.where(region, 1.0, np.inf), recompute)
+    assert goal.kind == pol.GoalKind.DONE and policy.topo.all_explored()

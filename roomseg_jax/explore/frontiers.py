@@ -198,6 +198,20 @@ def rim_distances(dist: np.ndarray, region: np.ndarray, rim: np.ndarray) -> np.n
     return np.where(rim & ~np.isfinite(dist), step, dist)
 
 
+def hiding_rim(region: np.ndarray, blocked: np.ndarray, explored: np.ndarray,
+               params: FrontierParams = FrontierParams()) -> np.ndarray:
+    """bool[H, W]: the cells of :func:`open_rim` whose connected unblocked space outside ``region``
+    holds >= ``rim_min_unseen_cells`` cells never observed (``explored`` False): the rim that may hide
+    unseen space, unlike the strip of floor glimpsed behind a sofa against a wall."""
+    rim = open_rim(region, blocked)
+    if not rim.any():
+        return rim
+    lab, n = ndimage.label(~region & ~blocked, structure=np.ones((3, 3), bool))
+    unseen = np.bincount(lab[~explored], minlength=n + 1)
+    unseen[0] = 0
+    return rim & (unseen >= params.rim_min_unseen_cells)[lab]
+
+
 def rim_goal(region: np.ndarray, blocked: np.ndarray, explored: np.ndarray, dist: np.ndarray,
              goal_of: Callable, params: FrontierParams = FrontierParams()) -> tuple[np.ndarray | None, np.ndarray]:
     """(goal or None, the distances it was ranked with): a selector's goal rule ``goal_of(mask, dist)``
@@ -210,13 +224,7 @@ def rim_goal(region: np.ndarray, blocked: np.ndarray, explored: np.ndarray, dist
     rim cell a goal, development episodes took 36 % more steps for 1.4 points of coverage).
     ``blocked`` bool[H, W]: the wavefront's blocked cells (every door of the region a wall);
     ``explored`` bool[H, W]: cells observed at all (points or carving)."""
-    rim = open_rim(region, blocked)
-    if not rim.any():
-        return None, dist
-    lab, n = ndimage.label(~region & ~blocked, structure=np.ones((3, 3), bool))
-    unseen = np.bincount(lab[~explored], minlength=n + 1)
-    unseen[0] = 0
-    rim &= (unseen >= params.rim_min_unseen_cells)[lab]
+    rim = hiding_rim(region, blocked, explored, params)
     if not rim.any():
         return None, dist
     dist = rim_distances(dist, region, rim)

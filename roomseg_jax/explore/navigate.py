@@ -18,7 +18,8 @@ serves only those), when every live agent waits, or after ``max_steps`` steps. P
    blocked (collision marks, kept across rollouts), forces a replan, and starts a recovery: after
    the k-th blocked forward in a row, k turns (alternating sides) then a forced forward;
 4. navigation ends within the goal's success radius, when the goal's step budget is spent, or when
-   the goal is unreachable on the agent's map; the scan starts on that very step.
+   the goal is unreachable on the agent's map; the scan starts on that very step (none when the
+   agent never moved for this goal: it stands where it scanned last, ``NavState.scanned``).
 
 Actions are always one of FORWARD / TURN_LEFT / TURN_RIGHT / STOP (int32), never NaN or None;
 STOP only holds a waiting (or finished) agent still. Host work happens only between rollouts.
@@ -64,6 +65,8 @@ class NavState:
     reached: chex.Array     # bool[B] the last goal ended within its success radius
     scan_left: chex.Array   # int32[B] turns left of the current 360-degree scan (0: not scanning)
     waiting: chex.Array     # bool[B] scan done: waiting for the host's next goal
+    scanned: chex.Array     # bool[B] the wait follows a scan (False: the goal ended without a single
+                            # move, where the previous scan was taken: that scan's views would recur)
     live: chex.Array        # bool[B] the episode is still running (finished ones stay put)
     collision: chex.Array   # bool[B, H, W] cells found blocked by failed forward moves (persistent)
     avoid: chex.Array       # bool[B, H, W] cells the current goal's path must not cross (the room's door walls)
@@ -79,7 +82,7 @@ def init_nav(batch: int, shape: tuple[int, int], scan_turns: int = 12) -> NavSta
     zb = jnp.zeros((batch,), bool)
     return NavState(goal=jnp.zeros((batch, 2), jnp.float32), radius=jnp.zeros((batch,), jnp.float32),
                     active=zb, budget=zi, reached=zb, scan_left=jnp.full((batch,), scan_turns, jnp.int32),
-                    waiting=zb, live=jnp.ones((batch,), bool),
+                    waiting=zb, scanned=zb, live=jnp.ones((batch,), bool),
                     collision=jnp.zeros((batch,) + tuple(shape), bool),
                     avoid=jnp.zeros((batch,) + tuple(shape), bool), moves=zi, goal_moves=zi,
                     bumps=zi, turns_left=zi)
@@ -230,7 +233,10 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
             near = jnp.linalg.norm(pose[:, :2] - nav.goal, axis=-1) <= nav.radius
             active = nav.active & ~near & (nav.budget > 0) & jnp.isfinite(here)
             ended = nav.active & ~active            # goal over: the scan starts this very step
-            scan_left = jnp.where(ended, scan_turns, nav.scan_left)
+            # unless the robot never moved for this goal: it stands where it scanned last, so the 12
+            # turns would render the same views again (a goal unreachable on its map, or already near)
+            unscanned = ended & (nav.goal_moves == 0)
+            scan_left = jnp.where(ended & ~unscanned, scan_turns, nav.scan_left)
             scanning = (scan_left > 0) & nav.live & ~active
             target = stg_b(dist, pose)
             act = steer_b(pose, target).astype(jnp.int32)
@@ -260,7 +266,8 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
             scan_left = scan_left - scanning.astype(jnp.int32)
             nav = nav.replace(active=active, reached=jnp.where(ended, near, nav.reached), collision=collision,
                               budget=nav.budget - active.astype(jnp.int32), scan_left=scan_left,
-                              waiting=nav.waiting | (scanning & (scan_left == 0)),
+                              waiting=nav.waiting | (scanning & (scan_left == 0)) | unscanned,
+                              scanned=jnp.where(ended, ~unscanned, nav.scanned | scanning),
                               moves=nav.moves + (active | scanning).astype(jnp.int32),
                               goal_moves=nav.goal_moves + active.astype(jnp.int32),
                               bumps=jnp.where(active, bumps, 0), turns_left=jnp.where(active, turns_left, 0))

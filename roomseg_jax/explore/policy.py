@@ -146,7 +146,7 @@ class RoomPolicy:
 
         seen = None
         if self.params.skip_seen_rooms and recompute is not None:
-            seen = lambda node: self._seen_from_outside(node, *grids(), recompute)  # noqa: E731
+            seen = lambda node: self._seen_from_outside(node, *grids(), ctx.explored, recompute)  # noqa: E731
         if res.escaped:
             self._escapes += 1
             # it cannot get back, or the room it left has nothing left to see: carry on from where it stands
@@ -172,7 +172,8 @@ class RoomPolicy:
         self.history.append(goal)
         return goal
 
-    def _seen_from_outside(self, node: int, walls: np.ndarray, blocked: np.ndarray, recompute) -> bool:
+    def _seen_from_outside(self, node: int, walls: np.ndarray, blocked: np.ndarray, explored: np.ndarray,
+                           recompute) -> bool:
         """Whether room ``node`` needs no (further) visit: the bounded wavefront from its seed (the
         start, or the entry waypoint it was created from; on this scan's map, every known door a wall)
         leaves no frontier cluster or leftover group, i.e. the robot already saw the whole room, e.g.
@@ -189,7 +190,8 @@ class RoomPolicy:
         on a development office); the output labels come from the final map and doors, not from them.
 
         ``walls`` bool[H, W]: every known door drawn as a wall; ``blocked`` bool[H, W]: the cells the
-        wavefront may not enter (``frontiers.wavefront_inputs``)."""
+        wavefront may not enter (``frontiers.wavefront_inputs``); ``explored`` bool[H, W]: cells
+        observed at all."""
         topo = self.topo
         region, frontier = recompute(walls, topo.graph.nodes[node]["seed"])
         if region.sum() < self.min_room_cells:
@@ -198,8 +200,11 @@ class RoomPolicy:
             return False
         # the room's open rim (its frontier, and cells seen but never carved free: sparse depth points
         # far through a door); such a rim hides a frontier, e.g. an undetected exit (measured: with
-        # the frontier alone, one development apartment lost 12 points of coverage)
-        rim = fr.open_rim(region, blocked) | frontier
+        # the frontier alone, one development apartment lost 12 points of coverage). Only rim cells
+        # with unseen space behind count (``frontiers.hiding_rim``, as for ``rim_goal``): a strip of
+        # floor seen as points against a wall sent the robot on visits that saw ~100 new cells
+        # (development apartments 102 and 104; apartment 102: 6 % fewer steps, same coverage)
+        rim = fr.hiding_rim(region, blocked, explored, self.params) | frontier
         clusters = fr.cluster_frontiers(rim, self.params, ignore=self.blacklist)
         if clusters or fr.leftover_groups(rim, clusters, self.params, ignore=self.blacklist):
             return False

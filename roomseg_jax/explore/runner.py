@@ -374,7 +374,7 @@ class BatchRunner:
             if not ready:
                 self.timers["host"] += time.perf_counter() - t
                 continue
-            self.counts["scans"] += len(ready)
+            self.counts["scans"] += int(np.asarray(nav.scanned)[[e.slot for e in ready]].sum())
             for e in ready:
                 if e.goal is not None:
                     e.idle = e.idle + 1 if (goal_moves[e.slot] == 0 and not reached[e.slot]) else 0
@@ -382,7 +382,7 @@ class BatchRunner:
                         e.selector.report(e.goal, bool(reached[e.slot]))
             m_all = {k: np.asarray(v) for k, v in self._maps(state).items()}
             poses = np.asarray(self.env.pose(state))
-            goals = self._decide(ready, m_all, poses, trace)
+            goals = self._decide(ready, m_all, poses, trace, np.asarray(nav.scanned))
             finished = np.zeros(b, bool)
             clear = np.zeros(b, bool)
             for e in ready:
@@ -410,9 +410,11 @@ class BatchRunner:
         self.wall_s = time.perf_counter() - t0
         return results
 
-    def _decide(self, ready, m_all, poses, trace) -> dict:
+    def _decide(self, ready, m_all, poses, trace, scanned) -> dict:
         """Doors, batched wavefront + distance, then the goal of every episode that just scanned.
 
+        ``scanned`` bool[B]: whether the slot's wait follows a scan; one that skipped it (its goal
+        ended without a move, ``navigate``) has no new views, hence no new doors, this time.
         The device calls take the ready episodes padded to a power of two (few compiled shapes)."""
         _, h, w = m_all["free"].shape
         cfg = self.config.frontier
@@ -429,7 +431,11 @@ class BatchRunner:
         elif self.config.door_source == "none":
             door_lists = {e.slot: [] for e in ready}
         else:
-            door_lists = self._scan_doors(ready, m_all, poses, trace)
+            looked = [e for e in ready if scanned[e.slot]]
+            door_lists = self._scan_doors(looked, m_all, poses, trace) if looked else {}
+            for e in ready:
+                if not scanned[e.slot]:
+                    e.offered, door_lists[e.slot] = [], []
         self.timers["detector"] += time.perf_counter() - t
         for j, e in enumerate(ready):
             s = e.slot
