@@ -71,6 +71,7 @@ class NavState:
     goal_moves: chex.Array  # int32[B] movement steps spent on the current goal
     bumps: chex.Array       # int32[B] blocked forward moves in a row (recovery: 0 after a good move)
     turns_left: chex.Array  # int32[B] recovery turns still to do before a forced forward move
+    phase: chex.Array       # int32[B] replan stagger: the agent's first slot (it keeps it when the batch is compacted)
 
 
 def init_nav(batch: int, shape: tuple[int, int], scan_turns: int = 12) -> NavState:
@@ -82,7 +83,7 @@ def init_nav(batch: int, shape: tuple[int, int], scan_turns: int = 12) -> NavSta
                     waiting=zb, live=jnp.ones((batch,), bool),
                     collision=jnp.zeros((batch,) + tuple(shape), bool),
                     avoid=jnp.zeros((batch,) + tuple(shape), bool), moves=zi, goal_moves=zi,
-                    bumps=zi, turns_left=zi)
+                    bumps=zi, turns_left=zi, phase=jnp.arange(batch, dtype=jnp.int32))
 
 
 def set_goals(nav: NavState, which: np.ndarray, goals: np.ndarray, budgets: np.ndarray, radius: np.ndarray,
@@ -222,8 +223,8 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
             # an agent that drifted into the inflation margin since the last plan sees inf: replan
             # first (the new plan keeps its own cell traversable), give up only if it stays inf
             lost = nav.active & ~jnp.isfinite(dist[jnp.arange(b), r, c])
-            # per agent, staggered by slot so that about a 1/replan_every of them plan each step
-            due = (t + jnp.arange(b)) % params.replan_every == 0
+            # per agent, staggered by first slot so that about a 1/replan_every of them plan each step
+            due = (t + nav.phase) % params.replan_every == 0
             need = nav.active & (due | replan | lost) & (t > 0)
             dist = replan_b(need, get_obstacle(env_state), nav, pose, dist)
             here = dist[jnp.arange(b), r, c]
