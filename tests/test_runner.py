@@ -6,6 +6,7 @@ circle per scan). It tests the runner's logic (topology, policy, batching, outpu
 the renderer.
 """
 
+import dataclasses
 import json
 import multiprocessing as mp
 import os
@@ -157,14 +158,19 @@ def toy_kernels():
 STARTS = [[12.0, 12.0, 0.0], [50.0, 100.0, 3.0], [20.0, 50.0, 1.5]]
 
 
-def make_runner(out, starts=STARTS, budget=400):
+def make_runner(out, starts=STARTS, budget=400, sealed=(), **config):
+    """``sealed``: the episodes that start in the toy with every door walled up (one room: done early)."""
     obstacle, doors, gt = toy_plan()
+    closed = obstacle | (gt == 0)  # door cells are the free cells of no room
     info = rn.SceneInfo(passable=~obstacle, gt=gt, doors=doors,
                         frame=out_io.MapFrame(*obstacle.shape), crop=obstacle.shape, name="toy")
-    specs = [rn.EpisodeSpec(k=i, scene=0, start=np.array(s, np.float32)) for i, s in enumerate(starts)]
+    info_closed = dataclasses.replace(info, passable=~closed, doors=np.zeros((0, 4), np.float32), name="sealed")
+    specs = [rn.EpisodeSpec(k=i, scene=int(i in sealed), start=np.array(s, np.float32)) for i, s in enumerate(starts)]
     # the toy's obstacle map is exact (no depth spill): no label growth into walls
-    cfg = rn.RunnerConfig(door_source="gt", max_steps=budget, rollout_cap=60, label_grow_cells=0)
-    return rn.BatchRunner(ToyEnv(), obstacle[None], [info], specs, cfg, out, kernels=toy_kernels())
+    cfg = rn.RunnerConfig(**dict(dict(door_source="gt", max_steps=budget, rollout_cap=60, label_grow_cells=0),
+                                 **config))
+    return rn.BatchRunner(ToyEnv(), np.stack([obstacle, closed]), [info, info_closed], specs, cfg, out,
+                          kernels=toy_kernels())
 
 
 @pytest.fixture(scope="module")
@@ -202,6 +208,38 @@ def test_same_seed_same_labels_and_graphs(first_run, tmp_path):
         a, b = out / f"episode_{k}", tmp_path / f"episode_{k}"
         np.testing.assert_array_equal(np.load(a / "labels.npy"), np.load(b / "labels.npy"))
         assert (a / "topology.json").read_text() == (b / "topology.json").read_text()
+
+
+def test_compaction_changes_no_episode(tmp_path):
+    """Shrinking the device batch as episodes end (here 3 slots -> 1 once the two sealed-in episodes
+    are done, the last one moving from slot 1 to 0) gives every episode the same steps, trajectory,
+    coverage, labels and topology as keeping the full batch, with fewer slot-steps."""
+    runs = {}
+    for compact in (True, False):
+        runs[compact] = make_runner(tmp_path / str(compact), sealed=(0, 2), compact=compact, compact_min=1)
+        res = runs[compact].run()
+    assert sorted(r["steps"] for r in res)[-1] > 2 * sorted(r["steps"] for r in res)[-2]  # a long tail alone
+    on, off = runs[True].counts, runs[False].counts
+    assert on["compactions"] == 1 and off["compactions"] == 0
+    assert on["agent_steps"] == off["agent_steps"] <= on["slot_steps"] < off["slot_steps"]
+    for k in range(3):
+        a, b = tmp_path / f"True/episode_{k}", tmp_path / f"False/episode_{k}"
+        ma, mb = (json.loads((d / "metrics.json").read_text()) for d in (a, b))
+        ma.pop("wall_s"), mb.pop("wall_s")
+        assert ma == mb
+        for name in ("trajectory.json", "coverage.json", "topology.json"):
+            assert (a / name).read_text() == (b / name).read_text(), name
+        np.testing.assert_array_equal(np.load(a / "labels.npy"), np.load(b / "labels.npy"))
+
+
+def test_compaction_sizes():
+    assert [rn.compact_size(n, 16, 4) for n in (9, 8, 5, 4, 3, 1)] == [16, 8, 8, 4, 4, 4]
+    assert rn.compact_size(3, 4, 4) == 4 and rn.compact_size(1, 3, 1) == 1 and rn.compact_size(2, 3, 1) == 3
+    assert rn.batch_sizes(16, rn.RunnerConfig()) == [16, 8, 4]
+    assert rn.batch_sizes(12, rn.RunnerConfig(compact_min=1)) == [12, 4, 2, 1]
+    assert rn.batch_sizes(16, rn.RunnerConfig(compact=False)) == [16]
+    with pytest.raises(ValueError, match="compact_min"):
+        rn.RunnerConfig(compact_min=0)
 
 
 def test_resume_skips_finished_episodes(first_run, tmp_path):

@@ -51,6 +51,9 @@ class SimEnv:
         cam = self.params.camera
         self.view_shape = (cam.height, cam.width) if views else None
         self.cache_key = ("sim", self.params, views)
+        # the noise draws split one key over the batch positions: compaction would change them
+        p = self.params
+        self.batch_invariant = max(p.motion_noise_m, p.turn_noise_deg, p.depth_noise) == 0
 
     def select(self, scenes, indices):
         from roomseg_jax.sim.scene import stack_scenes
@@ -64,6 +67,11 @@ class SimEnv:
         state = state.replace(done=jnp.zeros_like(state.done))
         state, obs = self.env.step(self.params, scenes, state, actions)
         return state, (dict(rgb=obs.rgb, depth=obs.depth) if self.views else {})
+
+    def take(self, state, idx):
+        """The state of slots ``idx`` (int[B']): every field but the batch's one PRNG key."""
+        import jax
+        return jax.tree.map(lambda x: x[idx], state.replace(key=None)).replace(key=state.key)
 
     def pose(self, state):
         return state.odom
@@ -187,8 +195,9 @@ def selector_factory(method: str, config):
 
 
 def run_batches(scenes, infos, specs, config, out, batch: int, seed: int, progress=None, env=None,
-                method: str = "ours"):
-    """Runs ``specs`` in device batches of at most ``batch`` episodes; returns (results, time splits)."""
+                method: str = "ours", precompile: bool = False):
+    """Runs ``specs`` in device batches of at most ``batch`` episodes; returns (results, time splits).
+    ``precompile``: compile every batch size compaction may use before each batch runs (warm-ups)."""
     from roomseg_jax.explore.runner import BatchRunner
     env = env or SimEnv(views=config.door_source in ("detector", "rays"))  # frames only for vision doors
     factory = selector_factory(method, config)
@@ -196,6 +205,8 @@ def run_batches(scenes, infos, specs, config, out, batch: int, seed: int, progre
     for i in range(0, len(specs), batch):
         chunk = specs[i:i + batch]
         runner = BatchRunner(env, scenes, infos, chunk, config, out, seed=seed + i, selector_factory=factory)
+        if precompile:
+            runner.precompile()
         results += runner.run(progress)
         splits.append(runner.time_split())
     return results, splits

@@ -15,6 +15,12 @@ The loop (paper Sec. III; ARCHITECTURE "data flow of one step"):
 4. host: each of those episodes' selector (``RoomPolicy`` by default) updates its topology map and
    returns its goal; episodes that are done or out of steps are finished and written at once.
 
+Batch compaction (``RunnerConfig.compact``): under vmap a finished agent is still rendered and
+mapped every step, so once at most half the device batch is still running, the runner gathers the
+running episodes' slots (environment state, navigation state, scenes) into a batch of the next
+power of two (at least ``compact_min``), padded with held-still copies, and remaps each episode's
+slot. An agent's step does not depend on its slot or the batch size, so the results are the same.
+
 Steps: every environment action of an agent counts (moves and the 12 turns of a scan); an episode
 ends when its selector says done ("all rooms explored"), at its step budget ("step budget"), or
 after ``max_idle`` goals in a row without moving ("stuck"). Budget default: ``steps_per_m2`` x
@@ -33,6 +39,7 @@ import time
 from typing import Any, Callable, Protocol, Sequence
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 from scipy import ndimage
 
@@ -61,6 +68,8 @@ class RunnerConfig:
     max_idle: int = 8                  # goals in a row without a move -> "stuck"
     label_grow_cells: int = 1          # final labels take this ring of obstacle cells (depth points spill ~1 cell)
     gt_door_range_cells: float = 70.0  # gt doors: seen once their middle is explored and this near
+    compact: bool = True               # shrink the device batch as its episodes end (same results, less waste)
+    compact_min: int = 4               # never below this many slots: each new batch size compiles the rollout once
     nav: nv.NavParams = nv.NavParams()
     frontier: fr.FrontierParams = fr.FrontierParams()
 
@@ -69,6 +78,8 @@ class RunnerConfig:
             raise ValueError(f"door_source must be one of {DOOR_SOURCES}, got {self.door_source!r}")
         if self.max_steps is not None and self.max_steps <= 0:
             raise ValueError(f"max_steps (step budget) must be positive, got {self.max_steps}")
+        if self.compact_min < 1:
+            raise ValueError(f"compact_min must be at least 1, got {self.compact_min}")
 
 
 @dataclasses.dataclass
@@ -92,7 +103,12 @@ class EpisodeSpec:
 
 
 class EnvAdapter(Protocol):
-    """What the runner needs from an environment (``SimEnv`` wraps ``roomseg_jax.sim.env``)."""
+    """What the runner needs from an environment (``SimEnv`` wraps ``roomseg_jax.sim.env``).
+
+    Optional, for batch compaction: ``take(state, idx int[B']) -> state`` of those slots (default:
+    every leaf indexed on its leading axis); ``batch_invariant`` (default True): an agent's step does
+    not depend on its slot or the batch size (False, e.g., with noise drawn per batch position,
+    turns compaction off)."""
 
     def select(self, scenes, indices: Sequence[int]) -> Any: ...  # the batch of scenes, one per slot
     def reset(self, key, scenes, starts) -> Any: ...
@@ -125,6 +141,25 @@ def step_budget(passable: np.ndarray, config: RunnerConfig) -> int:
         return int(config.max_steps)
     area = float(passable.sum()) * CELL_M * CELL_M
     return max(config.min_budget, int(round(config.steps_per_m2 * area)))
+
+
+def compact_size(n_live: int, batch: int, minimum: int) -> int:
+    """Device batch for ``n_live`` running episodes in a batch of ``batch`` slots: the next power of
+    two (at least ``minimum``) when that at least halves the batch, else ``batch`` (each new size
+    costs one compile of the rollout, so only big steps pay off)."""
+    nb = max(minimum, 1 << (n_live - 1).bit_length())
+    return nb if 2 * nb <= batch else batch
+
+
+def batch_sizes(batch: int, config: RunnerConfig) -> list[int]:
+    """Every device batch size a run that starts with ``batch`` episodes may use, largest first."""
+    sizes, todo = {batch}, [batch]
+    while config.compact and todo:
+        b = todo.pop()
+        for nb in {compact_size(n, b, config.compact_min) for n in range(1, b + 1)} - sizes:
+            sizes.add(nb)
+            todo.append(nb)
+    return sorted(sizes, reverse=True)
 
 
 def gt_separators(room: np.ndarray, min_cells: int = 4) -> np.ndarray:
@@ -236,7 +271,8 @@ class BatchRunner:
             lambda spec, shape: RoomPolicy(spec.start[:2], shape, config.frontier))
         self.detector = detector
         self.timers = dict(rollout=0.0, wavefront=0.0, detector=0.0, host=0.0, write=0.0)
-        self.counts = dict(agent_steps=0, scans=0, rollouts=0)
+        # slot_steps: rollout steps x device batch (agent_steps of it did work; the rest is waste)
+        self.counts = dict(agent_steps=0, slot_steps=0, scans=0, rollouts=0, compactions=0)
         # kernels: {"wavefront", "distance", "stg", "steer"} overrides (tests); default roomseg_jax.kernels
         self.kernels = dict(kernels or {})
         k = self.kernels
@@ -249,6 +285,7 @@ class BatchRunner:
                                              view_shape=getattr(env, "view_shape", None)),
                              jax.jit(env.maps))
         self._rollout, self._maps = _COMPILED[ck]
+        self._compacting = config.compact and getattr(env, "batch_invariant", True)
 
     # ------------------------------------------------------------------ host helpers
     def _gt_doors(self, ep: _Episode, m: dict, robot_rc) -> list[Door]:
@@ -329,10 +366,39 @@ class BatchRunner:
         ep.coverage.append((ep.steps, seen / max(int(ep.explorable.sum()), 1), seen * CELL_M ** 2))
 
     # ------------------------------------------------------------------ main loop
-    def run(self, progress: Callable[[int], None] | None = None) -> list[dict]:
+    def _take(self, live: list[_Episode], nb: int, state, nav, scenes):
+        """(state, nav, scenes) of a batch of ``nb`` slots: the ``live`` episodes' slots first (each
+        episode's ``slot`` is remapped), then padding copies of the first, not live, so that they
+        hold still and count no steps."""
+        idx = np.array([e.slot for e in live] + [live[0].slot] * (nb - len(live)))
+        take = getattr(self.env, "take", lambda st, i: jax.tree.map(lambda x: x[i], st))
+        nav = jax.tree.map(lambda x: x[idx], nav)
+        pad = jnp.asarray(np.arange(nb) >= len(live))
+        nav = nav.replace(live=nav.live & ~pad, active=nav.active & ~pad, waiting=nav.waiting & ~pad,
+                          scan_left=jnp.where(pad, 0, nav.scan_left))
+        for j, e in enumerate(live):
+            e.slot = j
+        return take(state, idx), nav, jax.tree.map(lambda x: x[idx], scenes)
+
+    def precompile(self) -> float:
+        """Compiles the rollout and the maps at every smaller batch size compaction may use (a run
+        otherwise compiles each one the first time it shrinks to it); returns the seconds spent."""
+        t = time.perf_counter()
         todo = [s for s in self.specs if not out_io.episode_done(self.out, s.k)]
-        if not todo:
-            return []
+        if not self._compacting or not todo:
+            return 0.0
+        eps, state, nav, scenes = self._start(todo)
+        nav = nav.replace(live=jnp.zeros_like(nav.live))  # nobody moves: each rollout returns at once
+        for nb in batch_sizes(len(eps), self.config)[1:]:
+            st, na, sc = self._take(eps[:1], nb, state, nav, scenes)
+            jax.block_until_ready(self._rollout(st, na, sc, np.int32(1)))
+            jax.block_until_ready(self._maps(st))
+            no = np.zeros(nb, bool)
+            jax.block_until_ready(self._navigate_setup(na, [], None, no, no))
+        return time.perf_counter() - t
+
+    def _start(self, todo: list[EpisodeSpec]):
+        """(episodes, env state, nav state, scenes) of a fresh batch, one slot per episode."""
         # scenes are padded at the bottom / right to the batch's largest grid (sim.scene.stack_scenes)
         used = {s.scene for s in todo}
         shape = tuple(max(self.infos[i].passable.shape[d] for i in used) for d in (0, 1))
@@ -346,21 +412,33 @@ class BatchRunner:
             ep.explorable = explorable_from(passable, spec.start[:2])
             ep.trajectory.append(spec.start[:2].tolist())
             eps.append(ep)
-        b = len(eps)
         scenes = self.env.select(self.scenes, [e.spec.scene for e in eps])
         state = self.env.reset(jax.random.PRNGKey(self.seed), scenes,
                                np.stack([e.spec.start for e in eps]).astype(np.float32))
-        nav = nv.init_nav(b, shape, self.config.scan_steps)
+        return eps, state, nv.init_nav(len(eps), shape, self.config.scan_steps), scenes
+
+    def run(self, progress: Callable[[int], None] | None = None) -> list[dict]:
+        todo = [s for s in self.specs if not out_io.episode_done(self.out, s.k)]
+        if not todo:
+            return []
+        eps, state, nav, scenes = self._start(todo)
+        b = len(eps)
         t0 = time.perf_counter()
         results = []
         while any(not e.done for e in eps):
             live = [e for e in eps if not e.done]
             t = time.perf_counter()
+            nb = compact_size(len(live), b, self.config.compact_min) if self._compacting else b
+            if nb < b:
+                state, nav, scenes = self._take(live, nb, state, nav, scenes)
+                b = nb
+                self.counts["compactions"] += 1
             min_wait = max(1, int(math.ceil(self.config.wake_fraction * len(live))))
             state, nav, trace = self._rollout(state, nav, scenes, np.int32(min_wait))
             n = int(trace["n_steps"])
             self.timers["rollout"] += time.perf_counter() - t
             self.counts["rollouts"] += 1
+            self.counts["slot_steps"] += n * b
             t = time.perf_counter()
             moves, waiting = np.asarray(nav.moves), np.asarray(nav.waiting)
             reached, goal_moves = np.asarray(nav.reached), np.asarray(nav.goal_moves)
