@@ -235,7 +235,7 @@ def test_compaction_changes_no_episode(tmp_path):
 def test_compaction_sizes():
     assert [rn.compact_size(n, 16, 4) for n in (9, 8, 5, 4, 3, 1)] == [16, 8, 8, 4, 4, 4]
     assert rn.compact_size(3, 4, 4) == 4 and rn.compact_size(1, 3, 1) == 1 and rn.compact_size(2, 3, 1) == 3
-    assert rn.batch_sizes(16, rn.RunnerConfig()) == [16, 8, 4]
+    assert rn.batch_sizes(16, rn.RunnerConfig()) == [16, 8] and rn.batch_sizes(15, rn.RunnerConfig()) == [15]
     assert rn.batch_sizes(12, rn.RunnerConfig(compact_min=1)) == [12, 4, 2, 1]
     assert rn.batch_sizes(16, rn.RunnerConfig(compact=False)) == [16]
     with pytest.raises(ValueError, match="compact_min"):

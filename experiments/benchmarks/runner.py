@@ -1,13 +1,16 @@
 """Whole-run throughput of the batch runner: B episodes together vs one episode at a time.
 
 ``python -m experiments.bench_kernels --only runner``. Procedural apartments (the demo's generator),
-``door_source="gt"`` unless ROOMSEG_BENCH_DOORS=detector. Each configuration first runs a short
-warm-up (same shapes, 30-step budget) so that compile time is measured apart; then the measured run
-goes to completion. "ours" = wall milliseconds per agent-step over the whole run (host work,
-detector and writing included) at batch B; "reference" = the same pipeline one episode at a time
-(B = 1) in the same process. Prints the time split (scan / rollout = render + map + plan,
-wavefront, detector, host, write) and the amortised wall time per episode next to the paper's
-363 s (Table II, 1000 steps, i9-12900K + Habitat).
+``door_source="gt"`` unless ROOMSEG_BENCH_DOORS=detector; batch compaction on unless
+ROOMSEG_BENCH_COMPACT=0. Each configuration first runs a short warm-up (same shapes, 30-step budget,
+and ``BatchRunner.precompile`` for the smaller batch sizes compaction shrinks to: the warm-up's
+episodes all end together, so it would not reach them) so that compile time is measured apart; then
+the measured run goes to completion. "waste" = the share of slot-steps (rollout steps x device batch)
+that moved no agent (finished or waiting ones, rendered all the same under vmap). "ours" = wall
+milliseconds per agent-step over the whole run (host work, detector and writing included) at batch
+B; "reference" = the same pipeline one episode at a time (B = 1) in the same process. Prints the time
+split (scan / rollout = render + map + plan, wavefront, detector, host, write) and the amortised wall
+time per episode next to the paper's 363 s (Table II, 1000 steps, i9-12900K + Habitat).
 """
 
 from __future__ import annotations
@@ -20,25 +23,26 @@ import time
 from roomseg_jax.benchmark import Row
 
 
-def _measure(scenes, infos, specs, door_source: str, batch: int, max_steps=None):
+def _measure(scenes, infos, specs, door_source: str, batch: int, max_steps=None, compact: bool = True):
     from roomseg_jax.commands.run import run_batches
     from roomseg_jax.explore.runner import RunnerConfig
     with tempfile.TemporaryDirectory() as warm:
         t0 = time.perf_counter()
-        run_batches(scenes, infos, specs[:batch], RunnerConfig(door_source=door_source, max_steps=30), warm,
-                    batch, seed=0)
+        run_batches(scenes, infos, specs[:batch], RunnerConfig(door_source=door_source, max_steps=30, compact=compact),
+                    warm, batch, seed=0, precompile=True)
         compile_s = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as out:
         t0 = time.perf_counter()
-        res, splits = run_batches(scenes, infos, specs, RunnerConfig(door_source=door_source, max_steps=max_steps),
-                                  out, batch, seed=0)
+        res, splits = run_batches(scenes, infos, specs, RunnerConfig(door_source=door_source, max_steps=max_steps,
+                                                                     compact=compact), out, batch, seed=0)
         wall = time.perf_counter() - t0
     steps = sum(s["counts"]["agent_steps"] for s in splits)
+    waste = 1 - steps / max(sum(s["counts"]["slot_steps"] for s in splits), 1)
     timers = {}
     for s in splits:
         for k, v in s["timers"].items():
             timers[k] = timers.get(k, 0.0) + v
-    return dict(wall_s=wall, steps=steps, compile_s=compile_s, timers=timers, episodes=len(res),
+    return dict(wall_s=wall, steps=steps, compile_s=compile_s, timers=timers, episodes=len(res), waste=waste,
                 precision=sum(r.get("precision", 0) for r in res) / max(len(res), 1),
                 recall=sum(r.get("recall", 0) for r in res) / max(len(res), 1))
 
@@ -46,15 +50,17 @@ def _measure(scenes, infos, specs, door_source: str, batch: int, max_steps=None)
 def run(quick: bool) -> list[Row]:
     from roomseg_jax.commands.demo import build
     doors = os.environ.get("ROOMSEG_BENCH_DOORS", "gt")
+    compact = os.environ.get("ROOMSEG_BENCH_COMPACT", "1") != "0"
     n_scenes, n_starts, b = (2, 2, 4) if quick else (4, 4, 16)
     scenes, infos, specs = build(n_scenes, n_starts, seed0=500)  # not the demo's scenes
-    ours = _measure(scenes, infos, specs, doors, b)
+    ours = _measure(scenes, infos, specs, doors, b, compact=compact)
     n_ref = 1 if quick else 2
     ref = _measure(scenes, infos, specs[:n_ref], doors, 1)
     per_step = lambda m: 1e3 * m["wall_s"] / max(m["steps"], 1)
     share = {k: f"{100 * v / ours['wall_s']:.0f}%" for k, v in ours["timers"].items()}
     print(f"[runner] B={b}: {ours['steps']} agent-steps in {ours['wall_s']:.1f} s = "
-          f"{ours['steps'] / ours['wall_s']:.0f} agent-steps/s (target >= 200); compile+warm-up {ours['compile_s']:.1f} s; "
+          f"{ours['steps'] / ours['wall_s']:.0f} agent-steps/s (target >= 200); compact={compact}, "
+          f"waste {100 * ours['waste']:.0f}% of slot-steps; compile+warm-up {ours['compile_s']:.1f} s; "
           f"split {share}; amortised {ours['wall_s'] / max(ours['episodes'], 1):.1f} s per episode "
           f"(paper: 363 s); P {100 * ours['precision']:.1f}% R {100 * ours['recall']:.1f}%", file=sys.stderr)
     print(f"[runner] B=1: {ref['steps']} agent-steps in {ref['wall_s']:.1f} s = "

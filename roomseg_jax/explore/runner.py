@@ -69,7 +69,9 @@ class RunnerConfig:
     label_grow_cells: int = 1          # final labels take this ring of obstacle cells (depth points spill ~1 cell)
     gt_door_range_cells: float = 70.0  # gt doors: seen once their middle is explored and this near
     compact: bool = True               # shrink the device batch as its episodes end (same results, less waste)
-    compact_min: int = 4               # never below this many slots: each new batch size compiles the rollout once
+    # never below this many slots: each new batch size compiles the rollout once (~8 s on 2 CPU cores);
+    # in the runner benchmark (B=16) 16 -> 8 saves about that much per batch, 8 -> 4 only a quarter of it
+    compact_min: int = 8
     nav: nv.NavParams = nv.NavParams()
     frontier: fr.FrontierParams = fr.FrontierParams()
 
