@@ -3,9 +3,9 @@
 ``python -m experiments.bench_kernels --only runner``. Procedural apartments (the demo's generator),
 ``door_source="gt"`` unless ROOMSEG_BENCH_DOORS=detector; batch compaction on unless
 ROOMSEG_BENCH_COMPACT=0. Each configuration first runs a short warm-up (same shapes, 30-step budget,
-and ``BatchRunner.precompile`` for the smaller batch sizes compaction shrinks to: the warm-up's
-episodes all end together, so it would not reach them) so that compile time is measured apart; then
-the measured run goes to completion. "waste" = the share of slot-steps (rollout steps x device batch)
+and ``BatchRunner.precompile``: the wavefront at every ready-batch size and the smaller batch sizes
+compaction shrinks to, which the warm-up's episodes, all ending together, would not reach) so that
+compile time is measured apart; then the measured run goes to completion. "waste" = the share of slot-steps (rollout steps x device batch)
 that moved no agent (finished or waiting ones, rendered all the same under vmap). "ours" = wall
 milliseconds per agent-step over the whole run (host work, detector and writing included) at batch
 B; "reference" = the same pipeline one episode at a time (B = 1) in the same process. Prints the time

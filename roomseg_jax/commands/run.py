@@ -197,7 +197,7 @@ def selector_factory(method: str, config):
 def run_batches(scenes, infos, specs, config, out, batch: int, seed: int, progress=None, env=None,
                 method: str = "ours", precompile: bool = False):
     """Runs ``specs`` in device batches of at most ``batch`` episodes; returns (results, time splits).
-    ``precompile``: compile every batch size compaction may use before each batch runs (warm-ups)."""
+    ``precompile``: ``BatchRunner.precompile`` before each batch runs (warm-ups: compile apart)."""
     from roomseg_jax.explore.runner import BatchRunner
     env = env or SimEnv(views=config.door_source in ("detector", "rays"))  # frames only for vision doors
     factory = selector_factory(method, config)

@@ -383,13 +383,23 @@ class BatchRunner:
         return take(state, idx), nav, jax.tree.map(lambda x: x[idx], scenes)
 
     def precompile(self) -> float:
-        """Compiles the rollout and the maps at every smaller batch size compaction may use (a run
-        otherwise compiles each one the first time it shrinks to it); returns the seconds spent."""
+        """Compiles ahead what a run otherwise compiles the first time it needs it (warm-ups): the
+        wavefront and distance at every ready-batch size (powers of two up to B) and, with compaction,
+        the rollout, maps and goal set-up at every smaller batch size; returns the seconds spent."""
         t = time.perf_counter()
         todo = [s for s in self.specs if not out_io.episode_done(self.out, s.k)]
-        if not self._compacting or not todo:
+        if not todo:
             return 0.0
         eps, state, nav, scenes = self._start(todo)
+        _, h, w = nav.collision.shape
+        for nb in (1 << i for i in range((len(eps) - 1).bit_length() + 1)):
+            one = np.zeros((nb, h, w), bool)
+            one[:, 0, 0] = True
+            seeds = np.zeros((nb, 2), np.int32)
+            region, frontier = fr.room_regions(one, ~one, ~one, seeds, self.kernels.get("wavefront"))
+            fr.robot_distances(region | frontier, seeds, self.kernels.get("distance"))
+        if not self._compacting:
+            return time.perf_counter() - t
         nav = nav.replace(live=jnp.zeros_like(nav.live))  # nobody moves: each rollout returns at once
         for nb in batch_sizes(len(eps), self.config)[1:]:
             st, na, sc = self._take(eps[:1], nb, state, nav, scenes)
