@@ -141,6 +141,31 @@ def test_budget_and_unreachable_goal(rollout):
     assert np.asarray(nav.scanned).tolist() == [True, False]
 
 
+def test_a_scan_cut_by_the_rollout_cap_keeps_its_first_views():
+    """A rollout may return mid-scan (cap, or enough other agents wait): the next one carries on with
+    the views so far (``NavState.views``), so the host gets all 12, none blank."""
+    def step(scenes, state, actions):
+        state = toy_step(scenes, state, actions)
+        b = state.pose.shape[0]
+        depth = jnp.broadcast_to(10.0 + state.pose[:, 2][:, None, None], (b, 2, 2))  # one value per heading
+        return state, {"rgb": jnp.ones((b, 2, 2, 3), jnp.uint8), "depth": depth}
+
+    d, s, st = kernels_or_toy()
+    ro = nv.make_rollout(step, lambda s: s.pose, lambda s: s.obstacle, nv.NavParams(), max_steps=5,
+                         distance_fn=d, stg_fn=s, steer_fn=st, view_shape=(2, 2))
+    state = ToyState(pose=jnp.asarray([[10.0, 10.0, 0.0]], jnp.float32), obstacle=jnp.asarray(world()[None]))
+    nav = nv.init_nav(1, (H, W), view_shape=(2, 2))   # every agent starts with a scan
+    for _ in range(3):                                  # 5 + 5 + 2 turns
+        assert not bool(nav.waiting[0])
+        state, nav, trace = ro(state, nav, None, np.int32(1))
+    assert bool(nav.waiting[0]) and bool(nav.scanned[0])
+    depth = np.asarray(trace["depth"])[0, :, 0, 0]
+    assert (depth >= 10.0 - np.pi).all() and len(np.unique(depth.round(4))) == 12
+    np.testing.assert_array_equal(np.asarray(nav.views["depth"]), np.asarray(trace["depth"]))
+    with pytest.raises(ValueError, match="view_shape"):
+        ro(state, nv.init_nav(1, (H, W)), None, np.int32(1))
+
+
 def test_batch_equals_single_and_compiles_once(rollout):
     poses = [[10.0, 10.0, 0.0], [50.0, 50.0, 1.0]]
     goals = [[50.0, 10.0], [10.0, 50.0]]

@@ -75,18 +75,29 @@ class NavState:
     bumps: chex.Array       # int32[B] blocked forward moves in a row (recovery: 0 after a good move)
     turns_left: chex.Array  # int32[B] recovery turns still to do before a forced forward move
     phase: chex.Array       # int32[B] replan stagger: the agent's first slot (it keeps it when the batch is compacted)
+    views: dict             # the current / last scan's views, kept across rollouts (a scan may straddle
+                            # two): rgb uint8[B, V, h, w, 3], depth float32[B, V, h, w], view_pose
+                            # float32[B, V, 3]; {} without views (V = scan turns)
 
 
-def init_nav(batch: int, shape: tuple[int, int], scan_turns: int = 12) -> NavState:
-    """Every agent starts with a scan; no collision marks."""
+def init_nav(batch: int, shape: tuple[int, int], scan_turns: int = 12,
+             view_shape: tuple[int, int] | None = None) -> NavState:
+    """Every agent starts with a scan; no collision marks. ``view_shape`` (h, w): the rollout keeps
+    the scan views (``make_rollout(view_shape=...)``, the same shape)."""
     zi = jnp.zeros((batch,), jnp.int32)
     zb = jnp.zeros((batch,), bool)
+    views = {}
+    if view_shape is not None:
+        h, w = view_shape
+        views = dict(rgb=jnp.zeros((batch, scan_turns, h, w, 3), jnp.uint8),
+                     depth=jnp.zeros((batch, scan_turns, h, w), jnp.float32),
+                     view_pose=jnp.zeros((batch, scan_turns, 3), jnp.float32))
     return NavState(goal=jnp.zeros((batch, 2), jnp.float32), radius=jnp.zeros((batch,), jnp.float32),
                     active=zb, budget=zi, reached=zb, scan_left=jnp.full((batch,), scan_turns, jnp.int32),
                     waiting=zb, scanned=zb, live=jnp.ones((batch,), bool),
                     collision=jnp.zeros((batch,) + tuple(shape), bool),
                     avoid=jnp.zeros((batch,) + tuple(shape), bool), moves=zi, goal_moves=zi,
-                    bumps=zi, turns_left=zi, phase=jnp.arange(batch, dtype=jnp.int32))
+                    bumps=zi, turns_left=zi, phase=jnp.arange(batch, dtype=jnp.int32), views=views)
 
 
 def set_goals(nav: NavState, which: np.ndarray, goals: np.ndarray, budgets: np.ndarray, radius: np.ndarray,
@@ -172,7 +183,9 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
     waits, or ``max_steps`` steps. ``trace``: ``poses float32[max_steps, B, 3]`` after each step,
     ``actions int32[max_steps, B]`` (rows past ``n_steps`` are zeros), ``n_steps``; with views also
     ``rgb uint8[B, V, h, w, 3]``, ``depth float32[B, V, h, w]``, ``view_pose float32[B, V, 3]`` of each
-    agent's last scan (V = ``scan_turns``). The kernels default to ``roomseg_jax.kernels``.
+    agent's last scan (V = ``scan_turns``; also ``NavState.views``, so a scan that straddles two
+    rollouts arrives whole: the NavState must come from ``init_nav(..., view_shape)``). The kernels
+    default to ``roomseg_jax.kernels``.
     """
     if distance_fn is None or stg_fn is None or steer_fn is None:
         from roomseg_jax import kernels
@@ -206,10 +219,12 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
         trace = dict(poses=jnp.zeros((max_steps, b, 3), jnp.float32),
                      actions=jnp.zeros((max_steps, b), jnp.int32))
         if view_shape is not None:
-            h, w = view_shape
-            trace.update(rgb=jnp.zeros((b, scan_turns, h, w, 3), jnp.uint8),
-                         depth=jnp.zeros((b, scan_turns, h, w), jnp.float32),
-                         view_pose=jnp.zeros((b, scan_turns, 3), jnp.float32))
+            if set(nav.views) != {"rgb", "depth", "view_pose"}:
+                raise ValueError("the rollout keeps scan views: make its NavState with "
+                                 f"init_nav(..., view_shape={tuple(view_shape)})")
+            # the views so far of a scan the last rollout stopped in (it returns once enough agents
+            # wait): starting from zeros lost them, 38 % of all views on a development apartment
+            trace.update(nav.views)
         nav = nav.replace(moves=jnp.zeros_like(nav.moves))
 
         def cond(carry):
@@ -277,6 +292,8 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
 
         carry = (jnp.int32(0), env_state, nav, dist0, jnp.zeros((b,), bool), trace)
         t, env_state, nav, _, _, trace = jax.lax.while_loop(cond, body, carry)
+        if view_shape is not None:
+            nav = nav.replace(views={k: trace[k] for k in ("rgb", "depth", "view_pose")})
         return env_state, nav, dict(trace, n_steps=t)
 
     return jax.jit(rollout)

@@ -427,7 +427,8 @@ class BatchRunner:
         scenes = self.env.select(self.scenes, [e.spec.scene for e in eps])
         state = self.env.reset(jax.random.PRNGKey(self.seed), scenes,
                                np.stack([e.spec.start for e in eps]).astype(np.float32))
-        return eps, state, nv.init_nav(len(eps), shape, self.config.scan_steps), scenes
+        nav = nv.init_nav(len(eps), shape, self.config.scan_steps, getattr(self.env, "view_shape", None))
+        return eps, state, nav, scenes
 
     def run(self, progress: Callable[[int], None] | None = None) -> list[dict]:
         todo = [s for s in self.specs if not out_io.episode_done(self.out, s.k)]
