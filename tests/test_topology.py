@@ -181,6 +181,51 @@ def test_next_room_uses_metric_length_not_hops():
     assert routes[n2][0] == pytest.approx(100)
 
 
+def test_shortest_open_tour_matches_brute_force():
+    """Held-Karp's first stop starts an optimal open tour (all permutations), with some legs missing."""
+    import itertools
+    from roomseg_jax.explore.topology import shortest_open_tour
+    rng = np.random.default_rng()
+    for _ in range(40):
+        n = int(rng.integers(1, 7))
+        pts, robot = rng.uniform(0, 100, (n, 2)), rng.uniform(0, 100, 2)
+        start = np.linalg.norm(pts - robot, axis=1)
+        between = np.linalg.norm(pts[:, None] - pts[None], axis=2)
+        if n > 2:
+            between[0, 1] = between[1, 0] = np.inf
+        tour = lambda p: start[p[0]] + sum(between[a, b] for a, b in zip(p, p[1:]))  # noqa: E731
+        best = min(tour(p) for p in itertools.permutations(range(n)))
+        first = shortest_open_tour(start, between)
+        assert min(tour(p) for p in itertools.permutations(range(n)) if p[0] == first) == pytest.approx(best)
+    assert shortest_open_tour(np.array([3.0, 1.0]), np.full((2, 2), np.inf)) == 1  # no tour: cheapest leg
+
+
+def test_next_room_tour_takes_the_room_left_behind_first():
+    """Robot in room 0 between L (5 cells west) and R1 (4 east, R2 beyond it). Nearest goes R1, R2,
+    then all the way back to L (31 cells); the tour goes L first (23 cells)."""
+    topo = TopologyMap([0.0, 0.0])
+
+    def door(a, b):
+        a, b = np.asarray(a, float), np.asarray(b, float)
+        return Door(ends=np.stack([(a + b) / 2 + [1, 0], (a + b) / 2 - [1, 0]]), waypoints=np.stack([a, b]))
+
+    west = topo._add_node([0, -5], UNEXPLORED)
+    topo.connect(door([0, -3], [0, -5]), 0, 0, west)
+    r1 = topo._add_node([0, 4], UNEXPLORED)
+    topo.connect(door([0, 2], [0, 4]), 0, 0, r1)
+    r2 = topo._add_node([0, 13], UNEXPLORED)
+    topo.connect(door([0, 11], [0, 13]), r1, 0, r2)
+    assert topo.next_room([0.0, 0.0])[0] == r1
+    node, wps = topo.next_room([0.0, 0.0], order="tour")
+    assert node == west
+    np.testing.assert_allclose(wps[-1], [0, -5])
+    with pytest.raises(ValueError, match="order"):
+        topo.next_room([0.0, 0.0], order="tsp")
+    from roomseg_jax.explore.frontiers import FrontierParams
+    with pytest.raises(ValueError, match="next_room_order"):   # at the configuration, before any episode
+        FrontierParams(next_room_order="tsp")
+
+
 def test_node_zero_can_be_the_next_room():
     topo, n1, n2, n3 = line_topology()
     topo.graph.nodes[0]["status"] = UNEXPLORED

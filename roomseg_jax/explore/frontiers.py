@@ -36,8 +36,18 @@ class FrontierParams:
     blacklist_radius: int = 10     # cells around a tried goal whose frontier is ignored afterwards
     min_group_cells: int = 10      # smallest leftover (DBSCAN noise) frontier group still worth a visit (0.5 m)
     rim_min_unseen_cells: int = 50  # a room's rim is a goal only with this much unseen space behind (``rim_goal``)
+    next_room_order: str = "nearest"  # the paper's least route length; "tour": first room of the shortest
+                                      # open tour over the unexplored rooms (``TopologyMap.next_room``).
+                                      # Development scenes (24 episodes): tour 3.6 % fewer steps, but 2
+                                      # episodes lost ~9 points of coverage: a long trip missed its
+                                      # step budget and the escape rule gave the room up unvisited
     skip_seen_rooms: bool = True   # a room seen whole through its door is marked explored, not visited
                                    # (``policy.RoomPolicy._seen_from_outside``); False: the paper's visit
+
+    def __post_init__(self):
+        from roomseg_jax.explore.topology import NEXT_ROOM_ORDERS
+        if self.next_room_order not in NEXT_ROOM_ORDERS:
+            raise ValueError(f"next_room_order must be one of {NEXT_ROOM_ORDERS}, got {self.next_room_order!r}")
 
 
 @dataclasses.dataclass(frozen=True)

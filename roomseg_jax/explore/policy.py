@@ -76,21 +76,23 @@ def nearest(points: Sequence[np.ndarray], rc: np.ndarray) -> np.ndarray:
 
 
 def decide(topo: TopologyMap, res: UpdateResult, frontier_goal: np.ndarray | None,
-           robot_rc: np.ndarray, seen_from_outside: Callable[[int], bool] | None = None) -> Goal:
+           robot_rc: np.ndarray, seen_from_outside: Callable[[int], bool] | None = None,
+           order: str = "nearest") -> Goal:
     """The four rules of Sec. III-D on an updated topology map (mutates statuses / current node).
 
     ``seen_from_outside(node) -> bool`` (optional): whether an unexplored room is already fully seen
-    (it then records the room's region); such rooms are marked explored and not driven to."""
+    (it then records the room's region); such rooms are marked explored and not driven to.
+    ``order``: how rule 3 picks the next room (``TopologyMap.next_room``)."""
     cur = topo.current
     if res.escaped:  # rule 1: escape -> nearest waypoint of the original node
         return Goal(GoalKind.ESCAPE, nearest(topo.anchors(cur), robot_rc), node=cur)
     if frontier_goal is not None:  # rule 2: keep exploring
         return Goal(GoalKind.FRONTIER, np.asarray(frontier_goal, np.float64), node=cur)
     topo.set_explored(cur)
-    nxt = topo.next_room(robot_rc)
+    nxt = topo.next_room(robot_rc, order=order)
     while nxt is not None and seen_from_outside is not None and seen_from_outside(nxt[0]):
         topo.set_explored(nxt[0])
-        nxt = topo.next_room(robot_rc)
+        nxt = topo.next_room(robot_rc, order=order)
     if nxt is None:  # unexplored nodes no route reaches (e.g. created on an escape): nearest seed
         rest = topo.nodes_with("unexplored")
         if rest:
@@ -166,7 +168,7 @@ class RoomPolicy:
                 blocked = grids()[1] | self.walls(ctx)
                 goal_rc, dist = fr.rim_goal(region, blocked, ctx.explored, dist,
                                             lambda m, d: self._frontier_goal(m, d, robot), self.params)
-        goal = decide(topo, res, goal_rc, np.asarray(ctx.robot_rc, np.float64), seen)
+        goal = decide(topo, res, goal_rc, np.asarray(ctx.robot_rc, np.float64), seen, self.params.next_room_order)
         if goal.kind == GoalKind.FRONTIER:
             self._goal_dist = float(dist[int(goal.target_rc[0]), int(goal.target_rc[1])])
         self.history.append(goal)

@@ -77,6 +77,47 @@ def draw_segment(mask: np.ndarray, a: np.ndarray, b: np.ndarray, thickness: int 
             mask[rr[ok], cc[ok]] = True
 
 
+NEXT_ROOM_ORDERS = ("nearest", "tour")
+TOUR_EXACT = 9   # Held-Karp over 2^n subsets: ~50 ms in NumPy for 9 rooms
+
+
+def shortest_open_tour(start_cost: np.ndarray, between: np.ndarray) -> int:
+    """Index of the first stop of the shortest open tour that starts outside the stops and visits each.
+
+    ``start_cost`` float[n]: cost of the first leg to each stop; ``between`` float[n, n]: cost from
+    stop i to stop j (``inf``: no route). Held-Karp dynamic programme over subsets; ties go to the
+    cheapest first leg, then the lower index. If no tour visits every stop, the cheapest first leg."""
+    n = len(start_cost)
+    full = (1 << n) - 1
+    cost = np.full((1 << n, n), np.inf)   # cost[mask, j]: visit the stops in mask, end at j
+    first = np.full((1 << n, n), -1)      # the first stop of that best partial tour
+    for j in range(n):
+        cost[1 << j, j] = start_cost[j]
+        first[1 << j, j] = j
+    for mask in range(1, full + 1):
+        for j in range(n):
+            c = cost[mask, j]
+            if not (mask >> j) & 1 or not np.isfinite(c):
+                continue
+            step = c + between[j]
+            for k in range(n):
+                if (mask >> k) & 1:
+                    continue
+                if not np.isfinite(step[k]):
+                    continue
+                nm = mask | (1 << k)
+                f = first[mask, j]
+                if step[k] < cost[nm, k] or (step[k] == cost[nm, k] and
+                                             (start_cost[f], f) < (start_cost[first[nm, k]], first[nm, k])):
+                    cost[nm, k], first[nm, k] = step[k], f
+    end = int(np.argmin(cost[full]))
+    if not np.isfinite(cost[full, end]):
+        return int(np.lexsort((np.arange(n), start_cost))[0])
+    best = cost[full].min()
+    starts = [int(first[full, j]) for j in range(n) if cost[full, j] == best]
+    return min(starts, key=lambda f: (start_cost[f], f))
+
+
 class TopologyMap:
     """Rooms and doors of one episode (host side, one per episode)."""
 
@@ -239,13 +280,32 @@ class TopologyMap:
                 best[target] = (length, [g.edges[p]["waypoint"] for p in paths[e][1:]])
         return best
 
-    def next_room(self, robot_rc: np.ndarray, start: int | None = None) -> tuple[int, list] | None:
-        """The unexplored node with the least route length, with its waypoint chain; None if none."""
+    def next_room(self, robot_rc: np.ndarray, start: int | None = None,
+                  order: str = "nearest") -> tuple[int, list] | None:
+        """The next unexplored node to visit, with its waypoint chain; None if none.
+
+        ``order="nearest"`` (paper Sec. III-D): the node with the least route length. ``"tour"``: the
+        first node of the shortest open tour from the robot through every unexplored node it can
+        reach (route lengths between nodes from each one's entry waypoint; exact up to
+        ``TOUR_EXACT`` nodes, the nearest rule beyond): greedy nearest leaves a room beside the
+        path behind and drives back for it at the end."""
+        if order not in NEXT_ROOM_ORDERS:
+            raise ValueError(f"order must be one of {NEXT_ROOM_ORDERS}, got {order!r}")
         routes = self.route_lengths(np.asarray(robot_rc, np.float64), start)
-        cands = [(length, n, wps) for n, (length, wps) in routes.items() if self.status(n) == UNEXPLORED]
+        cands = sorted((n, length, wps) for n, (length, wps) in routes.items() if self.status(n) == UNEXPLORED)
         if not cands:
             return None
-        length, n, wps = min(cands, key=lambda t: (t[0], t[1]))
+        first = min(range(len(cands)), key=lambda i: (cands[i][1], cands[i][0]))
+        if order == "tour" and 2 < len(cands) <= TOUR_EXACT:
+            nodes = [n for n, _, _ in cands]
+            between = np.full((len(nodes), len(nodes)), np.inf)
+            for i, (n, _, wps) in enumerate(cands):
+                onward = self.route_lengths(np.asarray(wps[-1], np.float64), n)
+                for j, m in enumerate(nodes):
+                    if m in onward:
+                        between[i, j] = onward[m][0]
+            first = shortest_open_tour(np.array([c[1] for c in cands]), between)
+        n, _, wps = cands[first]
         return n, wps
 
     # ----------------------------------------------------------------------------- output
