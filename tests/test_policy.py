@@ -242,3 +242,35 @@ def test_a_seen_room_whose_rim_hides_nothing_is_not_visited():
     region, _ = recompute(policy.walls(ctx))
     goal = policy.select(ctx, region, np.zeros_like(free), np.where(region, 1.0, np.inf), recompute)
     assert goal.kind == pol.GoalKind.DONE and policy.topo.all_explored()
+
+
+def test_a_next_room_trip_cut_short_is_resumed_while_it_progresses():
+    """NEXT_ROOM to B ended outside its radius (step budget), the robot still in A: nearer than when
+    it was sent, the same trip goes on (not an escape, whose miss would give B up unvisited); no
+    nearer, the escape rule takes over as before."""
+    free, doors = parse(TWO_ROOMS)
+    unknown = np.zeros_like(free)
+    unknown[4:16, 50:64] = free[4:16, 50:64]          # B has an unseen corner: it must be visited
+    known = free & ~unknown
+
+    def run(second_rc):
+        policy = pol.RoomPolicy(cell(3, 3), free.shape)
+
+        def select_at(rc, new_doors):
+            def recompute(walls, seed_rc=None):
+                region = region_from(known, walls, rc if seed_rc is None else seed_rc)
+                return region, unknown & ndimage.binary_dilation(region, np.ones((3, 3), bool))
+            ctx = _ctx(known, rc, new_doors)
+            region, frontier = recompute(policy.walls(ctx))
+            return policy.select(ctx, region, frontier & region, np.where(region, 1.0, np.inf), recompute)
+
+        goal = select_at(cell(3, 3), [doors["1"]])
+        assert goal.kind == pol.GoalKind.NEXT_ROOM and goal.node == 1
+        policy.report(goal, reached=False)
+        return goal, select_at(second_rc, [])
+
+    sent, again = run(cell(3, 5))                       # 2 text cells (8 grid cells) nearer
+    assert again.kind == pol.GoalKind.NEXT_ROOM and again.node == 1
+    np.testing.assert_allclose(again.target_rc, sent.target_rc)
+    _, stuck = run(cell(3, 3))                          # no nearer: back to the paper's escape rule
+    assert stuck.kind == pol.GoalKind.ESCAPE

@@ -38,9 +38,9 @@ class FrontierParams:
     rim_min_unseen_cells: int = 50  # a room's rim is a goal only with this much unseen space behind (``rim_goal``)
     next_room_order: str = "nearest"  # the paper's least route length; "tour": first room of the shortest
                                       # open tour over the unexplored rooms (``TopologyMap.next_room``).
-                                      # Development scenes (24 episodes): tour 3.6 % fewer steps, but 2
-                                      # episodes lost ~9 points of coverage: a long trip missed its
-                                      # step budget and the escape rule gave the room up unvisited
+                                      # Development scenes (24 episodes, with route resumption,
+                                      # ``RoomPolicy._resumed_route``): tour 588 steps, nearest 597,
+                                      # coverage 99.1 % both: within the noise, so the paper's rule stays
     skip_seen_rooms: bool = True   # a room seen whole through its door is marked explored, not visited
                                    # (``policy.RoomPolicy._seen_from_outside``); False: the paper's visit
 

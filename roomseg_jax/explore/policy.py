@@ -121,6 +121,8 @@ class RoomPolicy:
         self._missed: np.ndarray | None = None   # float[2] last frontier goal, not reached: judged at the next select
         self._goal_dist = np.inf                  # its geodesic distance (cells) when it was chosen
         self._escapes = 0
+        self._route: tuple[Goal, float] | None = None   # last NEXT_ROOM / ESCAPE goal, its distance when set
+        self._route_missed = False                      # ... and it ended outside its radius
         self.history: list[Goal] = []
         self.last_kept: list[int] = []           # indices of the last scan's new doors the map kept
 
@@ -138,6 +140,9 @@ class RoomPolicy:
 
         res = topo.update(region, ctx.new_doors, ctx.robot_rc, region_of=region_of)
         self.last_kept = [i for i in range(len(ctx.new_doors)) if i not in res.rejected]
+        resume = self._resumed_route(ctx.robot_rc)
+        if resume is not None and res.escaped and not res.merged and topo.current == resume.node:
+            return self._issue(resume, ctx.robot_rc)
         if res.merged:  # walls moved: this episode's frontier comes from the new region
             region, frontier = recompute(topo.door_walls(ctx.free.shape, self.params.door_thickness))
         @functools.cache
@@ -171,8 +176,27 @@ class RoomPolicy:
         goal = decide(topo, res, goal_rc, np.asarray(ctx.robot_rc, np.float64), seen, self.params.next_room_order)
         if goal.kind == GoalKind.FRONTIER:
             self._goal_dist = float(dist[int(goal.target_rc[0]), int(goal.target_rc[1])])
+        return self._issue(goal, ctx.robot_rc)
+
+    def _issue(self, goal: Goal, robot_rc) -> Goal:
+        self._route = None
+        if goal.kind in (GoalKind.NEXT_ROOM, GoalKind.ESCAPE):
+            self._route = (goal, float(np.hypot(*(np.asarray(goal.target_rc) - robot_rc))))
         self.history.append(goal)
         return goal
+
+    def _resumed_route(self, robot_rc) -> Goal | None:
+        """The last route goal (next room, or back to the room) again, when its rollout ended short of
+        it yet at least ``min_progress_cells`` nearer (straight line): its step budget comes from the
+        waypoint chain, which a winding path outruns. Without this the robot, still on its way, counts
+        as outside its room: an escape, and a missed escape gives the room up unvisited (measured: 2 of
+        24 development episodes lost ~9 points of coverage so with the tour order). Each resumption
+        needs the robot nearer than the last, so the trip ends."""
+        if self._route is None or not self._route_missed:
+            return None
+        goal, before = self._route
+        now = float(np.hypot(*(np.asarray(goal.target_rc) - robot_rc)))
+        return goal if before - now >= self.min_progress_cells else None
 
     def _seen_from_outside(self, node: int, walls: np.ndarray, blocked: np.ndarray, explored: np.ndarray,
                            recompute) -> bool:
@@ -243,6 +267,7 @@ class RoomPolicy:
         blacklist. A missed one is judged by the progress toward it at the next select
         (:meth:`_judge_missed`). Both bound the goals a room can take, so every room finishes."""
         self._missed = None
+        self._route_missed = goal.kind in (GoalKind.NEXT_ROOM, GoalKind.ESCAPE) and not reached
         if goal.kind == GoalKind.ESCAPE and not reached:
             # its budget covers the route, so a missed way back is one the robot cannot drive: give
             # up escaping at the next scan instead of spending up to max_escapes more scans on it
