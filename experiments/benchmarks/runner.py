@@ -5,8 +5,9 @@
 ROOMSEG_BENCH_COMPACT=0. Each configuration first runs a short warm-up (same shapes, 30-step budget,
 and ``BatchRunner.precompile``: the wavefront at every ready-batch size and the smaller batch sizes
 compaction shrinks to, which the warm-up's episodes, all ending together, would not reach) so that
-compile time is measured apart; then the measured run goes to completion. "waste" = the share of slot-steps (rollout steps x device batch)
-that moved no agent (finished or waiting ones, rendered all the same under vmap). "ours" = wall
+compile time is measured apart; then the measured run goes to completion. "waste" = the share of
+slot-steps (rollout steps x device batch) that moved no agent (finished or waiting ones, rendered all
+the same under vmap). "ours" = wall
 milliseconds per agent-step over the whole run (host work, detector and writing included) at batch
 B; "reference" = the same pipeline one episode at a time (B = 1) in the same process. Prints the time
 split (scan / rollout = render + map + plan, wavefront, detector, host, write) and the amortised wall

@@ -201,8 +201,8 @@ def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obs
     width. Kept: widths in ``[min_width_m, max_width_m]`` whose wall continues behind both edges
     along a->b (a doorway is a gap in a wall line; this rejects room corners and gaps between
     furniture blobs), or behind one edge a crossing wall while the other edge ends its wall
-    (``_wall_behind``, ``_wall_end``); returned: the narrowest (then the shortest a->b), as the points where the
-    segment leaves the wall (the jamb faces), so that |p - q| is the clear width.
+    (``_wall_behind``, ``_wall_end``); returned: the narrowest (then the shortest a->b), as the points
+    where the segment leaves the wall (the jamb faces), so that |p - q| is the clear width.
     """
     a = snap_to_wall(wall_rc, np.asarray(point, np.float64), params.snap_radius)
     if a is None:

@@ -222,9 +222,9 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
             if set(nav.views) != {"rgb", "depth", "view_pose"}:
                 raise ValueError("the rollout keeps scan views: make its NavState with "
                                  f"init_nav(..., view_shape={tuple(view_shape)})")
-            # the views so far of a scan the last rollout stopped in (it returns once enough agents
-            # wait): starting from zeros lost them, 38 % of all views on a development apartment
-            trace.update(nav.views)
+            # the views are stored into nav.views, which carries the views so far of a scan the last
+            # rollout stopped in (it returns once enough agents wait): fresh zeros per rollout lost
+            # them, 38 % of all views on a development apartment
         nav = nav.replace(moves=jnp.zeros_like(nav.moves))
 
         def cond(carry):
@@ -268,11 +268,12 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
             act = jnp.where(active, act, jnp.where(scanning, TURN_RIGHT, STOP))
             env_state, extras = env_step(scenes, env_state, act)
             new_pose = get_pose(env_state)
+            views = nav.views
             if view_shape is not None:
                 idx = jnp.clip(scan_turns - scan_left, 0, scan_turns - 1)
-                trace = dict(trace, rgb=store(trace["rgb"], idx, scanning, extras["rgb"]),
-                             depth=store(trace["depth"], idx, scanning, extras["depth"]),
-                             view_pose=store(trace["view_pose"], idx, scanning, new_pose))
+                views = dict(rgb=store(views["rgb"], idx, scanning, extras["rgb"]),
+                             depth=store(views["depth"], idx, scanning, extras["depth"]),
+                             view_pose=store(views["view_pose"], idx, scanning, new_pose))
             moved = jnp.linalg.norm(new_pose[:, :2] - pose[:, :2], axis=-1)
             tried = active & (act == FORWARD)
             bumped = tried & (moved < params.stuck_frac * params.forward_cells)
@@ -286,14 +287,13 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
                               scanned=jnp.where(ended, ~unscanned, nav.scanned | scanning),
                               moves=nav.moves + (active | scanning).astype(jnp.int32),
                               goal_moves=nav.goal_moves + active.astype(jnp.int32),
-                              bumps=jnp.where(active, bumps, 0), turns_left=jnp.where(active, turns_left, 0))
+                              bumps=jnp.where(active, bumps, 0), turns_left=jnp.where(active, turns_left, 0),
+                              views=views)
             trace = dict(trace, poses=trace["poses"].at[t].set(new_pose), actions=trace["actions"].at[t].set(act))
             return t + 1, env_state, nav, dist, bumped, trace
 
         carry = (jnp.int32(0), env_state, nav, dist0, jnp.zeros((b,), bool), trace)
         t, env_state, nav, _, _, trace = jax.lax.while_loop(cond, body, carry)
-        if view_shape is not None:
-            nav = nav.replace(views={k: trace[k] for k in ("rgb", "depth", "view_pose")})
-        return env_state, nav, dict(trace, n_steps=t)
+        return env_state, nav, dict(trace, **nav.views, n_steps=t)
 
     return jax.jit(rollout)

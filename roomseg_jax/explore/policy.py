@@ -121,8 +121,8 @@ class RoomPolicy:
         self._missed: np.ndarray | None = None   # float[2] last frontier goal, not reached: judged at the next select
         self._goal_dist = np.inf                  # its geodesic distance (cells) when it was chosen
         self._escapes = 0
-        self._route: tuple[Goal, float] | None = None   # last NEXT_ROOM / ESCAPE goal, its distance when set
-        self._route_missed = False                      # ... and it ended outside its radius
+        # last NEXT_ROOM / ESCAPE goal and its distance when set; kept only while it was missed (report)
+        self._route: tuple[Goal, float] | None = None
         self.history: list[Goal] = []
         self.last_kept: list[int] = []           # indices of the last scan's new doors the map kept
 
@@ -192,7 +192,7 @@ class RoomPolicy:
         as outside its room: an escape, and a missed escape gives the room up unvisited (measured: 2 of
         24 development episodes lost ~9 points of coverage so with the tour order). Each resumption
         needs the robot nearer than the last, so the trip ends."""
-        if self._route is None or not self._route_missed:
+        if self._route is None:
             return None
         goal, before = self._route
         now = float(np.hypot(*(np.asarray(goal.target_rc) - robot_rc)))
@@ -267,9 +267,10 @@ class RoomPolicy:
         blacklist. A missed one is judged by the progress toward it at the next select
         (:meth:`_judge_missed`). Both bound the goals a room can take, so every room finishes."""
         self._missed = None
-        self._route_missed = goal.kind in (GoalKind.NEXT_ROOM, GoalKind.ESCAPE) and not reached
+        if reached or goal.kind not in (GoalKind.NEXT_ROOM, GoalKind.ESCAPE):
+            self._route = None   # only a missed route may be resumed (:meth:`_resumed_route`)
         if goal.kind == GoalKind.ESCAPE and not reached:
-            # its budget covers the route, so a missed way back is one the robot cannot drive: give
+            # a missed way back that is not resumed (no progress) is one the robot cannot drive: give
             # up escaping at the next scan instead of spending up to max_escapes more scans on it
             self._escapes = self.max_escapes
         if goal.kind != GoalKind.FRONTIER:

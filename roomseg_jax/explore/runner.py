@@ -387,7 +387,7 @@ class BatchRunner:
         wavefront and distance at every ready-batch size (powers of two up to B) and, with compaction,
         the rollout, maps and goal set-up at every smaller batch size; returns the seconds spent."""
         t = time.perf_counter()
-        todo = [s for s in self.specs if not out_io.episode_done(self.out, s.k)]
+        todo = self._todo()
         if not todo:
             return 0.0
         eps, state, nav, scenes = self._start(todo)
@@ -430,8 +430,12 @@ class BatchRunner:
         nav = nv.init_nav(len(eps), shape, self.config.scan_steps, getattr(self.env, "view_shape", None))
         return eps, state, nav, scenes
 
+    def _todo(self) -> list[EpisodeSpec]:
+        """The episodes not yet written (a killed run resumes with the rest)."""
+        return [s for s in self.specs if not out_io.episode_done(self.out, s.k)]
+
     def run(self, progress: Callable[[int], None] | None = None) -> list[dict]:
-        todo = [s for s in self.specs if not out_io.episode_done(self.out, s.k)]
+        todo = self._todo()
         if not todo:
             return []
         eps, state, nav, scenes = self._start(todo)
@@ -455,6 +459,7 @@ class BatchRunner:
             t = time.perf_counter()
             moves, waiting = np.asarray(nav.moves), np.asarray(nav.waiting)
             reached, goal_moves = np.asarray(nav.reached), np.asarray(nav.goal_moves)
+            scanned = np.asarray(nav.scanned)
             acts, tp = np.asarray(trace["actions"])[:n], np.asarray(trace["poses"])[:n]
             for e in live:
                 e.steps += int(moves[e.slot])
@@ -465,7 +470,7 @@ class BatchRunner:
             if not ready:
                 self.timers["host"] += time.perf_counter() - t
                 continue
-            self.counts["scans"] += int(np.asarray(nav.scanned)[[e.slot for e in ready]].sum())
+            self.counts["scans"] += int(scanned[[e.slot for e in ready]].sum())
             for e in ready:
                 if e.goal is not None:
                     e.idle = e.idle + 1 if (goal_moves[e.slot] == 0 and not reached[e.slot]) else 0
@@ -473,7 +478,7 @@ class BatchRunner:
                         e.selector.report(e.goal, bool(reached[e.slot]))
             m_all = {k: np.asarray(v) for k, v in self._maps(state).items()}
             poses = np.asarray(self.env.pose(state))
-            goals = self._decide(ready, m_all, poses, trace, np.asarray(nav.scanned))
+            goals = self._decide(ready, m_all, poses, trace, scanned)
             finished = np.zeros(b, bool)
             clear = np.zeros(b, bool)
             for e in ready:

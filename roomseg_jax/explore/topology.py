@@ -78,44 +78,28 @@ def draw_segment(mask: np.ndarray, a: np.ndarray, b: np.ndarray, thickness: int 
 
 
 NEXT_ROOM_ORDERS = ("nearest", "tour")
-TOUR_EXACT = 9   # Held-Karp over 2^n subsets: ~50 ms in NumPy for 9 rooms
+TOUR_EXACT = 9   # Held-Karp over 2^n subsets: a few ms in NumPy for 9 rooms
 
 
 def shortest_open_tour(start_cost: np.ndarray, between: np.ndarray) -> int:
     """Index of the first stop of the shortest open tour that starts outside the stops and visits each.
 
     ``start_cost`` float[n]: cost of the first leg to each stop; ``between`` float[n, n]: cost from
-    stop i to stop j (``inf``: no route). Held-Karp dynamic programme over subsets; ties go to the
-    cheapest first leg, then the lower index. If no tour visits every stop, the cheapest first leg."""
+    stop i to stop j (``inf``: no route). Held-Karp dynamic programme over subsets, backwards:
+    ``rest[mask, j]`` is the least cost of visiting the stops in ``mask`` starting at stop j. Ties go
+    to the cheapest first leg, then the lower index; if no tour visits every stop, the cheapest first leg."""
     n = len(start_cost)
-    full = (1 << n) - 1
-    cost = np.full((1 << n, n), np.inf)   # cost[mask, j]: visit the stops in mask, end at j
-    first = np.full((1 << n, n), -1)      # the first stop of that best partial tour
+    rest = np.full((1 << n, n), np.inf)
     for j in range(n):
-        cost[1 << j, j] = start_cost[j]
-        first[1 << j, j] = j
-    for mask in range(1, full + 1):
+        rest[1 << j, j] = 0.0
+    for mask in range(1, 1 << n):
         for j in range(n):
-            c = cost[mask, j]
-            if not (mask >> j) & 1 or not np.isfinite(c):
-                continue
-            step = c + between[j]
-            for k in range(n):
-                if (mask >> k) & 1:
-                    continue
-                if not np.isfinite(step[k]):
-                    continue
-                nm = mask | (1 << k)
-                f = first[mask, j]
-                if step[k] < cost[nm, k] or (step[k] == cost[nm, k] and
-                                             (start_cost[f], f) < (start_cost[first[nm, k]], first[nm, k])):
-                    cost[nm, k], first[nm, k] = step[k], f
-    end = int(np.argmin(cost[full]))
-    if not np.isfinite(cost[full, end]):
-        return int(np.lexsort((np.arange(n), start_cost))[0])
-    best = cost[full].min()
-    starts = [int(first[full, j]) for j in range(n) if cost[full, j] == best]
-    return min(starts, key=lambda f: (start_cost[f], f))
+            if (mask >> j) & 1 and mask != 1 << j:   # rest[mask ^ bit j, k] is inf for k outside it
+                rest[mask, j] = np.min(between[j] + rest[mask ^ (1 << j)])
+    total = start_cost + rest[-1]
+    if not np.isfinite(total).any():
+        total = start_cost
+    return int(np.lexsort((np.arange(n), start_cost, total))[0])
 
 
 class TopologyMap:
