@@ -2,7 +2,7 @@
 
 import numpy as np
 from scipy import ndimage
-from test_topology import cell, parse, region_from, scan
+from test_topology import S, cell, parse, region_from, scan
 
 from roomseg_jax.explore import policy as pol
 from roomseg_jax.explore.topology import EXPLORED, EXPLORING, TopologyMap
@@ -223,7 +223,6 @@ def in_region_of(region, rc):
 def test_a_seen_room_whose_rim_hides_nothing_is_not_visited():
     """Room B seen through door 1, its far strip against the outer wall only as depth points (observed,
     never carved free): that rim borders no unseen space, so B needs no visit."""
-    from test_topology import S
     free, doors = parse(TWO_ROOMS)
     strip = np.zeros_like(free)
     strip[:, 15 * S:16 * S] = free[:, 15 * S:16 * S]
@@ -274,3 +273,38 @@ def test_a_next_room_trip_cut_short_is_resumed_while_it_progresses():
     np.testing.assert_allclose(again.target_rc, sent.target_rc)
     _, stuck = run(cell(3, 3))                          # no nearer: back to the paper's escape rule
     assert stuck.kind == pol.GoalKind.ESCAPE
+
+
+def test_a_room_whose_view_leaks_into_another_is_skipped_only_when_nothing_is_left():
+    """Room B's wavefront from its seed runs through an opening no door was found in (row 5 of the
+    wall) into room A, whose anchor it then holds. With no unseen space anywhere in that union, B
+    needs no visit; its region is not stored (it holds A's cells). With an unseen corner in B it is
+    still visited."""
+    free, doors = parse(TWO_ROOMS)
+    gap = free.copy()
+    gap[5 * S:6 * S, 7 * S:8 * S] = True    # the undetected opening between A and B
+    rc = cell(3, 3)
+    policy = pol.RoomPolicy(rc, free.shape)
+    ctx = _ctx(free, rc, [doors["1"]])
+    corner = np.zeros_like(free)
+    corner[4:16, 50:64] = True               # unseen until B's first scan
+
+    def recompute(known, unknown):
+        def rec(walls, seed_rc=None):
+            region = region_from(known, walls, rc if seed_rc is None else seed_rc)
+            return region, unknown & ndimage.binary_dilation(region, np.ones((3, 3), bool))
+        return rec
+
+    rec = recompute(free & ~corner, corner)
+    region, frontier = rec(policy.walls(ctx))
+    goal = policy.select(ctx, region, frontier & region, np.where(region, 1.0, np.inf), rec)
+    assert goal.kind == pol.GoalKind.NEXT_ROOM and goal.node == 1
+    walls = policy.topo.door_walls(free.shape, policy.params.door_thickness)
+    blocked = ndimage.binary_dilation(~gap, np.ones((3, 3), bool)) | walls
+    b_view = region_from(gap, walls, policy.topo.graph.nodes[1]["seed"])
+    assert in_region_of(b_view, rc)          # the leak: A's anchor is in B's view
+    leaky_corner = corner & gap
+    assert not policy._seen_from_outside(1, walls, blocked, gap & ~leaky_corner,
+                                         recompute(gap & ~leaky_corner, leaky_corner))
+    assert policy._seen_from_outside(1, walls, blocked, gap, recompute(gap, np.zeros_like(free)))
+    assert policy.topo.graph.nodes[1]["region"] is None

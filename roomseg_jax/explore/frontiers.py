@@ -36,11 +36,11 @@ class FrontierParams:
     blacklist_radius: int = 10     # cells around a tried goal whose frontier is ignored afterwards
     min_group_cells: int = 10      # smallest leftover (DBSCAN noise) frontier group still worth a visit (0.5 m)
     rim_min_unseen_cells: int = 50  # a room's rim is a goal only with this much unseen space behind (``rim_goal``)
-    next_room_order: str = "nearest"  # the paper's least route length; "tour": first room of the shortest
-                                      # open tour over the unexplored rooms (``TopologyMap.next_room``).
-                                      # Development scenes (24 episodes, with route resumption,
-                                      # ``RoomPolicy._resumed_route``): tour 588 steps, nearest 597,
-                                      # coverage 99.1 % both: within the noise, so the paper's rule stays
+    next_room_order: str = "tour"  # first room of the shortest open tour over the unexplored rooms
+                                   # (``TopologyMap.next_room``); "nearest": the paper's least route
+                                   # length. Development scenes (apartments 101-104, offices 101-102,
+                                   # 8 starts each): tour 587.1 steps, nearest 600.8 (-2.3 %), coverage
+                                   # 99.34 vs 99.36 %, never worse on a scene
     skip_seen_rooms: bool = True   # a room seen whole through its door is marked explored, not visited
                                    # (``policy.RoomPolicy._seen_from_outside``); False: the paper's visit
 

@@ -209,11 +209,16 @@ class RoomPolicy:
         1 next-room trip in 2 ended in a room with nothing left to see (18-39 % of all steps).
 
         Guards (otherwise the room is visited as before): the region must hold ``min_room_cells``
-        (a seed the map does not know yet gives a sliver) and no other room's anchor (the wavefront
-        leaked through an undetected door into a known room, or a loop: a visit's update sorts those
-        out). The stored regions of other rooms are not a guard: they were grown scan by scan, some
-        before the door between was found, so they overlap their neighbours (measured: 7 of 7 refusals
-        on a development office); the output labels come from the final map and doors, not from them.
+        (a seed the map does not know yet gives a sliver). A region holding another room's anchor
+        (the wavefront leaked through an undetected door into a known room, or a loop) is judged as
+        a whole: nothing left to see in it means nothing left in the room, but it does not stand for
+        the room, so it is not stored (a visit's update sorts such doors out). Before, such a region
+        sent the robot in regardless: all 5 escapes on two development scenes were refused so, and
+        2 of those trips then saw under 50 new cells (apartments 101-104, offices 101-102, 8 starts: 570.9 steps
+        against 587.1, coverage 99.25 against 99.34 %). The stored regions of other rooms are not a
+        guard: they were grown scan by scan, some before the door between was found, so they overlap
+        their neighbours (measured: 7 of 7 refusals on a development office); the output labels come
+        from the final map and doors, not from them.
 
         ``walls`` bool[H, W]: every known door drawn as a wall; ``blocked`` bool[H, W]: the cells the
         wavefront may not enter (``frontiers.wavefront_inputs``); ``explored`` bool[H, W]: cells
@@ -222,8 +227,7 @@ class RoomPolicy:
         region, frontier = recompute(walls, topo.graph.nodes[node]["seed"])
         if region.sum() < self.min_room_cells:
             return False
-        if any(in_region(region, a) for n in topo.graph.nodes if n != node for a in topo.anchors(n)):
-            return False
+        leaked = any(in_region(region, a) for n in topo.graph.nodes if n != node for a in topo.anchors(n))
         # the room's open rim (its frontier, and cells seen but never carved free: sparse depth points
         # far through a door); such a rim hides a frontier, e.g. an undetected exit (measured: with
         # the frontier alone, one development apartment lost 12 points of coverage). Only rim cells
@@ -234,6 +238,8 @@ class RoomPolicy:
         clusters = fr.cluster_frontiers(rim, self.params, ignore=self.blacklist)
         if clusters or fr.leftover_groups(rim, clusters, self.params, ignore=self.blacklist):
             return False
+        if leaked:
+            return True
         data = topo.graph.nodes[node]
         data["region"] = region.copy() if data["region"] is None else (data["region"] | region)
         return True
