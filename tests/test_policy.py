@@ -308,3 +308,40 @@ def test_a_room_whose_view_leaks_into_another_is_skipped_only_when_nothing_is_le
                                          recompute(gap & ~leaky_corner, leaky_corner))
     assert policy._seen_from_outside(1, walls, blocked, gap, recompute(gap, np.zeros_like(free)))
     assert policy.topo.graph.nodes[1]["region"] is None
+
+
+CLOSET = """
+###########
+#......#..#
+#......1..#
+#......#..#
+###########
+"""
+
+
+def test_a_closed_pocket_under_a_room_size_needs_no_visit_a_sliver_of_unseen_space_does():
+    """Room B, behind door 1, is a closet smaller than ``min_room_cells``. Seen whole (its rim is
+    empty), it is not visited, and its region is not stored; with unseen floor inside, it is."""
+    free, doors = parse(CLOSET)
+
+    def select(unknown):
+        known = free & ~unknown
+        rc = cell(2, 3)
+        policy = pol.RoomPolicy(rc, free.shape)
+
+        def rec(walls, seed_rc=None):
+            region = region_from(known, walls, rc if seed_rc is None else seed_rc)
+            return region, unknown & ndimage.binary_dilation(region, np.ones((3, 3), bool))
+
+        ctx = _ctx(known, rc, [doors["1"]])
+        region, frontier = rec(policy.walls(ctx))
+        return policy.select(ctx, region, frontier & region, np.where(region, 1.0, np.inf), rec), policy
+
+    b = region_from(free, np.zeros_like(free), doors["1"].waypoints[1]) & (np.arange(free.shape[1]) >= 8 * S)
+    assert 0 < b.sum() < pol.RoomPolicy(cell(2, 3), free.shape).min_room_cells
+    goal, policy = select(np.zeros_like(free))
+    assert goal.kind == pol.GoalKind.DONE and policy.topo.graph.nodes[1]["region"] is None
+    unseen = np.zeros_like(free)
+    unseen[1 * S:2 * S, 9 * S:10 * S] = True     # one text cell of B's floor not seen yet
+    goal, _ = select(unseen)
+    assert goal.kind == pol.GoalKind.NEXT_ROOM and goal.node == 1

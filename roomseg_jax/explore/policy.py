@@ -94,7 +94,12 @@ def decide(topo: TopologyMap, res: UpdateResult, frontier_goal: np.ndarray | Non
         topo.set_explored(nxt[0])
         nxt = topo.next_room(robot_rc, order=order)
     if nxt is None:  # unexplored nodes no route reaches (e.g. created on an escape): nearest seed
-        rest = topo.nodes_with("unexplored")
+        rest = []
+        for n in topo.nodes_with("unexplored"):
+            if seen_from_outside is not None and seen_from_outside(n):
+                topo.set_explored(n)
+            else:
+                rest.append(n)
         if rest:
             seeds = [topo.graph.nodes[n]["seed"] for n in rest]
             i = int(np.argmin([np.sum((s - robot_rc) ** 2) for s in seeds]))
@@ -208,8 +213,11 @@ class RoomPolicy:
         nothing is left to see there; on the development scenes (apartments and offices 101-10x)
         1 next-room trip in 2 ended in a room with nothing left to see (18-39 % of all steps).
 
-        Guards (otherwise the room is visited as before): the region must hold ``min_room_cells``
-        (a seed the map does not know yet gives a sliver). A region holding another room's anchor
+        A region under ``min_room_cells`` is a sliver of a map not seen yet unless its rim is empty:
+        then it is a pocket closed by known walls and door lines (the entry waypoint boxed in by
+        furniture), which needs no visit either, but is not stored (development apartment 104: trips
+        of 27 and 42 steps into such pockets saw 0-1 new cells; the 6 development scenes, 8 starts:
+        567.1 steps against 570.9, coverage 99.27 against 99.25 %). A region holding another room's anchor
         (the wavefront leaked through an undetected door into a known room, or a loop) is judged as
         a whole: nothing left to see in it means nothing left in the room, but it does not stand for
         the room, so it is not stored (a visit's update sorts such doors out). Before, such a region
@@ -225,8 +233,7 @@ class RoomPolicy:
         observed at all."""
         topo = self.topo
         region, frontier = recompute(walls, topo.graph.nodes[node]["seed"])
-        if region.sum() < self.min_room_cells:
-            return False
+        small = region.sum() < self.min_room_cells
         leaked = any(in_region(region, a) for n in topo.graph.nodes if n != node for a in topo.anchors(n))
         # the room's open rim (its frontier, and cells seen but never carved free: sparse depth points
         # far through a door); such a rim hides a frontier, e.g. an undetected exit (measured: with
@@ -235,10 +242,12 @@ class RoomPolicy:
         # floor seen as points against a wall sent the robot on visits that saw ~100 new cells
         # (development apartments 102 and 104; apartment 102: 6 % fewer steps, same coverage)
         rim = fr.hiding_rim(region, blocked, explored, self.params) | frontier
+        if small and rim.any():
+            return False
         clusters = fr.cluster_frontiers(rim, self.params, ignore=self.blacklist)
         if clusters or fr.leftover_groups(rim, clusters, self.params, ignore=self.blacklist):
             return False
-        if leaked:
+        if leaked or small:
             return True
         data = topo.graph.nodes[node]
         data["region"] = region.copy() if data["region"] is None else (data["region"] | region)
