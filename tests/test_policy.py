@@ -319,9 +319,11 @@ CLOSET = """
 """
 
 
-def test_a_closed_pocket_under_a_room_size_needs_no_visit_a_sliver_of_unseen_space_does():
-    """Room B, behind door 1, is a closet smaller than ``min_room_cells``. Seen whole (its rim is
-    empty), it is not visited, and its region is not stored; with unseen floor inside, it is."""
+def test_a_room_smaller_than_min_room_cells_is_visited_only_for_a_frontier_cluster():
+    """Room B, behind door 1, is a closet smaller than ``min_room_cells``. Seen whole, or with a
+    patch of unseen floor too small for a frontier cluster (the ragged edge of a furniture-boxed
+    pocket), it is not visited and its region is not stored; with a cluster's worth of frontier
+    (the sliver of a room the map does not know yet), it is."""
     free, doors = parse(CLOSET)
 
     def select(unknown):
@@ -341,7 +343,12 @@ def test_a_closed_pocket_under_a_room_size_needs_no_visit_a_sliver_of_unseen_spa
     assert 0 < b.sum() < pol.RoomPolicy(cell(2, 3), free.shape).min_room_cells
     goal, policy = select(np.zeros_like(free))
     assert goal.kind == pol.GoalKind.DONE and policy.topo.graph.nodes[1]["region"] is None
-    unseen = np.zeros_like(free)
-    unseen[1 * S:2 * S, 9 * S:10 * S] = True     # one text cell of B's floor not seen yet
-    goal, _ = select(unseen)
+    patch = np.zeros_like(free)
+    patch[1 * S:2 * S, 9 * S:10 * S] = True      # one text cell of B's floor: 12 frontier cells
+    goal, _ = select(patch)
+    assert goal.kind == pol.GoalKind.DONE
+    rows = np.zeros_like(free)
+    rows[1 * S:2 * S, 8 * S:10 * S] = True       # B's first and last rows: 16 frontier cells, one cluster
+    rows[3 * S:4 * S, 8 * S:10 * S] = True
+    goal, _ = select(rows)
     assert goal.kind == pol.GoalKind.NEXT_ROOM and goal.node == 1

@@ -213,11 +213,14 @@ class RoomPolicy:
         nothing is left to see there; on the development scenes (apartments and offices 101-10x)
         1 next-room trip in 2 ended in a room with nothing left to see (18-39 % of all steps).
 
-        A region under ``min_room_cells`` is a sliver of a map not seen yet unless its rim is empty:
-        then it is a pocket closed by known walls and door lines (the entry waypoint boxed in by
-        furniture), which needs no visit either, but is not stored (development apartment 104: trips
-        of 27 and 42 steps into such pockets saw 0-1 new cells; the 6 development scenes, 8 starts:
-        567.1 steps against 570.9, coverage 99.27 against 99.25 %). A region holding another room's anchor
+        A region under ``min_room_cells`` (the entry waypoint boxed in by furniture and door lines,
+        or the sliver of a room the map hardly knows yet) is visited only when its rim holds a
+        frontier cluster, the blacklist not applied (a goal tried near the door from outside must
+        not hide the room behind it: with it applied, a development office lost a room, 7.5 points
+        of coverage); its region is not stored. Before, every such region was visited: on
+        development apartments 102 and 104, trips of 27-54 steps into pockets with rims of 9-17
+        cells saw 0-62 new cells (the 6 development scenes, 8 starts: 562.9 steps against 570.9,
+        coverage 99.25 % both). A region holding another room's anchor
         (the wavefront leaked through an undetected door into a known room, or a loop) is judged as
         a whole: nothing left to see in it means nothing left in the room, but it does not stand for
         the room, so it is not stored (a visit's update sorts such doors out). Before, such a region
@@ -242,12 +245,12 @@ class RoomPolicy:
         # floor seen as points against a wall sent the robot on visits that saw ~100 new cells
         # (development apartments 102 and 104; apartment 102: 6 % fewer steps, same coverage)
         rim = fr.hiding_rim(region, blocked, explored, self.params) | frontier
-        if small and rim.any():
-            return False
+        if small:
+            return not fr.cluster_frontiers(rim, self.params)
         clusters = fr.cluster_frontiers(rim, self.params, ignore=self.blacklist)
         if clusters or fr.leftover_groups(rim, clusters, self.params, ignore=self.blacklist):
             return False
-        if leaked or small:
+        if leaked:
             return True
         data = topo.graph.nodes[node]
         data["region"] = region.copy() if data["region"] is None else (data["region"] | region)
