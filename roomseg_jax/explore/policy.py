@@ -122,7 +122,7 @@ class RoomPolicy:
         self.blacklist = np.zeros(shape, bool)   # cells around frontier goals already tried
         self.max_escapes = max_escapes
         self.min_progress_cells = min_progress_cells  # one forward step (0.25 m)
-        self.min_room_cells = min_room_cells  # a room judged from outside needs this region (1 m2)
+        self.min_room_cells = min_room_cells  # smaller regions judged from outside are pockets or slivers (1 m2)
         self._missed: np.ndarray | None = None   # float[2] last frontier goal, not reached: judged at the next select
         self._goal_dist = np.inf                  # its geodesic distance (cells) when it was chosen
         self._escapes = 0
@@ -213,23 +213,23 @@ class RoomPolicy:
         nothing is left to see there; on the development scenes (apartments and offices 101-10x)
         1 next-room trip in 2 ended in a room with nothing left to see (18-39 % of all steps).
 
-        A region under ``min_room_cells`` (the entry waypoint boxed in by furniture and door lines,
-        or the sliver of a room the map hardly knows yet) is visited only when its rim holds a
-        frontier cluster, the blacklist not applied (a goal tried near the door from outside must
-        not hide the room behind it: with it applied, a development office lost a room, 7.5 points
-        of coverage); its region is not stored. Before, every such region was visited: on
-        development apartments 102 and 104, trips of 27-54 steps into pockets with rims of 9-17
-        cells saw 0-62 new cells (the 6 development scenes, 8 starts: 562.9 steps against 570.9,
-        coverage 99.25 % both). A region holding another room's anchor
-        (the wavefront leaked through an undetected door into a known room, or a loop) is judged as
-        a whole: nothing left to see in it means nothing left in the room, but it does not stand for
-        the room, so it is not stored (a visit's update sorts such doors out). Before, such a region
-        sent the robot in regardless: all 5 escapes on two development scenes were refused so, and
-        2 of those trips then saw under 50 new cells (apartments 101-104, offices 101-102, 8 starts: 570.9 steps
-        against 587.1, coverage 99.25 against 99.34 %). The stored regions of other rooms are not a
-        guard: they were grown scan by scan, some before the door between was found, so they overlap
-        their neighbours (measured: 7 of 7 refusals on a development office); the output labels come
-        from the final map and doors, not from them.
+        Two kinds of region are judged but not stored as the room's (measured on the development
+        scenes, apartments 101-104 and offices 101-102, 8 starts each):
+
+        - under ``min_room_cells`` (the entry waypoint boxed in by furniture and door lines, or the
+          sliver of a room the map hardly knows yet): visited only when its rim holds a frontier
+          cluster, blacklist not applied (a goal tried near the door from outside must not hide
+          the room: with it applied, an office lost a room, 7.5 points of coverage). Visiting every
+          such region sent the robot 27-54 steps into pockets with 9-17 rim cells that showed 0-62
+          new cells (562.9 steps against 570.9 with the visits, coverage 99.25 % both);
+        - holding another room's anchor (the wave ran on through an undetected door, or a loop):
+          nothing left to see in the whole means nothing left in the room; a visit's update sorts
+          the doors out. Refusing these sent all 5 escapes on two scenes back, 2 of them to see
+          under 50 cells (570.9 steps against 587.1, coverage 99.25 against 99.34 %).
+
+        The stored regions of other rooms are no guard: they were grown scan by scan, some before
+        the door between was found, so they overlap their neighbours (7 of 7 refusals on a
+        development office); the output labels come from the final map and doors, not from them.
 
         ``walls`` bool[H, W]: every known door drawn as a wall; ``blocked`` bool[H, W]: the cells the
         wavefront may not enter (``frontiers.wavefront_inputs``); ``explored`` bool[H, W]: cells
