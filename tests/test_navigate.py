@@ -207,3 +207,24 @@ def test_a_goal_inside_the_inflation_margin_is_reachable():
     field = nv.plan_field(jnp.asarray(obs), jnp.zeros((H, W), bool), jnp.asarray(goal, jnp.float32),
                           jnp.asarray(pose, jnp.float32), nv.NavParams(), d)
     assert np.isfinite(np.asarray(field)[22, 20])
+
+
+def test_a_gap_closed_by_the_margin_is_planned_at_the_bare_radius():
+    """A wall with a 6-cell gap: the 3-cell planning margin closes it, so without the fallback the
+    robot 20 cells away has no path (it stood boxed in, its goals dropped one after another); the
+    fallback at ``tight_inflate_cells`` finds the way through. A 12-cell gap keeps the margin plan."""
+    d, _, _ = kernels_or_toy()
+    goal, pose = np.array([22.5, 50.5]), np.array([22.5, 10.5, 0.0])
+
+    def field(gap, params):
+        obs = np.zeros((H, W), bool)
+        obs[:, 30:32] = True
+        obs[20:20 + gap, 30:32] = False
+        return np.asarray(nv.plan_field(jnp.asarray(obs), jnp.zeros((H, W), bool), jnp.asarray(goal, jnp.float32),
+                                        jnp.asarray(pose, jnp.float32), params, d))
+
+    margin_only = nv.NavParams(tight_inflate_cells=3)
+    assert not np.isfinite(field(6, margin_only)[22, 10])
+    tight = field(6, nv.NavParams())
+    assert np.isfinite(tight[22, 10]) and tight[22, 10] < 60
+    np.testing.assert_array_equal(field(12, nv.NavParams()), field(12, margin_only))

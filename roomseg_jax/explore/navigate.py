@@ -8,7 +8,8 @@ serves only those), when every live agent waits, or after ``max_steps`` steps. P
 1. every ``replan_every`` steps (staggered over the agents), after its own collision, and when it
    stands on a cell its plan says is unreachable, each driving agent's geodesic distance to the goal on the
    agent's own map (``roomseg_jax.kernels.geodesic_distance``; obstacles and collision marks
-   inflated by ``inflate_cells``, unknown counted as free, as the paper's planner; plus the goal's
+   inflated by ``inflate_cells``, or by ``tight_inflate_cells`` where that margin leaves no path
+   (``plan_field``), unknown counted as free, as the paper's planner; plus the goal's
    ``avoid`` cells: for a frontier goal the room's door walls, so that the path stays in the room and
    the robot does not leave it by a shortcut through a door, which costs an escape) is recomputed
    only for those agents: a 480x480 field costs ~8 ms per agent, so not every step;
@@ -47,6 +48,7 @@ class NavParams:
     stg_radius_cells: float = 5.0        # short-term goal within one forward step
     turn_threshold_rad: float = float(np.deg2rad(15.0))
     inflate_cells: int = 3               # obstacle inflation for planning: robot radius 0.18 m = 3.6 cells, less the ~1 cell the obstacle map is fatter
+    tight_inflate_cells: int = 2         # fallback when no path exists at ``inflate_cells`` (``plan_field``)
     replan_every: int = 5                # steps between distance-field recomputations
     forward_cells: float = 5.0           # one forward step, 0.25 m
     stuck_frac: float = 0.8              # a forward that advances less than this fraction is a collision
@@ -136,13 +138,11 @@ def _inflate(mask, cells: int):
     return jax.lax.reduce_window(mask, False, jax.lax.bitwise_or, (k, k), (1, 1), "SAME")
 
 
-def plan_field(obstacle, collision, goal, pose, params: NavParams, distance_fn, avoid=None):
-    """float32[H, W] geodesic distance (cells) to the goal disk for one agent; ``avoid`` bool[H, W]:
-    extra blocked cells, not inflated (a room's door walls: a 3-cell line no 4-connected path crosses)."""
+def _field(obstacle, collision, goal, pose, inflate_cells: int, params: NavParams, distance_fn, avoid):
     shape = obstacle.shape
     # collision marks are contact points, not seen geometry: inflating them like obstacles would
     # seal the narrow passage the robot is trying to get through
-    blocked = _inflate(obstacle, params.inflate_cells) | _inflate(collision, 1)
+    blocked = _inflate(obstacle, inflate_cells) | _inflate(collision, 1)
     if avoid is not None:
         blocked = blocked | avoid
     sources = _disk(shape, goal, params.source_radius_cells + 0.5)
@@ -150,9 +150,31 @@ def plan_field(obstacle, collision, goal, pose, params: NavParams, distance_fn, 
     # spilled into: keep its own cell's neighbourhood and its free disk traversable
     # likewise a goal inside the margin (a door waypoint near a jamb) joins the free space around it
     open_ = ~obstacle if avoid is None else ~obstacle & ~avoid
-    trav = (~blocked | sources | (_disk(shape, pose[:2], params.inflate_cells + 1.5) & open_)
-            | (_disk(shape, goal, params.inflate_cells + 1.5) & open_) | _disk(shape, pose[:2], 1.5))
+    trav = (~blocked | sources | (_disk(shape, pose[:2], inflate_cells + 1.5) & open_)
+            | (_disk(shape, goal, inflate_cells + 1.5) & open_) | _disk(shape, pose[:2], 1.5))
     return distance_fn(trav, sources)
+
+
+def plan_field(obstacle, collision, goal, pose, params: NavParams, distance_fn, avoid=None):
+    """float32[H, W] geodesic distance (cells) to the goal disk for one agent; ``avoid`` bool[H, W]:
+    extra blocked cells, not inflated (a room's door walls: a 3-cell line no 4-connected path crosses).
+
+    Obstacles are inflated by ``inflate_cells``; when that leaves the robot no path to the goal, the
+    field is planned once more with ``tight_inflate_cells`` (the bare robot radius on the map, no
+    margin) before the goal is given up. Why: a gap the robot drove through can close on its map
+    once the scan there has seen the furniture beside it; the robot then stood boxed in, every goal
+    unreachable, and its episode ended "stuck" (development office 107, 4 starts: one episode at
+    49.6 % coverage, 99.8 % with the fallback; the 6 development scenes of ``FrontierParams``, 8
+    starts: 568.4 steps against 562.9, coverage 99.25 % both)."""
+    d = _field(obstacle, collision, goal, pose, params.inflate_cells, params, distance_fn, avoid)
+    if params.tight_inflate_cells >= params.inflate_cells:
+        return d
+    shape = obstacle.shape
+    r = jnp.clip(pose[0].astype(jnp.int32), 0, shape[0] - 1)
+    c = jnp.clip(pose[1].astype(jnp.int32), 0, shape[1] - 1)
+    return jax.lax.cond(jnp.isfinite(d[r, c]), lambda: d,
+                        lambda: _field(obstacle, collision, goal, pose, params.tight_inflate_cells,
+                                       params, distance_fn, avoid))
 
 
 def _mark_collision(collision, pose, params: NavParams):
