@@ -228,3 +228,26 @@ def test_a_gap_closed_by_the_margin_is_planned_at_the_bare_radius():
     tight = field(6, nv.NavParams())
     assert np.isfinite(tight[22, 10]) and tight[22, 10] < 60
     np.testing.assert_array_equal(field(12, nv.NavParams()), field(12, margin_only))
+
+
+def test_collision_marks_are_dropped_only_when_they_seal_every_way():
+    """Marks across the near gap of a wall: with a far gap open the plan goes round by it (marks
+    kept); with the far gap walled up, the marks seal every way and the plan drops them rather than
+    give the goal up (the robot bumped in a narrow passage kept losing its goals, room after room)."""
+    d, _, _ = kernels_or_toy()
+    goal, pose = np.array([22.5, 50.5]), np.array([22.5, 10.5, 0.0])
+    marks = np.zeros((H, W), bool)
+    marks[16:30, 28] = True                       # across the near gap (rows 18-27)
+
+    def field(far_gap):
+        obs = np.zeros((H, W), bool)
+        obs[:, 30:32] = True
+        obs[18:28, 30:32] = False
+        if far_gap:
+            obs[50:60, 30:32] = False
+        return np.asarray(nv.plan_field(jnp.asarray(obs), jnp.asarray(marks), jnp.asarray(goal, jnp.float32),
+                                        jnp.asarray(pose, jnp.float32), nv.NavParams(), d))
+
+    round_by, sealed = field(True)[22, 10], field(False)[22, 10]
+    assert np.isfinite(round_by) and np.isfinite(sealed)
+    assert round_by > sealed + 20                 # kept marks: the detour by the far gap

@@ -8,8 +8,8 @@ serves only those), when every live agent waits, or after ``max_steps`` steps. P
 1. every ``replan_every`` steps (staggered over the agents), after its own collision, and when it
    stands on a cell its plan says is unreachable, each driving agent's geodesic distance to the goal on the
    agent's own map (``roomseg_jax.kernels.geodesic_distance``; obstacles and collision marks
-   inflated by ``inflate_cells``, or by ``tight_inflate_cells`` where that margin leaves no path
-   (``plan_field``), unknown counted as free, as the paper's planner; plus the goal's
+   inflated by ``inflate_cells``, or by ``tight_inflate_cells`` and then without the marks where
+   that leaves no path (``plan_field``), unknown counted as free, as the paper's planner; plus the goal's
    ``avoid`` cells: for a frontier goal the room's door walls, so that the path stays in the room and
    the robot does not leave it by a shortcut through a door, which costs an escape) is recomputed
    only for those agents: a 480x480 field costs ~8 ms per agent, so not every step;
@@ -161,20 +161,31 @@ def plan_field(obstacle, collision, goal, pose, params: NavParams, distance_fn, 
 
     Obstacles are inflated by ``inflate_cells``; when that leaves the robot no path to the goal, the
     field is planned once more with ``tight_inflate_cells`` (the bare robot radius on the map, no
-    margin) before the goal is given up. Why: a gap the robot drove through can close on its map
+    margin), and then without the collision marks, before the goal is given up. Marks that seal the
+    only way are a passage the robot bumped in, not a wall: the bump recovery should try the next
+    heading. Without this, each goal ended unreachable a few bumps in, and the policy gave the rooms
+    up one per goal (development office 108, 4 starts: one episode ended at 73.5 % coverage, 99.9 %
+    with it). Why: a gap the robot drove through can close on its map
     once the scan there has seen the furniture beside it; the robot then stood boxed in, every goal
     unreachable, and its episode ended "stuck" (development office 107, 4 starts: one episode at
     49.6 % coverage, 99.8 % with the fallback; the 6 development scenes of ``FrontierParams``, 8
     starts: 568.4 steps against 562.9, coverage 99.25 % both)."""
-    d = _field(obstacle, collision, goal, pose, params.inflate_cells, params, distance_fn, avoid)
-    if params.tight_inflate_cells >= params.inflate_cells:
-        return d
     shape = obstacle.shape
     r = jnp.clip(pose[0].astype(jnp.int32), 0, shape[0] - 1)
     c = jnp.clip(pose[1].astype(jnp.int32), 0, shape[1] - 1)
-    return jax.lax.cond(jnp.isfinite(d[r, c]), lambda: d,
-                        lambda: _field(obstacle, collision, goal, pose, params.tight_inflate_cells,
-                                       params, distance_fn, avoid))
+
+    def unless_found(d, plan):
+        return jax.lax.cond(jnp.isfinite(d[r, c]), lambda: d, plan)
+
+    d = _field(obstacle, collision, goal, pose, params.inflate_cells, params, distance_fn, avoid)
+    if params.tight_inflate_cells < params.inflate_cells:
+        d = unless_found(d, lambda: _field(obstacle, collision, goal, pose, params.tight_inflate_cells,
+                                           params, distance_fn, avoid))
+    # collision marks that seal the only way (a narrow passage bumped in) are dropped last: the
+    # bump recovery then tries the next heading instead of the goal being given up
+    return unless_found(d, lambda: _field(obstacle, jnp.zeros_like(collision), goal, pose,
+                                          min(params.tight_inflate_cells, params.inflate_cells),
+                                          params, distance_fn, avoid))
 
 
 def _mark_collision(collision, pose, params: NavParams):
