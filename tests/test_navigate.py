@@ -209,45 +209,37 @@ def test_a_goal_inside_the_inflation_margin_is_reachable():
     assert np.isfinite(np.asarray(field)[22, 20])
 
 
+def _wall_field(gaps, params=nv.NavParams(), marks=None):
+    """plan_field (float[H, W]) from (22.5, 10.5) to (22.5, 50.5) across a wall at columns 30-31
+    with openings at the row ranges ``gaps`` [(r0, r1), ...]; ``marks``: collision marks."""
+    d, _, _ = kernels_or_toy()
+    obs = np.zeros((H, W), bool)
+    obs[:, 30:32] = True
+    for r0, r1 in gaps:
+        obs[r0:r1, 30:32] = False
+    marks = np.zeros((H, W), bool) if marks is None else marks
+    return np.asarray(nv.plan_field(jnp.asarray(obs), jnp.asarray(marks), jnp.asarray([22.5, 50.5], jnp.float32),
+                                    jnp.asarray([22.5, 10.5, 0.0], jnp.float32), params, d))
+
+
 def test_a_gap_closed_by_the_margin_is_planned_at_the_bare_radius():
     """A wall with a 6-cell gap: the 3-cell planning margin closes it, so without the fallback the
     robot 20 cells away has no path (it stood boxed in, its goals dropped one after another); the
     fallback at ``tight_inflate_cells`` finds the way through. A 12-cell gap keeps the margin plan."""
-    d, _, _ = kernels_or_toy()
-    goal, pose = np.array([22.5, 50.5]), np.array([22.5, 10.5, 0.0])
-
-    def field(gap, params):
-        obs = np.zeros((H, W), bool)
-        obs[:, 30:32] = True
-        obs[20:20 + gap, 30:32] = False
-        return np.asarray(nv.plan_field(jnp.asarray(obs), jnp.zeros((H, W), bool), jnp.asarray(goal, jnp.float32),
-                                        jnp.asarray(pose, jnp.float32), params, d))
-
     margin_only = nv.NavParams(tight_inflate_cells=3)
-    assert not np.isfinite(field(6, margin_only)[22, 10])
-    tight = field(6, nv.NavParams())
+    assert not np.isfinite(_wall_field([(20, 26)], margin_only)[22, 10])
+    tight = _wall_field([(20, 26)])
     assert np.isfinite(tight[22, 10]) and tight[22, 10] < 60
-    np.testing.assert_array_equal(field(12, nv.NavParams()), field(12, margin_only))
+    np.testing.assert_array_equal(_wall_field([(20, 32)]), _wall_field([(20, 32)], margin_only))
 
 
 def test_collision_marks_are_dropped_only_when_they_seal_every_way():
     """Marks across the near gap of a wall: with a far gap open the plan goes round by it (marks
     kept); with the far gap walled up, the marks seal every way and the plan drops them rather than
     give the goal up (the robot bumped in a narrow passage kept losing its goals, room after room)."""
-    d, _, _ = kernels_or_toy()
-    goal, pose = np.array([22.5, 50.5]), np.array([22.5, 10.5, 0.0])
     marks = np.zeros((H, W), bool)
     marks[16:30, 28] = True                       # across the near gap (rows 18-27)
-
-    def field(far_gap):
-        obs = np.zeros((H, W), bool)
-        obs[:, 30:32] = True
-        obs[18:28, 30:32] = False
-        if far_gap:
-            obs[50:60, 30:32] = False
-        return np.asarray(nv.plan_field(jnp.asarray(obs), jnp.asarray(marks), jnp.asarray(goal, jnp.float32),
-                                        jnp.asarray(pose, jnp.float32), nv.NavParams(), d))
-
-    round_by, sealed = field(True)[22, 10], field(False)[22, 10]
+    round_by = _wall_field([(18, 28), (50, 60)], marks=marks)[22, 10]
+    sealed = _wall_field([(18, 28)], marks=marks)[22, 10]
     assert np.isfinite(round_by) and np.isfinite(sealed)
     assert round_by > sealed + 20                 # kept marks: the detour by the far gap

@@ -151,21 +151,25 @@ TWO_ROOMS = """
 """
 
 
-def _finish_room_a(unknown_in_b=None, skip=True):
-    """Robot in room A (left) sees door 1 and, through it, room B; A has no frontier left.
-    Returns (goal, policy, door) of the select after that scan."""
-    import dataclasses
-    free, doors = parse(TWO_ROOMS)
-    unknown = np.zeros_like(free) if unknown_in_b is None else unknown_in_b(free)
-    known = free & ~unknown
-    params = dataclasses.replace(pol.fr.FrontierParams(), skip_seen_rooms=skip)
-    policy = pol.RoomPolicy(cell(3, 3), free.shape, params)
-    rc = cell(3, 3)
-
+def _view(known, unknown, rc):
+    """The runner's ``recompute(walls, seed_rc=None) -> (region, frontier)`` on a map that has seen
+    ``known`` (free cells) and not ``unknown``, the wave from ``rc`` unless a seed is given."""
     def recompute(walls, seed_rc=None):
         region = region_from(known, walls, rc if seed_rc is None else seed_rc)
         return region, unknown & ndimage.binary_dilation(region, np.ones((3, 3), bool))
+    return recompute
 
+
+def _finish_room_a(unknown_in_b=None, skip=True, plan=TWO_ROOMS, rc=cell(3, 3)):
+    """Robot in room A (left) sees door 1 and, through it, room B; A has no frontier left.
+    Returns (goal, policy, door) of the select after that scan."""
+    import dataclasses
+    free, doors = parse(plan)
+    unknown = np.zeros_like(free) if unknown_in_b is None else unknown_in_b(free)
+    known = free & ~unknown
+    params = dataclasses.replace(pol.fr.FrontierParams(), skip_seen_rooms=skip)
+    policy = pol.RoomPolicy(rc, free.shape, params)
+    recompute = _view(known, unknown, rc)
     ctx = _ctx(known, rc, [doors["1"]])
     region, _ = recompute(policy.walls(ctx))
     goal = policy.select(ctx, region, np.zeros_like(free), np.where(region, 1.0, np.inf), recompute)
@@ -256,9 +260,7 @@ def test_a_next_room_trip_cut_short_is_resumed_while_it_progresses():
         policy = pol.RoomPolicy(cell(3, 3), free.shape)
 
         def select_at(rc, new_doors):
-            def recompute(walls, seed_rc=None):
-                region = region_from(known, walls, rc if seed_rc is None else seed_rc)
-                return region, unknown & ndimage.binary_dilation(region, np.ones((3, 3), bool))
+            recompute = _view(known, unknown, rc)
             ctx = _ctx(known, rc, new_doors)
             region, frontier = recompute(policy.walls(ctx))
             return policy.select(ctx, region, frontier & region, np.where(region, 1.0, np.inf), recompute)
@@ -280,24 +282,13 @@ def test_a_room_whose_view_leaks_into_another_is_skipped_only_when_nothing_is_le
     wall) into room A, whose anchor it then holds. With no unseen space anywhere in that union, B
     needs no visit; its region is not stored (it holds A's cells). With an unseen corner in B it is
     still visited."""
-    free, doors = parse(TWO_ROOMS)
+    free, _ = parse(TWO_ROOMS)
     gap = free.copy()
     gap[5 * S:6 * S, 7 * S:8 * S] = True    # the undetected opening between A and B
     rc = cell(3, 3)
-    policy = pol.RoomPolicy(rc, free.shape)
-    ctx = _ctx(free, rc, [doors["1"]])
     corner = np.zeros_like(free)
     corner[4:16, 50:64] = True               # unseen until B's first scan
-
-    def recompute(known, unknown):
-        def rec(walls, seed_rc=None):
-            region = region_from(known, walls, rc if seed_rc is None else seed_rc)
-            return region, unknown & ndimage.binary_dilation(region, np.ones((3, 3), bool))
-        return rec
-
-    rec = recompute(free & ~corner, corner)
-    region, frontier = rec(policy.walls(ctx))
-    goal = policy.select(ctx, region, frontier & region, np.where(region, 1.0, np.inf), rec)
+    goal, policy, _ = _finish_room_a(lambda free: corner)
     assert goal.kind == pol.GoalKind.NEXT_ROOM and goal.node == 1
     walls = policy.topo.door_walls(free.shape, policy.params.door_thickness)
     blocked = ndimage.binary_dilation(~gap, np.ones((3, 3), bool)) | walls
@@ -305,8 +296,8 @@ def test_a_room_whose_view_leaks_into_another_is_skipped_only_when_nothing_is_le
     assert in_region_of(b_view, rc)          # the leak: A's anchor is in B's view
     leaky_corner = corner & gap
     assert not policy._seen_from_outside(1, walls, blocked, gap & ~leaky_corner,
-                                         recompute(gap & ~leaky_corner, leaky_corner))
-    assert policy._seen_from_outside(1, walls, blocked, gap, recompute(gap, np.zeros_like(free)))
+                                         _view(gap & ~leaky_corner, leaky_corner, rc))
+    assert policy._seen_from_outside(1, walls, blocked, gap, _view(gap, np.zeros_like(free), rc))
     assert policy.topo.graph.nodes[1]["region"] is None
 
 
@@ -327,17 +318,8 @@ def test_a_room_smaller_than_min_room_cells_is_visited_only_for_a_frontier_clust
     free, doors = parse(CLOSET)
 
     def select(unknown):
-        known = free & ~unknown
-        rc = cell(2, 3)
-        policy = pol.RoomPolicy(rc, free.shape)
-
-        def rec(walls, seed_rc=None):
-            region = region_from(known, walls, rc if seed_rc is None else seed_rc)
-            return region, unknown & ndimage.binary_dilation(region, np.ones((3, 3), bool))
-
-        ctx = _ctx(known, rc, [doors["1"]])
-        region, frontier = rec(policy.walls(ctx))
-        return policy.select(ctx, region, frontier & region, np.where(region, 1.0, np.inf), rec), policy
+        goal, policy, _ = _finish_room_a(lambda free: unknown, plan=CLOSET, rc=cell(2, 3))
+        return goal, policy
 
     b = region_from(free, np.zeros_like(free), doors["1"].waypoints[1]) & (np.arange(free.shape[1]) >= 8 * S)
     assert 0 < b.sum() < pol.RoomPolicy(cell(2, 3), free.shape).min_room_cells

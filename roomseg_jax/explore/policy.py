@@ -81,7 +81,7 @@ def decide(topo: TopologyMap, res: UpdateResult, frontier_goal: np.ndarray | Non
     """The four rules of Sec. III-D on an updated topology map (mutates statuses / current node).
 
     ``seen_from_outside(node) -> bool`` (optional): whether an unexplored room is already fully seen
-    (it then records the room's region); such rooms are marked explored and not driven to.
+    (it may record the room's region); such rooms are marked explored and not driven to.
     ``order``: how rule 3 picks the next room (``TopologyMap.next_room``)."""
     cur = topo.current
     if res.escaped:  # rule 1: escape -> nearest waypoint of the original node
@@ -237,7 +237,6 @@ class RoomPolicy:
         topo = self.topo
         region, frontier = recompute(walls, topo.graph.nodes[node]["seed"])
         small = region.sum() < self.min_room_cells
-        leaked = any(in_region(region, a) for n in topo.graph.nodes if n != node for a in topo.anchors(n))
         # the room's open rim (its frontier, and cells seen but never carved free: sparse depth points
         # far through a door); such a rim hides a frontier, e.g. an undetected exit (measured: with
         # the frontier alone, one development apartment lost 12 points of coverage). Only rim cells
@@ -250,8 +249,8 @@ class RoomPolicy:
         clusters = fr.cluster_frontiers(rim, self.params, ignore=self.blacklist)
         if clusters or fr.leftover_groups(rim, clusters, self.params, ignore=self.blacklist):
             return False
-        if leaked:
-            return True
+        if any(in_region(region, a) for n in topo.graph.nodes if n != node for a in topo.anchors(n)):
+            return True   # leaked: judged whole, not stored
         data = topo.graph.nodes[node]
         data["region"] = region.copy() if data["region"] is None else (data["region"] | region)
         return True
