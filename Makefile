@@ -25,7 +25,7 @@ test-fast: $(STAMP)
 	$(PY) -m pytest -q -m "not slow"
 
 bench: $(STAMP)
-	$(PY) -m experiments.bench_kernels
+	$(PY) -m roomseg_jax.benchmarks.table
 
 clean:
 	rm -rf $(VENV) build *.egg-info

@@ -7,11 +7,11 @@ Two heads share one small convolutional backbone:
   (Zhou et al., "Objects as Points", 2019). Dense targets make it converge in minutes on a CPU.
   With ``levels=2`` a second heat map + box head on the stride-16 features takes the large boxes
   (scale-assigned as in FCOS, ``SCALE_SPLIT_PX``): a door seen through another door has nearly the
-  same image centre as it, and one heat map cannot hold two peaks in one cell (measured on the
-  validation views: 24 % of open doors are nested so, 65 % of them found vs 95 % of the others).
+  same image centre as it, and one heat map cannot hold two peaks in one cell (measurements:
+  docs/DECISIONS.md 3.3).
 * ``SetDetector``: a DETR-style set predictor (learned queries, a 2-layer transformer decoder over
   the stride-16 features, Hungarian matching in ``detector.losses``), like the paper's DETR but small.
-  Kept for the measured comparison that justified the choice (see ``detector/weights/manifest.json``).
+  Kept for the head comparison (``python -m detector.compare_heads``).
 
 Images enter as ``uint8``-range floats ``[N, 3, h, w]`` (0..255); each model normalises them itself
 with fixed per-channel statistics (the original had no input normalisation at all).
@@ -30,7 +30,7 @@ NUM_CLASSES = 2
 STRIDE = 8  # output stride of the CenterNet heat map, pixels per cell
 STRIDE_LARGE = 16  # stride of the second level (``levels=2``)
 SCALE_SPLIT_PX = 44.0  # levels=2: boxes with sqrt(w h) >= this (pixels) go to the stride-16 level;
-                       # separates 76 % of the nested pairs of the training views (their size ratio is ~2.2)
+                       # a split between the sizes of a door and the door seen through it
 
 # Per-channel statistics of rendered indoor views, in 0..255 (fixed, not learned, part of the weights).
 _PIXEL_MEAN = (128.0, 124.0, 118.0)

@@ -23,11 +23,11 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 import torch
 
 import detector
-from detector import dataset, door_eval, evaluate
+from detector import dataset, evaluate
+from roomseg_jax.explore import door_eval  # the door operating point is chosen on scan sequences
 from detector.fit import fit
 from detector.model import ModelConfig, count_parameters
 

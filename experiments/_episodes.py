@@ -1,14 +1,13 @@
 """Shared by the exploration experiments: run episodes through ``roomseg run`` and read their outputs back.
 
-Runs go through the CLI CONTRACT (ARCHITECTURE.md) ``roomseg run --method M --map MAP --starts K
---seed S --out DIR``; each episode leaves ``DIR/episode_<k>/metrics.json`` (steps, wall_s,
+Runs go through the CLI CONTRACT (docs/ARCHITECTURE.md) ``roomseg run --method M --map MAP
+--starts K --seed S --out DIR [--set KEY=VALUE]``; each episode leaves ``DIR/episode_<k>/metrics.json`` (steps, wall_s,
 coverage_ratio, coverage_m2, termination, and precision / recall with ``--gt``) and
 ``coverage.json`` (steps, ratio, area_m2 after every scan). Runs resume: finished episodes are kept.
 """
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import math
 from pathlib import Path
@@ -18,105 +17,40 @@ import numpy as np
 EXPLORATION_METHODS = ("ours", "wfd", "ffd")
 
 
-def run_available() -> bool:
-    """Whether ``roomseg run`` (the episode runner's command) is installed in this checkout."""
-    return importlib.util.find_spec("roomseg_jax.commands.run") is not None
-
-
-def _run_parser():
-    import argparse
-
-    from roomseg_jax.commands import run as run_cmd
-    p = argparse.ArgumentParser(prog="roomseg run")
-    run_cmd.add_arguments(p)
-    return p
-
-
-def _accepts_method() -> bool:
-    return any("--method" in a.option_strings for a in _run_parser()._actions)
-
-
 def run_method(method: str, map_args, starts: int, seed: int, out_dir: Path, extra=(),
                overrides: dict | None = None) -> Path:
-    """``roomseg run --method M MAP_ARGS --starts K --seed S --out DIR [extra]``; returns out_dir.
+    """``roomseg run --method M MAP_ARGS --starts K --seed S --out DIR [extra] [--set KEY=VALUE ...]``;
+    returns out_dir.
 
     ``map_args``: the map options, e.g. ``["--map", "A.png", "--furniture", "A_furnitures.png", "--gt", "A_gt.png"]``
-    (a plain string is taken as ``--map`` alone). ``overrides`` {name: value} sets fields of the
-    runner's configuration by name (``RunnerConfig``, its ``FrontierParams`` and ``NavParams``, the
-    world's ``EnvParams``; e.g. eps_cells, w_size, sensor_range_m). With overrides, or where
-    ``roomseg run`` has no ``--method`` option yet, the episodes run through the command's own
-    helpers (prepare, SimEnv, write_run_files) with the method's goal selector.
+    (a plain string is taken as ``--map`` alone). ``overrides`` {key: value}: configuration keys of
+    ``roomseg_jax.explore.config.Config`` (dotted, e.g. ``frontier.eps_cells``, or a bare name held by
+    one section), passed as ``--set``.
     """
-    if not run_available():
-        raise RuntimeError("`roomseg run` is not available in this checkout yet (roomseg_jax/commands/run.py)")
     if method not in EXPLORATION_METHODS:
         raise ValueError(f"unknown exploration method {method!r}; expected one of {EXPLORATION_METHODS}")
     map_args = ["--map", map_args] if isinstance(map_args, (str, Path)) else list(map_args)
-    argv = [*map(str, map_args), "--starts", str(starts), "--seed", str(seed), "--out", str(out_dir),
-            *map(str, extra)]
-    if overrides:
-        rc = _run_in_process(method, argv, overrides)
-    elif _accepts_method():
-        rc = _cli(["run", "--method", method, *argv])
-    elif method == "ours":
-        rc = _cli(["run", *argv])
-    else:
-        rc = _run_in_process(method, argv, {})
+    sets = [a for k, v in (overrides or {}).items() for a in ("--set", f"{k}={_yaml_scalar(v)}")]
+    argv = ["run", "--method", method, *map(str, map_args), "--starts", str(starts), "--seed", str(seed),
+            "--out", str(out_dir), *map(str, extra), *sets]
+    from roomseg_jax.cli import main as roomseg
+    rc = roomseg(argv)
     if rc != 0:
-        raise RuntimeError(f"roomseg run --method {method} {' '.join(argv)} exited with {rc}")
+        raise RuntimeError(f"roomseg {' '.join(argv)} exited with {rc}")
     return Path(out_dir)
 
 
-def _cli(argv) -> int:
-    from roomseg_jax.cli import main as roomseg
-    return roomseg(argv)
+def check_overrides(settings: list[dict]) -> None:
+    """Every key and value of every setting checked against the configuration tree (before any run)."""
+    from roomseg_jax.explore.config import Config
+    for s in settings:
+        Config().replace(s)
 
 
-def apply_overrides(config, env_params, overrides: dict):
-    """(config, env_params) with the named fields replaced; unknown names are an error listing the known ones."""
-    import dataclasses
-    groups = {"config": config, "frontier": config.frontier, "nav": config.nav, "env": env_params}
-    changes = {g: {} for g in groups}
-    for name, value in overrides.items():
-        owner = next((g for g, obj in groups.items() if name in {f.name for f in dataclasses.fields(obj)}), None)
-        if owner is None:
-            known = sorted({f.name for obj in groups.values() for f in dataclasses.fields(obj)})
-            raise ValueError(f"unknown parameter {name!r}; known: {', '.join(known)}")
-        changes[owner][name] = value
-    config = dataclasses.replace(config, frontier=dataclasses.replace(config.frontier, **changes["frontier"]),
-                                 nav=dataclasses.replace(config.nav, **changes["nav"]), **changes["config"])
-    return config, dataclasses.replace(env_params, **changes["env"])
-
-
-def _run_in_process(method: str, argv, overrides: dict) -> int:
-    """``roomseg run`` through the command's prepare / SimEnv / write helpers, with the method's selector."""
-    import sys
-    import time
-
-    from roomseg_jax.commands import run as run_cmd
-    from roomseg_jax.explore.runner import BatchRunner
-    from roomseg_jax.sim.env import EnvParams
-    args = _run_parser().parse_args(argv)
-    args.method = method  # prepare() picks the door source by method (WFD / FFD look for no doors)
-    try:
-        scene, info, specs, config = run_cmd.prepare(args)
-    except run_cmd.InputError as e:
-        print(f"roomseg run: error: {e}", file=sys.stderr)
-        return 2
-    config, env_params = apply_overrides(config, EnvParams(), overrides)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    views = config.door_source in ("detector", "rays")  # camera frames only for vision doors
-    env, splits, t0 = run_cmd.SimEnv(env_params, views=views), [], time.perf_counter()
-    factory = run_cmd.selector_factory(method, config)
-    for i in range(0, len(specs), args.batch):
-        runner = BatchRunner(env, [scene], [info], specs[i:i + args.batch], config, out, seed=args.seed + i,
-                             selector_factory=factory)
-        runner.run()
-        splits.append(runner.time_split())
-    record = dict(vars(args), method=method, overrides=overrides, runner=repr(config), wall_s=time.perf_counter() - t0)
-    run_cmd.write_run_files(out, len(specs), record, splits)
-    return 0
+def _yaml_scalar(v) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    return "null" if v is None else str(v)
 
 
 def episode_dirs(run_dir: Path) -> list[Path]:

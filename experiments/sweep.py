@@ -1,13 +1,13 @@
 """Parameter sweep: a grid of overrides, one row per setting, for an offline segmenter or an exploration method.
 
     python -m experiments.sweep --method voronoi --grid max_area_for_merging=8,12.5,20 [--maps NAME ...] [--out results]
-    python -m experiments.sweep --method ours --grid eps_cells=5,10,20 --grid w_size=1,2 [--starts 4] [--runs runs/sweep]
+    python -m experiments.sweep --method ours --grid frontier.eps_cells=5,10,20 --grid policy.max_escapes=1,3 [--starts 4] [--runs runs/sweep]
 
 Offline methods (morphological | distance | voronoi) segment the real maps (plain and furnished)
 with each setting and report the mean precision / recall (roomseg_jax.metrics). Exploration
 methods (ours | wfd | ffd) run their episodes per setting (all starts of a setting in one batch),
-the names being fields of the runner's configuration (``experiments._episodes.apply_overrides``:
-RunnerConfig, FrontierParams, NavParams, EnvParams), and report coverage, steps and, where the
+the names being keys of the configuration tree (``roomseg_jax.explore.config``, dotted, e.g.
+``nav.inflate_cells``; every key is checked before the first episode runs), and report coverage, steps and, where the
 runner scores them, precision / recall. Writes ``OUT/sweep_<method>.md`` and ``.csv`` with the command and seed.
 """
 
@@ -21,7 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments._episodes import EXPLORATION_METHODS, load_episodes, mean_std, run_method, write_csv
+from experiments._episodes import (EXPLORATION_METHODS, check_overrides, load_episodes, mean_std, run_method,
+                                  write_csv)
 from roomseg_jax.baselines.offline import SEGMENTER_NAMES
 
 
@@ -64,12 +65,12 @@ def offline_row(method: str, setting: dict, maps_dir: Path, maps) -> dict:
     return row
 
 
-def active_row(method: str, setting: dict, maps, starts: int, seed: int, runs: Path) -> dict:
+def active_row(method: str, setting: dict, maps, starts: int, seed: int, runs: Path, extra=()) -> dict:
     from experiments.table2_exploration import resolve_map
     tag = "_".join(f"{k}={v}" for k, v in setting.items()) or "default"
     eps = []
     for scene, map_args in (resolve_map(m) for m in maps):
-        eps += load_episodes(run_method(method, map_args, starts, seed, runs / method / tag / scene,
+        eps += load_episodes(run_method(method, map_args, starts, seed, runs / method / tag / scene, extra,
                                         overrides=setting))
     row = dict(setting, episodes=len(eps))
     for key in ("coverage_ratio", "coverage_m2", "steps", "wall_s", "precision", "recall"):
@@ -103,6 +104,7 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=Path, default=Path("runs/sweep"))
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--no-progress", action="store_true")
+    ap.add_argument("--run-arg", action="append", default=[], help="extra argument for roomseg run (repeatable)")
     args = ap.parse_args(argv)
     from tqdm import tqdm
 
@@ -118,9 +120,10 @@ def main(argv=None) -> int:
             for s in tqdm(settings, desc=f"sweep {args.method}", disable=args.no_progress):
                 rows.append(offline_row(args.method, s, maps_dir, maps))
         else:
+            check_overrides(settings)
             maps = args.maps or ("procedural:apartment:seed=0",)
             for s in tqdm(settings, desc=f"sweep {args.method}", disable=args.no_progress):
-                rows.append(active_row(args.method, s, maps, args.starts, args.seed, args.runs))
+                rows.append(active_row(args.method, s, maps, args.starts, args.seed, args.runs, args.run_arg))
     except (ValueError, TypeError, RuntimeError, FileNotFoundError) as err:
         print(f"sweep: {err}", file=sys.stderr)
         return 2

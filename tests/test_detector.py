@@ -13,6 +13,7 @@ from detector.boxes import Detections, average_precision, nms
 from detector.fit import fit
 from detector.model import ModelConfig, build_model
 from detector.toy import toy_views
+from roomseg_jax.kernels.camera import CameraIntrinsics
 
 
 @pytest.fixture(scope="module")
@@ -241,5 +242,5 @@ def test_scan_evidence_takes_boxes_from_the_door_score():
             np.zeros((1, 2, 3), np.float32), np.ones((1, 40, 40), bool), np.full((1, 2), 20.0, np.float32))
     for door_score, explicit, expected in ((0.85, None, 0.85), (None, None, None), (0.85, 0.4, 0.4)):
         probe = Probe(door_score)
-        scan_evidence(probe, *args, accept_score=explicit)
+        scan_evidence(probe, *args, CameraIntrinsics(width=32, height=32), 3.0, accept_score=explicit)
         assert probe.seen == [expected]

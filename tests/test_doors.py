@@ -178,7 +178,7 @@ def test_box_projects_onto_the_right_map_cells():
     poses[:, 1, 2] = np.pi / 2                      # view 1 looks along +row (unused)
     box = (54.0, 30.0, 74.0, 120.0)                 # x0, y0, x1, y1 pixels
     free = np.ones((B, Hm, Wm), bool)
-    ev = scan_evidence(_FakeDetector(box, V), rgb, depth, poses, free, robot, cam)
+    ev = scan_evidence(_FakeDetector(box, V), rgb, depth, poses, free, robot, cam, 3.0)
     assert len(ev) == B and not ev[0].vision_score.any()       # agent 0 had no box
     hit = np.argwhere(ev[1].vision_score > 0)
     assert np.allclose(ev[1].vision_score[ev[1].vision_score > 0], 0.8)
@@ -195,7 +195,7 @@ def test_box_projects_onto_the_right_map_cells():
 
 
 def test_match_doors_needs_both_ends_within_tolerance():
-    from detector.door_eval import match_doors
+    from roomseg_jax.explore.door_eval import match_doors
     gt = np.array([[30.0, 20.0, 30.0, 38.0], [30.0, 60.0, 30.0, 80.0]], np.float32)
 
     def door(p, q, score=1.0):

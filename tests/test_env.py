@@ -17,7 +17,7 @@ from roomseg_jax.sim.env import Action, EnvParams
 from roomseg_jax.sim.generator import generate
 from roomseg_jax.sim.scene import obstacle_2d, passable, stack_scenes
 
-PARAMS = EnvParams(camera=CameraIntrinsics(width=32, height=32), max_steps=40)
+PARAMS = EnvParams(camera=CameraIntrinsics(width=32, height=32))
 
 
 def _open_start(scene, heading=0.0):
@@ -108,14 +108,15 @@ def test_done_flags(world):
     assert not np.array_equal(np.asarray(s2.amap.hits[1]), np.asarray(s1.amap.hits[1]))
     np.testing.assert_array_equal(np.asarray(s2.steps), [1, 2])
     st = s2
-    for _ in range(PARAMS.max_steps):
+    for _ in range(3):   # only STOP ends an agent (step budgets are the caller's: the runner's)
         st, obs = env.step(PARAMS, batch, st, jnp.array([Action.TURN_LEFT, Action.TURN_LEFT]))
-    assert bool(obs.done.all()) and int(st.steps[1]) == PARAMS.max_steps
+    np.testing.assert_array_equal(np.asarray(obs.done), [True, False])
+    np.testing.assert_array_equal(np.asarray(st.steps), [1, 5])
 
 
 def test_same_key_same_run_and_noise(world):
     scenes, batch, starts, _, _ = world
-    noisy = EnvParams(camera=PARAMS.camera, max_steps=40, motion_noise_m=0.02, turn_noise_deg=2.0, depth_noise=0.01)
+    noisy = EnvParams(camera=PARAMS.camera, motion_noise_m=0.02, turn_noise_deg=2.0, depth_noise=0.01)
     runs = []
     for _ in range(2):
         st, _ = env.reset(noisy, jax.random.PRNGKey(3), batch, starts)

@@ -88,19 +88,9 @@ def test_fig4_plot_writes_a_png(tmp_path):
     assert (tmp_path / "fig.png").stat().st_size > 1000
 
 
-def test_exploration_scripts_report_a_missing_runner(tmp_path, capsys):
-    from experiments import _episodes, table2_exploration
-    if _episodes.run_available():
-        pytest.skip("roomseg run exists: the smoke run is the slow test below")
-    assert table2_exploration.main(["--quick", "--maps", "x.png", "--out", str(tmp_path), "--runs", str(tmp_path)]) == 2
-    assert "roomseg run" in capsys.readouterr().err
-
-
 @pytest.mark.slow
 def test_table2_and_fig4_quick_with_the_runner(ipa_maps_dir, tmp_path):
-    from experiments import _episodes, fig4_coverage, table2_exploration
-    if not _episodes.run_available():
-        pytest.skip("`roomseg run` (the episode runner's command) is not in this checkout yet")
+    from experiments import fig4_coverage, table2_exploration
     common = ["--quick", "--methods", "wfd", "--starts", "1", "--run-arg=--max-steps", "--run-arg=24",
               "--runs", str(tmp_path / "runs"), "--out", str(tmp_path)]
     assert table2_exploration.main(common) == 0
@@ -145,26 +135,7 @@ def test_table1_markdown_with_an_active_column():
 
 @pytest.mark.slow
 def test_table1_active_quick_with_the_runner(ipa_maps_dir, tmp_path):
-    from experiments import _episodes, table1_segmentation as t1
-    if not _episodes.run_available():
-        pytest.skip("`roomseg run` (the episode runner's command) is not in this checkout yet")
+    from experiments import table1_segmentation as t1
     assert t1.main(["--maps", "lab_ipa", "--methods", "voronoi", "--active", "1", "--run-arg=--max-steps",
                     "--run-arg=24", "--runs", str(tmp_path / "runs"), "--out", str(tmp_path), "--no-progress"]) == 0
     assert "Active, furnished" in (tmp_path / "table1_segmentation.md").read_text()
-
-
-def test_sweep_overrides_reach_the_right_configuration():
-    import dataclasses
-    runner = pytest.importorskip("roomseg_jax.explore.runner")
-    from experiments._episodes import apply_overrides
-
-    @dataclasses.dataclass(frozen=True)
-    class Env:  # stand-in for roomseg_jax.sim.env.EnvParams
-        sensor_range_m: float = 3.0
-
-    cfg, env = apply_overrides(runner.RunnerConfig(), Env(),
-                               dict(eps_cells=5.0, success_radius_cells=4.0, max_steps=50, sensor_range_m=2.0))
-    assert (cfg.frontier.eps_cells, cfg.nav.success_radius_cells, cfg.max_steps, env.sensor_range_m) == (5.0, 4.0, 50, 2.0)
-    assert cfg.frontier.w_size == runner.RunnerConfig().frontier.w_size  # the rest untouched
-    with pytest.raises(ValueError, match="unknown parameter 'eps'.*eps_cells"):
-        apply_overrides(runner.RunnerConfig(), Env(), dict(eps=1))

@@ -8,7 +8,7 @@ import pytest
 pytest.importorskip("roomseg_jax.explore.policy", reason="the explorer's goal-selection protocol is not merged yet")
 
 from roomseg_jax.baselines.exploration import FFDSelector, WFDSelector, make_selector  # noqa: E402
-from roomseg_jax.explore.policy import GoalKind, ScanContext  # noqa: E402
+from roomseg_jax.explore.types import GoalKind, ScanContext  # noqa: E402
 
 SHAPE = (80, 120)
 ROBOT = np.array([40.0, 10.0])
@@ -142,7 +142,7 @@ def test_labels_of_a_frontier_explorer():
 @pytest.fixture(scope="module")
 def toy_runs(tmp_path_factory):
     """One run per baseline on the toy floor plan (the runner's own tests cover ours): only the selector changes."""
-    import test_runner as tr  # the explorer's toy world (tests/test_runner.py)
+    import helpers as tr  # the explorer's toy world
     from roomseg_jax.explore import runner as rn
     out = {}
     for method in ("wfd", "ffd"):

@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from test_runner import toy_kernels
+from helpers import toy_kernels
 
 from roomseg_jax.explore import frontiers as fr
 

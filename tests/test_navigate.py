@@ -6,6 +6,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
+from helpers import bfs_distance, steer, stg
+
 from roomseg_jax.explore import navigate as nv
 
 H = W = 64
@@ -44,42 +46,6 @@ def toy_step(scenes, state, actions):
     return state.replace(pose=jnp.concatenate([rc, heading[:, None]], -1))
 
 
-def bfs_distance(trav, sources):
-    """Test stand-in for the geodesic kernel: 8-neighbour Bellman-Ford until nothing changes."""
-    big = 1e9
-    h, w = trav.shape
-    d0 = jnp.where(sources & trav, 0.0, big)
-
-    def relax(d):
-        p = jnp.pad(d, 1, constant_values=big)
-        best = d
-        for dr in (-1, 0, 1):
-            for dc in (-1, 0, 1):
-                if dr or dc:
-                    nb = p[1 + dr:1 + dr + h, 1 + dc:1 + dc + w] + (1.4142135 if dr and dc else 1.0)
-                    best = jnp.minimum(best, nb)
-        return jnp.where(trav, best, big)
-
-    d = jax.lax.while_loop(lambda c: c[1], lambda c: (relax(c[0]), jnp.any(relax(c[0]) != c[0])),
-                           (d0, jnp.bool_(True)))[0]
-    return jnp.where(d >= big, jnp.inf, d)
-
-
-def stg(dist, pose, radius):
-    h, w = dist.shape
-    rr = jnp.arange(h)[:, None] + 0.5
-    cc = jnp.arange(w)[None, :] + 0.5
-    near = (rr - pose[0]) ** 2 + (cc - pose[1]) ** 2 <= radius * radius
-    i = jnp.argmin(jnp.where(near, dist, jnp.inf))
-    return jnp.stack([i // w + 0.5, i % w + 0.5]).astype(jnp.float32)
-
-
-def steer(pose, target, thr):
-    want = jnp.arctan2(target[0] - pose[0], target[1] - pose[1])
-    err = (want - pose[2] + np.pi) % (2 * np.pi) - np.pi
-    return jnp.where(jnp.abs(err) < thr, nv.FORWARD, jnp.where(err > 0, nv.TURN_RIGHT, nv.TURN_LEFT))
-
-
 def kernels_or_toy():
     try:
         from roomseg_jax.kernels import geodesic_distance, short_term_goal, steer_action
@@ -99,14 +65,14 @@ def counted_step(scenes, state, actions):
 @pytest.fixture(scope="module")
 def rollout():
     d, s, st = kernels_or_toy()
-    return nv.make_rollout(counted_step, lambda s: s.pose, lambda s: s.obstacle, nv.NavParams(), max_steps=80,
+    return nv.make_rollout(counted_step, lambda s: s.pose, lambda s: s.obstacle, nv.NavParams(), max_steps=80, forward_cells=FWD, scan_turns=12,
                            distance_fn=d, stg_fn=s, steer_fn=st)
 
 
 def start(poses, goals, budgets):
     b = len(poses)
     state = ToyState(pose=jnp.asarray(poses, jnp.float32), obstacle=jnp.asarray(np.stack([world()] * b)))
-    nav = nv.set_goals(nv.init_nav(b, (H, W)), np.ones(b, bool), np.asarray(goals, np.float32),
+    nav = nv.set_goals(nv.init_nav(b, (H, W), 12), np.ones(b, bool), np.asarray(goals, np.float32),
                        np.asarray(budgets), np.full(b, 10.0), np.zeros(b, bool))
     return state, nav
 
@@ -151,10 +117,10 @@ def test_a_scan_cut_by_the_rollout_cap_keeps_its_first_views():
         return state, {"rgb": jnp.ones((b, 2, 2, 3), jnp.uint8), "depth": depth}
 
     d, s, st = kernels_or_toy()
-    ro = nv.make_rollout(step, lambda s: s.pose, lambda s: s.obstacle, nv.NavParams(), max_steps=5,
+    ro = nv.make_rollout(step, lambda s: s.pose, lambda s: s.obstacle, nv.NavParams(), max_steps=5, forward_cells=FWD, scan_turns=12,
                          distance_fn=d, stg_fn=s, steer_fn=st, view_shape=(2, 2))
     state = ToyState(pose=jnp.asarray([[10.0, 10.0, 0.0]], jnp.float32), obstacle=jnp.asarray(world()[None]))
-    nav = nv.init_nav(1, (H, W), view_shape=(2, 2))   # every agent starts with a scan
+    nav = nv.init_nav(1, (H, W), 12, view_shape=(2, 2))   # every agent starts with a scan
     for _ in range(3):                                  # 5 + 5 + 2 turns
         assert not bool(nav.waiting[0])
         state, nav, trace = ro(state, nav, None, np.int32(1))
@@ -163,7 +129,7 @@ def test_a_scan_cut_by_the_rollout_cap_keeps_its_first_views():
     assert (depth >= 10.0 - np.pi).all() and len(np.unique(depth.round(4))) == 12
     np.testing.assert_array_equal(np.asarray(nav.views["depth"]), np.asarray(trace["depth"]))
     with pytest.raises(ValueError, match="view_shape"):
-        ro(state, nv.init_nav(1, (H, W)), None, np.int32(1))
+        ro(state, nv.init_nav(1, (H, W), 12), None, np.int32(1))
 
 
 def test_batch_equals_single_and_compiles_once(rollout):

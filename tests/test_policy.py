@@ -2,7 +2,7 @@
 
 import numpy as np
 from scipy import ndimage
-from test_topology import S, cell, parse, region_from, scan
+from helpers import S, cell, parse, region_from, scan
 
 from roomseg_jax.explore import policy as pol
 from roomseg_jax.explore.topology import EXPLORED, EXPLORING, TopologyMap
@@ -163,12 +163,11 @@ def _view(known, unknown, rc):
 def _finish_room_a(unknown_in_b=None, skip=True, plan=TWO_ROOMS, rc=cell(3, 3)):
     """Robot in room A (left) sees door 1 and, through it, room B; A has no frontier left.
     Returns (goal, policy, door) of the select after that scan."""
-    import dataclasses
     free, doors = parse(plan)
     unknown = np.zeros_like(free) if unknown_in_b is None else unknown_in_b(free)
     known = free & ~unknown
-    params = dataclasses.replace(pol.fr.FrontierParams(), skip_seen_rooms=skip)
-    policy = pol.RoomPolicy(rc, free.shape, params)
+    rules = pol.PolicyParams(skip_seen_rooms=skip)
+    policy = pol.RoomPolicy(rc, free.shape, rules=rules)
     recompute = _view(known, unknown, rc)
     ctx = _ctx(known, rc, [doors["1"]])
     region, _ = recompute(policy.walls(ctx))

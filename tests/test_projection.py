@@ -220,7 +220,7 @@ def test_scan_of_a_rendered_scene_matches_its_geometry():
 
 
 def test_benchmark_quick_runs():
-    from experiments.benchmarks import projection as bench
+    from roomseg_jax.benchmarks import projection as bench
     rows = bench.run(quick=True)
     assert rows and all(r.ours_ms > 0 and r.ref_ms > 0 for r in rows)
 

@@ -130,6 +130,6 @@ def _border(shape):
 
 
 def test_benchmark_quick_runs():
-    from experiments.benchmarks import raycast as bench
+    from roomseg_jax.benchmarks import raycast as bench
     rows = bench.run(quick=True)
     assert rows and all(r.ours_ms > 0 and r.ref_ms > 0 for r in rows)

@@ -6,172 +6,17 @@ circle per scan). It tests the runner's logic (topology, policy, batching, outpu
 the renderer.
 """
 
-import dataclasses
 import json
-import multiprocessing as mp
 import os
 import sys
 
-import chex
-import jax
-import jax.numpy as jnp
 import numpy as np
 import pytest
-from scipy import ndimage
-from test_navigate import bfs_distance, steer, stg
+from helpers import STARTS, make_runner, toy_plan
 
-from roomseg_jax.explore import navigate as nv
-from roomseg_jax.explore import outputs as out_io
-from roomseg_jax.explore import runner as rn
-
-S = 5
-PLAN = """
-########################
-#......#.......#.......#
-#......#.......#.......#
-#......1.......2.......#
-#......1.......2.......#
-#......1.......2.......#
-#......#.......#.......#
-#......#.......#.......#
-##333#####444###########
-#......................#
-#......................#
-#......................#
-########################
-"""
-RAYS, STEP = 180, 0.5
-RANGE = 60.0
-
-
-def toy_plan():
-    """-> obstacle bool[H, W], doors float[D, 4], gt int32[H, W] (rooms = free parts without door cells)."""
-    txt = np.array([list(r) for r in PLAN.strip("\n").splitlines()])
-    big = lambda m: np.kron(m, np.ones((S, S), bool))
-    obstacle = big(txt == "#")
-    doors = []
-    door_cells = np.zeros_like(obstacle)
-    for name in "1234":
-        cells = np.argwhere(txt == name)
-        (r0, c0), (r1, c1) = cells.min(0), cells.max(0)
-        if c0 == c1:  # vertical wall
-            doors.append([r0 * S, c0 * S + S / 2, (r1 + 1) * S, c0 * S + S / 2])
-        else:
-            doors.append([r0 * S + S / 2, c0 * S, r0 * S + S / 2, (c1 + 1) * S])
-        door_cells |= big(txt == name)
-    gt, _ = ndimage.label(~obstacle & ~door_cells)
-    return obstacle, np.array(doors, np.float32), gt.astype(np.int32)
-
-
-@chex.dataclass
-class ToyState:
-    pose: chex.Array   # float32[B, 3]
-    seen: chex.Array   # bool[B, H, W]
-    hit: chex.Array    # bool[B, H, W]
-
-
-def observe(obstacle, seen, hit, pose, fov):
-    h, w = obstacle.shape
-    ang = pose[2] + jnp.linspace(-fov / 2, fov / 2, RAYS)
-    t = jnp.arange(0.0, RANGE, STEP)
-    pr = pose[0] + t[None, :] * jnp.sin(ang)[:, None]
-    pc = pose[1] + t[None, :] * jnp.cos(ang)[:, None]
-    r, c = jnp.floor(pr).astype(jnp.int32), jnp.floor(pc).astype(jnp.int32)
-    inside = (r >= 0) & (r < h) & (c >= 0) & (c < w)
-    occ = jnp.where(inside, obstacle[jnp.clip(r, 0, h - 1), jnp.clip(c, 0, w - 1)], True)
-    before = jnp.cumsum(occ, axis=1) - occ  # obstacles strictly before each sample
-    vis = inside & (before == 0)
-    rr, cc = jnp.where(vis, r, h), jnp.where(vis, c, w)
-    seen = seen.at[rr, cc].set(True, mode="drop")
-    hit = hit.at[rr, cc].set(occ & vis, mode="drop") | hit
-    return seen, hit
-
-
-class ToyEnv:
-    """EnvAdapter over true obstacle maps (scenes = bool[B, H, W])."""
-
-    def select(self, scenes, indices):
-        return jnp.asarray(np.asarray(scenes)[list(indices)])
-
-    def reset(self, key, scenes, starts):
-        b, h, w = scenes.shape
-        z = jnp.zeros((b, h, w), bool)
-        return ToyState(pose=jnp.asarray(starts), seen=z, hit=z)
-
-    def step(self, scenes, state, actions):
-        return jax.vmap(self._step1)(scenes, state.pose, state.seen, state.hit, actions), {}
-
-    @staticmethod
-    def _step1(obs, pose, seen, hit, a):
-        dh = jnp.where(a == nv.TURN_LEFT, -np.pi / 6, jnp.where(a == nv.TURN_RIGHT, np.pi / 6, 0.0))
-        head = pose[2] + dh
-        dist = jnp.where(a == nv.FORWARD, 5.0, 0.0)
-        rc = pose[:2] + dist * jnp.stack([jnp.sin(head), jnp.cos(head)])
-        rr = jnp.arange(obs.shape[0])[:, None] + 0.5
-        cc = jnp.arange(obs.shape[1])[None, :] + 0.5
-        ok = ~jnp.any(obs & ((rr - rc[0]) ** 2 + (cc - rc[1]) ** 2 <= 9.0))
-        rc = jnp.where(ok, rc, pose[:2])
-        pose = jnp.concatenate([rc, head[None]])
-        seen, hit = observe(obs, seen, hit, pose, np.pi / 2)
-        return ToyState(pose=pose, seen=seen, hit=hit)
-
-    def pose(self, state):
-        return state.pose
-
-    def maps(self, state):
-        return dict(free=state.seen & ~state.hit, obstacle=state.hit, explored=state.seen | state.hit,
-                    wall=state.hit)
-
-
-def toy_wavefront(free, blocked, unknown, seed):
-    """Test stand-in for the wavefront kernel: 8-connected flood fill from the seed, frontier around it."""
-    h, w = free.shape
-    ok = free & ~blocked
-    reg0 = jnp.zeros((h, w), bool).at[seed[0], seed[1]].set(True) & ok
-
-    def grow(r):
-        d = jax.lax.reduce_window(r, False, jax.lax.bitwise_or, (3, 3), (1, 1), "SAME")
-        return d & ok
-
-    reg = jax.lax.while_loop(lambda c: c[1], lambda c: (grow(c[0]), jnp.any(grow(c[0]) != c[0])),
-                             (reg0, jnp.bool_(True)))[0]
-    near = jax.lax.reduce_window(reg, False, jax.lax.bitwise_or, (3, 3), (1, 1), "SAME")
-    return reg, near & unknown & ~reg
-
-
-def toy_kernels():
-    """The project kernels where they exist, else the test stand-ins."""
-    k = {}
-    try:
-        from roomseg_jax.kernels import bounded_wavefront
-        k["wavefront"] = bounded_wavefront
-    except (ImportError, AttributeError):
-        k["wavefront"] = toy_wavefront
-    try:
-        from roomseg_jax.kernels import geodesic_distance, short_term_goal, steer_action
-        k.update(distance=geodesic_distance, stg=short_term_goal, steer=steer_action)
-    except (ImportError, AttributeError):
-        k.update(distance=bfs_distance, stg=stg, steer=steer)
-    return k
-
-
-STARTS = [[12.0, 12.0, 0.0], [50.0, 100.0, 3.0], [20.0, 50.0, 1.5]]
-
-
-def make_runner(out, starts=STARTS, budget=400, sealed=(), **config):
-    """``sealed``: the episodes that start in the toy with every door walled up (one room: done early)."""
-    obstacle, doors, gt = toy_plan()
-    closed = obstacle | (gt == 0)  # door cells are the free cells of no room
-    info = rn.SceneInfo(passable=~obstacle, gt=gt, doors=doors,
-                        frame=out_io.MapFrame(*obstacle.shape), crop=obstacle.shape, name="toy")
-    info_closed = dataclasses.replace(info, passable=~closed, doors=np.zeros((0, 4), np.float32), name="sealed")
-    specs = [rn.EpisodeSpec(k=i, scene=int(i in sealed), start=np.array(s, np.float32)) for i, s in enumerate(starts)]
-    # the toy's obstacle map is exact (no depth spill): no label growth into walls
-    cfg = rn.RunnerConfig(**dict(dict(door_source="gt", max_steps=budget, rollout_cap=60, label_grow_cells=0),
-                                 **config))
-    return rn.BatchRunner(ToyEnv(), np.stack([obstacle, closed]), [info, info_closed], specs, cfg, out,
-                          kernels=toy_kernels())
-
+from roomseg_jax.explore import slots
+from roomseg_jax.explore.config import Config, ConfigError, RunnerParams
+from roomseg_jax.explore.types import EpisodeSpec
 
 @pytest.fixture(scope="module")
 def first_run(tmp_path_factory):
@@ -233,13 +78,14 @@ def test_compaction_changes_no_episode(tmp_path):
 
 
 def test_compaction_sizes():
-    assert [rn.compact_size(n, 16, 4) for n in (9, 8, 5, 4, 3, 1)] == [16, 8, 8, 4, 4, 4]
-    assert rn.compact_size(3, 4, 4) == 4 and rn.compact_size(1, 3, 1) == 1 and rn.compact_size(2, 3, 1) == 3
-    assert rn.batch_sizes(16, rn.RunnerConfig()) == [16, 8] and rn.batch_sizes(15, rn.RunnerConfig()) == [15]
-    assert rn.batch_sizes(12, rn.RunnerConfig(compact_min=1)) == [12, 4, 2, 1]
-    assert rn.batch_sizes(16, rn.RunnerConfig(compact=False)) == [16]
+    assert [slots.compact_size(n, 16, 4) for n in (9, 8, 5, 4, 3, 1)] == [16, 8, 8, 4, 4, 4]
+    assert slots.compact_size(3, 4, 4) == 4 and slots.compact_size(1, 3, 1) == 1 and slots.compact_size(2, 3, 1) == 3
+    m = RunnerParams().compact_min
+    assert slots.batch_sizes(16, True, m) == [16, 8] and slots.batch_sizes(15, True, m) == [15]
+    assert slots.batch_sizes(12, True, 1) == [12, 4, 2, 1]
+    assert slots.batch_sizes(16, False, m) == [16]
     with pytest.raises(ValueError, match="compact_min"):
-        rn.RunnerConfig(compact_min=0)
+        RunnerParams(compact_min=0)
 
 
 def test_resume_skips_finished_episodes(first_run, tmp_path):
@@ -259,26 +105,26 @@ def test_step_budget_ends_an_episode(tmp_path):
 
 
 def test_the_paper_detector_is_the_default_door_source():
-    assert rn.RunnerConfig().door_source == "detector"
-    with pytest.raises(ValueError, match="door_source"):
-        rn.RunnerConfig(door_source="oracle")
+    assert Config().runner.door_source == "detector"
+    with pytest.raises(ConfigError, match="door_source"):
+        Config().replace({"runner.door_source": "oracle"})
 
 
 def test_method_picks_the_selector():
     from roomseg_jax.baselines.exploration import FFDSelector, WFDSelector
-    from roomseg_jax.commands import run as run_cmd
-    cfg = rn.RunnerConfig()
-    assert run_cmd.selector_factory("ours", cfg) is None  # the runner's RoomPolicy
-    spec = rn.EpisodeSpec(k=0, scene=0, start=np.array([10.0, 10.0, 0.0], np.float32))
-    assert isinstance(run_cmd.selector_factory("wfd", cfg)(spec, (32, 32)), WFDSelector)
-    assert isinstance(run_cmd.selector_factory("ffd", cfg)(spec, (32, 32)), FFDSelector)
-    with pytest.raises(run_cmd.InputError, match="--method"):
-        run_cmd.selector_factory("nbv", cfg)
+    from roomseg_jax.methods import selector_factory
+    cfg = Config()
+    assert selector_factory("ours", cfg) is None  # the runner's RoomPolicy
+    spec = EpisodeSpec(k=0, scene=0, start=np.array([10.0, 10.0, 0.0], np.float32))
+    assert isinstance(selector_factory("wfd", cfg)(spec, (32, 32)), WFDSelector)
+    assert isinstance(selector_factory("ffd", cfg)(spec, (32, 32)), FFDSelector)
+    with pytest.raises(ValueError, match="method"):
+        selector_factory("nbv", cfg)
 
 
 def test_zero_budget_is_an_error():
-    with pytest.raises(ValueError, match="step budget"):
-        rn.RunnerConfig(max_steps=0)
+    with pytest.raises(ConfigError, match="step_budget"):
+        Config().replace({"runner.step_budget": 0})
 
 
 # ----------------------------------------------------------------------------- CLI input checks
@@ -349,7 +195,7 @@ def test_roomseg_run_end_to_end_with_the_detector(tmp_path, capsys):
 KILL_SCRIPT = """
 import os, sys
 sys.path.insert(0, {tests!r})
-from test_runner import make_runner
+from helpers import make_runner
 runner = make_runner({out!r}, budget=120)
 runner.run(progress=lambda n: os._exit(3))  # killed right after the first episode is written
 """
@@ -374,8 +220,8 @@ def test_killed_run_resumes_with_every_episode_exactly_once(tmp_path):
 def test_collision_marks_are_cleared_after_a_missed_route_or_a_goal_without_moves():
     import numpy as np
 
-    from roomseg_jax.explore.policy import Goal, GoalKind
     from roomseg_jax.explore.runner import clear_collision_marks
+    from roomseg_jax.explore.types import Goal, GoalKind
     rc = np.array([5.0, 5.0])
     frontier, room = Goal(GoalKind.FRONTIER, rc), Goal(GoalKind.NEXT_ROOM, rc, (rc,))
     assert not clear_collision_marks(None, False, 0)

@@ -4,75 +4,14 @@ import json
 
 import numpy as np
 import pytest
-from scipy import ndimage
 
-from roomseg_jax.explore.topology import EXPLORING, UNEXPLORED, Door, TopologyMap, draw_segment, in_region
+from helpers import S, cell, door_from, parse, scan
 
-S = 4  # every text cell becomes S x S grid cells
-
-# Rooms A (left), B (right, two doors to A: a loop), C (below B).
-PLAN = """
-#################
-#......#........#
-#......1........#
-#......#........#
-#......#........#
-#......2........#
-#......#........#
-##########3######
-#...............#
-#...............#
-#################
-"""
-
-
-def parse(plan: str = PLAN):
-    """-> free bool[H, W] (scaled by S), doors {name: Door} from the digit cells (door openings)."""
-    rows = [r for r in plan.strip("\n").splitlines()]
-    txt = np.array([list(r) for r in rows])
-    free = np.kron(txt != "#", np.ones((S, S), bool))
-    doors = {}
-    for name in sorted(set(txt.ravel()) - {"#", "."}):
-        (r, c), = np.argwhere(txt == name)
-        vertical = txt[r - 1, c] == "#"  # wall runs vertically through the door
-        if vertical:
-            ends = np.array([[r * S, c * S + S / 2], [(r + 1) * S, c * S + S / 2]], float)
-            normal = np.array([0.0, 1.0])
-        else:
-            ends = np.array([[r * S + S / 2, c * S], [r * S + S / 2, (c + 1) * S]], float)
-            normal = np.array([1.0, 0.0])
-        mid = ends.mean(0)
-        doors[name] = Door(ends=ends, waypoints=np.stack([mid - 3 * normal, mid + 3 * normal]))
-    return free, doors
-
-
-def region_from(free, walls, rc):
-    lab, _ = ndimage.label(free & ~walls, structure=np.ones((3, 3)))
-    return lab == lab[int(rc[0]), int(rc[1])]
-
-
-def cell(r, c):
-    """Centre of text cell (r, c) in grid cells."""
-    return np.array([r * S + S / 2, c * S + S / 2])
-
+from roomseg_jax.explore.topology import EXPLORING, UNEXPLORED, TopologyMap, in_region
 
 @pytest.fixture
 def scene():
     return parse()
-
-
-def walls_with(topo, shape, new_doors):
-    walls = topo.door_walls(shape)
-    for d in new_doors:
-        draw_segment(walls, d.ends[0], d.ends[1], 3)
-    return walls
-
-
-def scan(topo, free, rc, new_doors):
-    """One update as the runner does it: the region from the robot with known + new doors as walls."""
-    reg = region_from(free, walls_with(topo, free.shape, new_doors), rc)
-    return topo.update(reg, new_doors, rc,
-                       region_of=lambda: region_from(free, walls_with(topo, free.shape, new_doors), rc))
 
 
 def test_new_door_creates_unexplored_node_with_two_directed_edges(scene):
@@ -95,7 +34,7 @@ def test_door_with_both_sides_in_one_region_is_rejected():
     # a "door" in the middle of an open room: the wavefront goes around it
     free = np.kron(np.array([list("#########"), list("#.......#"), list("#.......#"), list("#.......#"),
                              list("#########")]) != "#", np.ones((S, S), bool))
-    d = Door(ends=np.array([[8.0, 10.0], [8.0, 14.0]]), waypoints=np.array([[5.0, 12.0], [11.0, 12.0]]))
+    d = door_from(np.array([[8.0, 10.0], [8.0, 14.0]]), np.array([[5.0, 12.0], [11.0, 12.0]]))
     topo = TopologyMap(cell(1, 1))
     res = scan(topo, free, cell(1, 1), [d])
     assert res.rejected == [0] and res.added == [] and len(topo.graph) == 1
@@ -158,7 +97,7 @@ def line_topology():
 
     def door(a, b):
         a, b = np.asarray(a, float), np.asarray(b, float)
-        return Door(ends=np.stack([(a + b) / 2 + [1, 0], (a + b) / 2 - [1, 0]]), waypoints=np.stack([a, b]))
+        return door_from(np.stack([(a + b) / 2 + [1, 0], (a + b) / 2 - [1, 0]]), np.stack([a, b]))
 
     n1 = topo._add_node([0, 6], UNEXPLORED)
     topo.connect(door([0, 4], [0, 6]), 0, 0, n1)
@@ -207,7 +146,7 @@ def test_next_room_tour_takes_the_room_left_behind_first():
 
     def door(a, b):
         a, b = np.asarray(a, float), np.asarray(b, float)
-        return Door(ends=np.stack([(a + b) / 2 + [1, 0], (a + b) / 2 - [1, 0]]), waypoints=np.stack([a, b]))
+        return door_from(np.stack([(a + b) / 2 + [1, 0], (a + b) / 2 - [1, 0]]), np.stack([a, b]))
 
     west = topo._add_node([0, -5], UNEXPLORED)
     topo.connect(door([0, -3], [0, -5]), 0, 0, west)
@@ -221,9 +160,9 @@ def test_next_room_tour_takes_the_room_left_behind_first():
     np.testing.assert_allclose(wps[-1], [0, -5])
     with pytest.raises(ValueError, match="order"):
         topo.next_room([0.0, 0.0], order="tsp")
-    from roomseg_jax.explore.frontiers import FrontierParams
+    from roomseg_jax.explore.policy import PolicyParams
     with pytest.raises(ValueError, match="next_room_order"):   # at the configuration, before any episode
-        FrontierParams(next_room_order="tsp")
+        PolicyParams(next_room_order="tsp")
 
 
 def test_node_zero_can_be_the_next_room():

@@ -167,6 +167,6 @@ def test_real_map_region_matches_label(ipa_maps_dir, rng):
 
 
 def test_benchmark_quick_runs():
-    from experiments.benchmarks import wavefront as bench
+    from roomseg_jax.benchmarks import wavefront as bench
     rows = bench.run(quick=True)
     assert rows and all(r.ours_ms > 0 and r.ref_ms > 0 for r in rows)

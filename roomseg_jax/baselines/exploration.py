@@ -1,6 +1,6 @@
 """Exploration baselines WFD and FFD (Keidar & Kaminka, AAMAS 2012), as goal selectors of the runner.
 
-Both implement the explorer's goal-selection protocol (``roomseg_jax.explore.policy.GoalSelector``:
+Both implement the explorer's goal-selection protocol (``roomseg_jax.explore.types.GoalSelector``:
 ``walls(ctx)`` then ``select(ctx, region, frontier, dist, recompute) -> Goal``), so they share the
 world, the mapping, the batched wavefront and the planner with the paper's method; only the choice
 of the next frontier differs:
@@ -36,7 +36,8 @@ from scipy import ndimage
 
 from roomseg_jax.baselines.offline import get_segmenter
 from roomseg_jax.explore import frontiers as fr
-from roomseg_jax.explore.policy import Goal, GoalKind, ScanContext
+from roomseg_jax.explore.types import Goal, GoalKind, ScanContext
+from roomseg_jax.sim.scene import CELL_M
 
 __all__ = ["WFDSelector", "FFDSelector", "SELECTORS", "make_selector"]
 
@@ -53,8 +54,11 @@ def _ranking_params(params: fr.FrontierParams, rank: str) -> fr.FrontierParams:
 class WFDSelector:
     """Wavefront frontier detection over the whole known map (one episode; implements GoalSelector)."""
 
+    topo = None                  # no topology map: the output labels come from :meth:`labels`
+    last_kept: list[int] = []    # doors are never kept (a frontier explorer ignores them)
+
     def __init__(self, start_rc, shape: tuple[int, int], params: fr.FrontierParams = fr.FrontierParams(),
-                 rank: str = "cost", segmenter: str | None = None, cell_m: float = 0.05):
+                 rank: str = "cost", segmenter: str | None = None, cell_m: float = CELL_M):
         if segmenter is not None:
             get_segmenter(segmenter)  # refuse an unknown name now, not at the episode's end
         self.segmenter, self.cell_m = segmenter, cell_m
@@ -111,6 +115,9 @@ class WFDSelector:
     def select(self, ctx: ScanContext, region, frontier, dist, recompute=None) -> Goal:
         return self._choose(ctx, region, [np.asarray(frontier, bool)], np.asarray(dist))
 
+    def report(self, goal: Goal, reached: bool) -> None:
+        """Nothing to do: a missed goal is judged at the next select (progress toward it)."""
+
     def labels(self, maps: dict) -> np.ndarray:
         """int32[H, W] rooms of the episode's own map (``maps["free"]`` bool[H, W]), 0 = none."""
         free = np.asarray(maps["free"], bool)
@@ -124,7 +131,7 @@ class FFDSelector(WFDSelector):
     """Fast frontier detection: goals from the latest scan's frontiers first, the frontier database second."""
 
     def __init__(self, start_rc, shape: tuple[int, int], params: fr.FrontierParams = fr.FrontierParams(),
-                 rank: str = "cost", segmenter: str | None = None, cell_m: float = 0.05):
+                 rank: str = "cost", segmenter: str | None = None, cell_m: float = CELL_M):
         super().__init__(start_rc, shape, params, rank, segmenter, cell_m)
         self.seen_before = np.zeros(shape, bool)  # explored cells up to the previous scan
 

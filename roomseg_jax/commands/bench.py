@@ -6,6 +6,6 @@ def add_arguments(p):
 
 
 def main(args) -> int:
-    from experiments.bench_kernels import main as bench_main
+    from roomseg_jax.benchmarks.table import main as bench_main
     argv = (["--quick"] if args.quick else []) + sum((["--only", o] for o in args.only or []), [])
     return bench_main(argv)

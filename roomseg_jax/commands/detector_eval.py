@@ -24,7 +24,8 @@ def main(args) -> int:
     import torch
 
     import detector
-    from detector import door_eval, evaluate
+    import detector.evaluate as evaluate
+    from roomseg_jax.explore import door_eval
     from detector.dataset import SPLIT_SEEDS
 
     torch.set_num_threads(2)

@@ -35,7 +35,6 @@ class EvidenceParams:
     strip_frac: float = 0.15        # jamb strip width as a fraction of the box width (>= 2 px)
     rows: tuple = (0.3, 0.7)        # strip rows as fractions of the box height (mid height)
     jamb_depth_tol_m: float = 0.3   # keep strip pixels this close to the strip's nearest depth
-    sensor_range_m: float = 3.0     # door points beyond this are dropped (the map's range)
     box_bucket: int = 16
     n_rays: int = 360               # stage 1, the original's constants (cells)
     max_range: float = 120.0
@@ -92,13 +91,14 @@ def _ray_candidates(free, origins, *, n_rays, max_range, gap, free_radius):
 
 
 def scan_evidence(detector, rgb: np.ndarray, depth_m: np.ndarray, view_poses: np.ndarray,
-                  free: np.ndarray, robot_rc: np.ndarray, camera: CameraIntrinsics = CameraIntrinsics(),
+                  free: np.ndarray, robot_rc: np.ndarray, camera: CameraIntrinsics, sensor_range_m: float,
                   accept_score: float | None = None, params: EvidenceParams = EvidenceParams()
                   ) -> list[ScanEvidence]:
     """Door evidence of B agents' scans in one batch.
 
     rgb uint8[B,V,h,w,3], depth_m float32[B,V,h,w], view_poses float32[B,V,3] (cells, rad),
-    free bool[B,H,W] (the scan's free cells), robot_rc float32[B,2]. ``detector`` may be None
+    free bool[B,H,W] (the scan's free cells), robot_rc float32[B,2]; ``camera`` and
+    ``sensor_range_m`` (door points beyond it are dropped) are the world's. ``detector`` may be None
     (rays only: empty vision scores). Boxes count from ``accept_score`` (default: the detector's
     ``door_score``, else its ``accept_score``). Returns B ``ScanEvidence``.
     """
@@ -131,7 +131,7 @@ def scan_evidence(detector, rgb: np.ndarray, depth_m: np.ndarray, view_poses: np
         vision = np.asarray(_vision_scores(
             m, flat_depth[v], view_poses.reshape(B * V, 3)[v], np.asarray(scores + [0.0] * pad, np.float32),
             (v // V).astype(np.int32), camera=camera, map_shape=(H, W), n_agents=B,
-            sensor_range_m=params.sensor_range_m))
+            sensor_range_m=sensor_range_m))
     pts, valid = _ray_candidates(np.asarray(free, bool), np.asarray(robot_rc, np.float32),
                                  n_rays=params.n_rays, max_range=params.max_range, gap=params.gap,
                                  free_radius=params.free_radius)

@@ -29,7 +29,8 @@ import dataclasses
 import numpy as np
 from scipy import ndimage
 
-CELL_M = 0.05
+from roomseg_jax.explore.types import Door
+from roomseg_jax.sim.scene import CELL_M
 
 
 @dataclasses.dataclass(frozen=True)
@@ -38,7 +39,6 @@ class DoorParams:
 
     min_width_m: float = 0.6           # accepted door widths (the original: (0.5, 1.0] m)
     max_width_m: float = 1.3
-    cell_m: float = CELL_M
     snap_radius: int = 3               # candidate -> nearest wall cell within this many cells
     jamb_run_cells: int = 4            # the snapped cell may lie this far back from the jamb's end
     match_radius_cells: int = 2        # fused: ray candidate needs door points this near (original: 2)
@@ -56,22 +56,6 @@ class DoorParams:
         if not 0 < self.min_width_m < self.max_width_m:
             raise ValueError(f"door widths: need 0 < min_width_m < max_width_m, got "
                              f"{self.min_width_m}, {self.max_width_m}")
-
-
-@dataclasses.dataclass(frozen=True)
-class Door:
-    """One extracted door. Points are float32[2] (row, col) in cells."""
-
-    p: np.ndarray          # float32[2] first jamb end point (a wall cell's centre)
-    q: np.ndarray          # float32[2] second jamb end point
-    waypoints: np.ndarray  # float32[2, 2]: the waypoint on each side of the door line
-    width_m: float         # |p - q| in metres
-    score: float           # detector score near the door (1.0 for rays-only doors)
-    source: str            # "rays" | "vision" | "fused"
-
-    @property
-    def mid(self) -> np.ndarray:
-        return 0.5 * (self.p + self.q)
 
 
 # ----------------------------------------------------------------------------------- grid helpers
@@ -207,7 +191,7 @@ def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obs
     a = snap_to_wall(wall_rc, np.asarray(point, np.float64), params.snap_radius)
     if a is None:
         return None
-    lo, hi = params.min_width_m / params.cell_m, params.max_width_m / params.cell_m
+    lo, hi = params.min_width_m / CELL_M, params.max_width_m / CELL_M
     run = params.jamb_run_cells
     b = wall_rc + 0.5
     dist = np.hypot(*(b - a).T)
@@ -244,7 +228,7 @@ def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obs
         k = np.flatnonzero(ok)
         ok[k], line[k] = _wall_behind(wall, end[k], sgn * u[k], params)
     # a door beside a crossing wall needs its other jamb to end a wall: otherwise it is a cut across a
-    # corridor from a T junction (or a jamb) to the opposite wall (development office 108)
+    # corridor from a T junction (or a jamb) to the opposite wall
     corner = ok & ~(line_p & line_q)
     if corner.any():
         k = np.flatnonzero(corner)
@@ -394,7 +378,7 @@ def extract_doors(*, wall: np.ndarray, obstacle: np.ndarray, free: np.ndarray, r
     pairs.sort(key=lambda t: (t[0], t[1]))  # nearest first, then best score
     accepted: list[Door] = []
     for _, _, p, q, s in pairs:
-        door = Door(p, q, np.zeros((2, 2), np.float32), float(np.hypot(*(q - p)) * params.cell_m), s, mode)
+        door = Door(p, q, np.zeros((2, 2), np.float32), float(np.hypot(*(q - p)) * CELL_M), s, mode)
         everyone = list(known) + accepted
         if any(_duplicate(door, d, obstacle, params) for d in everyone):
             drop("duplicate")

@@ -27,6 +27,8 @@ from sklearn.cluster import DBSCAN
 
 @dataclasses.dataclass(frozen=True)
 class FrontierParams:
+    """Within-room exploration constants (paper Sec. III-B), cells unless named otherwise."""
+
     eps_cells: float = 10.0        # DBSCAN neighbourhood radius (cells)
     min_samples: int = 15          # DBSCAN core-point size
     w_dist: float = 1.0            # cost weight of the geodesic distance (per cell)
@@ -36,18 +38,6 @@ class FrontierParams:
     blacklist_radius: int = 10     # cells around a tried goal whose frontier is ignored afterwards
     min_group_cells: int = 10      # smallest leftover (DBSCAN noise) frontier group still worth a visit (0.5 m)
     rim_min_unseen_cells: int = 50  # a room's rim is a goal only with this much unseen space behind (``rim_goal``)
-    next_room_order: str = "tour"  # first room of the shortest open tour over the unexplored rooms
-                                   # (``TopologyMap.next_room``); "nearest": the paper's least route
-                                   # length. Development scenes (apartments 101-104, offices 101-102,
-                                   # 8 starts each): tour 587.1 steps, nearest 600.8 (-2.3 %), coverage
-                                   # 99.34 vs 99.36 %, never worse on a scene
-    skip_seen_rooms: bool = True   # a room seen whole through its door is marked explored, not visited
-                                   # (``policy.RoomPolicy._seen_from_outside``); False: the paper's visit
-
-    def __post_init__(self):
-        from roomseg_jax.explore.topology import NEXT_ROOM_ORDERS
-        if self.next_room_order not in NEXT_ROOM_ORDERS:
-            raise ValueError(f"next_room_order must be one of {NEXT_ROOM_ORDERS}, got {self.next_room_order!r}")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -176,12 +166,11 @@ def frontier_goal(frontier: np.ndarray, dist: np.ndarray, params: FrontierParams
     paper's eps = 10 cells and min_samples = 15, a frontier shorter than ~15 cells (a doorway seen
     edge-on, a corridor end glimpsed past furniture, the strip of unknown floor left at the edge of
     one scan) forms no cluster at all, and the paper's rule would close the room while reachable
-    unknown space remains: measured on development apartments, 1 episode in 10 lost rooms that way.
+    unknown space remains.
     Falling back only when no cluster is left keeps the paper's choice whenever it has one; the
     blacklist (goals reached or missed are not chosen again) still bounds the extra visits. Groups
-    under ``min_group_cells`` (10 cells, 0.5 m of frontier) are left out: on the development
-    apartments (seeds 101-105, ground-truth doors) admitting groups from 5 cells cost 10 % more
-    steps for 0.2 points of coverage; from 15 cells, 7 % fewer steps for 0.7 points less.
+    under ``min_group_cells`` (10 cells, 0.5 m of frontier) are left out: smaller groups cost many
+    steps for little coverage, a larger limit loses coverage (measurements: docs/DECISIONS.md 5.1-5.2).
     """
     clusters = cluster_frontiers(frontier, params, ignore=ignore)
     best = best_frontier(clusters, dist, params)
@@ -227,11 +216,10 @@ def rim_goal(region: np.ndarray, blocked: np.ndarray, explored: np.ndarray, dist
     """(goal or None, the distances it was ranked with): a selector's goal rule ``goal_of(mask, dist)``
     on the region's :func:`open_rim`, for when its frontier left no goal, before the room (or, for a
     frontier baseline, the episode) is given up. Why: a room whose far part the robot glimpsed only
-    past furniture has no frontier there and closed early (development apartment 600 of the demo set
-    ``--seed0 500``: an episode ended at 32 % coverage, its exit door never seen). Only rim cells
+    past furniture has no frontier there and closed early, its exit door never seen. Only rim cells
     whose connected unblocked space outside the region holds >= ``rim_min_unseen_cells`` cells never
-    observed count: the strip of floor glimpsed behind a sofa against a wall hides nothing (with every
-    rim cell a goal, development episodes took 36 % more steps for 1.4 points of coverage).
+    observed count: the strip of floor glimpsed behind a sofa against a wall hides nothing
+    (measurements: docs/DECISIONS.md 5.3).
     ``blocked`` bool[H, W]: the wavefront's blocked cells (every door of the region a wall);
     ``explored`` bool[H, W]: cells observed at all (points or carving)."""
     rim = hiding_rim(region, blocked, explored, params)

@@ -50,7 +50,6 @@ class NavParams:
     inflate_cells: int = 3               # obstacle inflation for planning: robot radius 0.18 m = 3.6 cells, less the ~1 cell the obstacle map is fatter
     tight_inflate_cells: int = 2         # fallback when no path exists at ``inflate_cells`` (``plan_field``)
     replan_every: int = 5                # steps between distance-field recomputations
-    forward_cells: float = 5.0           # one forward step, 0.25 m
     stuck_frac: float = 0.8              # a forward that advances less than this fraction is a collision
     source_radius_cells: int = 2         # goal disk used as the distance field's sources
 
@@ -82,7 +81,7 @@ class NavState:
                             # float32[B, V, 3]; {} without views (V = scan turns)
 
 
-def init_nav(batch: int, shape: tuple[int, int], scan_turns: int = 12,
+def init_nav(batch: int, shape: tuple[int, int], scan_turns: int,
              view_shape: tuple[int, int] | None = None) -> NavState:
     """Every agent starts with a scan; no collision marks. ``view_shape`` (h, w): the rollout keeps
     the scan views (``make_rollout(view_shape=...)``, the same shape)."""
@@ -161,15 +160,11 @@ def plan_field(obstacle, collision, goal, pose, params: NavParams, distance_fn, 
 
     Obstacles are inflated by ``inflate_cells``; when that leaves the robot no path to the goal, the
     field is planned once more with ``tight_inflate_cells`` (the bare robot radius on the map, no
-    margin), and then without the collision marks, before the goal is given up. Marks that seal the
-    only way are a passage the robot bumped in, not a wall: the bump recovery should try the next
-    heading. Without this, each goal ended unreachable a few bumps in, and the policy gave the rooms
-    up one per goal (development office 108, 4 starts: one episode ended at 73.5 % coverage, 99.9 %
-    with it). Why: a gap the robot drove through can close on its map
-    once the scan there has seen the furniture beside it; the robot then stood boxed in, every goal
-    unreachable, and its episode ended "stuck" (development office 107, 4 starts: one episode at
-    49.6 % coverage, 99.8 % with the fallback; the 6 development scenes of ``FrontierParams``, 8
-    starts: 568.4 steps against 562.9, coverage 99.25 % both)."""
+    margin), and then without the collision marks, before the goal is given up. Why: a gap the robot
+    drove through can close on its map once the scan there has seen the furniture beside it, and
+    marks that seal the only way are a passage the robot bumped in, not a wall (the bump recovery
+    should try the next heading); without both the robot stands boxed in and gives its rooms up
+    (measurements: docs/DECISIONS.md 7.3)."""
     shape = obstacle.shape
     r = jnp.clip(pose[0].astype(jnp.int32), 0, shape[0] - 1)
     c = jnp.clip(pose[1].astype(jnp.int32), 0, shape[1] - 1)
@@ -205,15 +200,17 @@ def _mark_collision(collision, pose, params: NavParams):
 
 
 def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable, params: NavParams,
-                 max_steps: int, distance_fn: Callable | None = None, stg_fn: Callable | None = None,
-                 steer_fn: Callable | None = None, scan_turns: int = 12, view_shape: tuple | None = None) -> Callable:
+                 max_steps: int, *, forward_cells: float, scan_turns: int, distance_fn: Callable | None = None,
+                 stg_fn: Callable | None = None, steer_fn: Callable | None = None,
+                 view_shape: tuple | None = None) -> Callable:
     """Builds the jitted ``rollout(env_state, nav, scenes, min_waiting) -> (env_state, nav, trace)``.
 
     ``env_step(scenes, env_state, actions int32[B]) -> (env_state, extras)`` advances the batch
     (``extras``: ``{"rgb", "depth"}`` of the new frames when ``view_shape = (h, w)`` is given, else
     anything); ``get_pose(env_state) -> float32[B, 3]``; ``get_obstacle(env_state) -> bool[B, H, W]``.
     The loop runs until at least ``min_waiting`` live agents wait for the host, or every live agent
-    waits, or ``max_steps`` steps. ``trace``: ``poses float32[max_steps, B, 3]`` after each step,
+    waits, or ``max_steps`` steps. ``forward_cells``: one forward step of the world (a move shorter
+    than ``stuck_frac`` of it is a collision); ``scan_turns``: turns of a 360-degree scan. ``trace``: ``poses float32[max_steps, B, 3]`` after each step,
     ``actions int32[max_steps, B]`` (rows past ``n_steps`` are zeros), ``n_steps``; with views also
     ``rgb uint8[B, V, h, w, 3]``, ``depth float32[B, V, h, w]``, ``view_pose float32[B, V, 3]`` of each
     agent's last scan (V = ``scan_turns``; also ``NavState.views``, so a scan that straddles two
@@ -256,8 +253,7 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
                 raise ValueError("the rollout keeps scan views: make its NavState with "
                                  f"init_nav(..., view_shape={tuple(view_shape)})")
             # the views are stored into nav.views, which carries the views so far of a scan the last
-            # rollout stopped in (it returns once enough agents wait): fresh zeros per rollout lost
-            # them, 38 % of all views on a development apartment
+            # rollout stopped in (it returns once enough agents wait), so a scan arrives whole
         nav = nav.replace(moves=jnp.zeros_like(nav.moves))
 
         def cond(carry):
@@ -309,7 +305,7 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
                              view_pose=store(views["view_pose"], idx, scanning, new_pose))
             moved = jnp.linalg.norm(new_pose[:, :2] - pose[:, :2], axis=-1)
             tried = active & (act == FORWARD)
-            bumped = tried & (moved < params.stuck_frac * params.forward_cells)
+            bumped = tried & (moved < params.stuck_frac * forward_cells)
             collision = jnp.where(bumped[:, None, None], mark_b(nav.collision, pose), nav.collision)
             bumps = jnp.where(bumped, jnp.minimum(nav.bumps + 1, 6), jnp.where(tried, 0, nav.bumps))
             turns_left = jnp.where(bumped, bumps, jnp.where(active & recovering, nav.turns_left - 1, nav.turns_left))

@@ -15,7 +15,6 @@ Every file of an episode is written into ``episode_<k>.tmp`` and the folder rena
 from __future__ import annotations
 
 import csv
-import dataclasses
 import json
 import os
 import shutil
@@ -28,27 +27,11 @@ import numpy as np
 from scipy import ndimage
 
 from roomseg_jax.explore.topology import TopologyMap
-
-CELL_M = 0.05
-
-
-@dataclasses.dataclass(frozen=True)
-class MapFrame:
-    """map_server frame of a grid: ``origin_xy`` (metres) is the lower-left corner of cell (H-1, 0)."""
-
-    height: int
-    width: int
-    resolution: float = CELL_M
-    origin_xy: tuple[float, float] = (0.0, 0.0)
-
-    def to_xy(self, rc) -> list[float]:
-        """(row, col) cells (continuous, row 0 at the top) -> [x, y] metres."""
-        return [round(float(self.origin_xy[0] + rc[1] * self.resolution), 4),
-                round(float(self.origin_xy[1] + (self.height - rc[0]) * self.resolution), 4)]
+from roomseg_jax.explore.types import MapFrame
 
 
 def final_labels(topo: TopologyMap, free: np.ndarray, wall: np.ndarray, explored: np.ndarray,
-                 fill: str = "free", fill_radius: int = 20, thickness: int = 3, grow_cells: int = 1) -> np.ndarray:
+                 thickness: int, fill: str = "free", fill_radius: int = 20, grow_cells: int = 1) -> np.ndarray:
     """int32[H, W] room ids 1..N (node order), 0 = no room. ``free``/``wall``/``explored`` bool[H, W]."""
     if fill not in ("free", "rooms"):
         raise ValueError(f"fill must be 'free' or 'rooms', got {fill!r}")

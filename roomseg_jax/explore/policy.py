@@ -18,56 +18,34 @@ explored). Baselines (WFD / FFD in ``roomseg_jax.baselines``) implement the same
 from __future__ import annotations
 
 import dataclasses
-import enum
 import functools
-from typing import Callable, Protocol, Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
 from roomseg_jax.explore import frontiers as fr
-from roomseg_jax.explore.topology import Door, TopologyMap, UpdateResult, draw_segment, in_region
-
-
-class GoalKind(str, enum.Enum):
-    FRONTIER = "frontier"    # keep exploring the current room
-    ESCAPE = "escape"        # robot left the room through a door: go back
-    NEXT_ROOM = "next_room"  # current room finished: go to the next room's entry waypoint
-    DONE = "done"            # every room explored
+from roomseg_jax.explore.topology import NEXT_ROOM_ORDERS, TopologyMap, UpdateResult, draw_segment, in_region
+from roomseg_jax.explore.types import Goal, GoalKind, ScanContext
 
 
 @dataclasses.dataclass(frozen=True)
-class Goal:
-    kind: GoalKind
-    target_rc: np.ndarray | None = None   # float[2] (row, col) cells; None for DONE
-    waypoints: tuple = ()                 # float[2] each: the route's door waypoints (NEXT_ROOM)
-    node: int = -1                        # topology node the goal belongs to (-1: none)
+class PolicyParams:
+    """The overall policy's rules (paper Sec. III-D and what this project adds to them)."""
 
+    max_escapes: int = 3             # escapes in a row before the room left is given up
+    min_progress_cells: float = 5.0  # a missed goal or route counts as progress when this much nearer (one step)
+    min_room_cells: int = 400        # regions judged from outside under this size are pockets or slivers (1 m2)
+    next_room_order: str = "tour"    # "tour": first room of the shortest open tour over the unexplored
+                                     # rooms; "nearest": the paper's least route length (``TopologyMap.next_room``),
+                                     # which leaves a room beside the path for a trip back
+    skip_seen_rooms: bool = True     # a room seen whole through its door is marked explored, not visited
 
-@dataclasses.dataclass
-class ScanContext:
-    """What a selector sees of one episode after a scan (host NumPy arrays, the agent's own map)."""
-
-    free: np.ndarray        # bool[H, W] seen free and not obstacle
-    obstacle: np.ndarray    # bool[H, W] obstacle (25-150 cm band) incl. collision marks
-    explored: np.ndarray    # bool[H, W] any observation
-    robot_rc: np.ndarray    # float[2] (row, col) cells
-    new_doors: Sequence[Door] = ()   # doors extracted from this scan (cells)
-    step: int = 0                     # agent steps so far
-
-
-class GoalSelector(Protocol):
-    """Per-episode goal selection used by :class:`roomseg_jax.explore.runner.BatchRunner`."""
-
-    def walls(self, ctx: ScanContext) -> np.ndarray:
-        """bool[H, W] virtual walls for this scan's wavefront."""
-
-    def select(self, ctx: ScanContext, region: np.ndarray, frontier: np.ndarray, dist: np.ndarray,
-               recompute: Callable[..., tuple[np.ndarray, np.ndarray]]) -> Goal:
-        """Next goal. ``recompute(walls, seed_rc=None) -> (region, frontier)`` reruns the wavefront for
-        this episode's map, from the robot or from the cell ``seed_rc`` (row, col)."""
-
-    def report(self, goal: Goal, reached: bool) -> None:
-        """After the rollout toward ``goal``: whether the agent got within the success radius."""
+    def __post_init__(self):
+        if self.next_room_order not in NEXT_ROOM_ORDERS:
+            raise ValueError(f"next_room_order must be one of {NEXT_ROOM_ORDERS}, got {self.next_room_order!r}")
+        if self.max_escapes < 0 or self.min_room_cells < 0:
+            raise ValueError(f"max_escapes and min_room_cells must be >= 0, got {self.max_escapes}, "
+                             f"{self.min_room_cells}")
 
 
 def nearest(points: Sequence[np.ndarray], rc: np.ndarray) -> np.ndarray:
@@ -115,14 +93,14 @@ class RoomPolicy:
     """The paper's active room segmentation policy for one episode (implements GoalSelector)."""
 
     def __init__(self, start_rc: Sequence[float], shape: tuple[int, int],
-                 params: fr.FrontierParams = fr.FrontierParams(), max_escapes: int = 3,
-                 min_progress_cells: float = 5.0, min_room_cells: int = 400):
+                 params: fr.FrontierParams = fr.FrontierParams(), rules: PolicyParams = PolicyParams()):
         self.topo = TopologyMap(start_rc)
         self.params = params
+        self.rules = rules
         self.blacklist = np.zeros(shape, bool)   # cells around frontier goals already tried
-        self.max_escapes = max_escapes
-        self.min_progress_cells = min_progress_cells  # one forward step (0.25 m)
-        self.min_room_cells = min_room_cells  # smaller regions judged from outside are pockets or slivers (1 m2)
+        self.max_escapes = rules.max_escapes
+        self.min_progress_cells = rules.min_progress_cells
+        self.min_room_cells = rules.min_room_cells
         self._missed: np.ndarray | None = None   # float[2] last frontier goal, not reached: judged at the next select
         self._goal_dist = np.inf                  # its geodesic distance (cells) when it was chosen
         self._escapes = 0
@@ -157,7 +135,7 @@ class RoomPolicy:
                                               self.params.inflate_cells)[1]
 
         seen = None
-        if self.params.skip_seen_rooms and recompute is not None:
+        if self.rules.skip_seen_rooms and recompute is not None:
             seen = lambda node: self._seen_from_outside(node, *grids(), ctx.explored, recompute)  # noqa: E731
         if res.escaped:
             self._escapes += 1
@@ -178,7 +156,7 @@ class RoomPolicy:
                 blocked = grids()[1] | self.walls(ctx)
                 goal_rc, dist = fr.rim_goal(region, blocked, ctx.explored, dist,
                                             lambda m, d: self._frontier_goal(m, d, robot), self.params)
-        goal = decide(topo, res, goal_rc, np.asarray(ctx.robot_rc, np.float64), seen, self.params.next_room_order)
+        goal = decide(topo, res, goal_rc, np.asarray(ctx.robot_rc, np.float64), seen, self.rules.next_room_order)
         if goal.kind == GoalKind.FRONTIER:
             self._goal_dist = float(dist[int(goal.target_rc[0]), int(goal.target_rc[1])])
         return self._issue(goal, ctx.robot_rc)
@@ -193,10 +171,9 @@ class RoomPolicy:
     def _resumed_route(self, robot_rc) -> Goal | None:
         """The last route goal (next room, or back to the room) again, when its rollout ended short of
         it yet at least ``min_progress_cells`` nearer (straight line): its step budget comes from the
-        waypoint chain, which a winding path outruns. Without this the robot, still on its way, counts
-        as outside its room: an escape, and a missed escape gives the room up unvisited (measured: 2 of
-        24 development episodes lost ~9 points of coverage so with the tour order). Each resumption
-        needs the robot nearer than the last, so the trip ends."""
+        waypoint chain, which a winding path outruns; without this the robot, still on its way, counts
+        as outside its room, and a missed escape gives the room up unvisited. Each resumption needs
+        the robot nearer than the last, so the trip ends (measurements: docs/DECISIONS.md 6.3)."""
         if self._route is None:
             return None
         goal, before = self._route
@@ -208,28 +185,22 @@ class RoomPolicy:
         """Whether room ``node`` needs no (further) visit: the bounded wavefront from its seed (the
         start, or the entry waypoint it was created from; on this scan's map, every known door a wall)
         leaves no frontier cluster or leftover group, i.e. the robot already saw the whole room, e.g.
-        through its door. Adds that region to the room's. The paper drives into every room and scans
-        there, and drives back into a room it left through an undetected door (escape) even when
-        nothing is left to see there; on the development scenes (apartments and offices 101-10x)
-        1 next-room trip in 2 ended in a room with nothing left to see (18-39 % of all steps).
+        through its door. Adds that region to the room's. Why: the paper drives into every room (and
+        back into one left through an undetected door) even when nothing is left to see there.
 
-        Two kinds of region are judged but not stored as the room's (measured on the development
-        scenes, apartments 101-104 and offices 101-102, 8 starts each):
+        Two kinds of region are judged but not stored as the room's:
 
         - under ``min_room_cells`` (the entry waypoint boxed in by furniture and door lines, or the
           sliver of a room the map hardly knows yet): visited only when its rim holds a frontier
           cluster, blacklist not applied (a goal tried near the door from outside must not hide
-          the room: with it applied, an office lost a room, 7.5 points of coverage). Visiting every
-          such region sent the robot 27-54 steps into pockets with 9-17 rim cells that showed 0-62
-          new cells (562.9 steps against 570.9 with the visits, coverage 99.25 % both);
+          the room); a ragged pocket edge alone is not worth the trip;
         - holding another room's anchor (the wave ran on through an undetected door, or a loop):
           nothing left to see in the whole means nothing left in the room; a visit's update sorts
-          the doors out. Refusing these sent all 5 escapes on two scenes back, 2 of them to see
-          under 50 cells (570.9 steps against 587.1, coverage 99.25 against 99.34 %).
+          the doors out.
 
         The stored regions of other rooms are no guard: they were grown scan by scan, some before
-        the door between was found, so they overlap their neighbours (7 of 7 refusals on a
-        development office); the output labels come from the final map and doors, not from them.
+        the door between was found, so they overlap their neighbours; the output labels come from
+        the final map and doors, not from them (measurements: docs/DECISIONS.md 6.5-6.9).
 
         ``walls`` bool[H, W]: every known door drawn as a wall; ``blocked`` bool[H, W]: the cells the
         wavefront may not enter (``frontiers.wavefront_inputs``); ``explored`` bool[H, W]: cells
@@ -238,11 +209,9 @@ class RoomPolicy:
         region, frontier = recompute(walls, topo.graph.nodes[node]["seed"])
         small = region.sum() < self.min_room_cells
         # the room's open rim (its frontier, and cells seen but never carved free: sparse depth points
-        # far through a door); such a rim hides a frontier, e.g. an undetected exit (measured: with
-        # the frontier alone, one development apartment lost 12 points of coverage). Only rim cells
-        # with unseen space behind count (``frontiers.hiding_rim``, as for ``rim_goal``): a strip of
-        # floor seen as points against a wall sent the robot on visits that saw ~100 new cells
-        # (development apartments 102 and 104; apartment 102: 6 % fewer steps, same coverage)
+        # far through a door) may hide a frontier, e.g. an undetected exit; only rim cells with unseen
+        # space behind count (``frontiers.hiding_rim``, as for ``rim_goal``), not a strip of floor seen
+        # as points against a wall
         rim = fr.hiding_rim(region, blocked, explored, self.params) | frontier
         if small:
             return not fr.cluster_frontiers(rim, self.params)

@@ -23,24 +23,9 @@ from typing import Callable, Sequence
 import networkx as nx
 import numpy as np
 
+from roomseg_jax.explore.types import Door
+
 UNEXPLORED, EXPLORING, EXPLORED = "unexplored", "exploring", "explored"
-
-
-@dataclasses.dataclass(frozen=True)
-class Door:
-    """One door in cells: ``ends float[2, 2]`` the jamb end points, ``waypoints float[2, 2]`` one free
-    cell on each side (row, col)."""
-
-    ends: np.ndarray
-    waypoints: np.ndarray
-
-    @property
-    def width_cells(self) -> float:
-        return float(np.linalg.norm(self.ends[0] - self.ends[1]))
-
-    @property
-    def mid(self) -> np.ndarray:
-        return self.ends.mean(0)
 
 
 @dataclasses.dataclass
@@ -62,7 +47,7 @@ def in_region(region: np.ndarray, rc: np.ndarray, radius: int = 1) -> bool:
     return bool(r0 < r1 and c0 < c1 and region[r0:r1, c0:c1].any())
 
 
-def draw_segment(mask: np.ndarray, a: np.ndarray, b: np.ndarray, thickness: int = 3) -> None:
+def draw_segment(mask: np.ndarray, a: np.ndarray, b: np.ndarray, thickness: int) -> None:
     """Marks the cells within ``thickness / 2`` of the segment a-b (cells) in ``mask`` bool[H, W], in place."""
     h, w = mask.shape
     n = int(math.ceil(np.abs(b - a).max() * 2)) + 1
@@ -130,7 +115,7 @@ class TopologyMap:
     def all_explored(self) -> bool:
         return all(s == EXPLORED for _, s in self.graph.nodes(data="status"))
 
-    def door_walls(self, shape: tuple[int, int], thickness: int = 3) -> np.ndarray:
+    def door_walls(self, shape: tuple[int, int], thickness: int) -> np.ndarray:
         """bool[H, W]: every known door drawn as a virtual wall ``thickness`` cells thick (Sec. III-B)."""
         mask = np.zeros(shape, bool)
         for d in self.doors.values():

@@ -9,8 +9,8 @@ cells per operation: toward higher columns inside a word by the carry of an addi
 (``((p + x) ^ p) & p | x``: the carry ripples from each seed to the end of its run), toward lower
 columns by a 5-step shift-and-OR (Kogge-Stone), and from word to word by a ``lax.scan`` over the
 15 words of a row. Along columns the recurrence is a ``lax.scan`` over rows whose step works on a
-whole packed row (measured on the 2-core CPU: a sequential scan over 480 rows of a batch-16 grid
-takes ~0.15 ms, a log-step associative formulation ~4 ms).
+whole packed row (sequential: on XLA:CPU far faster than a log-step associative formulation;
+docs/DECISIONS.md 2.3).
 """
 
 from __future__ import annotations
@@ -108,7 +108,7 @@ def dilate8(x):
     """uint32[H, Wp]: the packed cells with a set 8-neighbour (the cell itself not counted).
 
     A scan over rows: XLA:CPU fuses a whole-grid formulation (row shifts by concatenation) into
-    whatever consumes it and recomputes it for every unpacked bit (measured 15x slower).
+    whatever consumes it and recomputes it for every unpacked bit.
     """
     below = jnp.concatenate([x[1:], jnp.zeros_like(x[:1])])
 

@@ -19,20 +19,17 @@ most one more round.  Sweeping stops once three sweeps in a row lowered no value
 ``TOLERANCE`` (1%) of itself and reached no new cell: a sweep repeated at once changes nothing, so
 three quiet sweeps after the last change (and the first four sweeps always run) leave all four at
 their fixed point up to that tolerance.
-``max_rounds`` caps the rounds.  Measured on 16 random 480x480 building maps (walls, doors,
-clutter): all reachable cells are reached after 2 rounds (mean error against scikit-fmm 0.66%),
-the error is 0.12% after 3 and stays there; the stopping rule ends after 3-5 rounds.  The tests
-also check two serpentine maps whose shortest paths turn through 8-9 doorways.
+``max_rounds`` caps the rounds; on building maps the stopping rule ends after 3-5 rounds
+(docs/DECISIONS.md 2.1).  The tests also check two serpentine maps whose shortest paths turn
+through 8-9 doorways.
 
 A triangle counts only when its axial neighbour is traversable, so a path never squeezes
 diagonally between two obstacles that touch at a corner: reachability is 4-connected, as for
 scikit-fmm and for a robot of non-zero size.
 
 Batching.  A custom ``vmap`` rule (``jax.custom_batching.custom_vmap``) runs the maps of a batch
-one after the other with ``lax.map``.  Measured on the 2-core CPU: one 480x480 map (0.9 MB) stays
-in the L2 cache during a sweep, while a batch on the minor axis ``[H, W, B]`` (15 MB at B=16) made
-each sweep 2-3x slower per map (and the default rule, batch on the leading axis, was slower still
-according to the project notes).
+one after the other with ``lax.map``: one 480x480 map (0.9 MB) stays in the L2 cache during a
+sweep, a batch on the minor or leading axis does not (docs/DECISIONS.md 2.2).
 Each map also stops after its own number of rounds, so vmap equals the per-map loop bit for bit.
 
 Inside the solver unreached cells hold the finite ``_BIG`` and blocked cells ``_BLOCKED``
@@ -79,8 +76,8 @@ def geodesic_distance(traversable: jax.Array, sources: jax.Array, *,
       TypeError / ValueError: wrong dtype, rank or shape, before tracing.
 
     Batch with ``jax.vmap`` (any combination of batched arguments; see the module docstring).
-    Cost: ~6 ms of CPU time per 480x480 building map on the 2-core development machine, where
-    scikit-fmm takes ~50 ms (``python -m experiments.bench_kernels --only geodesic``).
+    Cost: ~6 ms of CPU time per 480x480 building map; against scikit-fmm see BENCHMARKS.md
+    (``python -m roomseg_jax.benchmarks.table --only geodesic``).
     """
     _check_inputs(traversable, sources)
     if not isinstance(max_rounds, int) or max_rounds < 1:

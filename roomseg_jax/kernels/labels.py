@@ -79,7 +79,7 @@ def _make_kernel(connectivity: int):
     """``_label_one`` whose batching rule maps over the batch (``lax.map``) instead of vectorising it.
 
     Vectorised, every scan step carries a ``[B, W]`` int32 slice and every round transposes whole
-    int32 grids: measured 7x slower per map at batch 16 than one map at a time.
+    int32 grids: far slower per map than one map at a time (docs/DECISIONS.md 2.4).
     """
     @jax.custom_batching.custom_vmap
     def kernel(mask):

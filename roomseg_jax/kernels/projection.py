@@ -70,7 +70,7 @@ def obstacle_map(amap: AgentMap, min_hits: int = 1) -> jax.Array:
 
 def explored_map(amap: AgentMap) -> jax.Array:
     """bool[H, W]: cells that received any point or were carved free."""
-    h = amap.hits                 # three band adds: XLA:CPU's reduction over a minor axis of 3 is ~8x slower
+    h = amap.hits                 # three band adds: XLA:CPU's reduction over a minor axis of 3 is slow
     return amap.seen_free | ((h[..., 0] + h[..., 1] + h[..., 2]) > 0)
 
 
@@ -252,7 +252,7 @@ def project_into_windows(windows: AgentMap, origins, map_shape: tuple[int, int],
 
     Staged for XLA:CPU: points and column limits vmapped (a scatter and a reduction), carving one
     window at a time (``lax.map``) with its limits already in memory: vmapped, its per-cell lookup
-    of the limits is a batched gather (~3x slower); in one per-window body XLA fuses the limits'
+    of the limits is a slower batched gather; in one per-window body XLA fuses the limits'
     reduction into that lookup."""
     valid = jax.vmap(lambda g: _valid_depth(g[0], pixel_mask))(geometry)
     hits = jax.vmap(lambda h, r0, c0, g, v: _add_points(h, (r0, c0), map_shape, g, v, sensor_range_m=sensor_range_m,
@@ -301,8 +301,8 @@ def project_depth(amap: AgentMap, depth_m, pose, camera: CameraIntrinsics, *, se
       The updated ``AgentMap`` (points added to ``hits``; carved cells OR-ed into ``seen_free``).
 
     Speed: donate the map where the caller is jitted (``jax.jit(step, donate_argnums=...)``);
-    otherwise XLA copies every ``hits`` grid per call (480x480x3 float32 = 2.8 MB a map; measured
-    0.27 ms per frame donated vs 3.8 ms copied at batch 32 on the 2-core CPU).
+    otherwise XLA copies every ``hits`` grid per call (480x480x3 float32 = 2.8 MB a map;
+    docs/DECISIONS.md 1.5).
     """
     _check_inputs("project_depth", depth_m, pose, camera, pixel_mask)
     _check_params("project_depth", sensor_range_m, cell_m, stride)

@@ -51,7 +51,7 @@ class RenderArrays(NamedTuple):
     style: chex.Array          # float32[3] texture amplitude, noise amplitude, falloff per metre
 
 
-_CHUNK = 4           # major-axis steps per while_loop iteration (4: 1.2x faster than 8 or 16 on CPU)
+_CHUNK = 4           # major-axis steps per while_loop iteration (the fastest of 4, 8, 16 on CPU)
 
 
 def n_major_steps(camera: CameraIntrinsics, cell_m: float) -> int:
@@ -218,7 +218,7 @@ def _count_below(arrays_and_queries) -> list:
 
     A branchless binary search on the flat arrays, log2(E) gather-compare steps, all pairs in one
     ``fori_loop`` (its carry is what keeps XLA from fusing, and so repeating, the steps into every
-    consumer of the result); 2x faster on CPU than a vmapped ``jnp.searchsorted``."""
+    consumer of the result); faster on CPU than a vmapped ``jnp.searchsorted``."""
     n_ev, w = arrays_and_queries[0][0].shape
     col = jnp.arange(w)[None, :]
     n_steps = n_ev.bit_length()
@@ -265,7 +265,7 @@ def render_rgbd(arrays: RenderArrays, pose: chex.Array, camera: CameraIntrinsics
 @functools.lru_cache(maxsize=16)
 def _frame_fn(camera: CameraIntrinsics, cell_m: float):
     """One frame, with a vmap rule: vmapped, it runs as ``render_batch`` (the same bits; vmapping
-    the traversal loop itself runs it for the slowest frame, ~20x slower on CPU)."""
+    the traversal loop itself runs it for the slowest frame)."""
 
     @jax.custom_batching.custom_vmap
     def frame(arrays, pose):

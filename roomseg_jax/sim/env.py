@@ -29,9 +29,6 @@ from roomseg_jax.kernels.projection import AgentMap, explored_map, init_agent_ma
 from roomseg_jax.kernels.render import render_batch
 from roomseg_jax.sim.scene import CELL_M, CLEARANCE_M, Scene, passable
 
-N_SCAN_VIEWS = 12
-
-
 class Action(enum.IntEnum):
     FORWARD = 0
     TURN_LEFT = 1   # heading - turn_deg
@@ -49,15 +46,21 @@ class EnvParams:
     robot_radius_m: float = 0.18
     sensor_range_m: float = 3.0
     stride: int = 2                 # every 2nd pixel becomes a map point (the original)
-    max_steps: int = 1000
     motion_noise_m: float = 0.0     # std of the true position error per forward step, metres
     turn_noise_deg: float = 0.0     # std of the true heading error per action, degrees
     depth_noise: float = 0.0        # relative std of Gaussian depth noise
     wall_fraction: float = 0.6      # the wall-only map uses the top 3/5 of each frame
 
+    @property
+    def scan_views(self) -> int:
+        """Turns (and views) of a 360-degree scan: 12 for 30-degree turns."""
+        return int(round(360.0 / self.turn_deg))
+
     def __post_init__(self):
-        if self.forward_m <= 0 or self.robot_radius_m <= 0 or self.max_steps <= 0:
-            raise ValueError("forward_m, robot_radius_m and max_steps must be positive")
+        if self.forward_m <= 0 or self.robot_radius_m <= 0 or self.sensor_range_m <= 0:
+            raise ValueError("forward_m, robot_radius_m and sensor_range_m must be positive")
+        if not 0 < self.turn_deg <= 180 or (360.0 / self.turn_deg) % 1:
+            raise ValueError(f"turn_deg must divide 360 (a scan is a whole number of turns), got {self.turn_deg}")
         if min(self.motion_noise_m, self.turn_noise_deg, self.depth_noise) < 0:
             raise ValueError("noise standard deviations must be >= 0")
 
@@ -74,7 +77,7 @@ class EnvState:
     n_explorable: chex.Array  # int32[B] explorable cells
     n_explored: chex.Array  # int32[B] explored & explorable cells (kept up to date in a window per step)
     steps: chex.Array       # int32[B] actions taken
-    done: chex.Array        # bool[B] STOP taken or max_steps reached
+    done: chex.Array        # bool[B] STOP taken
     key: chex.Array         # PRNG key (consumed by noise)
 
 
@@ -200,7 +203,7 @@ def _step(params: EnvParams, scenes: Scene, state: EnvState, actions):
     steps = state.steps + (~state.done).astype(jnp.int32)
     state = state.replace(pose=pose, odom=odom, key=key)
     state, rgb, depth, surface = _sense(params, scenes, state, k_sense)
-    done = state.done | (actions == Action.STOP) | (steps >= params.max_steps)
+    done = state.done | (actions == Action.STOP)
     state = state.replace(steps=steps, done=done)
     obs = Observation(rgb=rgb, depth=depth, surface=surface, pose=state.odom, collided=collided,
                       coverage=_coverage(state), done=done)
@@ -269,7 +272,7 @@ def step(params: EnvParams, scenes: Scene, state: EnvState, actions, donate: boo
     """One action per agent (int32[B], ``Action``); done agents stay put. Returns (state, obs).
 
     ``donate=True`` hands the old state's buffers to the new state (the maps are updated in place,
-    ~2x faster at 480x480 x 64 agents); the old ``state`` must not be used afterwards."""
+    not copied); the old ``state`` must not be used afterwards."""
     actions = jnp.asarray(actions, jnp.int32)
     if actions.shape != state.steps.shape:
         raise ValueError(f"actions must be int32[{state.steps.shape[0]}], got shape {actions.shape}")
@@ -283,7 +286,7 @@ def _scan(params: EnvParams, scenes: Scene, state: EnvState):
         st, obs = _step(params, scenes, st, turn)
         return st, (obs.rgb, obs.depth, obs.surface, obs.pose)
 
-    state, (rgb, depth, surface, pose) = jax.lax.scan(body, state, None, length=N_SCAN_VIEWS)
+    state, (rgb, depth, surface, pose) = jax.lax.scan(body, state, None, length=params.scan_views)
     views = dict(rgb=jnp.moveaxis(rgb, 0, 1), depth=jnp.moveaxis(depth, 0, 1),
                  surface=jnp.moveaxis(surface, 0, 1), pose=jnp.moveaxis(pose, 0, 1))
     return state, views

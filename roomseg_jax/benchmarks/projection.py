@@ -16,7 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from roomseg_jax.benchmark import Row, best_time
+from roomseg_jax.benchmarks.harness import Row, best_time
 from roomseg_jax.kernels import projection as P
 from roomseg_jax.kernels.camera import CameraIntrinsics
 from roomseg_jax.reference import projection as R

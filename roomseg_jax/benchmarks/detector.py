@@ -11,7 +11,7 @@ import time
 import numpy as np
 import torch
 
-from roomseg_jax.benchmark import Row
+from roomseg_jax.benchmarks.harness import Row
 
 
 def _time(fn, reps: int) -> float:

@@ -25,6 +25,8 @@ from roomseg_jax.explore import doors as dx
 from roomseg_jax.explore.door_evidence import EvidenceParams, scan_evidence
 from roomseg_jax.kernels import projection as pj
 from roomseg_jax.kernels.camera import CameraIntrinsics
+from roomseg_jax.sim.env import EnvParams
+from roomseg_jax.sim.scene import CELL_M
 
 MODES = ("rays", "vision", "fused")
 WALL_ROWS = 0.6          # the wall-only map takes points from the top 3/5 of each frame
@@ -108,7 +110,8 @@ def match_doors(found: list[dx.Door], gt: np.ndarray, tol_cells: float) -> tuple
 
 
 def scene_doors(scene, det, camera=CameraIntrinsics(), params=dx.DoorParams(),
-                eparams=EvidenceParams(), reasons: dict | None = None) -> dict[str, list[dx.Door]]:
+                eparams=EvidenceParams(), reasons: dict | None = None,
+                sensor_range_m: float = EnvParams().sensor_range_m) -> dict[str, list[dx.Door]]:
     """Run the scan sequence on one scene; the doors each mode reports at the end.
 
     After every scan, doors are extracted from that scan's evidence on the maps so far. A final
@@ -130,14 +133,15 @@ def scene_doors(scene, det, camera=CameraIntrinsics(), params=dx.DoorParams(),
                                             reasons=None if reasons is None else reasons.setdefault(mode, {}))
 
     for rc in scan_points(scene):
-        heads = np.arange(12, dtype=np.float32) * np.float32(np.pi / 6)
-        poses = np.concatenate([np.tile(rc, (12, 1)), heads[:, None]], 1).astype(np.float32)
+        n = EnvParams().scan_views   # the world's 360-degree scan
+        heads = np.arange(n, dtype=np.float32) * np.float32(2 * np.pi / n)
+        poses = np.concatenate([np.tile(rc, (n, 1)), heads[:, None]], 1).astype(np.float32)
         rgb, depth, _ = render_views(scene, poses, camera)
         maps.amap, maps.wall = project(maps.amap, maps.wall, jnp.asarray(depth), jnp.asarray(poses))
         grids = dict(free=np.asarray(pj.free_map(maps.amap)), obstacle=np.asarray(pj.obstacle_map(maps.amap)),
                      wall=np.asarray(pj.obstacle_map(maps.wall)))
         ev = scan_evidence(det, rgb[None], depth[None], poses[None], grids["free"][None], rc[None], camera,
-                           params=eparams)[0]
+                           sensor_range_m, params=eparams)[0]
         history.append((ev, rc))
         extract(ev, rc, grids)
     for ev, rc in history:  # the final pass on the complete maps
@@ -157,7 +161,7 @@ def door_table(det, seeds=None, tol_m: float = 0.3, log=print) -> dict:
         n_gt += len(gt)
         found = scene_doors(scene, det, params=params)
         for m in MODES:
-            tp, fp = match_doors(found[m], gt, tol_m / params.cell_m)
+            tp, fp = match_doors(found[m], gt, tol_m / CELL_M)
             tot[m][0] += tp
             tot[m][1] += fp
         log(f"[doors] scene {seed} ({i + 1}/{len(seeds)}): {len(gt)} open doors; "
@@ -178,8 +182,7 @@ def choose_door_score(det, seeds, scores=DOOR_SCORES, log=print) -> float:
     """The detector score from which a box counts as door evidence: the best fused-door F1 of the
     scan-sequence table over the *validation* scenes ``seeds`` (ties: the lower score). Chosen apart
     from the view operating point: a box good enough for view-level F1 is not always one whose
-    jambs project onto a door (measured on the validation scenes: fused door precision 0.87 at the
-    view operating point 0.35, 0.95 at 0.85, for the same recall within 0.01)."""
+    jambs project onto a door (measurements: docs/DECISIONS.md 3.6)."""
     kept, best, best_f1 = det.door_score, float(scores[0]), -1.0
     try:
         for s in scores:

@@ -6,8 +6,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from experiments.benchmarks._maps import building_map, free_cell
-from roomseg_jax.benchmark import Row, time_host, time_jax
+from roomseg_jax.benchmarks._maps import building_map, free_cell
+from roomseg_jax.benchmarks.harness import Row, time_host, time_jax
 from roomseg_jax.kernels.raycast import _raycast
 from roomseg_jax.reference.raycast import raycast_cv2_walk
 

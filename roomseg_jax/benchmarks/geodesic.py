@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from roomseg_jax.benchmark import Row, time_host, time_jax
+from roomseg_jax.benchmarks.harness import Row, time_host, time_jax
 from roomseg_jax.kernels import geodesic_distance
 from roomseg_jax.reference.distance import building_map, fmm_distance, random_free_cell
 

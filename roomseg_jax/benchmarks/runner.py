@@ -1,6 +1,6 @@
 """Whole-run throughput of the batch runner: B episodes together vs one episode at a time.
 
-``python -m experiments.bench_kernels --only runner``. Procedural apartments (the demo's generator),
+``python -m roomseg_jax.benchmarks.table --only runner``. Procedural apartments (the demo's generator),
 ``door_source="gt"`` unless ROOMSEG_BENCH_DOORS=detector; batch compaction on unless
 ROOMSEG_BENCH_COMPACT=0. Each configuration first runs a short warm-up (same shapes, 30-step budget,
 and ``BatchRunner.precompile``: the wavefront at every ready-batch size and the smaller batch sizes
@@ -21,21 +21,22 @@ import sys
 import tempfile
 import time
 
-from roomseg_jax.benchmark import Row
+from roomseg_jax.benchmarks.harness import Row
 
 
 def _measure(scenes, infos, specs, door_source: str, batch: int, max_steps=None, compact: bool = True):
-    from roomseg_jax.commands.run import run_batches
-    from roomseg_jax.explore.runner import RunnerConfig
+    from roomseg_jax.explore.config import Config
+    from roomseg_jax.methods import run_batches
+    config = Config().replace({"runner.door_source": door_source, "runner.compact": compact})
     with tempfile.TemporaryDirectory() as warm:
         t0 = time.perf_counter()
-        run_batches(scenes, infos, specs[:batch], RunnerConfig(door_source=door_source, max_steps=30, compact=compact),
+        run_batches(scenes, infos, specs[:batch], config.replace({"runner.step_budget": 30}),
                     warm, batch, seed=0, precompile=True)
         compile_s = time.perf_counter() - t0
     with tempfile.TemporaryDirectory() as out:
         t0 = time.perf_counter()
-        res, splits = run_batches(scenes, infos, specs, RunnerConfig(door_source=door_source, max_steps=max_steps,
-                                                                     compact=compact), out, batch, seed=0)
+        res, splits = run_batches(scenes, infos, specs, config.replace({"runner.step_budget": max_steps}),
+                                  out, batch, seed=0)
         wall = time.perf_counter() - t0
     steps = sum(s["counts"]["agent_steps"] for s in splits)
     waste = 1 - steps / max(sum(s["counts"]["slot_steps"] for s in splits), 1)
@@ -49,7 +50,7 @@ def _measure(scenes, infos, specs, door_source: str, batch: int, max_steps=None,
 
 
 def run(quick: bool) -> list[Row]:
-    from roomseg_jax.commands.demo import build
+    from roomseg_jax.explore.scenes import apartment_suite as build
     doors = os.environ.get("ROOMSEG_BENCH_DOORS", "gt")
     compact = os.environ.get("ROOMSEG_BENCH_COMPACT", "1") != "0"
     n_scenes, n_starts, b = (2, 2, 4) if quick else (4, 4, 16)

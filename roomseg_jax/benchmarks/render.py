@@ -13,7 +13,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from roomseg_jax.benchmark import Row, best_time, time_jax
+from roomseg_jax.benchmarks.harness import Row, best_time, time_jax
 from roomseg_jax.kernels.camera import CameraIntrinsics
 from roomseg_jax.kernels.render import render_batch, render_rgbd
 from roomseg_jax.reference.render import render_depth_surface

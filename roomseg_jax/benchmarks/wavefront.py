@@ -13,8 +13,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from experiments.benchmarks._maps import building_map, free_cell
-from roomseg_jax.benchmark import Row, best_time
+from roomseg_jax.benchmarks._maps import building_map, free_cell
+from roomseg_jax.benchmarks.harness import Row, best_time
 from roomseg_jax.kernels.wavefront import bounded_wavefront
 from roomseg_jax.reference.wavefront import wavefront_bfs, wavefront_label
 

@@ -15,7 +15,7 @@ import jax.numpy as jnp
 import numpy as np
 from scipy import ndimage
 
-from roomseg_jax.benchmark import Row
+from roomseg_jax.benchmarks.harness import Row
 from roomseg_jax.sim import env
 from roomseg_jax.sim.generator import generate
 from roomseg_jax.sim.scene import pad_scene, passable

@@ -1,1 +1,0 @@
-"""Per-kernel benchmark cases: each module has run(quick: bool) -> list[roomseg_jax.benchmark.Row]."""

@@ -1,0 +1,303 @@
+"""One configuration tree for an exploration run: every tunable of the method, one default per fact.
+
+``Config(env, nav, frontier, policy, doors, evidence, runner)``; each section is the frozen parameter
+class of the module that uses it (``sim.env.EnvParams``, ``navigate.NavParams``,
+``frontiers.FrontierParams``, ``policy.PolicyParams``, ``doors.DoorParams``,
+``door_evidence.EvidenceParams``, :class:`RunnerParams`). Values that follow from others are computed
+from the one place they are set: the forward step in cells (``env.forward_m``), the scan length
+(``env.turn_deg``), the door evidence's range (``env.sensor_range_m``), the cell size
+(``sim.scene.CELL_M``).
+
+Dotted keys address the leaves (``frontier.eps_cells``, ``env.camera.width``); a bare leaf name is
+accepted where exactly one section has it (``eps_cells``), and an unknown or ambiguous key is a
+:class:`ConfigError` naming the closest valid keys. Values given as text (``--set KEY=VALUE``,
+``--grid KEY=V1,V2``) are read as YAML scalars and converted to the field's type; a
+``--config FILE.yaml`` holds the same keys, nested or dotted. ``config.json`` of a run records
+``Config.to_dict()``, which ``Config.from_dict`` reads back.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import typing
+from pathlib import Path
+from typing import Any, Mapping
+
+from roomseg_jax.explore.door_evidence import EvidenceParams
+from roomseg_jax.explore.door_sources import DOOR_SOURCES
+from roomseg_jax.explore.doors import DoorParams
+from roomseg_jax.explore.frontiers import FrontierParams
+from roomseg_jax.explore.navigate import NavParams
+from roomseg_jax.explore.policy import PolicyParams
+from roomseg_jax.sim.env import EnvParams
+from roomseg_jax.sim.scene import CELL_M
+
+
+class ConfigError(ValueError):
+    """A configuration key or value that does not fit the tree (raised before any work starts)."""
+
+
+@dataclasses.dataclass(frozen=True)
+class RunnerParams:
+    """The batch runner's bookkeeping: door source, step budgets, rollout cadence, batch compaction."""
+
+    door_source: str = "detector"      # "detector" (the paper) | "rays" | "gt" (oracle, for tests) | "none"
+    step_budget: int | None = None     # steps per episode; None: steps_per_m2 x the free area
+    steps_per_m2: float = 20.0         # 1000 steps for a ~50 m2 home
+    min_budget: int = 300
+    frontier_goal_steps: int = 20      # steps per frontier goal (the authors' 20)
+    rollout_cap: int = 40              # steps one rollout may run before the host looks again
+    wake_fraction: float = 0.25        # a rollout ends once this share of the live agents waits for the host
+    max_idle: int = 8                  # goals in a row without a move -> "stuck"
+    label_grow_cells: int = 1          # final labels take this ring of obstacle cells (depth points spill ~1 cell)
+    gt_door_range_cells: float = 70.0  # gt doors: seen once their middle is explored and this near
+    compact: bool = True               # shrink the device batch as its episodes end (same results, less waste)
+    compact_min: int = 8               # never below this many slots: each new batch size compiles the rollout once
+
+    def __post_init__(self):
+        if self.door_source not in DOOR_SOURCES:
+            raise ValueError(f"door_source must be one of {DOOR_SOURCES}, got {self.door_source!r}")
+        if self.step_budget is not None and self.step_budget <= 0:
+            raise ValueError(f"step_budget must be positive, got {self.step_budget}")
+        if self.compact_min < 1:
+            raise ValueError(f"compact_min must be at least 1, got {self.compact_min}")
+        if not 0.0 < self.wake_fraction <= 1.0:
+            raise ValueError(f"wake_fraction must be in (0, 1], got {self.wake_fraction}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    """The whole tree; ``Config()`` is the paper's method with this project's defaults."""
+
+    env: EnvParams = EnvParams()
+    nav: NavParams = NavParams()
+    frontier: FrontierParams = FrontierParams()
+    policy: PolicyParams = PolicyParams()
+    doors: DoorParams = DoorParams()
+    evidence: EvidenceParams = EvidenceParams()
+    runner: RunnerParams = RunnerParams()
+
+    # ------------------------------------------------------------------ derived values
+    @property
+    def forward_cells(self) -> float:
+        """One forward step in cells (``env.forward_m`` / ``CELL_M``)."""
+        return self.env.forward_m / CELL_M
+
+    @property
+    def scan_views(self) -> int:
+        """Turns (and views) of a 360-degree scan (``env.turn_deg``)."""
+        return self.env.scan_views
+
+    @property
+    def door_source(self) -> str:
+        return self.runner.door_source
+
+    @property
+    def needs_views(self) -> bool:
+        """Whether the door source reads the camera frames (the environment must return them)."""
+        return self.runner.door_source in ("detector", "rays")
+
+    # ------------------------------------------------------------------ overrides
+    def replace(self, overrides: Mapping[str, Any] | None = None, **kw) -> "Config":
+        """A copy with ``overrides`` {dotted or bare key: value} (and keyword ones) applied; values
+        are converted to the field's type. Raises :class:`ConfigError` naming the key."""
+        items = dict(overrides or {}, **kw)
+        tree = self.to_dict()
+        for key, value in items.items():
+            path = resolve_key(key)
+            node = tree
+            for part in path[:-1]:
+                node = node[part]
+            node[path[-1]] = _convert(value, _field_type(path), ".".join(path))
+        try:
+            return Config.from_dict(tree)
+        except (TypeError, ValueError) as e:
+            if isinstance(e, ConfigError):
+                raise
+            raise ConfigError(f"{', '.join(items)}: {e}") from e
+
+    def to_dict(self) -> dict:
+        """Nested plain dict (what ``config.json`` records)."""
+        return _to_plain(dataclasses.asdict(self))
+
+    @staticmethod
+    def from_dict(tree: Mapping[str, Any]) -> "Config":
+        """The tree from a nested dict (``to_dict``); missing keys keep their defaults."""
+        return _build(Config, tree, "")
+
+
+def leaf_keys() -> list[str]:
+    """Every dotted key of the tree, in field order."""
+    return [".".join(p) for p in _leaf_paths(Config, ())]
+
+
+def resolve_key(key: str) -> tuple[str, ...]:
+    """The path of ``key`` (dotted, or a bare leaf name held by exactly one section)."""
+    keys = leaf_keys()
+    if key in keys:
+        return tuple(key.split("."))
+    owners = [k for k in keys if k.rsplit(".", 1)[-1] == key]
+    if len(owners) == 1:
+        return tuple(owners[0].split("."))
+    if len(owners) > 1:
+        raise ConfigError(f"ambiguous config key {key!r}: say which, one of {', '.join(owners)}")
+    close = difflib.get_close_matches(key, keys, n=3, cutoff=0.5) or difflib.get_close_matches(
+        key, [k.rsplit(".", 1)[-1] for k in keys], n=3, cutoff=0.5)
+    hint = f"; closest: {', '.join(close)}" if close else f"; sections: {', '.join(f.name for f in dataclasses.fields(Config))}"
+    raise ConfigError(f"unknown config key {key!r}{hint}")
+
+
+def parse_assignment(text: str) -> tuple[str, Any]:
+    """'KEY=VALUE' -> (key, value read as a YAML scalar); the key is checked against the tree."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ConfigError(f"expected KEY=VALUE (e.g. frontier.eps_cells=5), got {text!r}")
+    resolve_key(key)
+    return key, parse_value(raw)
+
+
+def parse_value(raw: str) -> Any:
+    import yaml
+    try:
+        return yaml.safe_load(raw) if raw.strip() else raw
+    except yaml.YAMLError:
+        return raw
+
+
+def load_file(path: str | Path) -> dict[str, Any]:
+    """{dotted key: value} of a YAML (or JSON) configuration file, nested or dotted, or a run's
+    ``config.json`` (its ``config`` entry)."""
+    import yaml
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"--config {path}: no such file")
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as e:
+        where = getattr(e, "problem_mark", None)
+        line = f" (line {where.line + 1})" if where is not None else ""
+        raise ConfigError(f"--config {path}: not valid YAML{line}") from e
+    if isinstance(data, dict) and isinstance(data.get("config"), dict) and "versions" in data:
+        data = data["config"]
+        data = data.get("tree", data)
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"--config {path}: expected a mapping of config keys, got {type(data).__name__}")
+    flat: dict[str, Any] = {}
+
+    def walk(d, prefix):
+        for k, v in d.items():
+            key = f"{prefix}{k}"
+            if isinstance(v, dict) and key in _SECTION_KEYS:
+                walk(v, key + ".")
+            else:
+                flat[key] = v
+    walk(data, "")
+    for key in flat:
+        resolve_key(key)
+    return flat
+
+
+# ---------------------------------------------------------------------------------------- internals
+def _is_dataclass_type(t) -> bool:
+    return isinstance(t, type) and dataclasses.is_dataclass(t)
+
+
+def _hints(cls) -> dict:
+    return typing.get_type_hints(cls)
+
+
+def _leaf_paths(cls, prefix: tuple) -> list[tuple]:
+    out = []
+    hints = _hints(cls)
+    for f in dataclasses.fields(cls):
+        t = hints[f.name]
+        if _is_dataclass_type(t):
+            out += _leaf_paths(t, prefix + (f.name,))
+        else:
+            out.append(prefix + (f.name,))
+    return out
+
+
+def _section_keys(cls, prefix: str) -> set:
+    out = set()
+    hints = _hints(cls)
+    for f in dataclasses.fields(cls):
+        if _is_dataclass_type(hints[f.name]):
+            key = f"{prefix}{f.name}"
+            out |= {key} | _section_keys(hints[f.name], key + ".")
+    return out
+
+
+_SECTION_KEYS = _section_keys(Config, "")
+
+
+def _field_type(path: tuple) -> Any:
+    cls = Config
+    for part in path[:-1]:
+        cls = _hints(cls)[part]
+    return _hints(cls)[path[-1]]
+
+
+def _convert(value: Any, t: Any, key: str) -> Any:
+    """``value`` as type ``t`` (int, float, bool, str, tuple, or ``X | None``)."""
+    args = typing.get_args(t)
+    if args and type(None) in args:   # X | None
+        if value is None or (isinstance(value, str) and value.lower() in ("none", "null", "")):
+            return None
+        t = next(a for a in args if a is not type(None))
+    origin = typing.get_origin(t) or t
+    want = {bool: "true or false", int: "an integer", float: "a number", str: "a string", tuple: "a list"}
+    if origin is bool:
+        if isinstance(value, bool):
+            return value
+    elif origin is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+    elif origin is float:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+    elif origin is str:
+        if isinstance(value, str):
+            return value
+    elif origin is tuple:
+        if isinstance(value, (list, tuple)):
+            return tuple(float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in value)
+    else:
+        return value
+    raise ConfigError(f"config key {key}: expected {want.get(origin, origin)}, got {value!r}")
+
+
+def _build(cls, tree: Mapping[str, Any], prefix: str):
+    if not isinstance(tree, Mapping):
+        raise ConfigError(f"config section {prefix.rstrip('.') or 'root'}: expected a mapping, got {tree!r}")
+    hints = _hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    unknown = set(tree) - names
+    if unknown:
+        resolve_key(f"{prefix}{sorted(unknown)[0]}")   # raises with the closest keys
+    kw = {}
+    for f in dataclasses.fields(cls):
+        if f.name not in tree:
+            continue
+        t = hints[f.name]
+        key = f"{prefix}{f.name}"
+        kw[f.name] = (_build(t, tree[f.name], key + ".") if _is_dataclass_type(t)
+                      else _convert(tree[f.name], t, key))
+    try:
+        return cls(**kw)
+    except ValueError as e:
+        raise ConfigError(f"config section {prefix.rstrip('.') or 'root'}: {e}") from e
+
+
+def _to_plain(x):
+    if isinstance(x, dict):
+        return {k: _to_plain(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_to_plain(v) for v in x]
+    return x

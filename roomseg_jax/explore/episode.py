@@ -1,0 +1,111 @@
+"""One episode's host record: its step budget, coverage curve, termination and finished outputs.
+
+Steps: every environment action of an agent counts (moves and the turns of a scan). An episode ends
+when its selector says done ("all rooms explored"), at its step budget ("step budget"), or after
+``max_idle`` goals in a row without moving ("stuck"). Budget default: ``steps_per_m2`` x the scene's
+free area (1000 steps for ~50 m2), at least ``min_budget``. Coverage counts the explored cells of
+the passable component the robot starts in. Results are written as each episode ends
+(``outputs.write_episode``: temp folder, then rename), with the built map's free space as
+``map_free.npy`` in the labels' frame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import ndimage
+
+from roomseg_jax.explore import outputs as out_io
+from roomseg_jax.explore.types import Goal, GoalKind, SceneInfo
+from roomseg_jax.sim.scene import CELL_M
+
+TERMINATIONS = ("all rooms explored", "step budget", "stuck")
+
+
+@dataclasses.dataclass
+class Episode:
+    """The runner's record of one running episode (``spec``: its ``types.EpisodeSpec``)."""
+
+    spec: Any
+    slot: int                  # its index in the current device batch
+    budget: int                # step budget
+    selector: Any              # its ``types.GoalSelector``
+    explorable: np.ndarray     # bool[H, W] coverage denominator (:func:`explorable_from`)
+    steps: int = 0
+    idle: int = 0              # goals in a row without a move
+    done: bool = False
+    goal: Goal | None = None
+    trajectory: list = dataclasses.field(default_factory=list)  # (row, col) after every forward move
+    coverage: list = dataclasses.field(default_factory=list)    # (steps, ratio, area m2) after every scan
+
+    def record_coverage(self, explored: np.ndarray) -> None:
+        seen = int((explored & self.explorable).sum())
+        self.coverage.append((self.steps, seen / max(int(self.explorable.sum()), 1), seen * CELL_M ** 2))
+
+    def termination(self, goal: Goal, max_idle: int) -> str | None:
+        """Why the episode ends after this scan's ``goal``, or None while it goes on."""
+        if goal.kind == GoalKind.DONE:
+            return "all rooms explored"
+        if self.steps >= self.budget:
+            return "step budget"
+        if self.idle >= max_idle:
+            return "stuck"
+        return None
+
+
+def step_budget(passable: np.ndarray, runner_params) -> int:
+    """Steps an episode on ``passable`` bool[H, W] may take (``config.RunnerParams``)."""
+    if runner_params.step_budget is not None:
+        return int(runner_params.step_budget)
+    area = float(passable.sum()) * CELL_M * CELL_M
+    return max(runner_params.min_budget, int(round(runner_params.steps_per_m2 * area)))
+
+
+def explorable_from(passable: np.ndarray, start_rc: np.ndarray) -> np.ndarray:
+    """bool[H, W]: passable cells 8-connected to the start (coverage denominator)."""
+    lab, _ = ndimage.label(passable, structure=np.ones((3, 3), bool))
+    r, c = int(start_rc[0]), int(start_rc[1])
+    return lab == lab[r, c] if lab[r, c] > 0 else passable
+
+
+def finish(ep: Episode, m: dict, reason: str, info: SceneInfo, config, out: Path, wall_s: float) -> dict:
+    """Writes episode ``ep``'s outputs from its final map ``m`` (free / obstacle / explored / wall
+    bool[H, W]) and returns its metrics. ``config``: the run's ``explore.config.Config``."""
+    rows, cols = info.crop
+    topo = ep.selector.topo
+    if topo is not None:
+        labels = out_io.final_labels(topo, m["free"], m["wall"], m["explored"], config.frontier.door_thickness,
+                                     info.fill, grow_cells=config.runner.label_grow_cells)
+    else:
+        labels = ep.selector.labels(m)
+    labels = labels[:rows, :cols]
+    metrics = dict(episode=ep.spec.k, scene=info.name, start=[float(x) for x in ep.spec.start],
+                   steps=ep.steps, termination=reason, wall_s=wall_s,
+                   n_rooms_found=int(len(np.unique(labels[labels > 0]))))
+    expl = ep.explorable
+    cov = float((m["explored"] & expl).sum()) / max(int(expl.sum()), 1)
+    metrics.update(coverage_ratio=cov, coverage_m2=float((m["explored"] & expl).sum()) * CELL_M ** 2)
+    if info.gt is not None:
+        from roomseg_jax.metrics import segmentation_scores
+        s = segmentation_scores(labels, info.gt)
+        metrics.update({k: float(s[k]) for k in ("precision", "recall", "precision_area", "recall_area")},
+                       n_gt_rooms=int(s["n_rooms"]), n_segments=int(s["n_segments"]))
+    files = {"metrics.json": metrics,
+             "trajectory.json": dict(rc=np.asarray(ep.trajectory, np.float32).round(2).tolist()),
+             "coverage.json": dict(steps=[c[0] for c in ep.coverage], ratio=[c[1] for c in ep.coverage],
+                                   area_m2=[c[2] for c in ep.coverage])}
+    if topo is not None:
+        files["topology.json"] = topo.to_json(info.frame.to_xy)
+        files["rooms.json"] = out_io.rooms_json(labels, topo, info.frame)
+        try:
+            from roomseg_jax import viz
+            files["overlay.png"] = viz.overlay(labels, m["free"][:rows, :cols], m["obstacle"][:rows, :cols],
+                                               topo, np.asarray(ep.trajectory))
+        except Exception as e:  # a picture must never lose an episode's results
+            metrics["overlay_error"] = repr(e)
+    out_io.write_episode(out, ep.spec.k, files, labels, info.frame, map_free=m["free"][:rows, :cols])
+    ep.done = True
+    return metrics

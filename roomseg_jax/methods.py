@@ -1,0 +1,60 @@
+"""Exploration methods by name, and a list of episodes run with one of them in device batches.
+
+``ours`` is the paper's room-by-room explorer (``explore.policy.RoomPolicy``, doors from
+``config.runner.door_source``); ``wfd`` / ``ffd`` are the frontier baselines
+(``baselines.exploration``), which look for no doors. ``roomseg run`` / ``demo``, the experiments
+and the benchmarks all run episodes through :func:`run_batches`.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from roomseg_jax.explore.config import Config
+
+METHODS = ("ours", "wfd", "ffd")
+
+
+def selector_factory(method: str, config: Config):
+    """``BatchRunner``'s per-episode selector factory for ``method``; None: the runner's own (ours)."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
+    if method == "ours":
+        return None
+    from roomseg_jax.baselines.exploration import make_selector
+    return lambda spec, shape: make_selector(method, spec.start[:2], shape, config.frontier)
+
+
+def run_batches(scenes, infos, specs, config: Config, out, batch: int, seed: int, progress=None, env=None,
+                method: str = "ours", precompile: bool = False):
+    """Runs ``specs`` in device batches of at most ``batch`` episodes; returns (results, time splits).
+
+    ``env``: an ``EnvAdapter`` (default: the embedded world with ``config.env``, camera frames only
+    for the door sources that read them); ``precompile``: ``BatchRunner.precompile`` before each
+    batch runs (warm-ups: compile apart). Batch ``i`` runs with seed ``seed + i``."""
+    from roomseg_jax.explore.runner import BatchRunner
+    from roomseg_jax.sim.adapter import SimEnv
+    env = env or SimEnv(config.env, views=config.needs_views)
+    factory = selector_factory(method, config)
+    results, splits = [], []
+    for i in range(0, len(specs), batch):
+        runner = BatchRunner(env, scenes, infos, specs[i:i + batch], config, out, seed=seed + i,
+                             selector_factory=factory)
+        if precompile:
+            runner.precompile()
+        results += runner.run(progress)
+        splits.append(runner.time_split())
+    return results, splits
+
+
+def write_run_files(out: Path, n: int, record: dict, config: Config, splits: list) -> dict:
+    """``summary.json`` (with the time splits) and ``config.json`` (the command's ``record``, the
+    resolved configuration tree, package versions, git revision) of a run folder."""
+    from roomseg_jax.explore import outputs as out_io
+    summary = out_io.summarize(out, n)
+    summary["time_split"] = splits
+    (out / "summary.json").write_text(json.dumps(summary, indent=1))
+    rec = out_io.run_config_record(dict(record, tree=config.to_dict()))
+    (out / "config.json").write_text(json.dumps(rec, indent=1, default=str))
+    return summary
