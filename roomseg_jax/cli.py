@@ -37,10 +37,19 @@ def build_parser(selected: str | None = None) -> argparse.ArgumentParser:
     return parser
 
 
+# the commands that compute get the persistent compilation cache (``roomseg_jax.compile_cache``); run
+# and demo take --no-cache, every one of them honours ROOMSEG_NO_CACHE. bench measures compile time.
+CACHED = ("demo", "run", "render", "detector-eval")
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     selected = next((a for a in argv if a in COMMANDS), None)
     args = build_parser(selected).parse_args(argv)
+    if args.command in CACHED:  # before the command's first compile
+        from roomseg_jax import compile_cache
+        compile_cache.meter()
+        compile_cache.enable(off=getattr(args, "no_cache", False))
     return int(_load(args.command).main(args) or 0)
 
 

@@ -2,12 +2,24 @@
 
 from __future__ import annotations
 
+import os
 import zlib
 
 import numpy as np
 import pytest
 
 from roomseg_jax import shared_data
+
+# no persistent compilation cache under pytest (in-process commands and subprocesses alike), and never
+# the user's own cache folder: a test that wants the cache sets ROOMSEG_NO_CACHE=0 and its own
+# ROOMSEG_CACHE_DIR (tests/test_compile_cache.py)
+os.environ["ROOMSEG_NO_CACHE"] = "1"
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _scratch_compile_cache_dir(tmp_path_factory):
+    """ROOMSEG_CACHE_DIR inside pytest's temporary folder, should a test turn the cache on."""
+    os.environ["ROOMSEG_CACHE_DIR"] = str(tmp_path_factory.mktemp("xla_cache"))
 
 
 @pytest.fixture(scope="session")

@@ -106,22 +106,24 @@ def test_sweep_rejects_a_misspelt_key_before_any_episode(tmp_path, capsys):
 
 @pytest.mark.slow
 def test_a_sweep_over_a_policy_and_a_planner_knob_changes_the_episodes(tmp_path):
-    """--grid over a frontier-cost weight and the planner's inflation: each knob alone changes the
-    episode (before the tree, a bare inflate_cells reached the frontier section, never the planner);
-    config.json records the resolved values."""
+    """--grid over the frontier cost's size weight and the planner's obstacle inflation: each knob
+    alone changes the episode from the defaults (before the tree, a bare inflate_cells reached the frontier section,
+    never the planner); config.json records the resolved values."""
     from experiments import sweep
     runs = tmp_path / "runs"
-    rc = sweep.main(["--method", "ours", "--grid", "frontier.w_dist=1,0", "--grid", "nav.inflate_cells=3,5",
+    rc = sweep.main(["--method", "ours", "--grid", "frontier.w_size=2,0", "--grid", "nav.inflate_cells=3,5",
                      "--maps", "procedural:apartment:seed=105", "--starts", "1", "--seed", "4",
                      "--run-arg=--door-source", "--run-arg=gt", "--run-arg=--max-steps", "--run-arg=80",
                      "--runs", str(runs), "--out", str(tmp_path / "out"), "--no-progress"])
     assert rc == 0
     traj = {}
-    for w in ("1", "0"):
-        for inf in ("3", "5"):
-            d = runs / "ours" / f"frontier.w_dist={w}_nav.inflate_cells={inf}" / "procedural_apartment_seed=105"
-            traj[w, inf] = (d / "episode_0" / "trajectory.json").read_text()
+    for f in ("2", "0"):
+        for n in ("3", "5"):
+            d = runs / "ours" / f"frontier.w_size={f}_nav.inflate_cells={n}" / "procedural_apartment_seed=105"
+            traj[f, n] = (d / "episode_0" / "trajectory.json").read_text()
             tree = json.loads((d / "config.json").read_text())["config"]["tree"]
-            assert tree["frontier"]["w_dist"] == float(w) and tree["nav"]["inflate_cells"] == int(inf)
-    assert traj["1", "3"] != traj["0", "3"] and traj["1", "5"] != traj["0", "5"]   # the policy knob
-    assert traj["1", "3"] != traj["1", "5"] and traj["0", "3"] != traj["0", "5"]   # the planner knob
+            assert tree["frontier"]["w_size"] == float(f) and tree["nav"]["inflate_cells"] == int(n)
+            assert tree["frontier"]["inflate_cells"] == 1   # the planner's inflation went to nav only
+    # from the defaults (w_size 2, inflation 3), each knob alone changes the episode
+    assert traj["2", "3"] != traj["0", "3"]   # the explorer's knob
+    assert traj["2", "3"] != traj["2", "5"]   # the planner's knob

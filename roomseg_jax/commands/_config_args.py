@@ -1,4 +1,5 @@
-"""The configuration options every running command shares: ``--config FILE.yaml`` and ``--set KEY=VALUE``."""
+"""The options every running command shares: ``--config FILE.yaml``, ``--set KEY=VALUE`` and
+``--no-cache`` (read by ``cli.main``, which turns the compilation cache on before the command runs)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,9 @@ def add_config_arguments(p) -> None:
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
                    help="one configuration key, e.g. --set frontier.eps_cells=5 --set policy.max_escapes=3 "
                         "(repeatable; wins over --config and the shorthand options)")
+    p.add_argument("--no-cache", action="store_true",
+                   help="no persistent compilation cache (default: on, in $ROOMSEG_CACHE_DIR or "
+                        "~/.cache/roomseg-jax/xla; ROOMSEG_NO_CACHE=1 turns it off too)")
 
 
 def config_from_args(args, shorthand: dict):

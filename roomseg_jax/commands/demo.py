@@ -20,7 +20,7 @@ def add_arguments(p):
     p.add_argument("--out", default="roomseg_demo", help="output folder (default: ./roomseg_demo)")
     p.add_argument("--scenes", type=int, default=len(DEMO_SEEDS), help="number of apartments")
     p.add_argument("--starts", type=int, default=DEMO_STARTS, help="starts per apartment")
-    p.add_argument("--door-source", choices=["detector", "rays", "gt"], default="detector",
+    p.add_argument("--door-source", choices=["detector", "rays", "gt"], default=None,
                    help="doors: detector = the paper's method (ray gaps + the vision detector + Eq. 2; "
                         "default); rays = ray gaps only; gt = ground-truth room boundaries, an oracle for testing")
     p.add_argument("--max-steps", type=int, default=None, help="step budget per episode (default: by area)")
@@ -54,7 +54,8 @@ def main(args) -> int:
     if args.fresh:
         shutil.rmtree(out, ignore_errors=True)
     out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
+    from roomseg_jax import compile_cache
+    t0, snap = time.perf_counter(), compile_cache.meter().snapshot()
     from roomseg_jax.explore.scenes import apartment_suite
     scenes, infos, specs = apartment_suite(args.scenes, args.starts, args.seed0)
     todo = sum(not out_io.episode_done(out, s.k) for s in specs)
@@ -65,10 +66,12 @@ def main(args) -> int:
     with tqdm(total=len(specs), initial=len(specs) - todo, unit="episode") as bar:
         _, splits = run_batches(scenes, infos, specs, config, out, batch=batch, seed=0,
                                 progress=bar.update)
-    record = dict(command="demo", scenes=[i.name for i in infos], starts=args.starts,
-                  wall_s=time.perf_counter() - t0)
+    wall, compiled = time.perf_counter() - t0, compile_cache.meter().since(snap)
+    record = dict(command="demo", scenes=[i.name for i in infos], starts=args.starts, wall_s=wall,
+                  compile_s=compiled["seconds"], compile_cache=compile_cache.describe(compiled))
     summary = write_run_files(out, len(specs), record, config, splits)
     print(out_io.format_table(summary))
+    print(compile_cache.compile_line(compiled, wall))
     print(f"wall time {time.perf_counter() - t0:.0f} s; pictures: {out.resolve()}/episode_<k>/overlay.png; "
           f"summary: {out.resolve()}/summary.json")
     return 0

@@ -12,7 +12,9 @@ look for no doors, so ``--door-source`` does not apply to them). Each episode fo
 free space of the map it built, ``map_free.npy`` (bool, the labels' frame).
 
 Parameters: ``--config FILE.yaml`` and ``--set KEY=VALUE`` (dotted keys of ``explore.config.Config``,
-e.g. ``--set frontier.eps_cells=5``); ``config.json`` records the resolved tree.
+e.g. ``--set frontier.eps_cells=5``); ``config.json`` records the resolved tree. Compiled programs are
+kept in the persistent cache (``roomseg_jax.compile_cache``; ``--no-cache`` or ``ROOMSEG_NO_CACHE=1``:
+off); the run prints ``compile X s (cache hit|miss ...), run Y s`` under its table.
 
 Every input is checked before any work starts (unreadable map, GT or furniture of another size,
 zero starts, a step budget of 0, a start inside a wall, an unknown configuration key) and reported
@@ -127,13 +129,13 @@ def prepare(args):
     from roomseg_jax.explore.scenes import scene_info
     from roomseg_jax.explore.types import EpisodeSpec
     from roomseg_jax.sim.starts import sample_starts
-    config = config_of(args)
     if args.start is None and args.starts < 1:
         raise InputError(f"--starts must be at least 1, got {args.starts}")
     if args.max_steps is not None and args.max_steps <= 0:
         raise InputError(f"--max-steps (the step budget) must be positive, got {args.max_steps}")
     if args.batch < 1:
         raise InputError(f"--batch must be at least 1, got {args.batch}")
+    config = config_of(args)
     scene, gt, fill = load_map(args)
     info = scene_info(scene, gt, args.map, fill)
     if args.start:
@@ -181,11 +183,15 @@ def main(args) -> int:
     from roomseg_jax.methods import run_batches, write_run_files
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
+    from roomseg_jax import compile_cache
+    t0, snap = time.perf_counter(), compile_cache.meter().snapshot()
     _, splits = run_batches([scene], [info], specs, config, out, args.batch, args.seed, method=args.method)
-    record = dict(vars(args), door_source=config.door_source, wall_s=time.perf_counter() - t0)
+    wall, compiled = time.perf_counter() - t0, compile_cache.meter().since(snap)
+    record = dict(vars(args), door_source=config.door_source, wall_s=wall, compile_s=compiled["seconds"],
+                  compile_cache=compile_cache.describe(compiled))
     summary = write_run_files(out, len(specs), record, config, splits)
     print(out_io.format_table(summary))
+    print(compile_cache.compile_line(compiled, wall))
     print(f"outputs in {out}/episode_<k>/ (labels.npy, labels.png, overlay.png, topology.json, metrics.json, "
           "map_free.npy)")
     return 0

@@ -141,7 +141,9 @@ def _field(obstacle, collision, goal, pose, inflate_cells: int, params: NavParam
     shape = obstacle.shape
     # collision marks are contact points, not seen geometry: inflating them like obstacles would
     # seal the narrow passage the robot is trying to get through
-    blocked = _inflate(obstacle, inflate_cells) | _inflate(collision, 1)
+    blocked = _inflate(obstacle, inflate_cells)
+    if collision is not None:   # None, not zeros: XLA would constant-fold a window over a constant
+        blocked = blocked | _inflate(collision, 1)
     if avoid is not None:
         blocked = blocked | avoid
     sources = _disk(shape, goal, params.source_radius_cells + 0.5)
@@ -178,7 +180,7 @@ def plan_field(obstacle, collision, goal, pose, params: NavParams, distance_fn, 
                                            params, distance_fn, avoid))
     # collision marks that seal the only way (a narrow passage bumped in) are dropped last: the
     # bump recovery then tries the next heading instead of the goal being given up
-    return unless_found(d, lambda: _field(obstacle, jnp.zeros_like(collision), goal, pose,
+    return unless_found(d, lambda: _field(obstacle, None, goal, pose,
                                           min(params.tight_inflate_cells, params.inflate_cells),
                                           params, distance_fn, avoid))
 

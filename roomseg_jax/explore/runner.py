@@ -18,6 +18,7 @@ outputs exist are skipped, so a killed run resumes without losing or repeating a
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from typing import Any, Callable, Sequence
@@ -26,6 +27,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from roomseg_jax import compile_cache
 from roomseg_jax.explore import frontiers as fr
 from roomseg_jax.explore import navigate as nv
 from roomseg_jax.explore import outputs as out_io
@@ -46,6 +48,19 @@ def clear_collision_marks(goal: Goal | None, reached: bool, goal_moves: int) -> 
     if goal is None or reached:
         return False
     return goal_moves == 0 or goal.kind in (GoalKind.NEXT_ROOM, GoalKind.ESCAPE)
+
+
+def _metered(method):
+    """A BatchRunner method whose compile time (``compile_cache.meter``) adds to ``self.compile``."""
+    @functools.wraps(method)
+    def wrapper(self, *args, **kwargs):
+        snap = compile_cache.meter().snapshot()
+        try:
+            return method(self, *args, **kwargs)
+        finally:
+            for k, v in compile_cache.meter().since(snap).items():
+                self.compile[k] += v
+    return wrapper
 
 
 class BatchRunner:
@@ -69,6 +84,9 @@ class BatchRunner:
         self.timers = dict(rollout=0.0, wavefront=0.0, detector=0.0, host=0.0, write=0.0)
         # slot_steps: rollout steps x device batch (agent_steps of it did work; the rest is waste)
         self.counts = dict(agent_steps=0, slot_steps=0, scans=0, rollouts=0, compactions=0)
+        # compile: seconds tracing / lowering / compiling (or loading from the persistent cache) inside
+        # precompile() and run(), from jax's monitoring events; part of the timers above, not beside them
+        self.compile = dict(seconds=0.0, programs=0, hits=0, written=0)
         self.kernels = dict(kernels or {})
         k, run = self.kernels, config.runner
         ck = (env.cache_key, config.nav, config.forward_cells, config.scan_views, run.rollout_cap,
@@ -109,6 +127,7 @@ class BatchRunner:
         nav = nv.init_nav(len(eps), shape, self.config.scan_views, self.env.view_shape)
         return eps, state, nav, scenes
 
+    @_metered
     def precompile(self) -> float:
         """Compiles ahead what a run otherwise compiles the first time it needs it (warm-ups): the
         wavefront and distance at every ready-batch size (powers of two up to B) and, with compaction,
@@ -138,6 +157,7 @@ class BatchRunner:
         return time.perf_counter() - t
 
     # ------------------------------------------------------------------ the loop
+    @_metered
     def run(self, progress: Callable[[int], None] | None = None) -> list[dict]:
         todo = self._todo()
         if not todo:
@@ -292,8 +312,10 @@ class BatchRunner:
 
     def time_split(self) -> dict:
         """Seconds per phase: rollout (device: render + map + plan, scans included), wavefront (device),
-        detector (door extraction incl. the detector), write (outputs), host (the rest of the host work)."""
+        detector (door extraction incl. the detector), write (outputs), host (the rest of the host work);
+        ``compile``: the compile seconds and programs (compiled or loaded from the cache) within them."""
         t = dict(self.timers)
         t["host"] = t["host"] - t["wavefront"] - t["detector"] - t["write"]  # host timer encloses those
         return dict(timers={k: round(v, 3) for k, v in t.items()}, counts=dict(self.counts),
-                    wall_s=round(getattr(self, "wall_s", 0.0), 3))
+                    wall_s=round(getattr(self, "wall_s", 0.0), 3),
+                    compile=dict(self.compile, seconds=round(self.compile["seconds"], 3)))

@@ -196,7 +196,7 @@ def extrude(free, furniture=None, gt=None, *, seed: int = 0, origin_m=(0.0, 0.0)
         if not rooms.any():
             raise ValueError(f"{name}: the ground truth covers no free cell of the map")
     walls = ~free
-    kind, rgb, door_of, band = [SurfaceKind.NONE, SurfaceKind.CEILING], [(0, 0, 0), (0.95, 0.95, 0.95)], [-1, -1], []
+    kind, rgb, door_of = [SurfaceKind.NONE, SurfaceKind.CEILING], [(0, 0, 0), (0.95, 0.95, 0.95)], [-1, -1]
     band_surface = [NO_SURFACE, CEILING_SURFACE]
 
     def add(k, colour, door=-1, bs=NO_SURFACE):
