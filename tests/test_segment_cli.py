@@ -27,7 +27,7 @@ def map_files(tmp_path_factory):
     return d / "two.png", d / "two_gt_segmentation.png", gray
 
 
-@pytest.mark.parametrize("method", ["morphological", "distance", "voronoi"])
+@pytest.mark.parametrize("method", ["morphological", "distance", "voronoi", "passages"])
 def test_segment_writes_labels(method, map_files, tmp_path):
     m, _, gray = map_files
     assert roomseg(["segment", "--method", method, "--map", str(m), "--out", str(tmp_path)]) == 0

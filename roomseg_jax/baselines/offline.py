@@ -1,4 +1,5 @@
-"""Registry of the offline room segmenters (Bormann et al., ICRA 2016 ports).
+"""Registry of the offline room segmenters: the ipa ports (Bormann et al., ICRA 2016) and the
+project's door + passage rule (``passages``, the active method's cut rule on a complete map).
 
 ``get_segmenter(name)(occupancy_free bool[H, W], resolution_m, **params) -> int32[H, W]`` labels, 0 = no room.
 Modules are imported on demand so that importing the registry stays cheap.
@@ -8,7 +9,7 @@ from __future__ import annotations
 
 import importlib
 
-SEGMENTER_NAMES = ("morphological", "distance", "voronoi")
+SEGMENTER_NAMES = ("morphological", "distance", "voronoi", "passages")
 
 
 def get_segmenter(name: str):

@@ -1,6 +1,7 @@
 """``roomseg segment``: offline room segmentation of a complete (or explored) ipa-style map.
 
 CONTRACT (docs/ARCHITECTURE.md): ``roomseg segment --method morphological|distance|voronoi --map M.png --out DIR``
+(also ``--method passages``: the project's door + passage rule, ``baselines.passages``)
 writes ``DIR/labels.npy`` (int32, same shape as M, 0 = no room) and ``DIR/labels.png``. With ``--gt``
 the scores against the ground truth (``roomseg_jax.metrics``) are printed and written to
 ``DIR/metrics.json``.

@@ -1,9 +1,9 @@
 """One configuration tree for an exploration run: every tunable of the method, one default per fact.
 
-``Config(env, nav, frontier, policy, doors, evidence, runner)``; each section is the frozen parameter
-class of the module that uses it (``sim.env.EnvParams``, ``navigate.NavParams``,
+``Config(env, nav, frontier, policy, doors, evidence, passages, runner)``; each section is the frozen
+parameter class of the module that uses it (``sim.env.EnvParams``, ``navigate.NavParams``,
 ``frontiers.FrontierParams``, ``policy.PolicyParams``, ``doors.DoorParams``,
-``door_evidence.EvidenceParams``, :class:`RunnerParams`). Values that follow from others are computed
+``door_evidence.EvidenceParams``, ``passages.PassageParams``, :class:`RunnerParams`). Values that follow from others are computed
 from the one place they are set: the forward step in cells (``env.forward_m``), the scan length
 (``env.turn_deg``), the door evidence's range (``env.sensor_range_m``), the cell size
 (``sim.scene.CELL_M``).
@@ -29,6 +29,7 @@ from roomseg_jax.explore.door_sources import DOOR_SOURCES
 from roomseg_jax.explore.doors import DoorParams
 from roomseg_jax.explore.frontiers import FrontierParams
 from roomseg_jax.explore.navigate import NavParams
+from roomseg_jax.explore.passages import PassageParams
 from roomseg_jax.explore.policy import PolicyParams
 from roomseg_jax.sim.env import EnvParams
 from roomseg_jax.sim.scene import CELL_M
@@ -76,6 +77,7 @@ class Config:
     policy: PolicyParams = PolicyParams()
     doors: DoorParams = DoorParams()
     evidence: EvidenceParams = EvidenceParams()
+    passages: PassageParams = PassageParams()
     runner: RunnerParams = RunnerParams()
 
     # ------------------------------------------------------------------ derived values

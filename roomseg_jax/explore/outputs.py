@@ -73,7 +73,8 @@ def _polygon(mask: np.ndarray, frame: MapFrame) -> list:
 
 
 def rooms_json(labels: np.ndarray, topo: TopologyMap, frame: MapFrame) -> dict:
-    """Per room: id, area m2, centroid, bbox, polygon (map coordinates), neighbours; per door: ends, width, rooms."""
+    """Per room: id, area m2, centroid, bbox, polygon (map coordinates), neighbours; per door or
+    passage (``kind``): ends, waypoints, width, rooms."""
     res = frame.resolution
     doors = []
     neighbours: dict[int, set] = {}
@@ -86,7 +87,7 @@ def rooms_json(labels: np.ndarray, topo: TopologyMap, frame: MapFrame) -> dict:
         if ids[0] and ids[1] and ids[0] != ids[1]:
             neighbours.setdefault(ids[0], set()).add(ids[1])
             neighbours.setdefault(ids[1], set()).add(ids[0])
-        doors.append(dict(id=int(k), ends=[frame.to_xy(e) for e in d.ends],
+        doors.append(dict(id=int(k), kind=d.kind, ends=[frame.to_xy(e) for e in d.ends],
                           waypoints=[frame.to_xy(w) for w in d.waypoints],
                           width_m=round(d.width_cells * res, 3), rooms=ids))
     rooms = []

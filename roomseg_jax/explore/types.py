@@ -23,7 +23,9 @@ class Door:
 
     ``p``, ``q`` float[2]: the jamb end points (row, col) cells; ``waypoints`` float[2, 2]: one free
     cell on each side of the door line; ``width_m``: |p - q| in metres; ``score``: detector score near
-    the door (1.0 where no detector was asked); ``source``: "rays" | "vision" | "fused" | "gt".
+    the door (1.0 where no detector was asked); ``source``: "rays" | "vision" | "fused" | "gt" |
+    "passage"; ``kind``: "door" (a door frame, paper Sec. III-A) or "passage" (a cut across a
+    narrowing of free space with no door, ``explore.passages``).
     Extraction works in float32; the door sources hand the topology float64 copies (``as_float64``).
     """
 
@@ -33,6 +35,7 @@ class Door:
     width_m: float | None = None
     score: float = 1.0
     source: str = "gt"
+    kind: str = "door"
 
     def __post_init__(self):
         if self.width_m is None:

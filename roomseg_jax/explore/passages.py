@@ -1,0 +1,438 @@
+"""Passages: room boundaries without a door, cut where free space narrows between two wall ends.
+
+A door-only topology cannot split an open-plan pair of rooms, a corridor section or an open cubicle
+front. A *passage* is a straight cut across a narrowing of free space on the wall-only map (the
+upper band of the views, which furniture does not reach), after the idea of ipa's Voronoi
+segmenter (critical points of the medial axis), run on one region at a time:
+
+1. the medial axis of the region's free space with its clearance ``dt`` (cells to the nearest wall);
+2. candidate cuts at medial-axis points where the clearance is a local minimum along the axis
+   (within ``window_cells``), between ``min_width_m`` and ``max_width_m`` wide: the cut joins the
+   nearest wall cell and the wall cell most nearly opposite it;
+3. a candidate is kept where, within ``reach_m`` of the cut, the wider side's inscribed circle is
+   ``1 / max_ratio`` times wider than the cut (clearly narrower than the room beyond it) and the
+   other side's at least ``min_side_ratio`` x the cut width (a room or a corridor, not a niche);
+4. kept candidates are cut, clearest narrowing first, where each splits its current segment into
+   two parts of at least ``min_area_m2``.
+
+``split_region`` gives the labels of one region; ``segment`` runs it on every 8-connected
+component of a complete map (``roomseg segment --method passages``). Geometry in cells.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+from scipy import ndimage
+
+from roomseg_jax.sim.scene import CELL_M
+
+_EIGHT = np.ones((3, 3), bool)
+_FURNITURE_REACH = 40   # cells: furniture up to 4 m across is part of the room around it
+_SLIVER_CELLS = 50   # components this small that a cut line leaves are part of the line
+
+
+@dataclasses.dataclass(frozen=True)
+class PassageParams:
+    """Where free space narrows enough to be a room boundary (metres unless named otherwise)."""
+
+    enabled: bool = True         # False: rooms are bounded by doors only (the paper's segmentation)
+    min_width_m: float = 0.5     # narrower openings are doors' business (or none at all)
+    max_width_m: float = 3.5     # open-plan openings of homes and offices
+    window_cells: int = 12       # the clearance must be the least within this many cells along the axis
+    max_ratio: float = 0.7       # cut width <= max_ratio x the larger side's inscribed diameter
+    min_side_ratio: float = 0.6  # the smaller side's inscribed diameter >= this x the cut width
+    min_area_m2: float = 2.0     # each side of a cut at least this big
+    reach_m: float = 3.0         # the sides' inscribed circles are measured this near the cut, at most ...
+    reach_factor: float = 1.5    # ... and within this many cut widths (a corridor beside a room is a corridor)
+    nms_factor: float = 0.0      # a candidate this many widths from a clearer cut is the same narrowing (0: off)
+    wall_gaps: bool = True       # also cut along a wall line across its gap (``wall_gaps``)
+    stub_cells: int = 6          # a wall stub beside a gap is at least this long (cells) ...
+    stub_side_cells: int = 6     # ... with free space this near on both sides (a partition's end)
+    gap_score: float = 1.0       # wall-gap cuts rank with clearance cuts of this narrowness
+    thickness: int = 3           # cut line thickness (cells), as a door's virtual wall
+
+    def __post_init__(self):
+        if not 0 < self.min_width_m < self.max_width_m:
+            raise ValueError(f"passage widths: need 0 < min_width_m < max_width_m, got "
+                             f"{self.min_width_m}, {self.max_width_m}")
+        if not 0 < self.max_ratio <= 1:
+            raise ValueError(f"max_ratio must be in (0, 1], got {self.max_ratio}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Passage:
+    """One cut: end points ``p``, ``q`` float[2] (row, col) cells on the walls, ``width_m``."""
+
+    p: np.ndarray
+    q: np.ndarray
+    width_m: float
+
+    @property
+    def ends(self) -> np.ndarray:
+        return np.stack([self.p, self.q]).astype(np.float64)
+
+
+def _skeleton(mask: np.ndarray) -> np.ndarray:
+    from skimage.morphology import skeletonize
+    return skeletonize(mask)
+
+
+def _cut_through(free: np.ndarray, s: np.ndarray, d: float, nearest: np.ndarray) -> np.ndarray | None:
+    """The wall cell most nearly opposite ``nearest`` across the axis point ``s`` (within the
+    clearance ``d`` + 2 cells), or None where no wall lies across (not a narrowing between walls)."""
+    h, w = free.shape
+    r, c = int(s[0]), int(s[1])
+    rad = int(np.ceil(d + 2))
+    r0, r1, c0, c1 = max(r - rad, 0), min(r + rad + 1, h), max(c - rad, 0), min(c + rad + 1, w)
+    walls = np.argwhere(~free[r0:r1, c0:c1]) + [r0, c0]
+    if len(walls) == 0:
+        return None
+    v = walls - s
+    dist = np.hypot(v[:, 0], v[:, 1])
+    ok = (dist <= d + 2) & (dist > 0)
+    if not ok.any():
+        return None
+    u = (nearest - s) / max(np.hypot(*(nearest - s)), 1e-9)
+    cos = (v[ok] @ u) / dist[ok]
+    return walls[ok][int(np.argmin(cos))].astype(np.float64) if cos.min() <= -0.7 else None
+
+
+def _local_radii(free: np.ndarray, dt: np.ndarray, pas: "Passage", reach: float, thickness: int):
+    """Inscribed radii (cells) of the two sides of a cut within ``reach`` cells of it along the free
+    space (geodesic), or None where the cut does not separate its neighbourhood in two."""
+    h, w = free.shape
+    mid = (pas.p + pas.q) / 2
+    rad = int(np.ceil(reach + pas.width_m / CELL_M / 2))
+    r0, r1 = max(int(mid[0]) - rad, 0), min(int(mid[0]) + rad + 1, h)
+    c0, c1 = max(int(mid[1]) - rad, 0), min(int(mid[1]) + rad + 1, w)
+    line = np.zeros((r1 - r0, c1 - c0), bool)
+    off = np.array([r0, c0], np.float64)
+    from roomseg_jax.explore.topology import draw_segment
+    draw_segment(line, pas.p - off, pas.q - off, thickness)
+    ring = _beside(line.shape, pas.p - off, pas.q - off, thickness)
+    win = free[r0:r1, c0:c1]
+    lab, _ = ndimage.label(win & ~line, structure=_EIGHT)
+    touched = np.unique(lab[ring & (lab > 0)])
+    if len(touched) < 2:
+        return None
+    sizes = np.asarray(ndimage.sum(np.ones_like(lab), lab, touched))
+    touched = touched[np.argsort(-sizes)[:2]]
+    near = ndimage.binary_dilation(ring & (lab > 0), _EIGHT, iterations=int(reach), mask=lab > 0)
+    return [float(dt[r0:r1, c0:c1][near & (lab == t)].max()) for t in touched]
+
+
+def candidates(free: np.ndarray, params: PassageParams = PassageParams(),
+               dt: np.ndarray | None = None) -> list[tuple[float, Passage]]:
+    """(narrowness, Passage) of every narrowing of ``free`` bool[H, W] that passes the local tests;
+    narrowness = the cut width over each side's inscribed diameter near the cut, summed (smaller:
+    clearer)."""
+    if dt is None:
+        dt = ndimage.distance_transform_edt(free)
+    _, (ir, ic) = ndimage.distance_transform_edt(free, return_indices=True)
+    lo, hi = params.min_width_m / CELL_M, params.max_width_m / CELL_M
+    skel = _skeleton(free) & (2 * dt >= lo) & (2 * dt <= hi)
+    if not skel.any():
+        return []
+    big = np.where(skel, dt, np.inf)
+    low = ndimage.minimum_filter(big, size=2 * params.window_cells + 1, mode="constant", cval=np.inf)
+    pts = np.argwhere(skel & (dt <= low + 0.5))
+    pts = pts[np.argsort(dt[pts[:, 0], pts[:, 1]], kind="stable")]
+    taken = np.zeros(free.shape, bool)   # non-maximum suppression along the axis
+    out = []
+    for r, c in pts:
+        if taken[r, c]:
+            continue
+        d = float(dt[r, c])
+        k = params.window_cells
+        taken[max(r - k, 0):r + k + 1, max(c - k, 0):c + k + 1] = True
+        s = np.array([r, c], np.float64)
+        p = np.array([ir[r, c], ic[r, c]], np.float64)
+        q = _cut_through(free, s, d, p)
+        if q is None:
+            continue
+        width = float(np.hypot(*(q - p)))
+        if not lo <= width <= hi:
+            continue
+        pas = Passage(p + 0.5, q + 0.5, width * CELL_M)
+        score = _narrowness(free, dt, pas, params)
+        if score is not None:
+            out.append((score, pas))
+    return out
+
+
+def _narrowness(free: np.ndarray, dt: np.ndarray, pas: "Passage", params: PassageParams) -> float | None:
+    """The cut width over each side's inscribed diameter near the cut, summed (clearer where both
+    sides widen: a cut beside an opening sees the room too, but on one side only); None where the
+    cut fails the ratio tests."""
+    width = pas.width_m / CELL_M
+    reach = min(params.reach_m / CELL_M, params.reach_factor * width)
+    radii = _local_radii(free, dt, pas, reach, params.thickness)
+    if radii is None:
+        return None
+    ratio = width / (2 * max(radii))
+    if ratio > params.max_ratio or 2 * min(radii) < params.min_side_ratio * width:
+        return None
+    return ratio + width / (2 * min(radii))
+
+
+def _beside(shape, a: np.ndarray, b: np.ndarray, thickness: int) -> np.ndarray:
+    """bool[shape]: the cells beside the segment a-b (within thickness / 2 + 2 cells of it), leaving
+    out its end caps: a cut's two sides, not what lies past its ends."""
+    rr, cc = np.mgrid[:shape[0], :shape[1]]
+    x = np.stack([rr + 0.5, cc + 0.5], -1) - a
+    v = b - a
+    t = (x @ v) / max(v @ v, 1e-9)
+    d = np.hypot(*np.moveaxis(x - t[..., None] * v, -1, 0))
+    return (t > 0.05) & (t < 0.95) & (d <= thickness / 2 + 2)
+
+
+def _segment_distance(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    v = b - a
+    t = np.clip(((x - a) @ v) / max(v @ v, 1e-9), 0.0, 1.0)
+    return float(np.hypot(*(x - (a + t * v))))
+
+
+def wall_gaps(free: np.ndarray, params: PassageParams = PassageParams()) -> list[Passage]:
+    """Cuts along a wall line across its gap: two thin wall stubs on one line (rows or columns)
+    with 0.5-3.5 m of free space between them, the stubs free on both sides (a partition, not the
+    side of a corridor). An open-plan opening leaves such stubs without narrowing the free space
+    much; ROSE2's idea that room boundaries line up with the building's walls."""
+    lo, hi = params.min_width_m / CELL_M, params.max_width_m / CELL_M
+    stub, side = params.stub_cells, params.stub_side_cells
+    out = []
+    for flip in (False, True):
+        f = free.T if flip else free
+        n_rows, n_cols = f.shape
+        found = []   # (col, a, b): free run [a, b) in column col between two stubs
+        for c in range(side, n_cols - side):
+            wall = ~f[:, c]
+            d = np.diff(np.concatenate([[1], wall.astype(np.int8), [1]]))
+            starts, ends = np.flatnonzero(d == -1), np.flatnonzero(d == 1)   # free runs [s, e)
+            for a, b in zip(starts, ends):
+                if not lo <= b - a <= hi or a < stub or b + stub > n_rows:
+                    continue
+                above, below = slice(a - stub, a), slice(b, b + stub)
+                if not (wall[above].all() and wall[below].all()):
+                    continue
+                # thin: free cells within ``side`` on both sides of each stub (a partition's end)
+                ok = True
+                for rows in (above, below):
+                    left, right = f[rows, c - side:c], f[rows, c + 1:c + 1 + side]
+                    ok &= bool(left.any(1).all() and right.any(1).all())
+                if ok:
+                    found.append((c, a, b))
+        # a wall a few cells thick gives the same gap in neighbouring columns: keep the middle one
+        found.sort()
+        groups: list[list] = []
+        for c, a, b in found:
+            g = groups[-1] if groups else None
+            if g and c - g[-1][0] <= 1 and abs(a - g[-1][1]) <= 2 and abs(b - g[-1][2]) <= 2:
+                g.append((c, a, b))
+            else:
+                groups.append([(c, a, b)])
+        for g in groups:
+            c, a, b = g[len(g) // 2]
+            p, q = np.array([a - 0.5, c + 0.5]), np.array([b + 0.5, c + 0.5])
+            if flip:
+                p, q = p[::-1].copy(), q[::-1].copy()
+            out.append(Passage(p, q, float(b - a) * CELL_M))
+    return out
+
+
+def _draw(mask: np.ndarray, passage: Passage, thickness: int) -> None:
+    from roomseg_jax.explore.topology import draw_segment
+    draw_segment(mask, passage.ends[0], passage.ends[1], thickness)
+
+
+def split_region(free: np.ndarray, params: PassageParams = PassageParams()) -> tuple[np.ndarray, list[Passage]]:
+    """(int32[H, W] parts 1..N of ``free`` bool[H, W] (one region), the passages between parts).
+
+    Candidates are drawn clearest first, each judged again with the cuts before it as walls; every
+    kept one is drawn before any is required to separate (a loop of free space needs two cuts
+    before either separates anything); then parts under ``min_area_m2`` merge into the neighbour they share the
+    longest cut with, smallest first, and cuts with one part on both sides are dropped. Cut cells go
+    to the nearest part."""
+    free = np.asarray(free, bool)
+    dt = ndimage.distance_transform_edt(free)
+    scored = [(s, False, pas) for s, pas in candidates(free, params, dt)]
+    if params.wall_gaps:
+        scored += [(params.gap_score, True, pas) for pas in wall_gaps(free, params)]
+    lines = []
+    cut = np.zeros(free.shape, bool)
+    for _, gap, pas in sorted(scored, key=lambda t: t[0]):
+        # judged again with the clearer cuts as walls: a corridor beside an opening no longer sees the room
+        if lines and not gap and _narrowness(free & ~cut, dt, pas, params) is None:
+            continue
+        # one narrowing, one cut: the clearest; a candidate beside an accepted cut measures the same place
+        mid = (pas.p + pas.q) / 2
+        if any(_segment_distance(mid, a.p, a.q) < params.nms_factor * max(a.width_m, pas.width_m) / CELL_M
+               for a, _ in lines):
+            continue
+        line = np.zeros(free.shape, bool)
+        _draw(line, pas, params.thickness)
+        if (line & cut & free).sum() > params.thickness ** 2:   # crosses an earlier, clearer cut
+            continue
+        near = ndimage.binary_dilation(cut, _EIGHT, iterations=params.thickness) if lines else cut
+        if (line & free & near).sum() > 0.5 * max((line & free).sum(), 1):   # the same cut again, beside it
+            continue
+        cut |= line
+        lines.append((pas, line & free))
+    parts, n = ndimage.label(free & ~cut, structure=_EIGHT)
+    if n == 0:
+        return parts.astype(np.int32), []
+    sizes = np.bincount(parts.ravel(), minlength=n + 1).astype(float)
+    sizes[0] = np.inf
+    # which parts each cut line touches (its cells' 8-neighbours)
+    touch = []
+    for pas, line in lines:
+        ring = ndimage.binary_dilation(line, _EIGHT, iterations=2)
+        touch.append(set(np.unique(parts[ring & (parts > 0)]).tolist()))
+    owner = np.arange(n + 1)   # union-find over merged parts
+
+    def find(i):
+        while owner[i] != i:
+            owner[i] = owner[owner[i]]
+            i = owner[i]
+        return i
+
+    min_cells = params.min_area_m2 / CELL_M ** 2
+    while True:
+        roots = {find(i) for i in range(1, n + 1)}
+        area = {r: 0.0 for r in roots}
+        for i in range(1, n + 1):
+            area[find(i)] += sizes[i]
+        small = sorted((a, r) for r, a in area.items() if a < min_cells)
+        if not small or len(roots) == 1:
+            break
+        _, r = small[0]
+        shared: dict[int, float] = {}
+        for (pas, line), t in zip(lines, touch):
+            rs = {find(i) for i in t}
+            if r in rs:
+                for o in rs - {r}:
+                    shared[o] = shared.get(o, 0.0) + pas.width_m
+        if not shared:   # touches no cut (an island): leave it alone
+            sizes[[i for i in range(1, n + 1) if find(i) == r]] = np.inf
+            continue
+        owner[r] = max(shared, key=shared.get)
+    merged = np.array([find(i) for i in range(n + 1)])
+    merged[0] = 0
+    lab = merged[parts]
+    kept = []
+    for (pas, line), t in zip(lines, touch):
+        if len({find(i) for i in t}) >= 2:
+            kept.append(pas)
+    _, (ri, ci) = ndimage.distance_transform_edt(lab == 0, return_indices=True)
+    fill = free & (lab == 0)
+    lab[fill] = lab[ri[fill], ci[fill]]
+    ids = np.unique(lab[lab > 0])
+    remap = np.zeros(int(lab.max()) + 1, np.int32)
+    remap[ids] = np.arange(1, len(ids) + 1)
+    return remap[lab], kept
+
+
+def segment(free: np.ndarray, resolution_m: float = CELL_M, params: PassageParams | None = None,
+            min_component_m2: float = 0.5, **overrides) -> np.ndarray:
+    """int32[H, W] rooms of a complete map ``free`` bool[H, W]: every 8-connected free component
+    (of at least ``min_component_m2``) split at its passages; 0 = no room. ``resolution_m`` must be
+    the project's cell size."""
+    if abs(resolution_m - CELL_M) > 1e-9:
+        raise ValueError(f"passages: the map resolution must be {CELL_M} m per cell, got {resolution_m}")
+    params = dataclasses.replace(params or PassageParams(), **overrides)
+    comps, n = ndimage.label(np.asarray(free, bool), structure=_EIGHT)
+    out = np.zeros(comps.shape, np.int32)
+    next_id = 1
+    min_cells = min_component_m2 / CELL_M ** 2
+    for sl, k in zip(ndimage.find_objects(comps), range(1, n + 1)):
+        mask = comps[sl] == k
+        if mask.sum() < min_cells:
+            continue
+        pad = np.pad(mask, 1)
+        parts, _ = split_region(pad, params)
+        parts = parts[1:-1, 1:-1]
+        for j in np.unique(parts[parts > 0]):
+            out[sl][parts == j] = next_id
+            next_id += 1
+    return out
+
+
+def _waypoint(mid: np.ndarray, normal: np.ndarray, off: float, inside: np.ndarray) -> np.ndarray | None:
+    """The first of mid + off x normal, shrunk by 0.9 up to 12 times, that lies in ``inside``."""
+    h, w = inside.shape
+    for _ in range(12):
+        cand = mid + off * normal
+        r, c = int(cand[0]), int(cand[1])
+        if 0 <= r < h and 0 <= c < w and inside[r, c]:
+            return cand
+        off *= 0.9
+    return None
+
+
+def split_rooms(topo, labels: np.ndarray, open_: np.ndarray, free: np.ndarray,
+                params: PassageParams = PassageParams()) -> list:
+    """Splits the rooms of an episode's ``labels`` int32[H, W] (``outputs.final_labels`` of ``topo``)
+    at their passages, found on ``open_`` bool[H, W] (observed and not a wall of the wall-only map:
+    furniture does not narrow a room). Each further part becomes a node of ``topo`` (its status the
+    room's, seeded on a ``free`` cell, the agent's free map) joined by a passage edge (``Door`` with
+    ``kind="passage"``, a waypoint on each side). Returns the passages added; relabel with
+    ``final_labels`` afterwards (the passages are door walls now)."""
+    from roomseg_jax.explore.types import Door
+    node_of = {d.get("label"): n for n, d in topo.graph.nodes(data=True) if d.get("label")}
+    added = []
+    h, w = labels.shape
+    # the open cells the labels leave out (furniture, unseen floor under it) go to the nearest room
+    near = labels
+    if (labels > 0).any():
+        dist, (ri, ci) = ndimage.distance_transform_edt(labels == 0, return_indices=True)
+        near = np.where(open_ & (labels == 0) & (dist <= _FURNITURE_REACH), labels[ri, ci], labels)
+    for k, node in sorted(node_of.items()):
+        room = (near == k) & open_
+        if room.sum() < 2 * params.min_area_m2 / CELL_M ** 2:
+            continue
+        rows, cols = np.nonzero(room)
+        r0, r1 = max(rows.min() - 2, 0), min(rows.max() + 3, h)
+        c0, c1 = max(cols.min() - 2, 0), min(cols.max() + 3, w)
+        parts, cuts = split_region(room[r0:r1, c0:c1], params)
+        if parts.max() <= 1 or not cuts:
+            continue
+        full = np.zeros((h, w), np.int32)
+        full[r0:r1, c0:c1] = parts
+        off = np.array([r0, c0], np.float64)
+        # the part holding the room's anchors keeps its node; each other part gets a new one
+        anchor_parts = [full[int(a[0]), int(a[1])] for a in topo.anchors(node)
+                        if 0 <= int(a[0]) < h and 0 <= int(a[1]) < w]
+        keep = next((p for p in anchor_parts if p > 0), 1)
+        part_node = {keep: node}
+        status = topo.status(node)
+        for j in range(1, int(parts.max()) + 1):
+            if j == keep:
+                continue
+            cells = (full == j) & free
+            if not cells.any():
+                continue
+            dt = ndimage.distance_transform_edt(cells)
+            seed = np.array(np.unravel_index(int(np.argmax(dt)), dt.shape), np.float64) + 0.5
+            part_node[j] = topo._add_node(seed, status)
+        for pas in cuts:
+            p, q = pas.p + off, pas.q + off
+            mid = (p + q) / 2
+            along = (q - p) / max(np.hypot(*(q - p)), 1e-9)
+            normal = np.array([-along[1], along[0]])
+            reach = float(np.clip(0.85 * np.hypot(*(q - p)), 8.0, 16.0))
+            sides = []
+            for sgn in (1.0, -1.0):
+                wp = None
+                for j, n in part_node.items():
+                    wp = _waypoint(mid, sgn * normal, reach, (full == j) & free)
+                    if wp is not None:
+                        sides.append((n, wp))
+                        break
+            if len(sides) != 2 or sides[0][0] == sides[1][0]:
+                continue
+            door = Door(p, q, np.stack([sides[0][1], sides[1][1]]), width_m=pas.width_m, score=1.0,
+                        source="passage", kind="passage")
+            topo.connect(door, sides[0][0], 0, sides[1][0])
+            added.append(door)
+    return added

@@ -1,0 +1,125 @@
+"""Passages: rooms without a door between them are cut where free space narrows between two walls
+(issue 14), and nowhere else: not across a corridor, not in an L, not at furniture."""
+
+import numpy as np
+import pytest
+
+from roomseg_jax.explore import passages as ps
+from roomseg_jax.explore.topology import EXPLORED, TopologyMap
+
+
+def rooms(*boxes, shape=(140, 260)):
+    """bool[H, W] free cells: the union of (r0, r1, c0, c1) boxes (cells, 5 cm), walls elsewhere."""
+    free = np.zeros(shape, bool)
+    for r0, r1, c0, c1 in boxes:
+        free[r0:r1, c0:c1] = True
+    return free
+
+
+OPEN_PLAN = rooms((10, 110, 10, 110), (10, 110, 116, 216), (40, 80, 108, 118))   # 2 m wide opening, no door
+L_ROOM = rooms((10, 130, 10, 70), (70, 130, 10, 200))                           # an L, 3 m arms
+T_JUNCTION = rooms((60, 90, 10, 250), (60, 135, 115, 145))                      # 1.5 m corridors meeting
+ROOM_ON_CORRIDOR = rooms((10, 40, 10, 250), (40, 130, 60, 160))                 # a 5 m open front on a corridor
+
+
+def n_parts(free):
+    labels, cuts = ps.split_region(free)
+    return len(np.unique(labels[labels > 0])), cuts
+
+
+def test_an_open_plan_pair_is_split_at_its_opening():
+    n, cuts = n_parts(OPEN_PLAN)
+    assert n == 2 and len(cuts) == 1
+    assert 1.5 <= cuts[0].width_m <= 2.3   # the opening (2 m), not a cut through a room
+    assert all(108 <= c <= 120 for c in (cuts[0].p[1], cuts[0].q[1]))
+
+
+def test_a_partition_with_a_wide_gap_is_cut_along_its_line():
+    """Open plan: a 4 m partition between two rooms, 3 m of it open. The free space hardly narrows
+    (the opening is most of the wall, 0.75 x the rooms' inscribed diameter), but the two stubs on
+    one line mark the boundary."""
+    pair = rooms((10, 90, 10, 210))
+    pair[10:20, 108:111] = False    # the partition's stubs (0.5 m each), 3 cells thick
+    pair[80:90, 108:111] = False
+    labels, cuts = ps.split_region(pair)
+    assert len(np.unique(labels[labels > 0])) == 2 and len(cuts) == 1
+    assert 2.8 <= cuts[0].width_m <= 3.2 and all(108 <= e[1] <= 111 for e in (cuts[0].p, cuts[0].q))
+    assert len(np.unique(ps.split_region(pair, ps.PassageParams(wall_gaps=False))[0])) == 2   # 0 and one room
+
+
+def test_an_l_shaped_room_is_not_split():
+    assert n_parts(L_ROOM)[0] == 1
+
+
+def test_a_corridor_t_junction_is_not_cut():
+    assert n_parts(T_JUNCTION)[0] == 1
+
+
+def test_a_room_opening_on_a_corridor_is_cut_only_where_it_narrows():
+    """A room whose whole 5 m front opens on a corridor (wider than any passage) is not cut along the
+    front and not in itself; a cut, if any, goes straight across a corridor arm away from the room.
+    The same room behind a 1.5 m opening is cut there."""
+    labels, cuts = ps.split_region(ROOM_ON_CORRIDOR)
+    assert len(np.unique(labels[40:130, 60:160])) == 1
+    assert all(abs(c.p[1] - c.q[1]) <= 3 and (c.p[1] <= 63 or c.p[1] >= 157) for c in cuts)   # at its edges
+    narrow = rooms((10, 40, 10, 250), (46, 136, 60, 160), (38, 48, 100, 130))
+    n, cuts = n_parts(narrow)
+    assert n == 2 and len(cuts) == 1 and 40 <= cuts[0].p[0] <= 48
+
+
+def test_passage_candidates_need_walls_on_both_ends():
+    """A narrowing of the free space against unknown space is not a passage: ``candidates`` pairs
+    wall cells only, so a cut cannot end in the open."""
+    for ratio, pas in ps.candidates(OPEN_PLAN):
+        for end in (pas.p, pas.q):
+            r, c = int(end[0]), int(end[1])
+            assert not OPEN_PLAN[r, c]
+
+
+def _explored_room_pair(furniture=None):
+    """A topology map with one explored room over the open-plan pair, as an episode leaves it."""
+    from roomseg_jax.explore.outputs import final_labels
+    free = OPEN_PLAN.copy()
+    wall = ~OPEN_PLAN
+    if furniture is not None:
+        free = free & ~furniture
+    topo = TopologyMap(np.array([60.5, 60.5]))
+    topo.set_explored(0)
+    explored = np.ones_like(free)
+    labels = final_labels(topo, free, wall, explored, 3)
+    return topo, labels, free, wall, explored
+
+
+def test_split_rooms_adds_a_passage_edge_and_a_node():
+    from roomseg_jax.explore.outputs import final_labels
+    topo, labels, free, wall, explored = _explored_room_pair()
+    assert len(np.unique(labels[labels > 0])) == 1          # doors only: the pair is one room
+    added = ps.split_rooms(topo, labels, explored & ~wall, free)
+    assert len(added) == 1 and added[0].kind == "passage" and topo.graph.number_of_nodes() == 2
+    assert topo.status(1) == EXPLORED
+    labels = final_labels(topo, free, wall, explored, 3)
+    assert len(np.unique(labels[labels > 0])) == 2
+    assert labels[60, 60] != labels[60, 160]
+    edge = next(iter(topo.to_json(lambda rc: [float(rc[1]), float(rc[0])])["links"]))
+    assert edge["kind"] == "passage"
+
+
+def test_furniture_narrowing_a_room_cuts_nothing():
+    """A sofa across the middle of one room narrows the agent's free map, not its wall-only map."""
+    one_room = rooms((10, 110, 10, 210))
+    sofa = np.zeros_like(one_room)
+    sofa[10:45, 105:115] = True
+    sofa[75:110, 105:115] = True
+    from roomseg_jax.explore.outputs import final_labels
+    topo = TopologyMap(np.array([60.5, 40.5]))
+    free, wall, explored = one_room & ~sofa, ~one_room, np.ones_like(one_room)
+    labels = final_labels(topo, free, wall, explored, 3)
+    assert ps.split_rooms(topo, labels, explored & ~wall, free) == []
+    assert ps.split_region(one_room & ~sofa)[1]   # the rule itself would cut at the sofa: the map decides
+
+
+def test_bad_parameters_are_refused():
+    with pytest.raises(ValueError, match="passage widths"):
+        ps.PassageParams(min_width_m=2.0, max_width_m=1.0)
+    with pytest.raises(ValueError, match="resolution"):
+        ps.segment(OPEN_PLAN, 0.1)
