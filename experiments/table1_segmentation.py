@@ -16,7 +16,9 @@ episodes of each episode's scores, and where the episodes saved the map they bui
 
 Writes ``OUT/table1_offline.md`` (furnished vs plain side by side, the command and seed at the top)
 and ``OUT/table1_offline.csv`` (one row per map x variant x method); with ``--active``
-``OUT/table1_segmentation.md`` / ``.csv`` instead.
+``OUT/table1_segmentation.md`` / ``.csv`` instead. Coverage guard (``experiments._guard``): with
+``--active``, every episode below 95 % coverage is printed per map and variant with its termination
+and the rooms it left, and listed in the markdown.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from experiments import _guard
 from experiments._episodes import write_csv
 from roomseg_jax import shared_data
 from roomseg_jax.baselines._maps import IPA_RESOLUTION_M, free_mask, read_gray
@@ -48,6 +51,7 @@ def _offline(name):
 
 
 METHODS = {name: _offline(name) for name in SEGMENTER_NAMES}
+OWN_METHODS = ("passages",)   # the project's own offline rule: not a competitor in the active check
 
 
 def evaluate(maps_dir: Path, maps, methods, seed: int = 0, progress: bool = True) -> list[dict]:
@@ -74,11 +78,12 @@ def _mean_scores(score_list: list[dict]) -> dict:
 
 
 def evaluate_active(maps_dir: Path, maps, starts: int, seed: int, runs: Path, progress: bool = True,
-                    run_args=()) -> list[dict]:
-    """Rows of the active method ("active") and of the offline methods on the explored maps ("M@explored")."""
+                    run_args=(), guard: list | None = None) -> list[dict]:
+    """Rows of the active method ("active") and of the offline methods on the explored maps ("M@explored");
+    ``guard`` (a list, optional) gets the coverage guard's lines (``experiments._guard``)."""
     from tqdm import tqdm
 
-    from experiments._episodes import episode_dirs, run_method
+    from experiments._episodes import episode_dirs, load_episodes, run_method
     rows = []
     for m, variant in tqdm([(m, v) for m in maps for v in VARIANTS], desc="table1 active", disable=not progress):
         gt_png = maps_dir / f"{m}_gt_segmentation.png"
@@ -88,6 +93,8 @@ def evaluate_active(maps_dir: Path, maps, starts: int, seed: int, runs: Path, pr
             map_args += ["--furniture", maps_dir / f"{m}_furnitures.png"]
         run_dir = run_method("ours", map_args, starts, seed, runs / m / variant, run_args)
         dirs = episode_dirs(run_dir)
+        if guard is not None:
+            guard += _guard.guard_lines(f"{m} {variant}", load_episodes(run_dir))
         active = [segmentation_scores(np.load(d / "labels.npy"), gt) for d in dirs]
         rows.append(dict(map=m, variant=variant, method="active", **_mean_scores(active), episodes=len(dirs)))
         if dirs and all((d / "map_free.npy").is_file() for d in dirs):
@@ -103,7 +110,7 @@ def _pct(x: float) -> str:
     return f"{100 * x:.1f}"
 
 
-def markdown(rows: list[dict], methods, maps, command: str, seed: int) -> str:
+def markdown(rows: list[dict], methods, maps, command: str, seed: int, guard: str = "") -> str:
     """Per map: P / R of every method, plain and furnished side by side; then the mean over maps."""
     idx = {(r["map"], r["variant"], r["method"]): r for r in rows}
     head = ["map"] + [f"{meth} {v} P / R" for meth in methods for v in VARIANTS]
@@ -143,6 +150,8 @@ def markdown(rows: list[dict], methods, maps, command: str, seed: int) -> str:
               "pieces lie inside one room each, so the per-room precision barely moves (area-weighted: see dP area)."]
     if "active" in methods:
         lines += ["", _active_check(idx, methods, maps)]
+    if guard:
+        lines += ["", guard]
     return "\n".join(lines) + "\n"
 
 
@@ -150,7 +159,8 @@ def _active_check(idx, methods, maps) -> str:
     """The issue's check: active precision vs the best offline one (furnished), and its own furniture drop."""
     def mean(meth, v, k="precision"):
         return float(np.mean([idx[m, v, meth][k] for m in maps]))
-    offline = [m for m in methods if m in SEGMENTER_NAMES]
+    # the ports of other people's segmenters; "passages" is this project's own rule
+    offline = [m for m in methods if m in SEGMENTER_NAMES and m not in OWN_METHODS]
     best = max(offline, key=lambda m: mean(m, "furnished")) if offline else None
     text = (f"Active, furnished: precision {_pct(mean('active', 'furnished'))}, recall "
             f"{_pct(mean('active', 'furnished', 'recall'))}"
@@ -189,19 +199,23 @@ def main(argv=None) -> int:
         return 2
     rows = evaluate(maps_dir, maps, args.methods, args.seed, progress=not args.no_progress)
     methods = list(args.methods)
+    guard = ""
     if args.active:
+        low: list[str] = []
         try:
             active_rows = evaluate_active(maps_dir, maps, args.active, args.seed, args.runs, not args.no_progress,
-                                          args.run_arg)
+                                          args.run_arg, guard=low)
         except (RuntimeError, FileNotFoundError) as err:
             print(f"table1_segmentation: {err}", file=sys.stderr)
             return 2
         rows += active_rows
         methods += list(dict.fromkeys(r["method"] for r in active_rows))
+        guard = _guard.report(low, len(maps) * len(VARIANTS))
+        print(guard)
     args.out.mkdir(parents=True, exist_ok=True)
     command = "python -m experiments.table1_segmentation " + shlex.join(argv)
     stem = "table1_segmentation" if args.active else "table1_offline"
-    (args.out / f"{stem}.md").write_text(markdown(rows, methods, maps, command.strip(), args.seed))
+    (args.out / f"{stem}.md").write_text(markdown(rows, methods, maps, command.strip(), args.seed, guard))
     write_csv(rows, args.out / f"{stem}.csv")
     print(f"wrote {args.out / f'{stem}.md'} and {args.out / f'{stem}.csv'}")
     return 0

@@ -7,6 +7,8 @@ Every method runs ``--starts`` episodes per scene through ``roomseg run --method
 --map`` accepts (an ipa PNG, a ROS YAML, ``procedural:apartment|office[:seed=N][:clutter=X]``); a bare
 ipa name (e.g. ``lab_ipa``) stands for its plain map with its furniture and ground truth. Episode outputs stay under ``--runs`` (a rerun
 resumes); the table goes to ``OUT/table2_exploration.md`` and ``.csv`` with the command and seed.
+Coverage guard (``experiments._guard``): per map and method, every episode below 95 % coverage is
+printed with its termination and the rooms it left, and listed under the table.
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import shlex
 import sys
 from pathlib import Path
 
+from experiments import _guard
 from experiments._episodes import (add_exploration_arguments, load_episodes, mean_std, run_method,
                                  write_csv)
 
@@ -53,7 +56,7 @@ def overall(rows: list[dict], methods) -> dict:
     return out
 
 
-def markdown(rows: list[dict], methods, command: str, seed: int, starts: int) -> str:
+def markdown(rows: list[dict], methods, command: str, seed: int, starts: int, guard: str = "") -> str:
     lines = ["# Table II: exploration performance", "",
              f"Command: `{command}`  ", f"Seed: {seed}; {starts} start points per scene and method.  ",
              "Paper (Gibson, 14 scenes, 50 starts): WFD 94.6 % / 31.83 m2 / 463 s, FFD 93.5 % / 31.29 m2 / 315 s, "
@@ -73,6 +76,8 @@ def markdown(rows: list[dict], methods, command: str, seed: int, starts: int) ->
         fewer = 100 * (1 - tot["ours"]["steps"] / tot["wfd"]["steps"]) if tot["wfd"]["steps"] else float("nan")
         lines += ["", f"Ours vs WFD: coverage {d_cov:+.1f} points, {fewer:.1f} % fewer steps "
                       "(target: within 2 points with >= 20 % fewer steps)."]
+    if guard:
+        lines += ["", guard]
     return "\n".join(lines) + "\n"
 
 
@@ -84,18 +89,22 @@ def main(argv=None) -> int:
     maps = args.maps or (QUICK["maps"] if args.quick else DEFAULT_MAPS)
     starts = QUICK["starts"] if args.quick and "--starts" not in argv else args.starts
     from tqdm import tqdm
-    rows = []
+    rows, low = [], []
     try:
         for scene, map_arg in tqdm([resolve_map(m) for m in maps], desc="table2 scenes"):
             for method in args.methods:
                 run_dir = run_method(method, map_arg, starts, args.seed, args.runs / scene / method, args.run_arg)
-                rows.append(summarise(scene, method, load_episodes(run_dir)))
+                episodes = load_episodes(run_dir)
+                rows.append(summarise(scene, method, episodes))
+                low += _guard.guard_lines(f"{scene} {method}", episodes)
     except (RuntimeError, FileNotFoundError) as err:
         print(f"table2_exploration: {err}", file=sys.stderr)
         return 2
+    guard = _guard.report(low, len(rows))
+    print(guard)
     args.out.mkdir(parents=True, exist_ok=True)
     command = ("python -m experiments.table2_exploration " + shlex.join(argv)).strip()
-    (args.out / "table2_exploration.md").write_text(markdown(rows, args.methods, command, args.seed, starts))
+    (args.out / "table2_exploration.md").write_text(markdown(rows, args.methods, command, args.seed, starts, guard))
     write_csv(rows, args.out / "table2_exploration.csv")
     print(f"wrote {args.out / 'table2_exploration.md'}")
     return 0

@@ -1,6 +1,7 @@
 """The four rules of the exploration policy (paper Sec. III-D) and the RoomPolicy selector."""
 
 import numpy as np
+import pytest
 from scipy import ndimage
 from helpers import S, cell, parse, region_from, scan
 
@@ -113,11 +114,14 @@ def test_room_policy_drops_a_missed_goal_only_without_progress():
     assert other.kind == pol.GoalKind.FRONTIER and other.target_rc[0] == 2.5
 
 
-def test_room_policy_gives_up_an_escape_it_could_not_drive():
+@pytest.mark.parametrize("stop_check", [False, True])
+def test_room_policy_gives_up_an_escape_it_could_not_drive(stop_check):
     """Outside its room (crossed door 1 into B): ESCAPE; once that way back is missed, the next scan
-    still outside gives up escaping and carries on from the room it stands in."""
+    still outside gives up escaping and carries on from the room it stands in. A is given up with its
+    frontier strip unseen: with nothing else left, the stop check reopens it (a route there may
+    still be driven), once; the paper's stop ends the episode, the room reported as left."""
     free, doors = parse()
-    policy = pol.RoomPolicy(cell(3, 3), free.shape)
+    policy = pol.RoomPolicy(cell(3, 3), free.shape, rules=pol.PolicyParams(stop_check=stop_check))
     left = np.zeros_like(free)
     left[24, 6:22] = True   # room A still has a frontier: it stays the room being explored
 
@@ -137,7 +141,19 @@ def test_room_policy_gives_up_an_escape_it_could_not_drive():
     assert goal.kind == pol.GoalKind.ESCAPE and goal.node == 0
     policy.report(goal, reached=False)
     goal = select_at(cell(2, 10), [])
-    assert goal.kind != pol.GoalKind.ESCAPE and policy.topo.status(0) == EXPLORED
+    assert goal.kind != pol.GoalKind.ESCAPE and policy.given_up == {0: "could not get back"}
+    if not stop_check:
+        assert goal.kind == pol.GoalKind.DONE and policy.topo.status(0) == EXPLORED
+        assert [r["node"] for r in policy.rooms_left()] == [0]
+        return
+    assert goal.kind == pol.GoalKind.NEXT_ROOM and goal.node == 0 and policy.reopened == {0: 1}
+    policy.report(goal, reached=False)
+    goal = select_at(cell(2, 10), [])          # the trip back missed: an escape again, then given up
+    assert goal.kind == pol.GoalKind.ESCAPE and goal.node == 0
+    policy.report(goal, reached=False)
+    goal = select_at(cell(2, 10), [])
+    assert goal.kind == pol.GoalKind.DONE and policy.topo.status(0) == EXPLORED
+    assert policy.rooms_left() == [dict(node=0, reason="could not get back", doors=[0, 1])]
 
 
 TWO_ROOMS = """

@@ -17,7 +17,8 @@ kept in the persistent cache (``roomseg_jax.compile_cache``; ``--no-cache`` or `
 off); the run prints ``compile X s (cache hit|miss ...), run Y s`` under its table.
 
 Every input is checked before any work starts (unreadable map, GT or furniture of another size,
-zero starts, a step budget of 0, a start inside a wall, an unknown configuration key) and reported
+zero starts, a step budget of 0, a start inside a wall or in a pocket the robot cannot leave, an
+unknown configuration key) and reported
 as ``roomseg run: error: ...``. The episodes run through ``roomseg_jax.methods.run_batches``.
 """
 
@@ -128,6 +129,7 @@ def prepare(args):
     """Everything checked and built before the first device call: (scene, info, specs, config)."""
     from roomseg_jax.explore.scenes import scene_info
     from roomseg_jax.explore.types import EpisodeSpec
+    from roomseg_jax.sim.scene import CELL_M
     from roomseg_jax.sim.starts import sample_starts
     if args.start is None and args.starts < 1:
         raise InputError(f"--starts must be at least 1, got {args.starts}")
@@ -142,12 +144,15 @@ def prepare(args):
         starts = np.stack([parse_start(s, info.frame) for s in args.start])
     else:
         try:
-            starts = sample_starts(info.passable, args.starts, args.seed)
+            starts = sample_starts(info.passable, args.starts, args.seed,
+                                   radius_cells=config.env.robot_radius_m / CELL_M)
         except ValueError as e:
             raise InputError(str(e)) from e
     from roomseg_jax.sim.env import check_starts
+    from roomseg_jax.sim.starts import check_start_reach
     try:
-        check_starts(scene, starts)
+        check_starts(scene, starts, config.env.robot_radius_m)
+        check_start_reach(info.passable, starts, config.env.robot_radius_m / CELL_M, to_xy=info.frame.to_xy)
     except ValueError as e:
         raise InputError(str(e)) from e
     specs = [EpisodeSpec(k=i, scene=0, start=s) for i, s in enumerate(starts)]

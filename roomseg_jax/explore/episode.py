@@ -1,9 +1,13 @@
 """One episode's host record: its step budget, coverage curve, termination and finished outputs.
 
 Steps: every environment action of an agent counts (moves and the turns of a scan). An episode ends
-when its selector says done ("all rooms explored"), at its step budget ("step budget"), or after
-``max_idle`` goals in a row without moving ("stuck"). Budget default: ``steps_per_m2`` x the scene's
-free area (1000 steps for ~50 m2), at least ``min_budget``. Coverage counts the explored cells of
+when its selector says done: "all rooms explored", or "rooms left" when its selector reports rooms
+it leaves unfinished (``policy.RoomPolicy.rooms_left``: rooms it could not reach, or with unobserved
+space behind their doors after a revisit); at its step budget ("step budget"); or after ``max_idle``
+goals in a row without moving ("stuck"). Whatever the reason, ``metrics.json`` lists the rooms left
+(``rooms_left``, ``rooms_left_detail``: each one's doors and the unobserved area behind them).
+Budget default: ``steps_per_m2`` x the scene's free area (1000 steps for ~50 m2), at least
+``min_budget``. Coverage counts the explored cells of
 the passable component the robot starts in. Results are written as each episode ends
 (``outputs.write_episode``: temp folder, then rename), with the built map's free space as
 ``map_free.npy`` in the labels' frame.
@@ -19,10 +23,11 @@ import numpy as np
 from scipy import ndimage
 
 from roomseg_jax.explore import outputs as out_io
+from roomseg_jax.explore import passages
 from roomseg_jax.explore.types import Goal, GoalKind, SceneInfo
 from roomseg_jax.sim.scene import CELL_M
 
-TERMINATIONS = ("all rooms explored", "step budget", "stuck")
+TERMINATIONS = ("all rooms explored", "rooms left", "step budget", "stuck")
 
 
 @dataclasses.dataclass
@@ -48,12 +53,54 @@ class Episode:
     def termination(self, goal: Goal, max_idle: int) -> str | None:
         """Why the episode ends after this scan's ``goal``, or None while it goes on."""
         if goal.kind == GoalKind.DONE:
-            return "all rooms explored"
+            return "rooms left" if rooms_left_of(self.selector) else "all rooms explored"
         if self.steps >= self.budget:
             return "step budget"
         if self.idle >= max_idle:
             return "stuck"
         return None
+
+
+def rooms_left_of(selector) -> list[dict]:
+    """The rooms a selector reports it leaves unfinished (``rooms_left()``; none for a selector
+    without rooms, e.g. the WFD / FFD baselines)."""
+    fn = getattr(selector, "rooms_left", None)
+    return fn() if callable(fn) else []
+
+
+def left_report(ep: "Episode", explored: np.ndarray, frame, door_thickness: int) -> tuple[list[dict], float]:
+    """(``rooms_left_detail``, unobserved m2 behind them all) of a finished episode: per room left its
+    node, why, its doors (ends and the room-side waypoint in map metres, width) and the unobserved area
+    behind them (m2): the cells of the explorable component (``ep.explorable``, the true map) that the
+    room's anchors reach with every known door a wall, not observed (``explored`` bool[H, W]); rooms
+    whose areas join (a door not found between them) count once in the total."""
+    topo = ep.selector.topo
+    left = rooms_left_of(ep.selector)
+    if not left or topo is None:
+        return [], 0.0
+    walls = topo.door_walls(explored.shape, door_thickness)
+    lab, _ = ndimage.label(ep.explorable & ~walls, structure=np.ones((3, 3), bool))
+    unseen = ep.explorable & ~explored
+    total = np.zeros(explored.shape, bool)
+    out = []
+    for room in left:
+        n = room["node"]
+        ids = set()
+        for a in topo.anchors(n):
+            r, c = int(a[0]), int(a[1])
+            win = lab[max(r - 2, 0):r + 3, max(c - 2, 0):c + 3]   # an anchor on a door's wall line
+            ids.update(int(v) for v in np.unique(win[win > 0]))
+        area = np.isin(lab, sorted(ids)) & unseen if ids else np.zeros_like(unseen)
+        total |= area
+        doors = []
+        for k in room["doors"]:
+            d = topo.doors[k]
+            wp = [w for kk, w in topo.entries(n) if kk == k]
+            doors.append(dict(door=k, ends=[frame.to_xy(e) for e in d.ends],
+                              waypoint=frame.to_xy(wp[0]) if wp else None, width_m=round(d.width_cells * CELL_M, 3)))
+        out.append(dict(node=n, reason=room["reason"], doors=doors,
+                        unobserved_m2=round(float(area.sum()) * CELL_M ** 2, 3)))
+    return out, float(total.sum()) * CELL_M ** 2
 
 
 def step_budget(passable: np.ndarray, runner_params) -> int:
@@ -76,9 +123,17 @@ def finish(ep: Episode, m: dict, reason: str, info: SceneInfo, config, out: Path
     bool[H, W]) and returns its metrics. ``config``: the run's ``explore.config.Config``."""
     rows, cols = info.crop
     topo = ep.selector.topo
+    # what was left, on the topology as explored (before the outputs add anything to it)
+    left, left_m2 = left_report(ep, m["explored"], info.frame, config.frontier.door_thickness)
     if topo is not None:
         labels = out_io.final_labels(topo, m["free"], m["wall"], m["explored"], config.frontier.door_thickness,
                                      info.fill, grow_cells=config.runner.label_grow_cells)
+        # rooms without a door between them: cut at the narrowings of the wall-only map
+        if config.passages.enabled and passages.split_rooms(topo, labels, m["explored"] & ~m["wall"], m["free"],
+                                                            config.passages):
+            labels = out_io.final_labels(topo, m["free"], m["wall"], m["explored"],
+                                         config.frontier.door_thickness, info.fill,
+                                         grow_cells=config.runner.label_grow_cells)
     else:
         labels = ep.selector.labels(m)
     labels = labels[:rows, :cols]
@@ -88,6 +143,9 @@ def finish(ep: Episode, m: dict, reason: str, info: SceneInfo, config, out: Path
     expl = ep.explorable
     cov = float((m["explored"] & expl).sum()) / max(int(expl.sum()), 1)
     metrics.update(coverage_ratio=cov, coverage_m2=float((m["explored"] & expl).sum()) * CELL_M ** 2)
+    if topo is not None:   # a selector without rooms (WFD / FFD) has none to leave
+        metrics.update(rooms_left=len(left), unobserved_m2_left=round(left_m2, 3), rooms_left_detail=left,
+                       rooms_reopened=int(sum(getattr(ep.selector, "reopened", {}).values())))
     if info.gt is not None:
         from roomseg_jax.metrics import segmentation_scores
         s = segmentation_scores(labels, info.gt)

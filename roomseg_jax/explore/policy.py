@@ -12,7 +12,11 @@ two phases, so that the grid work of all episodes runs batched on the device in 
 :class:`RoomPolicy` is the paper's method; its four rules are in :func:`decide`:
 escape (go back to the nearest waypoint of the room being explored), keep exploring (best frontier
 cluster in the room), head for the next room (least metric route along waypoints), done (every room
-explored). Baselines (WFD / FFD in ``roomseg_jax.baselines``) implement the same protocol.
+explored). Before it says done, :meth:`RoomPolicy.select` checks what "every room explored" claims
+(``PolicyParams.stop_check``): a room with unobserved space behind its doors is reopened (at most
+``max_reopen`` times), and the rooms still left are reported (:meth:`RoomPolicy.rooms_left`), so an
+episode that ends while the robot could not reach a room says so. Baselines (WFD / FFD in
+``roomseg_jax.baselines``) implement the same protocol.
 """
 
 from __future__ import annotations
@@ -24,7 +28,8 @@ from typing import Callable, Sequence
 import numpy as np
 
 from roomseg_jax.explore import frontiers as fr
-from roomseg_jax.explore.topology import NEXT_ROOM_ORDERS, TopologyMap, UpdateResult, draw_segment, in_region
+from roomseg_jax.explore.topology import (EXPLORING, NEXT_ROOM_ORDERS, UNEXPLORED, TopologyMap, UpdateResult,
+                                          draw_segment, in_region)
 from roomseg_jax.explore.types import Goal, GoalKind, ScanContext
 
 
@@ -39,13 +44,19 @@ class PolicyParams:
                                      # rooms; "nearest": the paper's least route length (``TopologyMap.next_room``),
                                      # which leaves a room beside the path for a trip back
     skip_seen_rooms: bool = True     # a room seen whole through its door is marked explored, not visited
+    seen_from_anchors: bool = True   # ... judged on the view from each of its anchors (seed and entry
+                                     # waypoints); False: from its seed alone, which may lie in another room
+    stop_check: bool = True          # "done" only when no room has unobserved space behind its doors: such
+                                     # a room is reopened and visited again; False: the paper's stop (every
+                                     # node explored), what is left only reported
+    max_reopen: int = 1              # times the stop check reopens one room before leaving it (reported)
 
     def __post_init__(self):
         if self.next_room_order not in NEXT_ROOM_ORDERS:
             raise ValueError(f"next_room_order must be one of {NEXT_ROOM_ORDERS}, got {self.next_room_order!r}")
-        if self.max_escapes < 0 or self.min_room_cells < 0:
-            raise ValueError(f"max_escapes and min_room_cells must be >= 0, got {self.max_escapes}, "
-                             f"{self.min_room_cells}")
+        if self.max_escapes < 0 or self.min_room_cells < 0 or self.max_reopen < 0:
+            raise ValueError(f"max_escapes, min_room_cells and max_reopen must be >= 0, got {self.max_escapes}, "
+                             f"{self.min_room_cells}, {self.max_reopen}")
 
 
 def nearest(points: Sequence[np.ndarray], rc: np.ndarray) -> np.ndarray:
@@ -108,6 +119,14 @@ class RoomPolicy:
         self._route: tuple[Goal, float] | None = None
         self.history: list[Goal] = []
         self.last_kept: list[int] = []           # indices of the last scan's new doors the map kept
+        # what the stop check knows (rooms_left): rooms given up unfinished (node -> why; dropped once
+        # the robot stands in the room or a check finds it seen whole), the rooms the robot stood in,
+        # how often each room was reopened, and the rooms the last check left (node -> why)
+        self.given_up: dict[int, str] = {}
+        self.visited: set[int] = set()
+        self.reopened: dict[int, int] = {}
+        self.left: dict[int, str] = {}
+        self._unseen_anchor: np.ndarray | None = None   # the anchor whose view the last judgement failed on
 
     def walls(self, ctx: ScanContext) -> np.ndarray:
         w = self.topo.door_walls(ctx.free.shape, self.params.door_thickness)
@@ -123,6 +142,9 @@ class RoomPolicy:
 
         res = topo.update(region, ctx.new_doors, ctx.robot_rc, region_of=region_of)
         self.last_kept = [i for i in range(len(ctx.new_doors)) if i not in res.rejected]
+        self.visited.add(res.robot_node)
+        if not res.escaped:
+            self.given_up.pop(topo.current, None)   # it stands in the room: not given up any more
         resume = self._resumed_route(ctx.robot_rc)
         if resume is not None and res.escaped and not res.merged and topo.current == resume.node:
             return self._issue(resume, ctx.robot_rc)
@@ -140,10 +162,17 @@ class RoomPolicy:
         if res.escaped:
             self._escapes += 1
             # it cannot get back, or the room it left has nothing left to see: carry on from where it stands
-            if self._escapes > self.max_escapes or (seen is not None and seen(topo.current)):
+            cannot = self._escapes > self.max_escapes
+            if cannot or (seen is not None and seen(topo.current)):
+                if cannot:   # given up unfinished: the stop check looks at it again (rooms_left)
+                    self.given_up[topo.current] = ("could not get back" if topo.current in self.visited
+                                                   else "unreachable")
                 topo.set_explored(topo.current)
                 topo.enter(res.robot_node)
                 res = dataclasses.replace(res, escaped=False)
+                # the room it carries on from gets its own escapes: a count left over from the room
+                # given up gave up every later room at its first missed trip, unvisited
+                self._escapes = 0
         else:
             self._escapes = 0
         goal_rc = None
@@ -157,6 +186,8 @@ class RoomPolicy:
                 goal_rc, dist = fr.rim_goal(region, blocked, ctx.explored, dist,
                                             lambda m, d: self._frontier_goal(m, d, robot), self.params)
         goal = decide(topo, res, goal_rc, np.asarray(ctx.robot_rc, np.float64), seen, self.rules.next_room_order)
+        if goal.kind == GoalKind.DONE and recompute is not None:
+            goal = self._stop_check(ctx, *grids(), recompute)
         if goal.kind == GoalKind.FRONTIER:
             self._goal_dist = float(dist[int(goal.target_rc[0]), int(goal.target_rc[1])])
         return self._issue(goal, ctx.robot_rc)
@@ -181,14 +212,18 @@ class RoomPolicy:
         return goal if before - now >= self.min_progress_cells else None
 
     def _seen_from_outside(self, node: int, walls: np.ndarray, blocked: np.ndarray, explored: np.ndarray,
-                           recompute) -> bool:
-        """Whether room ``node`` needs no (further) visit: the bounded wavefront from its seed (the
-        start, or the entry waypoint it was created from; on this scan's map, every known door a wall)
-        leaves no frontier cluster or leftover group, i.e. the robot already saw the whole room, e.g.
-        through its door. Adds that region to the room's. Why: the paper drives into every room (and
-        back into one left through an undetected door) even when nothing is left to see there.
+                           recompute, store: bool = True, leftovers: bool = True) -> bool:
+        """Whether room ``node`` needs no (further) visit: the bounded wavefront from each of its
+        anchors (the seed: the start, or the entry waypoint it was created from; and, with
+        ``policy.seen_from_anchors``, the waypoints of its doors) on this scan's map, every known door
+        a wall, leaves no frontier cluster or leftover group, i.e. the robot already saw the whole
+        room, e.g. through its door. Adds those views to the room's region (``store``). Why: the paper
+        drives into every room (and back into one left through an undetected door) even when nothing
+        is left to see there. Every anchor: a seed can lie in another room (the start room's door is
+        found only after the robot left it), and a room judged on that room's view was given up with
+        its own frontier unseen.
 
-        Two kinds of region are judged but not stored as the room's:
+        Two kinds of view are judged but not stored as the room's:
 
         - under ``min_room_cells`` (the entry waypoint boxed in by furniture and door lines, or the
           sliver of a room the map hardly knows yet): visited only when its rim holds a frontier
@@ -204,9 +239,34 @@ class RoomPolicy:
 
         ``walls`` bool[H, W]: every known door drawn as a wall; ``blocked`` bool[H, W]: the cells the
         wavefront may not enter (``frontiers.wavefront_inputs``); ``explored`` bool[H, W]: cells
-        observed at all."""
+        observed at all; ``leftovers``: leftover groups count as space left (False: only a frontier
+        cluster does). When it says no, ``_unseen_anchor`` is the anchor whose view has space left."""
         topo = self.topo
-        region, frontier = recompute(walls, topo.graph.nodes[node]["seed"])
+        anchors = topo.anchors(node) if self.rules.seen_from_anchors else [topo.graph.nodes[node]["seed"]]
+        judged = np.zeros(walls.shape, bool)
+        keep = []
+        for a in anchors:
+            r, c = int(a[0]), int(a[1])
+            if 0 <= r < judged.shape[0] and 0 <= c < judged.shape[1] and judged[r, c]:
+                continue   # a view already judged
+            region, frontier = recompute(walls, a)
+            judged |= region
+            verdict = self._view_seen(node, region, frontier, blocked, explored, leftovers)
+            if not verdict:
+                self._unseen_anchor = np.asarray(a, np.float64)
+                return False
+            if verdict == "store":
+                keep.append(region)
+        if store and keep:
+            data = topo.graph.nodes[node]
+            region = np.logical_or.reduce(keep)
+            data["region"] = region.copy() if data["region"] is None else (data["region"] | region)
+        return True
+
+    def _view_seen(self, node: int, region, frontier, blocked, explored, leftovers: bool = True):
+        """One view of room ``node`` (:meth:`_seen_from_outside`): False when it has space left to see,
+        else "store" (the room's own view) or "judged" (small, or leaked into another room)."""
+        topo = self.topo
         small = region.sum() < self.min_room_cells
         # the room's open rim (its frontier, and cells seen but never carved free: sparse depth points
         # far through a door) may hide a frontier, e.g. an undetected exit; only rim cells with unseen
@@ -214,15 +274,79 @@ class RoomPolicy:
         # as points against a wall
         rim = fr.hiding_rim(region, blocked, explored, self.params) | frontier
         if small:
-            return not fr.cluster_frontiers(rim, self.params)
+            return False if fr.cluster_frontiers(rim, self.params) else "judged"
         clusters = fr.cluster_frontiers(rim, self.params, ignore=self.blacklist)
-        if clusters or fr.leftover_groups(rim, clusters, self.params, ignore=self.blacklist):
+        if clusters or (leftovers and fr.leftover_groups(rim, clusters, self.params, ignore=self.blacklist)):
             return False
         if any(in_region(region, a) for n in topo.graph.nodes if n != node for a in topo.anchors(n)):
-            return True   # leaked: judged whole, not stored
-        data = topo.graph.nodes[node]
-        data["region"] = region.copy() if data["region"] is None else (data["region"] | region)
-        return True
+            return "judged"   # leaked: judged whole, not stored
+        return "store"
+
+    def _stop_check(self, ctx: ScanContext, walls: np.ndarray, blocked: np.ndarray, recompute) -> Goal:
+        """Every node is explored: DONE only if no room has space left to see behind its doors: each
+        room judged as from outside (:meth:`_seen_from_outside`, on this scan's map, every known door
+        a wall), where only a frontier cluster counts, not a leftover group (the few cells of frontier
+        the robot's scans beside them could not clear: revisits to them saw under 0.5 m2). Why:
+        "explored" also means given up (a route the robot could not drive, a missed escape), or
+        judged on a view that was not the room's; the episode then said "all rooms explored" with
+        rooms behind detected doors never entered. With ``policy.stop_check`` such a
+        room is reopened and visited again, each at most ``max_reopen`` times (so every episode
+        ends); the rooms still left go to ``self.left`` (with why), which ``rooms_left`` reports and
+        which makes the episode's termination "rooms left". Without it (the paper's stop) they are
+        only reported."""
+        topo = self.topo
+        flagged: dict[int, np.ndarray] = {}
+        for n in sorted(topo.graph.nodes):
+            if self._seen_from_outside(n, walls, blocked, ctx.explored, recompute, store=False, leftovers=False):
+                self.given_up.pop(n, None)   # its whole area observed after all
+            else:
+                flagged[n] = self._unseen_anchor
+        self.left = {}
+        reopen = []
+        for n in flagged:
+            if self.rules.stop_check and self.reopened.get(n, 0) < self.rules.max_reopen:
+                reopen.append(n)
+            elif not self.rules.stop_check:
+                self.left[n] = self.given_up.get(n, "space left behind its doors (policy.stop_check off)")
+            else:
+                self.left[n] = self.given_up.get(n, "space left after a revisit")
+        if not reopen:
+            return Goal(GoalKind.DONE)
+        for n in reopen:
+            self.reopened[n] = self.reopened.get(n, 0) + 1
+            topo.reopen(n)
+        robot = np.asarray(ctx.robot_rc, np.float64)
+        nxt = topo.next_room(robot, order=self.rules.next_room_order)
+        if nxt is None:   # no route (the robot's own room, or one no door route reaches): the nearest view
+            i = int(np.argmin([np.sum((flagged[n] - robot) ** 2) for n in reopen]))
+            nxt = (reopen[i], [flagged[reopen[i]]])
+        node, wps = nxt
+        topo.enter(node)
+        return Goal(GoalKind.NEXT_ROOM, np.asarray(wps[-1], np.float64), tuple(wps), node=node)
+
+    def rooms_left(self) -> list[dict]:
+        """The rooms this episode leaves unfinished, for its metrics: each ``{"node", "reason",
+        "doors"}`` (``doors``: ids into ``topo.doors`` of the doors into the room). After a stop check
+        (an episode that ended "done"): the rooms it left (:meth:`_stop_check`); otherwise (step
+        budget, stuck) also every node not explored ("not visited", "exploring") and every room given
+        up unfinished ("unreachable": never reached; "could not get back")."""
+        topo = self.topo
+        out = []
+        for n in sorted(topo.graph.nodes):
+            status = topo.status(n)
+            if n in self.left:
+                reason = self.left[n]
+            elif status == UNEXPLORED:
+                reason = "not visited"
+            elif status == EXPLORING:
+                reason = "exploring"
+            elif n in self.given_up:
+                reason = self.given_up[n]
+            else:
+                continue
+            doors = sorted({int(k) for _, _, k in topo.graph.in_edges(n, keys=True)})
+            out.append(dict(node=int(n), reason=reason, doors=doors))
+        return out
 
     def _judge_missed(self, dist) -> None:
         """A frontier goal missed in its step budget is dropped (blacklisted) unless the robot got at

@@ -216,6 +216,11 @@ class TopologyMap:
     def set_explored(self, node: int) -> None:
         self.graph.nodes[node]["status"] = EXPLORED
 
+    def reopen(self, node: int) -> None:
+        """Makes an explored ``node`` unexplored again: a room to visit (again), e.g. one given up, or
+        judged on a view that was not its own, that still has unobserved space behind its doors."""
+        self.graph.nodes[node]["status"] = UNEXPLORED
+
     def enter(self, node: int) -> None:
         """Makes ``node`` the exploring room (the previous exploring room must be explored already)."""
         self.graph.nodes[node]["status"] = EXPLORING
@@ -288,6 +293,6 @@ class TopologyMap:
                        entries=[to_xy(w) for _, w in self.entries(n)])
         for u, v, k, d in self.graph.edges(keys=True, data=True):
             door = self.doors[k]
-            g.add_edge(u, v, key=k, door=k, waypoint=to_xy(d["waypoint"]),
+            g.add_edge(u, v, key=k, door=k, kind=door.kind, waypoint=to_xy(d["waypoint"]),
                        door_ends=[to_xy(e) for e in door.ends])
         return nx.node_link_data(g, edges="links")
