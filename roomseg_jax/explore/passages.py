@@ -128,9 +128,8 @@ def candidates(free: np.ndarray, params: PassageParams = PassageParams(),
     """(narrowness, Passage) of every narrowing of ``free`` bool[H, W] that passes the local tests;
     narrowness = the cut width over each side's inscribed diameter near the cut, summed (smaller:
     clearer)."""
-    if dt is None:
-        dt = ndimage.distance_transform_edt(free)
-    _, (ir, ic) = ndimage.distance_transform_edt(free, return_indices=True)
+    dt_here, (ir, ic) = ndimage.distance_transform_edt(free, return_indices=True)   # one transform: both
+    dt = dt_here if dt is None else dt
     lo, hi = params.min_width_m / CELL_M, params.max_width_m / CELL_M
     skel = _skeleton(free) & (2 * dt >= lo) & (2 * dt <= hi)
     if not skel.any():

@@ -286,7 +286,7 @@ class RoomPolicy:
         """Every node is explored: DONE only if no room has space left to see behind its doors: each
         room judged as from outside (:meth:`_seen_from_outside`, on this scan's map, every known door
         a wall), where only a frontier cluster counts, not a leftover group (the few cells of frontier
-        the robot's scans beside them could not clear: revisits to them saw under 0.5 m2). Why:
+        the robot's scans beside them could not clear; docs/DECISIONS.md 6.11). Why:
         "explored" also means given up (a route the robot could not drive, a missed escape), or
         judged on a view that was not the room's; the episode then said "all rooms explored" with
         rooms behind detected doors never entered. With ``policy.stop_check`` such a

@@ -88,7 +88,7 @@ def check_start_reach(passable: np.ndarray, starts: np.ndarray, radius_cells: fl
     """Raises ValueError when a start (row, col, heading) lies in a pocket the robot cannot leave: its
     part of the map (:func:`reach_components`; any such cell within 2 cells) holds less than
     ``min_share`` of the largest one, or the robot fits nowhere near it. Why: an episode from such a
-    pocket sees the pocket and ends (an 8 % coverage episode). ``to_xy(rc) -> [x, y]`` (optional): the
+    pocket sees the pocket and ends with a tiny coverage (docs/DECISIONS.md 6.11). ``to_xy(rc) -> [x, y]`` (optional): the
     message gives the start in map metres."""
     lab, sizes = reach_components(passable, radius_cells)
     if len(sizes) < 2:
