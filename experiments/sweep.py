@@ -9,6 +9,13 @@ methods (ours | wfd | ffd) run their episodes per setting (all starts of a setti
 the names being keys of the configuration tree (``roomseg_jax.explore.config``, dotted, e.g.
 ``nav.inflate_cells``; every key is checked before the first episode runs), and report coverage, steps and, where the
 runner scores them, precision / recall. Writes ``OUT/sweep_<method>.md`` and ``.csv`` with the command and seed.
+
+``--backend ray [--address ADDR | --ray-cpus N]`` (exploration methods): every setting's ``roomseg
+run`` goes with ``--backend ray`` (one Ray task per device batch) and all of them are in flight at
+once (``experiments._episodes.run_many``), on the cluster at ADDR or on a local Ray started for the
+sweep with N CPUs; the run folders, the table and the episodes are those of the local backend. A
+setting's starts form one batch (``roomseg run --batch``, default 16), so one task per setting;
+``--run-arg=--batch=1`` makes every episode a task of its own.
 """
 
 from __future__ import annotations
@@ -21,8 +28,8 @@ from pathlib import Path
 
 import numpy as np
 
-from experiments._episodes import (EXPLORATION_METHODS, check_overrides, load_episodes, mean_std, run_method,
-                                  write_csv)
+from experiments._episodes import (EXPLORATION_METHODS, add_backend_arguments, check_overrides, load_episodes,
+                                  mean_std, run_argv, run_many, write_csv)
 from roomseg_jax.baselines.offline import SEGMENTER_NAMES
 
 
@@ -65,13 +72,35 @@ def offline_row(method: str, setting: dict, maps_dir: Path, maps) -> dict:
     return row
 
 
-def active_row(method: str, setting: dict, maps, starts: int, seed: int, runs: Path, extra=()) -> dict:
+def setting_runs(method: str, setting: dict, maps, runs: Path) -> list[tuple]:
+    """[(map_args, run folder)] of one setting, one per map: ``RUNS/METHOD/TAG/SCENE``."""
     from experiments.table2_exploration import resolve_map
     tag = "_".join(f"{k}={v}" for k, v in setting.items()) or "default"
-    eps = []
-    for scene, map_args in (resolve_map(m) for m in maps):
-        eps += load_episodes(run_method(method, map_args, starts, seed, runs / method / tag / scene, extra,
-                                        overrides=setting))
+    return [(map_args, runs / method / tag / scene) for scene, map_args in (resolve_map(m) for m in maps)]
+
+
+def active_rows(method: str, settings: list[dict], maps, starts: int, seed: int, runs: Path, extra=(),
+                backend: str = "local", address: str | None = None, ray_cpus: int | None = None,
+                progress: bool = False) -> list[dict]:
+    """One row per setting. ``local``: setting after setting; ``ray``: the runs of every setting
+    submitted to Ray together (``_episodes.run_many``)."""
+    from tqdm import tqdm
+    plan = [(s, setting_runs(method, s, maps, runs)) for s in settings]
+    argvs = [[run_argv(method, map_args, starts, seed, out, extra, s) for map_args, out in rs] for s, rs in plan]
+    if backend == "local":
+        for rs_argv in tqdm(argvs, desc=f"sweep {method}", disable=not progress):
+            run_many(rs_argv, "local", address, ray_cpus)
+    else:
+        run_many([a for rs_argv in argvs for a in rs_argv], backend, address, ray_cpus)
+    return [_row(s, [out for _, out in rs]) for s, rs in plan]
+
+
+def active_row(method: str, setting: dict, maps, starts: int, seed: int, runs: Path, extra=()) -> dict:
+    return active_rows(method, [setting], maps, starts, seed, runs, extra)[0]
+
+
+def _row(setting: dict, run_dirs) -> dict:
+    eps = [e for d in run_dirs for e in load_episodes(d)]
     row = dict(setting, episodes=len(eps))
     for key in ("coverage_ratio", "coverage_m2", "steps", "wall_s", "precision", "recall"):
         if all(key in e for e in eps):
@@ -105,6 +134,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", type=Path, default=Path("results"))
     ap.add_argument("--no-progress", action="store_true")
     ap.add_argument("--run-arg", action="append", default=[], help="extra argument for roomseg run (repeatable)")
+    add_backend_arguments(ap)
     args = ap.parse_args(argv)
     from tqdm import tqdm
 
@@ -113,6 +143,9 @@ def main(argv=None) -> int:
         settings = parse_grid(args.grid)
         rows = []
         if args.method in SEGMENTER_NAMES:
+            if args.backend != "local" or args.address is not None or args.ray_cpus is not None:
+                raise ValueError(f"--backend / --address / --ray-cpus apply to the exploration methods "
+                                 f"({', '.join(EXPLORATION_METHODS)}), not to the offline {args.method}")
             maps_dir = shared_data.ipa_maps_dir()
             if maps_dir is None:
                 raise FileNotFoundError(shared_data.missing_message())
@@ -121,9 +154,11 @@ def main(argv=None) -> int:
                 rows.append(offline_row(args.method, s, maps_dir, maps))
         else:
             check_overrides(settings)
+            from roomseg_jax.backends import check_backend
+            check_backend(args.backend, args.address, args.ray_cpus)
             maps = args.maps or ("procedural:apartment:seed=0",)
-            for s in tqdm(settings, desc=f"sweep {args.method}", disable=args.no_progress):
-                rows.append(active_row(args.method, s, maps, args.starts, args.seed, args.runs, args.run_arg))
+            rows = active_rows(args.method, settings, maps, args.starts, args.seed, args.runs, args.run_arg,
+                               args.backend, args.address, args.ray_cpus, progress=not args.no_progress)
     except (ValueError, TypeError, RuntimeError, FileNotFoundError) as err:
         print(f"sweep: {err}", file=sys.stderr)
         return 2
