@@ -18,6 +18,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import os
 from pathlib import Path
 
 import numpy as np
@@ -33,6 +34,9 @@ OPEN, CLOSED = 0, 1
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 DEFAULT_WEIGHTS = WEIGHTS_DIR / "door_detector.pt"
 MANIFEST_NAME = "manifest.json"
+# another weights file in place of DEFAULT_WEIGHTS (its manifest beside it): lets `roomseg run` and the
+# tests point the default load at a copy, e.g. a tampered one that must be refused
+WEIGHTS_ENV = "ROOMSEG_DETECTOR_WEIGHTS"
 FORMAT_VERSION = 1
 
 
@@ -120,12 +124,15 @@ def read_manifest(weights: Path) -> dict:
 
 
 def load(path: str | Path | None = None, verify: bool = True) -> DoorDetector:
-    """Load a detector from ``path`` (default ``detector/weights/door_detector.pt``).
+    """Load a detector from ``path`` (default ``$ROOMSEG_DETECTOR_WEIGHTS``, else
+    ``detector/weights/door_detector.pt``).
 
     With ``verify`` the file's sha256 must equal the manifest's ``sha256`` (manifest.json beside it).
     Raises ``WeightsError`` for a missing file, a checksum mismatch, or a file torch cannot read.
     """
-    path = Path(path) if path is not None else DEFAULT_WEIGHTS
+    if path is None:
+        path = os.environ.get(WEIGHTS_ENV) or DEFAULT_WEIGHTS
+    path = Path(path)
     if not path.is_file():
         raise WeightsError(f"detector weights not found: {path}; "
                            f"train them with `python -m detector.train --seed 0`")

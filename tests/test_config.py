@@ -1,6 +1,7 @@
 """The configuration tree: dotted keys, one default per fact, overrides from the command line, a
 file and the sweep, and the resolved tree recorded in config.json."""
 
+import dataclasses
 import json
 
 import pytest
@@ -127,3 +128,12 @@ def test_a_sweep_over_a_policy_and_a_planner_knob_changes_the_episodes(tmp_path)
     # from the defaults (w_size 2, inflation 3), each knob alone changes the episode
     assert traj["2", "3"] != traj["0", "3"]   # the explorer's knob
     assert traj["2", "3"] != traj["2", "5"]   # the planner's knob
+
+
+def test_the_jax_free_key_list_matches_the_tree():
+    """``roomseg_jax.config_keys.KEYS`` (the CLI's key check before jax loads) is the tree's key list;
+    after adding a field: ``python -m roomseg_jax.explore.config --write-keys``."""
+    from roomseg_jax import config_keys
+    from roomseg_jax.explore.config import leaf_keys
+    assert list(config_keys.KEYS) == leaf_keys()
+    assert config_keys.SECTIONS == tuple(f.name for f in dataclasses.fields(Config))

@@ -57,7 +57,7 @@ def test_segment_param_override(map_files, tmp_path):
 def test_segment_errors_are_clear(map_files, tmp_path, capsys):
     m, _, _ = map_files
     assert roomseg(["segment", "--method", "voronoi", "--map", str(tmp_path / "nope.png"), "--out", str(tmp_path)]) == 2
-    assert "map file not found" in capsys.readouterr().err
+    assert "--map " in (err := capsys.readouterr().err) and "nope.png: no such file" in err
     assert roomseg(["segment", "--method", "voronoi", "--map", str(m), "--out", str(tmp_path), "--param", "x"]) == 2
     assert "NAME=VALUE" in capsys.readouterr().err
     with pytest.raises(SystemExit):

@@ -3,7 +3,8 @@
 Five seeded procedural cluttered apartments x four seeded starts run as ONE batch of 20 episodes
 (one device call per step for all), with a progress bar over finished episodes; prints the table
 (mean +- std over episodes) and where the pictures are. Re-running resumes: finished episodes are
-kept and skipped (``--fresh`` starts over).
+kept and skipped (``--fresh`` starts over). ``--out`` and the counts are checked before jax is
+imported (``commands._validate``).
 """
 
 from __future__ import annotations
@@ -31,19 +32,32 @@ def add_arguments(p):
     add_config_arguments(p)
 
 
+def validate(args) -> bool:
+    """The counts and the output folder, before jax is imported."""
+    from roomseg_jax.commands import _validate as V
+    if args.scenes < 1 or args.starts < 1 or (args.batch is not None and args.batch < 1):
+        raise V.UsageError("--scenes, --starts and --batch must be at least 1")
+    V.int_in("--scenes", args.scenes, 1, 1000, "apartments")
+    V.int_in("--starts", args.starts, 1, V.MAX_STARTS, "starts per apartment")
+    if args.max_steps is not None and args.max_steps <= 0:
+        V.fail("--max-steps", args.max_steps, "expected a positive step budget (steps per episode)")
+    V.int_in("--seed0", args.seed0, 0, V.MAX_SEED)
+    V.out_dir("--out", args.out)
+    return True
+
+
 def main(args) -> int:
+    from roomseg_jax.commands import _validate as V
+    try:
+        getattr(args, "_checked", None) or validate(args)
+    except V.UsageError as e:
+        return V.report("demo", e)
     from tqdm import tqdm
 
     from roomseg_jax.commands._config_args import config_from_args
     from roomseg_jax.explore import outputs as out_io
     from roomseg_jax.explore.config import ConfigError
     from roomseg_jax.methods import run_batches, write_run_files
-    if args.scenes < 1 or args.starts < 1 or (args.batch is not None and args.batch < 1):
-        print("roomseg demo: error: --scenes, --starts and --batch must be at least 1", file=sys.stderr)
-        return 2
-    if args.max_steps is not None and args.max_steps <= 0:
-        print(f"roomseg demo: error: --max-steps must be positive, got {args.max_steps}", file=sys.stderr)
-        return 2
     try:
         config, _ = config_from_args(args, {"runner.door_source": args.door_source,
                                             "runner.step_budget": args.max_steps})

@@ -4,12 +4,20 @@ Prints (and with ``--json`` writes) the figures of issue #4: AP50 of open doors 
 (procedural test seeds + scenes extruded from the real maps when present), the fraction of
 hard-negative views with a false open-door detection, and precision / recall of doors after a
 full scan sequence for rays only, vision only and fused.
+
+Inputs are checked before torch is imported (``commands._validate``): the weights file (``--weights``,
+else ``$ROOMSEG_DETECTOR_WEIGHTS``, else the shipped one) exists and matches the sha256 of the
+manifest beside it, ``--door-scenes`` is at least 1, something is left to evaluate, and ``--json``
+can be written. Each problem is one line, exit code 2.
 """
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
+
+from roomseg_jax.commands import _validate as V
+from roomseg_jax.commands._validate import UsageError
 
 
 def add_arguments(p) -> None:
@@ -20,7 +28,21 @@ def add_arguments(p) -> None:
     p.add_argument("--json", type=Path, default=None, help="also write the figures to this JSON file")
 
 
+def validate(args) -> Path:
+    """The verified weights path; the other options checked."""
+    V.int_in("--door-scenes", args.door_scenes, 1, None, "test scenes")
+    if args.skip_views and args.skip_doors:
+        raise UsageError("--skip-views with --skip-doors: nothing left to evaluate (drop one of them)")
+    if args.json is not None:
+        V.out_file("--json", args.json)
+    return V.detector_weights(args.weights)
+
+
 def main(args) -> int:
+    try:
+        weights = getattr(args, "_checked", None) or validate(args)
+    except UsageError as e:
+        return V.report("detector-eval", e)
     import torch
 
     import detector
@@ -29,8 +51,11 @@ def main(args) -> int:
     from detector.dataset import SPLIT_SEEDS
 
     torch.set_num_threads(2)
-    det = detector.load(args.weights)
-    out = {"weights": str(args.weights or detector.DEFAULT_WEIGHTS), "accept_score": det.accept_score,
+    try:
+        det = detector.load(weights)
+    except detector.WeightsError as e:     # verified above; torch may still refuse a damaged file
+        return V.report("detector-eval", f"--weights {weights}: {e}")
+    out = {"weights": str(weights), "accept_score": det.accept_score,
            "door_score": det.door_score}
     if not args.skip_views:
         views = evaluate.test_views()

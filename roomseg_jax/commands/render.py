@@ -7,14 +7,25 @@ Scene SPEC grammar (``roomseg_jax.sim.maps_io.scene_from_spec``):
   ``rose2:PATH.png[:gt=GT.png]``  a ROSE2-style map with an optional colour-per-room ground truth
 The pose defaults to the most open free cell, heading 0 (along +col); ``--pose ROW,COL,HEADING_DEG``
 sets it (cells, degrees).
+
+Inputs are checked first (``commands._validate``; files, ``--out`` and ``--size`` before jax is
+imported): the scene spec and its files, ``--size`` in 8..2048, ``--out`` an image name (.png, .jpg,
+.pdf, .svg, ...) that can be written, and ``--pose`` on a free cell of the map (a pose in a wall or
+off the map would render blank views). Each problem is one line, exit code 2.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+from dataclasses import dataclass
 
 import numpy as np
+
+from roomseg_jax.commands import _validate as V
+from roomseg_jax.commands._validate import UsageError
+
+SIZE_RANGE = (8, 2048)   # view pixels a side: smaller shows nothing, larger takes minutes and GBs
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -23,6 +34,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--pose", default=None, help="ROW,COL,HEADING_DEG (cells, degrees); default: most open cell")
     parser.add_argument("--size", type=int, default=128, help="image width and height in pixels")
     parser.add_argument("--seed", type=int, default=0, help="seed of map extrusion (furniture heights, colours)")
+    parser.add_argument("--max-pixels", type=int, default=None,
+                        help=f"refuse maps larger than this many pixels (default {V.DEFAULT_MAX_PIXELS:,}, "
+                             f"or ${V.MAX_PIXELS_ENV})")
 
 
 def _default_pose(scene) -> np.ndarray:
@@ -37,9 +51,42 @@ def _default_pose(scene) -> np.ndarray:
 def _parse_pose(text: str) -> np.ndarray:
     try:
         r, c, h = (float(v) for v in text.split(","))
-    except ValueError as e:
-        raise SystemExit(f"--pose must be ROW,COL,HEADING_DEG, got {text!r}") from e
+    except ValueError:
+        r = c = h = float("nan")
+    if not all(math.isfinite(v) for v in (r, c, h)):
+        V.fail("--pose", repr(text), "expected ROW,COL,HEADING_DEG (finite numbers: cells, degrees)")
     return np.array([r, c, math.radians(h)], np.float32)
+
+
+def _check_pose(text: str, pose: np.ndarray, shape, free=None) -> None:
+    """The pose on the map (``shape`` (H, W)) and, given ``free`` bool[H, W], on a free cell."""
+    H, W = shape
+    r, c = float(pose[0]), float(pose[1])
+    if not (0 <= r < H and 0 <= c < W):
+        V.fail("--pose", text, f"row {r:g}, col {c:g} is off the {H}x{W} map (expected 0 <= row < {H}, "
+                               f"0 <= col < {W})")
+    if free is not None and not free[int(r), int(c)]:
+        V.fail("--pose", text, f"cell ({int(r)}, {int(c)}) is inside a wall or furniture; expected a free cell")
+
+
+@dataclass
+class Checked:
+    scene: V.MapInput
+    pose: np.ndarray | None
+
+
+def validate(args) -> Checked:
+    """Everything that needs no scene: the spec and its files, --size, --seed, --out, --pose's form
+    (and its range where the map's size is known from its image)."""
+    V.int_in("--size", args.size, *SIZE_RANGE, "pixels a side")
+    V.int_in("--seed", args.seed, 0, V.MAX_SEED)
+    cap = V.max_pixels(args.max_pixels)
+    spec = V.scene_spec("--scene", args.scene, args.seed, cap)
+    V.out_file("--out", args.out, V.RENDER_EXTS)
+    pose = _parse_pose(args.pose) if args.pose else None
+    if pose is not None and spec.kind in ("ipa", "rose2"):
+        _check_pose(args.pose, pose, spec.shape, spec.gray >= V.FREE_GRAY)
+    return Checked(spec, pose)
 
 
 def _surface_colours(n: int) -> np.ndarray:
@@ -106,15 +153,23 @@ def render_panel(scene, pose: np.ndarray, out: str, size: int = 128) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    import sys
+    from pathlib import Path
 
     from roomseg_jax.sim.maps_io import scene_from_spec
+    from roomseg_jax.sim.scene import passable
     try:
-        scene = scene_from_spec(args.scene, seed=args.seed)
-    except (ValueError, FileNotFoundError) as e:
-        print(f"roomseg render: {e}", file=sys.stderr)
-        return 2
-    pose = _parse_pose(args.pose) if args.pose else _default_pose(scene)
+        checked = getattr(args, "_checked", None) or validate(args)
+        try:
+            scene = scene_from_spec(args.scene, seed=args.seed)
+        except (ValueError, OSError) as e:
+            raise UsageError(f"--scene {args.scene}: {V.one_line(e)}") from e
+        pose = checked.pose
+        if pose is not None:
+            _check_pose(args.pose, pose, scene.shape, np.asarray(passable(scene)))
+    except UsageError as e:
+        return V.report("render", e)
+    pose = pose if pose is not None else _default_pose(scene)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     render_panel(scene, pose, args.out, args.size)
     print(f"wrote {args.out} (pose row {pose[0]:.1f}, col {pose[1]:.1f}, heading {math.degrees(pose[2]):.0f} deg)")
     return 0

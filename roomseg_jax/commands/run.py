@@ -16,85 +16,109 @@ e.g. ``--set frontier.eps_cells=5``); ``config.json`` records the resolved tree.
 kept in the persistent cache (``roomseg_jax.compile_cache``; ``--no-cache`` or ``ROOMSEG_NO_CACHE=1``:
 off); the run prints ``compile X s (cache hit|miss ...), run Y s`` under its table.
 
-Every input is checked before any work starts (unreadable map, GT or furniture of another size,
-zero starts, a step budget of 0, a start inside a wall or in a pocket the robot cannot leave, an
-unknown configuration key) and reported
-as ``roomseg run: error: ...``. The episodes run through ``roomseg_jax.methods.run_batches``.
+Every input is checked before any work starts, most of it before jax or torch is imported
+(``commands._validate``: paths, images and their sizes, starts and seed ranges, a YAML map's fields,
+the ground truth holding rooms, the output folder, ``--config`` syntax), then, once the configuration
+is resolved, unknown keys, the run folder's fingerprint (a folder holding a run with other
+arguments is refused; ``--fresh`` clears it) and the detector weights, then the scene and the starts
+(a start inside a wall or in a pocket the robot cannot leave). Each problem is one line,
+``roomseg run: error: <option> <value>: <what was expected>``, exit code 2. The episodes run through
+``roomseg_jax.backends.run_episodes`` with a progress bar on a terminal (``--quiet``: none):
+``--backend local`` (default) in this process (``roomseg_jax.methods.run_batches``), ``--backend ray``
+as one Ray task per device batch on the cluster at ``--address`` or a local Ray with ``--ray-cpus``
+CPUs; same folder layout, same resume, same outputs at the same ``--batch``.
 """
 
 from __future__ import annotations
 
+import re
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
-import numpy as np
+from roomseg_jax.commands import _validate as V
+from roomseg_jax.commands._validate import UsageError
+from roomseg_jax.methods import METHODS
 
 
-
-class InputError(ValueError):
-    """Bad user input, reported before any work starts."""
+METHOD_NAMES = METHODS   # roomseg_jax.methods imports no jax: --help and the checks stay fast
 
 
-def _read_gray(path: str, what: str) -> np.ndarray:
-    import cv2
-    if not Path(path).is_file():
-        raise InputError(f"{what} {path}: no such file")
-    img = cv2.imread(path, cv2.IMREAD_GRAYSCALE)
-    if img is None:
-        raise InputError(f"{what} {path}: not a readable image")
-    return img
+InputError = UsageError                 # bad user input, reported before any work starts
 
 
-def load_map(args):
-    """(Scene, gt int32 | None, fill) from --map / --furniture / --gt, all checked first."""
-    from roomseg_jax.sim import maps_io
-    spec = args.map
-    if spec.startswith("procedural:"):
-        if args.furniture or args.gt:
-            raise InputError("--furniture / --gt do not apply to a procedural scene (it has its own rooms)")
-        try:
-            scene = maps_io.scene_from_spec(spec, seed=args.seed)
-        except ValueError as e:
-            raise InputError(str(e)) from e
-        return scene, np.asarray(scene.room, np.int32), "free"
-    gt = None
-    if Path(spec).suffix.lower() in (".yaml", ".yml"):
-        if not Path(spec).is_file():
-            raise InputError(f"map {spec}: no such file")
-        if args.furniture:
-            raise InputError("--furniture applies to ipa PNG maps only")
-        try:
-            scene = maps_io.load_ros(spec, args.gt, seed=args.seed)
-        except (ValueError, OSError) as e:
-            raise InputError(f"map {spec}: {e}") from e
-        if args.gt:
-            gt = np.where(np.asarray(scene.room) > 0, np.asarray(scene.room), 0).astype(np.int32)
-        return scene, gt, "free"
-    plain = _read_gray(spec, "map")
-    for opt, what in ((args.furniture, "furniture map"), (args.gt, "ground truth")):
-        if opt:
-            img = _read_gray(opt, what)
-            if img.shape != plain.shape:
-                raise InputError(f"{what} {opt} is {img.shape[1]}x{img.shape[0]} px but the map {spec} is "
-                                 f"{plain.shape[1]}x{plain.shape[0]} px: they must be the same size")
-    if not (plain >= 250).any():
-        raise InputError(f"map {spec}: no free pixel (free space must be >= 250)")
-    scene = maps_io.load_ipa(spec, args.furniture, args.gt, seed=args.seed)
-    if args.gt:
-        from roomseg_jax.metrics import ipa_gt_labels
-        gt = ipa_gt_labels(_read_gray(args.gt, "ground truth"))
-    return scene, gt, "rooms"
+@dataclass
+class Checked:
+    """What :func:`validate` found: the map, the fingerprint parts known before jax."""
+
+    map: V.MapInput
+    parts: dict
 
 
-def parse_start(text: str, frame) -> np.ndarray:
-    """'X,Y[,THETA]' in map metres / radians -> float32[3] (row, col, heading) cells."""
+def validate(args) -> Checked:
+    """Every check that needs neither jax nor torch, cheapest first (``cli.main`` runs it before the
+    compilation cache and the command; ``main`` runs it when called directly)."""
+    if args.start is None:
+        if args.starts < 1:
+            raise UsageError(f"--starts must be at least 1, got {args.starts}")
+        V.int_in("--starts", args.starts, 1, V.MAX_STARTS, "episodes (split a larger run over several folders)")
+    elif len(args.start) > V.MAX_STARTS:
+        raise UsageError(f"--start given {len(args.start)} times: expected at most {V.MAX_STARTS}")
+    V.int_in("--seed", args.seed, 0, V.MAX_SEED)
+    if args.max_steps is not None and args.max_steps <= 0:
+        V.fail("--max-steps", args.max_steps, "expected a positive step budget (steps per episode)")
+    if args.batch < 1:
+        raise UsageError(f"--batch must be at least 1, got {args.batch}")
+    from roomseg_jax.backends import check_backend   # no jax; imports ray for --backend ray only
     try:
-        vals = [float(v) for v in text.split(",")]
-    except ValueError:
-        vals = []
-    if len(vals) not in (2, 3):
-        raise InputError(f"--start {text!r}: expected X,Y or X,Y,THETA (metres, radians)")
+        check_backend(getattr(args, "backend", "local"), getattr(args, "address", None),
+                      getattr(args, "ray_cpus", None))
+    except ValueError as e:
+        raise UsageError(str(e)) from None
+    if args.method != "ours" and args.door_source is not None:
+        raise UsageError(f"--door-source does not apply to --method {args.method} "
+                         "(a frontier baseline looks for no doors)")
+    cap = V.max_pixels(args.max_pixels)
+    if args.config:
+        V.yaml_file("--config", args.config)
+    for text in args.overrides or []:
+        V.assignment("--set", text)
+    starts = [V.start_text(t) for t in args.start] if args.start else None
+    m = V.map_input(args, cap)
+    V.out_dir("--out", args.out)
+    parts = V.run_parts(m, starts if starts is not None else args.starts, args.seed, args.method)
+    V.check_run_folder(args.out, parts, args.fresh)
+    return Checked(m, parts)
+
+
+def load_map(args, checked: Checked | None = None):
+    """(Scene, gt int32 | None, fill) from --map / --furniture / --gt, checked first."""
+    import numpy as np
+
+    from roomseg_jax.sim import maps_io
+    m = (checked or validate(args)).map
+    spec = args.map
+    try:
+        if m.kind == "procedural":
+            scene = maps_io.scene_from_spec(spec, seed=args.seed)
+            return scene, np.asarray(scene.room, np.int32), "free"
+        if m.kind == "yaml":
+            scene = maps_io.load_ros(spec, args.gt, seed=args.seed)
+            gt = None
+            if args.gt:
+                gt = np.where(np.asarray(scene.room) > 0, np.asarray(scene.room), 0).astype(np.int32)
+            return scene, gt, "free"
+        scene = maps_io.load_ipa(spec, args.furniture, args.gt, seed=args.seed)
+    except (ValueError, OSError) as e:
+        raise InputError(f"--map {spec}: {V.one_line(e)}") from e
+    return scene, m.gt_rooms, "rooms"
+
+
+def parse_start(text: str, frame):
+    """'X,Y[,THETA]' in map metres / radians -> float32[3] (row, col, heading) cells."""
+    import numpy as np
+    vals = V.start_text(text)
     x, y = vals[:2]
     col = (x - frame.origin_xy[0]) / frame.resolution
     row = frame.height - (y - frame.origin_xy[1]) / frame.resolution
@@ -104,57 +128,88 @@ def parse_start(text: str, frame) -> np.ndarray:
 
 def add_arguments(p):
     from roomseg_jax.commands._config_args import add_config_arguments
-    from roomseg_jax.methods import METHODS
-    p.add_argument("--method", choices=list(METHODS), default="ours",
+    p.add_argument("--method", choices=list(METHOD_NAMES), default="ours",
                    help="ours = the paper's room-by-room explorer (default); wfd / ffd = frontier baselines")
     p.add_argument("--map", required=True,
                    help="ipa PNG map, ROS map_server YAML, or procedural:apartment|office[:seed=N][:clutter=X]")
     p.add_argument("--furniture", help="furnished variant of an ipa map (NAME_furnitures.png)")
     p.add_argument("--gt", help="ground truth (ipa: NAME_gt_segmentation.png); without it no scores")
-    p.add_argument("--starts", type=int, default=1, help="number of episodes (seeded random starts)")
+    p.add_argument("--starts", type=int, default=1,
+                   help=f"number of episodes (seeded random starts; at most {V.MAX_STARTS})")
     p.add_argument("--start", action="append", metavar="X,Y[,THETA]",
                    help="explicit start in map metres (repeatable; replaces the random starts)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", required=True, help="output folder (a killed run resumes there)")
+    p.add_argument("--seed", type=int, default=0, help=f"seed of the starts and the episodes (0..{V.MAX_SEED})")
+    p.add_argument("--out", required=True,
+                   help="output folder: a killed run resumes there with the same arguments; a folder holding "
+                        "a run with other arguments is refused (see --fresh)")
+    p.add_argument("--fresh", action="store_true",
+                   help="clear the run already in --out (episode folders, summary, config, fingerprint) first")
     p.add_argument("--door-source", choices=["detector", "rays", "gt"], default=None,
                    help="doors: detector = the paper's method (ray gaps + the vision detector + Eq. 2; "
                         "default); rays = ray gaps only; gt = ground-truth room boundaries, an oracle for testing; "
                         "not for --method wfd / ffd, which look for no doors")
     p.add_argument("--max-steps", type=int, help="step budget per episode (default: scaled to the free area)")
     p.add_argument("--batch", type=int, default=16, help="episodes per device batch")
+    p.add_argument("--backend", choices=["local", "ray"], default="local",
+                   help="local = the batches one after another in this process (default); ray = one Ray task per "
+                        "device batch (per episode at --batch 1): pip install -e '.[ray]'")
+    p.add_argument("--address", default=None, metavar="ADDR",
+                   help="--backend ray: the Ray cluster to join (auto, HOST:6379, ray://HOST:10001); "
+                        "default: a local Ray started for the run")
+    p.add_argument("--ray-cpus", type=int, default=None, metavar="N",
+                   help="--backend ray: CPUs of the local Ray started for the run (default: all)")
+    p.add_argument("--max-pixels", type=int, default=None,
+                   help=f"refuse maps larger than this many pixels (default {V.DEFAULT_MAX_PIXELS:,}, "
+                        f"or ${V.MAX_PIXELS_ENV})")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (there is none when stderr is not a terminal)")
+    p.add_argument("--video", action="store_true",
+                   help="a replay per episode (episode_<k>/replay.mp4: map, pose, doors and rooms as they grow); "
+                        "= --set runner.video=true")
     add_config_arguments(p)
 
 
-def prepare(args):
+def _start_error(e: Exception, where: str) -> InputError:
+    """A start check's message, naming the option it came from instead of an index the user never gave."""
+    return InputError(f"{where}: {re.sub(r'^start [0-9]+ ', 'the start ', V.one_line(e))}")
+
+
+def prepare(args, checked: Checked | None = None, config=None):
     """Everything checked and built before the first device call: (scene, info, specs, config)."""
+    import numpy as np
+
     from roomseg_jax.explore.scenes import scene_info
     from roomseg_jax.explore.types import EpisodeSpec
+    from roomseg_jax.sim.env import check_starts
     from roomseg_jax.sim.scene import CELL_M
-    from roomseg_jax.sim.starts import sample_starts
-    if args.start is None and args.starts < 1:
-        raise InputError(f"--starts must be at least 1, got {args.starts}")
-    if args.max_steps is not None and args.max_steps <= 0:
-        raise InputError(f"--max-steps (the step budget) must be positive, got {args.max_steps}")
-    if args.batch < 1:
-        raise InputError(f"--batch must be at least 1, got {args.batch}")
-    config = config_of(args)
-    scene, gt, fill = load_map(args)
+    from roomseg_jax.sim.starts import check_start_reach, reach_components, sample_starts
+    checked = checked or validate(args)
+    config = config or config_of(args)
+    scene, gt, fill = load_map(args, checked)
     info = scene_info(scene, gt, args.map, fill)
+    radius_m = config.env.robot_radius_m
+    radius = radius_m / CELL_M
+
+    def nowhere():       # the map's fault, not a start's: say so, naming the robot's size
+        if len(reach_components(info.passable, radius)[1]) < 2:
+            return InputError(f"--map {args.map}: the map has no place where the robot (radius {radius_m:.2f} m) "
+                              f"fits: every free area is narrower than {2 * radius_m:.2f} m")
+        return None
     if args.start:
         starts = np.stack([parse_start(s, info.frame) for s in args.start])
+        for text, start in zip(args.start, starts):
+            try:
+                check_starts(scene, start[None], radius_m)
+                check_start_reach(info.passable, start[None], radius, to_xy=info.frame.to_xy)
+            except ValueError as e:
+                raise nowhere() or _start_error(e, f"--start {text}") from e
     else:
         try:
-            starts = sample_starts(info.passable, args.starts, args.seed,
-                                   radius_cells=config.env.robot_radius_m / CELL_M)
+            starts = sample_starts(info.passable, args.starts, args.seed, radius_cells=radius)
+            check_starts(scene, starts, radius_m)
+            check_start_reach(info.passable, starts, radius, to_xy=info.frame.to_xy)
         except ValueError as e:
-            raise InputError(str(e)) from e
-    from roomseg_jax.sim.env import check_starts
-    from roomseg_jax.sim.starts import check_start_reach
-    try:
-        check_starts(scene, starts, config.env.robot_radius_m)
-        check_start_reach(info.passable, starts, config.env.robot_radius_m / CELL_M, to_xy=info.frame.to_xy)
-    except ValueError as e:
-        raise InputError(str(e)) from e
+            raise nowhere() or _start_error(e, f"--map {args.map}: no start where the robot (radius "
+                                                f"{radius_m:.2f} m) fits and can move") from e
     specs = [EpisodeSpec(k=i, scene=0, start=s) for i, s in enumerate(starts)]
     return scene, info, specs, config
 
@@ -167,7 +222,8 @@ def config_of(args):
     method = getattr(args, "method", "ours")
     try:
         config, explicit = config_from_args(args, {"runner.door_source": getattr(args, "door_source", None),
-                                                   "runner.step_budget": getattr(args, "max_steps", None)})
+                                                   "runner.step_budget": getattr(args, "max_steps", None),
+                                                   "runner.video": True if getattr(args, "video", False) else None})
         if method != "ours":
             if "runner.door_source" in explicit and config.runner.door_source != "none":
                 raise InputError(f"--door-source does not apply to --method {method} "
@@ -178,21 +234,48 @@ def config_of(args):
     return config
 
 
+def fingerprint(checked: Checked, config) -> dict:
+    """The run folder's fingerprint parts: map content, starts, seed, method (from :func:`validate`)
+    plus the resolved configuration tree and door source; the batch size is left out on purpose
+    (a resume with another batch is the same run)."""
+    return dict(checked.parts, **V.config_parts(config.to_dict(), config.door_source))
+
+
 def main(args) -> int:
-    from roomseg_jax.explore import outputs as out_io
     try:
-        scene, info, specs, config = prepare(args)
-    except InputError as e:
-        print(f"roomseg run: error: {e}", file=sys.stderr)
-        return 2
-    from roomseg_jax.methods import run_batches, write_run_files
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+        checked = getattr(args, "_checked", None) or validate(args)
+        config = config_of(args)
+        parts = fingerprint(checked, config)
+        V.check_run_folder(args.out, parts, args.fresh)
+        if config.door_source == "detector":
+            V.detector_weights()
+        scene, info, specs, config = prepare(args, checked, config)
+    except UsageError as e:
+        return V.report("run", e)
+    from tqdm import tqdm
+
     from roomseg_jax import compile_cache
+    from roomseg_jax.explore import outputs as out_io
+    from roomseg_jax.backends import compile_stats, run_episodes
+    from roomseg_jax.methods import write_run_files
+    out = Path(args.out)
+    if args.fresh:
+        V.clear_run(out)
+    args_record = {k: v for k, v in vars(args).items() if not k.startswith("_")}
+    V.write_fingerprint(out, parts, {k: args_record.get(k) for k in
+                                     ("map", "furniture", "gt", "starts", "start", "seed", "method")})
+    todo = sum(not out_io.episode_done(out, s.k) for s in specs)
     t0, snap = time.perf_counter(), compile_cache.meter().snapshot()
-    _, splits = run_batches([scene], [info], specs, config, out, args.batch, args.seed, method=args.method)
+    with tqdm(total=len(specs), initial=len(specs) - todo, unit="episode", desc="episodes", file=sys.stderr,
+              disable=args.quiet or not sys.stderr.isatty()) as bar:
+        backend = getattr(args, "backend", "local")
+        _, splits = run_episodes(backend, [scene], [info], specs, config, out, args.batch, args.seed,
+                                 method=args.method, progress=bar.update, address=getattr(args, "address", None),
+                                 num_cpus=getattr(args, "ray_cpus", None))
     wall, compiled = time.perf_counter() - t0, compile_cache.meter().since(snap)
-    record = dict(vars(args), door_source=config.door_source, wall_s=wall, compile_s=compiled["seconds"],
+    if backend == "ray":  # compiled in the workers: their figures come with the time splits
+        compiled = compile_stats(splits)
+    record = dict(args_record, door_source=config.door_source, wall_s=wall, compile_s=compiled["seconds"],
                   compile_cache=compile_cache.describe(compiled))
     summary = write_run_files(out, len(specs), record, config, splits)
     print(out_io.format_table(summary))

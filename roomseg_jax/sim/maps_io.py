@@ -24,6 +24,7 @@ import yaml
 from scipy import ndimage
 
 from roomseg_jax.metrics import ipa_gt_labels
+from roomseg_jax.sim.image_io import read_colour, read_gray  # the one reader of every command
 from roomseg_jax.sim.scene import BAND_NONE, CELL_M, CEILING_SURFACE, NO_SURFACE, Scene, SurfaceKind, validate_scene
 
 DOOR_MAX_M = 1.3          # a GT cut at most this long between walls is a door opening
@@ -32,29 +33,8 @@ FURNITURE_HEIGHT_M = (0.4, 1.1)
 _EIGHT = np.ones((3, 3), bool)
 
 
-def read_gray(path) -> np.ndarray:
-    """uint8[H, W] gray image; clear errors for a missing or unreadable file."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"map file not found: {path}")
-    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if img is None:
-        raise ValueError(f"{path}: not a readable image (PNG / PGM expected)")
-    if img.ndim == 3:
-        img = cv2.cvtColor(img[..., :3], cv2.COLOR_BGR2GRAY)
-    if img.dtype != np.uint8:
-        img = (img.astype(np.float64) * 255.0 / max(float(img.max()), 1.0)).astype(np.uint8)
-    return img
-
-
 def _read_colour(path) -> np.ndarray:
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"ground-truth file not found: {path}")
-    img = cv2.imread(str(path), cv2.IMREAD_COLOR)
-    if img is None:
-        raise ValueError(f"{path}: not a readable image")
-    return img
+    return read_colour(path, "ground truth")
 
 
 def _same_size(name: str, a: np.ndarray, ref_name: str, ref: np.ndarray) -> None:
@@ -77,12 +57,12 @@ def load_ipa(map_path, furnished_path=None, gt_path=None, seed: int = 0) -> Scen
     free = plain >= 250
     furniture = None
     if furnished_path is not None:
-        furn = read_gray(furnished_path)
+        furn = read_gray(furnished_path, "furnished map")
         _same_size(f"furnished map {furnished_path}", furn, str(map_path), plain)
         furniture = free & (furn < 250)
     gt = None
     if gt_path is not None:
-        gt_img = read_gray(gt_path)
+        gt_img = read_gray(gt_path, "ground truth")
         _same_size(f"ground truth {gt_path}", gt_img, str(map_path), plain)
         gt = ipa_gt_labels(gt_img)
     return extrude(free, furniture, gt, seed=seed, name=str(map_path))
@@ -107,7 +87,7 @@ def load_ros(yaml_path, gt_path=None, seed: int = 0) -> Scene:
     resolution = float(meta["resolution"])
     if resolution <= 0:
         raise ValueError(f"{yaml_path}: resolution must be positive, got {resolution}")
-    img = read_gray(yaml_path.parent / str(meta["image"]))
+    img = read_gray(yaml_path.parent / str(meta["image"]), f"{yaml_path} image")
     mode = str(meta.get("mode", "trinary"))
     if mode not in ("trinary", "scale", "raw"):
         raise ValueError(f"{yaml_path}: mode must be trinary, scale or raw, got {mode!r}")

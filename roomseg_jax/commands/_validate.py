@@ -1,0 +1,540 @@
+"""Input checks of every command, run before jax or torch is imported (issue 18).
+
+Why here: a rejection should take about a second and come before any work, not 5-9 s of imports
+or minutes of computing. This module imports only the standard library at module level; numpy,
+cv2, yaml and scipy load when a check needs them, never jax or torch. A failed check raises
+:class:`UsageError`, one line ``<option> <value>: <what was expected>``; :func:`report` prints it as
+``roomseg <cmd>: error: ...`` and gives exit code 2.
+
+Limits: a map of more than :data:`DEFAULT_MAX_PIXELS` pixels (or cells after a YAML map's resampling)
+is refused from its header, before it is decoded (``--max-pixels N`` or ``ROOMSEG_MAX_PIXELS=N``
+raise the cap; the largest real ipa map, office_g, is 4.7 M px); ``--starts`` is at most
+:data:`MAX_STARTS`.
+
+Run folders: ``roomseg run`` writes :data:`FINGERPRINT` into ``--out`` before the first episode (the
+map's content hash, the starts, seed, method, door source and the sha256 of the resolved
+configuration tree; not the batch size, which does not change the episodes). A later run into the
+same folder resumes when its fingerprint is the same and is refused when it differs (``--fresh``
+clears the folder's run, or choose another folder).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import re
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import NoReturn
+
+MAX_PIXELS_ENV = "ROOMSEG_MAX_PIXELS"
+DEFAULT_MAX_PIXELS = 8_000_000       # ~2,800 px a side; 8000 x 8000 (64 M px) ran out of memory in 3 min
+MAX_STARTS = 10_000
+MAX_SEED = 2 ** 31 - 1               # numpy / jax seeds: non-negative, 32-bit with room for seed + batch
+FREE_GRAY = 250                      # ipa maps: free space is gray >= 250 (baselines._maps.FREE_MIN_GRAY)
+CELL_M = 0.05                        # sim.scene.CELL_M (tests/test_cli.py checks they agree)
+PROCEDURAL_KINDS = ("apartment", "office")   # sim.generator.KINDS (checked by tests/test_cli.py)
+WEIGHTS_ENV = "ROOMSEG_DETECTOR_WEIGHTS"    # detector.WEIGHTS_ENV
+FINGERPRINT = "run_fingerprint.json"
+# what a run writes into its folder (cleared by --fresh); anything else there is left alone
+RUN_FILES = ("summary.json", "config.json", "episodes.csv", FINGERPRINT)
+RENDER_EXTS = (".png", ".jpg", ".jpeg", ".pdf", ".svg", ".tif", ".tiff", ".webp")
+
+
+class UsageError(ValueError):
+    """A user input that cannot work: one line ``<option> <value>: <what was expected>``."""
+
+
+def fail(option: str, value, expected: str) -> NoReturn:
+    raise UsageError(f"{option} {value}: {expected}")
+
+
+def one_line(text) -> str:
+    """``text`` with its line breaks folded, so a message is always one line."""
+    return re.sub(r"\s*\n\s*", " ", str(text)).strip()
+
+
+def report(command: str, err) -> int:
+    """Prints ``roomseg <command>: error: <err>`` on one line of stderr; returns the exit code 2."""
+    print(f"roomseg {command}: error: {one_line(err)}", file=sys.stderr)
+    return 2
+
+
+# ----------------------------------------------------------------------------- numbers
+def int_in(option: str, value, lo: int, hi: int | None = None, what: str = "") -> int:
+    """``value`` when lo <= value <= hi; else a UsageError naming the range (and ``what`` it counts)."""
+    if value is None or (lo <= value and (hi is None or value <= hi)):
+        return value
+    span = f"at least {lo}" if hi is None else f"{lo}..{hi}"
+    fail(option, value, f"expected {span}{' ' + what if what else ''}")
+
+
+def max_pixels(arg: int | None) -> int:
+    """The map size cap: ``--max-pixels``, else ``$ROOMSEG_MAX_PIXELS``, else the default."""
+    if arg is not None:
+        return int_in("--max-pixels", arg, 1)
+    raw = os.environ.get(MAX_PIXELS_ENV, "").strip()
+    if not raw:
+        return DEFAULT_MAX_PIXELS
+    if not raw.isdigit() or int(raw) < 1:
+        fail(MAX_PIXELS_ENV, repr(raw), "expected a positive integer (pixels)")
+    return int(raw)
+
+
+def _cap(option: str, path, h: int, w: int, cap: int, unit: str = "px") -> None:
+    if h * w > cap:
+        fail(option, path, f"{w}x{h} {unit} = {h * w:,} {unit}, over the cap of {cap:,} "
+                           f"(raise it with --max-pixels N or {MAX_PIXELS_ENV}=N)")
+
+
+# ----------------------------------------------------------------------------- files and images
+def input_file(option: str, path, expected: str = "an image file") -> Path:
+    """An existing, readable regular file."""
+    p = Path(path)
+    if p.is_dir():
+        fail(option, p, f"is a folder, expected {expected}")
+    if not p.exists():
+        fail(option, p, "no such file")
+    if not p.is_file():
+        fail(option, p, f"is not a regular file, expected {expected}")
+    if not os.access(p, os.R_OK):
+        fail(option, p, "is not readable (permission denied)")
+    return p
+
+
+def image(option: str, path, cap: int | None = None, expected: str = "an image file"):
+    """uint8[H, W] gray image through the one reader (``sim.image_io.read_gray``), its size checked
+    against ``cap`` from the header before decoding."""
+    p = input_file(option, path, expected)
+    from roomseg_jax.sim.image_io import image_size, read_gray
+    size = image_size(p)
+    if cap is not None and size is not None:
+        _cap(option, p, *size, cap)
+    try:
+        img = read_gray(p, option)
+    except (OSError, ValueError) as e:
+        raise UsageError(one_line(e)) from None
+    if img.size == 0:
+        fail(option, p, "an empty image (0 pixels)")
+    if cap is not None:
+        _cap(option, p, *img.shape, cap)
+    return img
+
+
+def same_size(option: str, path, img, map_option: str, map_path, ref) -> None:
+    if img.shape[:2] != ref.shape[:2]:
+        fail(option, path, f"is {img.shape[1]}x{img.shape[0]} px but the map {map_path} ({map_option}) is "
+                           f"{ref.shape[1]}x{ref.shape[0]} px: they must be the same size")
+
+
+def has_free(option: str, path, gray) -> None:
+    if not (gray >= FREE_GRAY).any():
+        fail(option, path, f"no free pixel (free space must be gray >= {FREE_GRAY}; the image's brightest "
+                           f"is {int(gray.max())})")
+
+
+def ipa_rooms(option: str, path, gt_gray, free=None, map_path=None):
+    """int32[H, W] rooms of an ipa ground truth (``metrics.ipa_gt_labels``); refused when it holds
+    none, or none on the map's free space (the scores would be 0 % and the scene has no room)."""
+    from roomseg_jax.metrics import ipa_gt_labels
+    rooms = ipa_gt_labels(gt_gray)
+    if not rooms.any():
+        fail(option, path, "holds no room (expected white rooms, gray > 250, of more than 100 px each, "
+                           "separated by dark lines)")
+    if free is not None and not (free & (rooms > 0)).any():
+        fail(option, path, f"no room of the ground truth lies on the free space of the map {map_path}")
+    return rooms
+
+
+def yaml_file(option: str, path):
+    """The parsed YAML of a file; a syntax error is one line naming the line and the problem."""
+    import yaml
+    p = input_file(option, path, "a YAML file")
+    try:
+        text = p.read_text()
+    except (OSError, UnicodeDecodeError) as e:
+        fail(option, p, f"not readable as text ({type(e).__name__})")
+    try:
+        return yaml.safe_load(text)
+    except yaml.YAMLError as e:
+        mark = getattr(e, "problem_mark", None)
+        where = f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else "syntax"
+        problem = getattr(e, "problem", None) or type(e).__name__
+        fail(option, p, f"not valid YAML ({where}: {one_line(problem)})")
+
+
+def _number(option, path, meta, key, default=None, lo=None, hi=None, positive=False):
+    v = meta.get(key, default)
+    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+    if ok and positive:
+        ok = v > 0
+    if ok and lo is not None:
+        ok = lo <= v <= hi
+    if not ok:
+        want = "a positive number" if positive else (f"a number in [{lo}, {hi}]" if lo is not None else "a number")
+        fail(option, path, f"field {key}={v!r}: expected {want}")
+    return float(v)
+
+
+@dataclass
+class MapInput:
+    """A checked ``--map`` (plus ``--furniture`` / ``--gt``): what it is and the files it reads."""
+
+    spec: str
+    kind: str                                     # "procedural" | "yaml" | "ipa" | "rose2"
+    files: dict = field(default_factory=dict)     # role -> Path (hashed into the fingerprint)
+    procedural: dict | None = None                # kind, seed, clutter
+    gray: object = None                           # uint8[H, W] of an ipa / rose2 map
+    gt_rooms: object = None                       # int32[H, W] rooms of an ipa --gt
+    shape: tuple | None = None                    # (H, W) cells of the scene, where known
+
+
+def procedural(option: str, spec: str, default_seed: int) -> dict:
+    """``procedural:KIND[:seed=N][:clutter=X]`` -> {kind, seed, clutter}; each field checked."""
+    kind, *opts = spec.split(":")[1:] or [""]
+    if kind not in PROCEDURAL_KINDS:
+        fail(option, repr(spec), f"kind must be one of {', '.join(PROCEDURAL_KINDS)}, got {kind!r} "
+                                 "(procedural:KIND[:seed=N][:clutter=X])")
+    out = {"kind": kind, "seed": int(default_seed), "clutter": 0.3}
+    seen = set()
+    for opt in opts:
+        key, sep, value = opt.partition("=")
+        if key not in ("seed", "clutter") or not sep:
+            fail(option, repr(spec), f"unknown field {opt!r}; expected seed=N or clutter=X")
+        if key in seen:
+            fail(option, repr(spec), f"field {key} given twice")
+        seen.add(key)
+        if key == "seed":
+            if not re.fullmatch(r"[0-9]+", value) or int(value) > MAX_SEED:
+                fail(option, repr(spec), f"field seed={value!r}: expected an integer in 0..{MAX_SEED}")
+            out["seed"] = int(value)
+        else:
+            try:
+                x = float(value)
+            except ValueError:
+                x = float("nan")
+            if not (math.isfinite(x) and 0.0 <= x <= 1.0):
+                fail(option, repr(spec), f"field clutter={value!r}: expected a number in [0, 1]")
+            out["clutter"] = x
+    return out
+
+
+def ros_map(option: str, path, cap: int, gt=None) -> MapInput:
+    """A ROS map_server YAML: its fields, its image (read, sized, with free cells) and an optional
+    colour-per-room ground truth of the same size holding at least one room."""
+    import numpy as np
+    p = input_file(option, path, "an image or YAML file")
+    meta = yaml_file(option, p)
+    if not isinstance(meta, dict):
+        fail(option, p, "expected a ROS map_server YAML (a mapping with image, resolution, origin)")
+    for key in ("image", "resolution"):
+        if key not in meta:
+            fail(option, p, f"missing required field '{key}'")
+    res = _number(option, p, meta, "resolution", positive=True)
+    mode = meta.get("mode", "trinary")
+    if mode not in ("trinary", "scale", "raw"):
+        fail(option, p, f"field mode={mode!r}: expected trinary, scale or raw")
+    negate = meta.get("negate", 0)
+    if negate not in (0, 1):
+        fail(option, p, f"field negate={negate!r}: expected 0 or 1")
+    free_thresh = _number(option, p, meta, "free_thresh", 0.196, 0.0, 1.0)
+    _number(option, p, meta, "occupied_thresh", 0.65, 0.0, 1.0)
+    origin = meta.get("origin", [0.0, 0.0, 0.0])
+    if not (isinstance(origin, list) and 2 <= len(origin) <= 3
+            and all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in origin)):
+        fail(option, p, f"field origin={origin!r}: expected [x, y, yaw] (numbers)")
+    img_path = p.parent / str(meta["image"])
+    img = image(f"{option} {p}: image", img_path, cap)
+    scale = res / CELL_M
+    shape = (max(1, round(img.shape[0] * scale)), max(1, round(img.shape[1] * scale)))
+    _cap(option, p, *shape, cap, unit="cells")
+    if mode == "raw":
+        free = img.astype(np.float64) < free_thresh * 100.0
+    else:
+        prob = img / 255.0 if negate else (255.0 - img) / 255.0
+        free = prob < free_thresh
+    if not free.any():
+        fail(option, p, f"no free cell in its image {img_path} (occupancy below free_thresh={free_thresh})")
+    files = {"map": p, "image": img_path}
+    if gt is not None:
+        colour_gt("--gt", gt, img, p)
+        files["gt"] = Path(gt)
+    return MapInput(spec=str(path), kind="yaml", files=files, shape=shape)
+
+
+def colour_gt(option: str, path, ref, map_path):
+    """A colour-per-room ground truth (ROS / ROSE2): readable, the map's size, at least one room."""
+    import numpy as np
+
+    from roomseg_jax.sim.image_io import read_colour
+    p = input_file(option, path)
+    try:
+        img = read_colour(p, option)
+    except (OSError, ValueError) as e:
+        raise UsageError(one_line(e)) from None
+    same_size(option, p, img, "--map", map_path, ref)
+    code = img[..., 0].astype(np.int64) << 16 | img[..., 1].astype(np.int64) << 8 | img[..., 2]
+    if np.isin(code, [0, 0xFFFFFF, 0xCDCDCD, 0xFEFEFE]).all():
+        fail(option, p, "holds no room (expected one colour per room; black, white and gray are no room)")
+    return img
+
+
+def map_input(args, cap: int, allow_extras: bool = True) -> MapInput:
+    """``--map`` with ``--furniture`` / ``--gt`` (run): every file checked, nothing decoded twice."""
+    spec = args.map
+    furniture, gt = getattr(args, "furniture", None), getattr(args, "gt", None)
+    if spec.startswith("procedural:"):
+        if furniture or gt:
+            raise UsageError("--furniture / --gt do not apply to a procedural scene (it has its own rooms)")
+        return MapInput(spec=spec, kind="procedural", procedural=procedural("--map", spec, args.seed))
+    if Path(spec).suffix.lower() in (".yaml", ".yml"):
+        if furniture:
+            raise UsageError(f"--furniture {furniture}: applies to ipa PNG maps only, not to a YAML map")
+        return ros_map("--map", spec, cap, gt)
+    plain = image("--map", spec, cap, "an image or YAML file")
+    files = {"map": Path(spec)}
+    if furniture:
+        furn = image("--furniture", furniture, cap)
+        same_size("--furniture", furniture, furn, "--map", spec, plain)
+        files["furniture"] = Path(furniture)
+    has_free("--map", spec, plain)
+    rooms = None
+    if gt:
+        gt_gray = image("--gt", gt, cap)
+        same_size("--gt", gt, gt_gray, "--map", spec, plain)
+        rooms = ipa_rooms("--gt", gt, gt_gray, plain >= FREE_GRAY, spec)
+        files["gt"] = Path(gt)
+    return MapInput(spec=spec, kind="ipa", files=files, gray=plain, gt_rooms=rooms, shape=plain.shape)
+
+
+def scene_spec(option: str, spec: str, seed: int, cap: int) -> MapInput:
+    """A ``--scene`` of ``roomseg render`` (``sim.maps_io.scene_from_spec``'s grammar): procedural,
+    ``rose2:PATH[:gt=GT]``, a YAML, or an ipa PNG whose ``_furnitures`` / ``_gt_segmentation``
+    files beside it are used (so they are checked too)."""
+    if spec.startswith("procedural:"):
+        return MapInput(spec=spec, kind="procedural", procedural=procedural(option, spec, seed))
+    if spec.startswith("rose2:"):
+        path, *opts = spec[len("rose2:"):].split(":gt=")
+        gray = image(option, path, cap, "an image file")
+        has_free(option, path, gray)
+        if opts:
+            colour_gt(option + " ...:gt=", opts[0], gray, path)
+        return MapInput(spec=spec, kind="rose2", gray=gray, shape=gray.shape)
+    if Path(spec).suffix.lower() in (".yaml", ".yml"):
+        return ros_map(option, spec, cap)
+    plain = image(option, spec, cap, "an image or YAML file (or procedural:KIND)")
+    has_free(option, spec, plain)
+    stem = Path(spec).with_suffix("")
+    for suffix, what in (("_furnitures.png", "furnished map"), ("_gt_segmentation.png", "ground truth")):
+        beside = Path(f"{stem}{suffix}")
+        if beside.exists():
+            other = image(f"{option} {spec}: its {what}", beside, cap)
+            same_size(f"{option} {spec}: its {what}", beside, other, option, spec, plain)
+            if suffix.startswith("_gt"):
+                ipa_rooms(f"{option} {spec}: its {what}", beside, other, plain >= FREE_GRAY, spec)
+    return MapInput(spec=spec, kind="ipa", gray=plain, shape=plain.shape)
+
+
+# ----------------------------------------------------------------------------- outputs
+def _nearest_existing(p: Path) -> Path:
+    p = Path(os.path.abspath(p))
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def out_dir(option: str, path) -> Path:
+    """A folder that exists and is writable, or that can be created (nothing is created here)."""
+    p = Path(path)
+    if p.is_symlink() and not p.exists():
+        fail(option, p, "is a broken symbolic link, expected a folder")
+    if p.exists() and not p.is_dir():
+        fail(option, p, "is a file, expected a folder (created if missing)")
+    if p.is_dir():
+        if not os.access(p, os.W_OK | os.X_OK):
+            fail(option, p, "folder is not writable")
+        return p
+    anc = _nearest_existing(p)
+    if not anc.is_dir():
+        fail(option, p, f"cannot be created: {anc} is a file")
+    if not os.access(anc, os.W_OK | os.X_OK):
+        fail(option, p, f"cannot be created: {anc} is not writable")
+    return p
+
+
+def out_file(option: str, path, exts: tuple[str, ...] | None = None) -> Path:
+    """A file that can be written: not a folder, with one of ``exts``, in a writable (or creatable) folder."""
+    p = Path(path)
+    if p.is_dir():
+        fail(option, p, "is a folder, expected a file name" + (f" ending {' / '.join(exts)}" if exts else ""))
+    if exts is not None and p.suffix.lower() not in exts:
+        fail(option, p, f"expected a file name ending {' / '.join(exts)}")
+    if p.exists() and not os.access(p, os.W_OK):
+        fail(option, p, "file is not writable")
+    parent = p.parent
+    if parent.exists() and not parent.is_dir():
+        fail(option, p, f"cannot be written: {parent} is a file")
+    anc = _nearest_existing(parent)
+    if not anc.is_dir():
+        fail(option, p, f"cannot be written: {anc} is a file")
+    if not os.access(anc, os.W_OK | os.X_OK):
+        fail(option, p, f"cannot be written: {anc} is not writable")
+    return p
+
+
+# ----------------------------------------------------------------------------- detector weights
+def detector_weights(path=None) -> Path:
+    """The detector weights that will be loaded (``path``, else ``$ROOMSEG_DETECTOR_WEIGHTS``, else the
+    shipped ``detector/weights/door_detector.pt``), sha256-checked against the manifest beside them
+    without importing torch (``detector.load`` checks again when it loads)."""
+    if path is not None:
+        option = "--weights"
+    elif os.environ.get(WEIGHTS_ENV):
+        option, path = WEIGHTS_ENV, os.environ[WEIGHTS_ENV]
+    else:
+        import importlib.util
+        spec = importlib.util.find_spec("detector")
+        if spec is None or not spec.origin:
+            raise UsageError("the door detector package is not installed (needed by --door-source detector)")
+        option, path = "detector weights", Path(spec.origin).parent / "weights" / "door_detector.pt"
+    p = input_file(option, path, "a weights file (.pt)")
+    manifest = p.parent / "manifest.json"
+    if not manifest.is_file():
+        fail(option, p, f"no manifest.json beside it ({manifest}) to verify it against")
+    try:
+        expected = json.loads(manifest.read_text()).get("sha256")
+    except (OSError, ValueError, AttributeError):
+        fail(option, p, f"its manifest {manifest} is not a readable JSON object")
+    got = file_sha256(p)
+    if got != expected:
+        fail(option, p, f"fails verification: sha256 {got[:16]}... != manifest {str(expected)[:16]}... "
+                        f"({manifest}); restore the shipped file (git checkout detector/weights) or retrain")
+    return p
+
+
+# ----------------------------------------------------------------------------- run fingerprints
+def file_sha256(path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _plain(obj):
+    return json.loads(json.dumps(obj, sort_keys=True, default=str))
+
+
+def run_parts(m: MapInput, starts, seed: int, method: str) -> dict:
+    """The fingerprint parts known before the configuration is resolved (so a different map, seed or
+    starts is refused before jax is imported): the map by content, not by path."""
+    if m.kind == "procedural":
+        map_part = {"procedural": m.procedural}
+    else:
+        map_part = {role: file_sha256(p) for role, p in m.files.items()}
+    return _plain({"map": map_part, "starts": starts, "seed": seed, "method": method})
+
+
+def config_parts(tree: dict, door_source: str) -> dict:
+    """The fingerprint parts of the resolved configuration tree (sha256 of its sorted JSON)."""
+    blob = json.dumps(tree, sort_keys=True, default=str).encode()
+    return {"config": hashlib.sha256(blob).hexdigest(), "door_source": door_source}
+
+
+def _holds_run(out: Path) -> bool:
+    return any(out.glob("episode_*")) or any((out / n).exists() for n in RUN_FILES)
+
+
+def _other_entries(out: Path) -> list[str]:
+    """Entries of ``out`` that a run did not write (hidden files and error logs aside)."""
+    return sorted(p.name for p in out.iterdir()
+                  if not p.name.startswith(".") and not p.name.startswith("roomseg-run-error-")
+                  and not p.name.startswith("episode_") and p.name not in RUN_FILES)
+
+
+def check_run_folder(out, parts: dict, fresh: bool) -> None:
+    """``--out`` must be new, empty, or hold a run of the same fingerprint (``parts``; a subset may be
+    checked early, before the configuration is resolved). Refused: a run with other arguments, run
+    outputs without a fingerprint, or a folder of other files (a run there could not be told from
+    them). ``fresh``: a run there will be cleared and other files are left beside the new one."""
+    out = Path(out)
+    if fresh or not out.is_dir():
+        return
+    fp = out / FINGERPRINT
+    if not fp.is_file():
+        if _holds_run(out):
+            fail("--out", out, f"holds run outputs without {FINGERPRINT} (another run, or one from an older "
+                               "version); add --fresh to clear them, or choose a new folder")
+        other = _other_entries(out)
+        if other:
+            fail("--out", out, f"is not empty and holds no roomseg run ({len(other)} entries, e.g. {other[0]!r}); "
+                               "choose a new or empty folder, or add --fresh to write the run beside them")
+        return
+    try:
+        old = json.loads(fp.read_text())["parts"]
+        assert isinstance(old, dict)
+    except (OSError, ValueError, KeyError, TypeError, AssertionError):
+        fail("--out", out, f"its {FINGERPRINT} is damaged; add --fresh to clear the run, or choose a new folder")
+    diff = [k for k, v in _plain(parts).items() if old.get(k) != v]
+    if diff:
+        fail("--out", out, f"holds a run with other arguments ({', '.join(diff)} differ); add --fresh to "
+                           "clear its episodes, or choose a new folder")
+
+
+def clear_run(out) -> list[str]:
+    """Removes a run's outputs from ``out`` (episode folders, run files); returns what went. Files
+    that are not a run's are left alone."""
+    import shutil
+    out, gone = Path(out), []
+    if not out.is_dir():
+        return gone
+    for p in sorted(out.glob("episode_*")) + [out / n for n in RUN_FILES]:
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p)
+        elif p.exists() or p.is_symlink():
+            p.unlink()
+        else:
+            continue
+        gone.append(p.name)
+    return gone
+
+
+def write_fingerprint(out, parts: dict, record: dict | None = None) -> Path:
+    """Writes ``out/run_fingerprint.json`` atomically (temporary file + rename)."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    parts = _plain(parts)
+    blob = json.dumps(parts, sort_keys=True).encode()
+    doc = {"sha256": hashlib.sha256(blob).hexdigest(), "parts": parts, "args": _plain(record or {})}
+    tmp = out / (FINGERPRINT + ".tmp")
+    tmp.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
+    os.replace(tmp, out / FINGERPRINT)
+    return out / FINGERPRINT
+
+
+# ----------------------------------------------------------------------------- small parsers
+def start_text(text: str) -> list[float]:
+    """``X,Y[,THETA]`` (map metres, radians) -> floats, all finite."""
+    try:
+        vals = [float(v) for v in text.split(",")]
+    except ValueError:
+        vals = []
+    if len(vals) not in (2, 3) or not all(math.isfinite(v) for v in vals):
+        fail("--start", repr(text), "expected X,Y or X,Y,THETA (finite numbers: metres, radians)")
+    return vals
+
+
+def assignment(option: str, text: str) -> None:
+    """``KEY=VALUE`` with a key of the configuration tree (checked against ``config_keys.KEYS``,
+    without importing the tree and jax with it; the value is checked when the tree is built)."""
+    from roomseg_jax.config_keys import ConfigError, resolve
+    key, sep, _ = text.partition("=")
+    if not sep or not key.strip():
+        fail(option, repr(text), "expected KEY=VALUE (e.g. frontier.eps_cells=5)")
+    try:
+        resolve(key.strip())
+    except ConfigError as e:
+        fail(option, repr(text), str(e))

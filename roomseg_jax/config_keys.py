@@ -1,0 +1,131 @@
+"""The configuration tree's dotted keys without importing it: a bad ``--set`` key is refused in a
+fraction of a second, before jax loads (``explore.config`` imports every section's module).
+
+``KEYS`` is the list ``explore.config.leaf_keys()`` gives; ``tests/test_config.py`` checks that the
+two agree, and ``python -m roomseg_jax.explore.config --write-keys`` writes it again.
+"""
+
+from __future__ import annotations
+
+import difflib
+from typing import Sequence
+
+SECTIONS = ('env', 'nav', 'frontier', 'policy', 'doors', 'evidence', 'passages', 'runner')
+
+# every dotted key of explore.config.Config, in field order
+KEYS: tuple[str, ...] = (
+    'env.camera.width',
+    'env.camera.height',
+    'env.camera.hfov_deg',
+    'env.camera.height_m',
+    'env.camera.max_depth_m',
+    'env.forward_m',
+    'env.turn_deg',
+    'env.robot_radius_m',
+    'env.sensor_range_m',
+    'env.stride',
+    'env.motion_noise_m',
+    'env.turn_noise_deg',
+    'env.depth_noise',
+    'env.wall_fraction',
+    'nav.success_radius_cells',
+    'nav.waypoint_radius_cells',
+    'nav.stg_radius_cells',
+    'nav.turn_threshold_rad',
+    'nav.inflate_cells',
+    'nav.tight_inflate_cells',
+    'nav.replan_every',
+    'nav.stuck_frac',
+    'nav.source_radius_cells',
+    'frontier.eps_cells',
+    'frontier.min_samples',
+    'frontier.w_dist',
+    'frontier.w_size',
+    'frontier.door_thickness',
+    'frontier.inflate_cells',
+    'frontier.blacklist_radius',
+    'frontier.min_group_cells',
+    'frontier.rim_min_unseen_cells',
+    'policy.max_escapes',
+    'policy.min_progress_cells',
+    'policy.min_room_cells',
+    'policy.next_room_order',
+    'policy.skip_seen_rooms',
+    'policy.seen_from_anchors',
+    'policy.stop_check',
+    'policy.max_reopen',
+    'doors.min_width_m',
+    'doors.max_width_m',
+    'doors.snap_radius',
+    'doors.jamb_run_cells',
+    'doors.match_radius_cells',
+    'doors.behind_fraction',
+    'doors.corner_jambs',
+    'doors.crossing_reach',
+    'doors.dedup_cells',
+    'doors.parallel_dedup_cells',
+    'doors.waypoint_factor',
+    'doors.waypoint_shrink',
+    'doors.waypoint_tries',
+    'doors.vision_min_points',
+    'evidence.strip_frac',
+    'evidence.rows',
+    'evidence.jamb_depth_tol_m',
+    'evidence.box_bucket',
+    'evidence.n_rays',
+    'evidence.max_range',
+    'evidence.gap',
+    'evidence.free_radius',
+    'passages.enabled',
+    'passages.min_width_m',
+    'passages.max_width_m',
+    'passages.window_cells',
+    'passages.max_ratio',
+    'passages.min_side_ratio',
+    'passages.min_area_m2',
+    'passages.reach_m',
+    'passages.reach_factor',
+    'passages.nms_factor',
+    'passages.wall_gaps',
+    'passages.stub_cells',
+    'passages.stub_side_cells',
+    'passages.gap_score',
+    'passages.thickness',
+    'runner.door_source',
+    'runner.step_budget',
+    'runner.steps_per_m2',
+    'runner.min_budget',
+    'runner.frontier_goal_steps',
+    'runner.rollout_cap',
+    'runner.wake_fraction',
+    'runner.max_idle',
+    'runner.label_grow_cells',
+    'runner.min_room_m2',
+    'runner.video',
+    'runner.gt_door_range_cells',
+    'runner.compact',
+    'runner.compact_min',
+    'runner.size_buckets',
+    'runner.devices',
+)   # written by explore.config.write_key_list
+
+
+class ConfigError(ValueError):
+    """A configuration key or value that does not fit the tree (raised before any work starts)."""
+
+
+def resolve(key: str, keys: Sequence[str] = KEYS) -> tuple[str, ...]:
+    """The path of ``key`` (dotted, or a bare leaf name held by exactly one section); an unknown or
+    ambiguous key is a :class:`ConfigError` naming the closest valid keys."""
+    keys = list(keys)
+    if key in keys:
+        return tuple(key.split("."))
+    owners = [k for k in keys if k.rsplit(".", 1)[-1] == key]
+    if len(owners) == 1:
+        return tuple(owners[0].split("."))
+    if len(owners) > 1:
+        raise ConfigError(f"ambiguous config key {key!r}: say which, one of {', '.join(owners)}")
+    close = difflib.get_close_matches(key, keys, n=3, cutoff=0.5) or difflib.get_close_matches(
+        key, [k.rsplit(".", 1)[-1] for k in keys], n=3, cutoff=0.5)
+    hint = f"; closest: {', '.join(close)}" if close else f"; sections: {', '.join(SECTIONS)}"
+    raise ConfigError(f"unknown config key {key!r}{hint}")

@@ -1,0 +1,116 @@
+"""The one image reader of every command and loader (numpy + cv2 only, so the CLI can check its
+inputs before jax is imported).
+
+Why one reader: ``run`` once read maps with ``cv2.IMREAD_GRAYSCALE``, which shifts a 16-bit PNG down
+by 8 bits (0..255 became 0: "no free pixel"), while ``segment`` read the same file fine. Rules:
+8-bit images are taken as they are; a 16-bit image whose values all fit in 0..255 is taken as those
+values, one that uses the 16-bit range is scaled by 255 / 65535; colour is converted to gray
+(BGR weights of ``cv2.COLOR_BGR2GRAY``), an alpha channel is dropped. Other sample types (float,
+32-bit) are refused. :func:`image_size` reads the size from the header (PNG, PGM / PPM / PBM) so a
+caller can refuse a huge image before decoding it.
+"""
+
+from __future__ import annotations
+
+import struct
+from pathlib import Path
+
+import numpy as np
+
+__all__ = ["image_size", "read_gray", "read_colour", "check_file"]
+
+
+def check_file(path, what: str = "map", expected: str = "an image file") -> Path:
+    """``path`` as a Path; FileNotFoundError / IsADirectoryError naming ``what`` otherwise."""
+    path = Path(path)
+    if path.is_dir():
+        raise IsADirectoryError(f"{what} {path}: is a folder, expected {expected}")
+    if not path.is_file():
+        raise FileNotFoundError(f"{what} {path}: file not found")
+    return path
+
+
+def image_size(path) -> tuple[int, int] | None:
+    """(height, width) from a PNG or Netpbm header without decoding; None where the format has no
+    header this function knows (the caller then decodes) or the header is damaged."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(512)
+    except OSError:
+        return None
+    if head[:8] == b"\x89PNG\r\n\x1a\n" and len(head) >= 24 and head[12:16] == b"IHDR":
+        w, h = struct.unpack(">II", head[16:24])
+        return int(h), int(w)
+    if len(head) >= 2 and head[:1] == b"P" and head[1:2] in b"123456":
+        tokens, i = [], 2
+        text = head.decode("latin-1")
+        while len(tokens) < 2 and i < len(text):
+            if text[i] == "#":
+                i = text.find("\n", i)
+                if i < 0:
+                    return None
+            elif text[i].isspace():
+                i += 1
+            else:
+                j = i
+                while j < len(text) and not text[j].isspace() and text[j] != "#":
+                    j += 1
+                tokens.append(text[i:j])
+                i = j
+        if len(tokens) == 2 and all(t.isdigit() for t in tokens):
+            return int(tokens[1]), int(tokens[0])
+    return None
+
+
+def _decode(path: Path, what: str, flags: int) -> np.ndarray:
+    import cv2
+    data = np.fromfile(path, np.uint8)
+    img = cv2.imdecode(data, flags) if data.size else None
+    if img is None:
+        raise ValueError(f"{what} {path}: not a readable image (PNG / PGM expected)")
+    return img
+
+
+def read_gray(path, what: str = "map") -> np.ndarray:
+    """uint8[H, W] gray image (the module's rules). FileNotFoundError / IsADirectoryError for a
+    missing path or a folder, ValueError for a file that is not an image of a supported sample type;
+    every message starts with ``what`` and the path."""
+    import cv2
+    path = check_file(path, what)
+    img = _decode(path, what, cv2.IMREAD_UNCHANGED)
+    if img.ndim == 3:
+        channels = img.shape[2]
+        if channels == 1:
+            img = img[..., 0]
+        elif channels == 2:                         # gray + alpha
+            img = img[..., 0]
+        else:
+            img = cv2.cvtColor(np.ascontiguousarray(img[..., :3]), cv2.COLOR_BGR2GRAY)
+    if img.dtype == np.uint16:
+        if int(img.max(initial=0)) <= 255:
+            img = img.astype(np.uint8)
+        else:
+            img = np.round(img.astype(np.float64) * (255.0 / 65535.0)).astype(np.uint8)
+    elif img.dtype != np.uint8:
+        raise ValueError(f"{what} {path}: {img.dtype} samples; expected an 8- or 16-bit image")
+    return img
+
+
+def read_colour(path, what: str = "ground truth") -> np.ndarray:
+    """uint8[H, W, 3] BGR image (a colour-per-room ground truth); 16-bit is reduced as in
+    :func:`read_gray`, gray is expanded to three channels."""
+    import cv2
+    path = check_file(path, what)
+    img = _decode(path, what, cv2.IMREAD_UNCHANGED)
+    if img.ndim == 2:
+        img = np.repeat(img[..., None], 3, axis=2)
+    elif img.shape[2] == 1 or img.shape[2] == 2:
+        img = np.repeat(img[..., :1], 3, axis=2)
+    else:
+        img = np.ascontiguousarray(img[..., :3])
+    if img.dtype == np.uint16:
+        img = img.astype(np.uint8) if int(img.max(initial=0)) <= 255 else \
+            np.round(img.astype(np.float64) * (255.0 / 65535.0)).astype(np.uint8)
+    elif img.dtype != np.uint8:
+        raise ValueError(f"{what} {path}: {img.dtype} samples; expected an 8- or 16-bit image")
+    return img
