@@ -25,10 +25,10 @@ def free_mask(gray: np.ndarray) -> np.ndarray:
 
 
 def label_colours(labels: np.ndarray) -> np.ndarray:
-    """uint8[H, W, 3] a distinct, deterministic colour per label (black = 0): label x odd constant mod 2^24."""
-    code = (labels.astype(np.uint64) * np.uint64(2654435761)) % np.uint64(1 << 24)
-    code = np.where(labels > 0, np.maximum(code, 1), 0)
-    return np.stack([(code >> s) & 0xFF for s in (16, 8, 0)], -1).astype(np.uint8)
+    """uint8[H, W, 3] BGR picture of the labels (black = 0), neighbouring rooms in different colours
+    (``roomseg_jax.viz.colour_labels``: a colouring of the room adjacency graph; deterministic)."""
+    from roomseg_jax.viz import colour_labels
+    return colour_labels(labels)
 
 
 def write_labels(out_dir, labels: np.ndarray) -> tuple[Path, Path]:

@@ -7,6 +7,9 @@ door-wall cells, and with ``fill="rooms"`` the non-wall obstacles and small hole
 (furniture: ground truths drawn on the unfurnished plan count them as room), take the label of the
 nearest room cell within ``fill_radius`` cells, and so do obstacle cells within ``grow_cells`` of a
 room (wall points spill about a cell into the room). Ids are 1..N in node order, 0 = no room.
+``episode.finish`` then merges regions under ``runner.min_room_m2`` into a neighbour
+(``small_rooms.merge_small_rooms``: their ids no longer occur, their nodes carry ``merged_into`` in
+``topology.json``, :func:`topology_json`).
 
 Every file of an episode is written into ``episode_<k>.tmp`` and the folder renamed to
 ``episode_<k>`` at the end, so a killed run never leaves a half-written episode behind.
@@ -104,6 +107,18 @@ def rooms_json(labels: np.ndarray, topo: TopologyMap, frame: MapFrame) -> dict:
     return dict(resolution=res, origin=list(frame.origin_xy), rooms=rooms, doors=doors)
 
 
+def topology_json(topo: TopologyMap, frame: MapFrame) -> dict:
+    """``topology.json`` (node-link, map coordinates): ``TopologyMap.to_json``, and on each node whose
+    label region was merged away for its size (``small_rooms.mark_merged``) ``merged_into``: the room
+    id of ``labels.npy`` / ``rooms.json`` that holds its cells now (0: dropped, no room)."""
+    data = topo.to_json(frame.to_xy)
+    for node in data["nodes"]:
+        into = topo.graph.nodes[node["id"]].get("merged_into")
+        if into is not None:
+            node["merged_into"] = int(into)
+    return data
+
+
 def write_label_files(folder: Path, labels: np.ndarray, frame: MapFrame) -> None:
     """``labels.npy`` (int32), ``labels.png`` (16-bit ids) and a map_server ``labels.yaml`` beside them."""
     np.save(folder / "labels.npy", labels.astype(np.int32))
@@ -124,7 +139,9 @@ def episode_done(out: Path, k: int) -> bool:
 
 def write_episode(out: Path, k: int, files: dict, labels: np.ndarray, frame: MapFrame,
                   extra_arrays: dict | None = None, map_free: np.ndarray | None = None) -> Path:
-    """Writes one episode atomically: JSON-able ``files`` {name: obj}, labels, ``extra_arrays`` {name: array}.
+    """Writes one episode atomically: ``files`` {name: obj} (a ``.png`` name: a BGR image; an object with
+    a ``write(path)`` method, e.g. ``replay.Replay``: writes itself, and a failure leaves
+    ``<name>.error.txt`` instead of losing the episode; else JSON), labels, ``extra_arrays`` {name: array}.
 
     ``map_free`` bool[H, W] (the labels' frame): the free space of the map the exploration built, saved
     as ``map_free.npy`` so that the offline segmenters can run on it (experiments/table1_segmentation.py).
@@ -142,7 +159,12 @@ def write_episode(out: Path, k: int, files: dict, labels: np.ndarray, frame: Map
     for name, arr in (extra_arrays or {}).items():
         np.save(tmp / name, arr)
     for name, obj in files.items():
-        if name.endswith(".png"):
+        if callable(getattr(obj, "write", None)):
+            try:
+                obj.write(tmp / name)
+            except Exception as e:  # a picture or video must never lose an episode's results
+                (tmp / f"{name}.error.txt").write_text(repr(e) + "\n")
+        elif name.endswith(".png"):
             cv2.imwrite(str(tmp / name), obj)
         else:
             (tmp / name).write_text(json.dumps(obj, indent=1, default=_json_default))
@@ -223,5 +245,5 @@ def anchor_label(labels: np.ndarray, rc) -> int:
     return int(labels[r, c]) if 0 <= r < labels.shape[0] and 0 <= c < labels.shape[1] else 0
 
 
-__all__ = ["MapFrame", "final_labels", "rooms_json", "write_episode", "episode_done", "summarize",
+__all__ = ["MapFrame", "final_labels", "rooms_json", "topology_json", "write_episode", "episode_done", "summarize",
            "format_table", "run_config_record", "anchor_label"]
