@@ -4,7 +4,7 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed-$(shell cksum pyproject.toml | cut -d' ' -f1)
 
-.PHONY: demo test test-fast bench install clean
+.PHONY: demo test test-fast bench bench-gpu install clean
 
 $(STAMP): pyproject.toml
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -26,6 +26,11 @@ test-fast: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) -m roomseg_jax.benchmarks.table
+
+# batch-runner agent-steps/s and episodes/s at B = 64, 256, 1024 on the device jax sees (a GPU after
+# `$(PY) -m pip install -e '.[cuda]'`); BENCH_GPU_ARGS=--quick: B = 4, 8, a check that runs on a CPU
+bench-gpu: $(STAMP)
+	$(PY) -m roomseg_jax.benchmarks.gpu $(BENCH_GPU_ARGS)
 
 clean:
 	rm -rf $(VENV) build *.egg-info

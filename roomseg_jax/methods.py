@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-from roomseg_jax.explore.config import Config
+if TYPE_CHECKING:   # importing this module stays free of jax: the CLI checks --method before any import
+    from roomseg_jax.explore.config import Config
 
-METHODS = ("ours", "wfd", "ffd")
+METHODS = ("ours", "wfd", "ffd", "learned")
 
 
 def selector_factory(method: str, config: Config):
@@ -22,6 +24,9 @@ def selector_factory(method: str, config: Config):
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     if method == "ours":
         return None
+    if method == "learned":  # the PPO-trained goal policy (roomseg_jax.learned), shipped weights
+        from roomseg_jax.learned.selector import make_factory
+        return make_factory(config)
     from roomseg_jax.baselines.exploration import make_selector
     return lambda spec, shape: make_selector(method, spec.start[:2], shape, config.frontier)
 
@@ -32,14 +37,15 @@ def run_batches(scenes, infos, specs, config: Config, out, batch: int, seed: int
 
     ``env``: an ``EnvAdapter`` (default: the embedded world with ``config.env``, camera frames only
     for the door sources that read them); ``precompile``: ``BatchRunner.precompile`` before each
-    batch runs (warm-ups: compile apart). Batch ``i`` runs with seed ``seed + i``."""
+    batch runs (warm-ups: compile apart). Every batch runs with ``seed``: an episode's noise comes from
+    (seed, its index), so the split into batches changes no episode."""
     from roomseg_jax.explore.runner import BatchRunner
     from roomseg_jax.sim.adapter import SimEnv
     env = env or SimEnv(config.env, views=config.needs_views)
     factory = selector_factory(method, config)
     results, splits = [], []
     for i in range(0, len(specs), batch):
-        runner = BatchRunner(env, scenes, infos, specs[i:i + batch], config, out, seed=seed + i,
+        runner = BatchRunner(env, scenes, infos, specs[i:i + batch], config, out, seed=seed,
                              selector_factory=factory)
         if precompile:
             runner.precompile()

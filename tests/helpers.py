@@ -200,8 +200,13 @@ def observe(obstacle, seen, hit, pose, fov):
 class ToyEnv(EnvAdapterBase):
     """EnvAdapter over true obstacle maps (scenes = bool[B, H, W])."""
 
-    def select(self, scenes, indices):
-        return jnp.asarray(np.asarray(scenes)[list(indices)])
+    def select(self, scenes, indices, shape=None):
+        sel = np.asarray(scenes)[list(indices)]
+        if shape is not None:   # padding is wall, as beyond the grid's edge
+            pad = np.ones((sel.shape[0],) + tuple(max(a, b) for a, b in zip(shape, sel.shape[1:])), bool)
+            pad[:, :sel.shape[1], :sel.shape[2]] = sel
+            sel = pad
+        return jnp.asarray(sel)
 
     def reset(self, key, scenes, starts):
         b, h, w = scenes.shape

@@ -156,3 +156,36 @@ def test_donated_step_equals_plain_step(world):
     donated, obs_donated = env.step(PARAMS, batch, fresh, actions, donate=True)
     for a, b in zip(jax.tree.leaves((plain, obs_plain)), jax.tree.leaves((donated, obs_donated))):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
+def test_noise_depends_on_the_episode_not_its_slot_or_its_waits(world):
+    """Batch invariance (issue 18): with per-episode keys (``agent_keys``), agent 1's noisy poses and
+    map are the same whether it runs beside agent 0, alone, or at slot 0, and whatever it waited (a
+    STOP through the adapter senses nothing and draws no noise)."""
+    from roomseg_jax.sim.adapter import SimEnv
+    scenes, batch, starts, _, _ = world
+    noisy = EnvParams(camera=PARAMS.camera, motion_noise_m=0.02, turn_noise_deg=2.0, depth_noise=0.01)
+    sim = SimEnv(noisy, views=False)
+    key = jax.random.PRNGKey(7)
+    plan = [Action.FORWARD, Action.TURN_RIGHT, Action.FORWARD, Action.FORWARD]
+
+    def run(idx, ids, waits):
+        """Agent 1's (true pose, hits) after ``plan`` in a batch of scenes ``idx``, episode ids ``ids``;
+        it holds still (STOP) for ``waits`` steps before its second action."""
+        sc = stack_scenes([scenes[i] for i in idx])
+        st = sim.reset(env.agent_keys(key, ids), sc, starts[list(idx)])
+        me = list(idx).index(1)
+        acts = plan[:1] + [Action.STOP] * waits + plan[1:]
+        for a in acts:
+            st, _ = sim.step(sc, st, jnp.full((len(idx),), Action.FORWARD, jnp.int32).at[me].set(int(a)))
+        h, w = scenes[1].shape
+        return np.asarray(st.pose[me]), np.asarray(st.amap.hits[me, :h, :w])
+
+    pose_pair, hits_pair = run((0, 1), (0, 1), 0)
+    pose_alone, hits_alone = run((1,), (1,), 0)
+    pose_waited, hits_waited = run((1, 0), (1, 0), 3)
+    for pose, hits in ((pose_alone, hits_alone), (pose_waited, hits_waited)):
+        np.testing.assert_array_equal(pose, pose_pair)
+        np.testing.assert_array_equal(hits, hits_pair)
+    other, _ = run((1,), (5,), 0)          # another episode id: other noise
+    assert not np.array_equal(other, pose_pair)

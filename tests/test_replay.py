@@ -61,7 +61,7 @@ def test_video_writes_a_replay_that_decodes(runs):
 
 
 def test_video_off_writes_nothing_extra_and_changes_no_output(runs):
-    (off, r_off), (on, r_on) = runs[False], runs[True]
+    (off, _), (on, _) = runs[False], runs[True]
     a, b = off / "episode_0", on / "episode_0"
     assert {p.name for p in b.iterdir()} - {p.name for p in a.iterdir()} == {"replay.mp4"}
     assert not list(a.glob("replay*"))

@@ -70,6 +70,8 @@ def validate(args) -> Checked:
         V.fail("--max-steps", args.max_steps, "expected a positive step budget (steps per episode)")
     if args.batch < 1:
         raise UsageError(f"--batch must be at least 1, got {args.batch}")
+    if args.devices is not None and args.devices < 0:
+        V.fail("--devices", args.devices, "expected 0 (all local devices), 1 (no sharding) or more")
     from roomseg_jax.backends import check_backend   # no jax; imports ray for --backend ray only
     try:
         check_backend(getattr(args, "backend", "local"), getattr(args, "address", None),
@@ -162,6 +164,9 @@ def add_arguments(p):
                    help=f"refuse maps larger than this many pixels (default {V.DEFAULT_MAX_PIXELS:,}, "
                         f"or ${V.MAX_PIXELS_ENV})")
     p.add_argument("--quiet", action="store_true", help="no progress bar (there is none when stderr is not a terminal)")
+    p.add_argument("--devices", type=int, default=None, metavar="N",
+                   help="local JAX devices the batch is sharded over (default: all; 1: none); "
+                        "= --set runner.devices=N, same episodes")
     p.add_argument("--video", action="store_true",
                    help="a replay per episode (episode_<k>/replay.mp4: map, pose, doors and rooms as they grow); "
                         "= --set runner.video=true")
@@ -223,7 +228,8 @@ def config_of(args):
     try:
         config, explicit = config_from_args(args, {"runner.door_source": getattr(args, "door_source", None),
                                                    "runner.step_budget": getattr(args, "max_steps", None),
-                                                   "runner.video": True if getattr(args, "video", False) else None})
+                                                   "runner.video": True if getattr(args, "video", False) else None,
+                                                   "runner.devices": getattr(args, "devices", None)})
         if method != "ours":
             if "runner.door_source" in explicit and config.runner.door_source != "none":
                 raise InputError(f"--door-source does not apply to --method {method} "
@@ -236,9 +242,12 @@ def config_of(args):
 
 def fingerprint(checked: Checked, config) -> dict:
     """The run folder's fingerprint parts: map content, starts, seed, method (from :func:`validate`)
-    plus the resolved configuration tree and door source; the batch size is left out on purpose
-    (a resume with another batch is the same run)."""
-    return dict(checked.parts, **V.config_parts(config.to_dict(), config.door_source))
+    plus the resolved configuration tree and door source. Left out on purpose, as they change no
+    episode: the batch size, the device count (``runner.devices``) and the replay (``runner.video``),
+    so a resume with another batch or on other devices is the same run."""
+    tree = config.to_dict()
+    tree["runner"] = {k: v for k, v in tree["runner"].items() if k not in ("devices", "video")}
+    return dict(checked.parts, **V.config_parts(tree, config.door_source))
 
 
 def main(args) -> int:
@@ -249,6 +258,12 @@ def main(args) -> int:
         V.check_run_folder(args.out, parts, args.fresh)
         if config.door_source == "detector":
             V.detector_weights()
+        if config.runner.devices > 1:   # more devices than jax sees: one line, not a traceback later
+            from roomseg_jax.explore import sharding
+            try:
+                sharding.device_count(config.runner.devices)
+            except ValueError as e:
+                raise UsageError(f"--devices / runner.devices: {e}") from None
         scene, info, specs, config = prepare(args, checked, config)
     except UsageError as e:
         return V.report("run", e)

@@ -19,11 +19,12 @@ accepted where exactly one section has it (``eps_cells``), and an unknown or amb
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import typing
 from pathlib import Path
 from typing import Any, Mapping
 
+from roomseg_jax import config_keys
+from roomseg_jax.config_keys import ConfigError  # one class, shared with the jax-free key check
 from roomseg_jax.explore.door_evidence import EvidenceParams
 from roomseg_jax.explore.door_sources import DOOR_SOURCES
 from roomseg_jax.explore.doors import DoorParams
@@ -33,10 +34,6 @@ from roomseg_jax.explore.passages import PassageParams
 from roomseg_jax.explore.policy import PolicyParams
 from roomseg_jax.sim.env import EnvParams
 from roomseg_jax.sim.scene import CELL_M
-
-
-class ConfigError(ValueError):
-    """A configuration key or value that does not fit the tree (raised before any work starts)."""
 
 
 @dataclasses.dataclass(frozen=True)
@@ -52,15 +49,25 @@ class RunnerParams:
     wake_fraction: float = 0.25        # a rollout ends once this share of the live agents waits for the host
     max_idle: int = 8                  # goals in a row without a move -> "stuck"
     label_grow_cells: int = 1          # final labels take this ring of obstacle cells (depth points spill ~1 cell)
+    min_room_m2: float = 1.0           # final label regions under this area (m2) merge into a neighbour (0: keep all)
+    video: bool = False                # write episode_<k>/replay.mp4: map, pose, doors, rooms per scan (explore/replay.py)
     gt_door_range_cells: float = 70.0  # gt doors: seen once their middle is explored and this near
     compact: bool = True               # shrink the device batch as its episodes end (same results, less waste)
     compact_min: int = 8               # never below this many slots: each new batch size compiles the rollout once
+    size_buckets: int = 8              # grids padded to a size ladder of this many steps per doubling (0: off), so maps of many sizes share compiled programs; outputs identical
+    devices: int = 0                   # local JAX devices the batch is sharded over (0: all, 1: no sharding; explore/sharding.py); outputs identical
 
     def __post_init__(self):
         if self.door_source not in DOOR_SOURCES:
             raise ValueError(f"door_source must be one of {DOOR_SOURCES}, got {self.door_source!r}")
         if self.step_budget is not None and self.step_budget <= 0:
             raise ValueError(f"step_budget must be positive, got {self.step_budget}")
+        if self.min_room_m2 < 0:
+            raise ValueError(f"min_room_m2 must be >= 0 (0: keep every region), got {self.min_room_m2}")
+        if self.size_buckets < 0:
+            raise ValueError(f"size_buckets must be >= 0 (0: no buckets), got {self.size_buckets}")
+        if self.devices < 0:
+            raise ValueError(f"devices must be >= 0 (0: all local devices, 1: no sharding), got {self.devices}")
         if self.compact_min < 1:
             raise ValueError(f"compact_min must be at least 1, got {self.compact_min}")
         if not 0.0 < self.wake_fraction <= 1.0:
@@ -136,18 +143,18 @@ def leaf_keys() -> list[str]:
 
 def resolve_key(key: str) -> tuple[str, ...]:
     """The path of ``key`` (dotted, or a bare leaf name held by exactly one section)."""
-    keys = leaf_keys()
-    if key in keys:
-        return tuple(key.split("."))
-    owners = [k for k in keys if k.rsplit(".", 1)[-1] == key]
-    if len(owners) == 1:
-        return tuple(owners[0].split("."))
-    if len(owners) > 1:
-        raise ConfigError(f"ambiguous config key {key!r}: say which, one of {', '.join(owners)}")
-    close = difflib.get_close_matches(key, keys, n=3, cutoff=0.5) or difflib.get_close_matches(
-        key, [k.rsplit(".", 1)[-1] for k in keys], n=3, cutoff=0.5)
-    hint = f"; closest: {', '.join(close)}" if close else f"; sections: {', '.join(f.name for f in dataclasses.fields(Config))}"
-    raise ConfigError(f"unknown config key {key!r}{hint}")
+    return config_keys.resolve(key, leaf_keys())
+
+
+def write_key_list(path: str | Path | None = None) -> Path:
+    """Writes ``leaf_keys()`` into ``roomseg_jax/config_keys.py`` (its ``KEYS`` line)."""
+    import re
+    path = Path(path or Path(config_keys.__file__))
+    text = path.read_text()
+    line = "KEYS: tuple[str, ...] = (" + "".join(f"\n    {k!r}," for k in leaf_keys()) + "\n)"
+    text = re.sub(r"KEYS: tuple\[str, \.\.\.\] = \((?:.|\n)*?\)", lambda m: line, text, count=1)
+    path.write_text(text)
+    return path
 
 
 def parse_assignment(text: str) -> tuple[str, Any]:
@@ -303,3 +310,11 @@ def _to_plain(x):
     if isinstance(x, (list, tuple)):
         return [_to_plain(v) for v in x]
     return x
+
+
+if __name__ == "__main__":
+    import sys
+    if sys.argv[1:] == ["--write-keys"]:
+        print(write_key_list())
+    else:
+        print("\n".join(leaf_keys()))

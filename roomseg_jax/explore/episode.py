@@ -23,7 +23,7 @@ import numpy as np
 from scipy import ndimage
 
 from roomseg_jax.explore import outputs as out_io
-from roomseg_jax.explore import passages
+from roomseg_jax.explore import passages, small_rooms
 from roomseg_jax.explore.types import Goal, GoalKind, SceneInfo
 from roomseg_jax.sim.scene import CELL_M
 
@@ -45,6 +45,7 @@ class Episode:
     goal: Goal | None = None
     trajectory: list = dataclasses.field(default_factory=list)  # (row, col) after every forward move
     coverage: list = dataclasses.field(default_factory=list)    # (steps, ratio, area m2) after every scan
+    replay: Any = None         # ``replay.Replay`` when ``runner.video`` is on (frames after every scan)
 
     def record_coverage(self, explored: np.ndarray) -> None:
         seen = int((explored & self.explorable).sum())
@@ -136,7 +137,9 @@ def finish(ep: Episode, m: dict, reason: str, info: SceneInfo, config, out: Path
                                          grow_cells=config.runner.label_grow_cells)
     else:
         labels = ep.selector.labels(m)
-    labels = labels[:rows, :cols]
+    # regions under runner.min_room_m2 are specks, not rooms: merged into a neighbour (small_rooms)
+    labels = small_rooms.merge_small_rooms(labels[:rows, :cols], config.runner.min_room_m2,
+                                           info.frame.resolution, topo=topo)
     metrics = dict(episode=ep.spec.k, scene=info.name, start=[float(x) for x in ep.spec.start],
                    steps=ep.steps, termination=reason, wall_s=wall_s,
                    n_rooms_found=int(len(np.unique(labels[labels > 0]))))
@@ -156,7 +159,7 @@ def finish(ep: Episode, m: dict, reason: str, info: SceneInfo, config, out: Path
              "coverage.json": dict(steps=[c[0] for c in ep.coverage], ratio=[c[1] for c in ep.coverage],
                                    area_m2=[c[2] for c in ep.coverage])}
     if topo is not None:
-        files["topology.json"] = topo.to_json(info.frame.to_xy)
+        files["topology.json"] = out_io.topology_json(topo, info.frame)
         files["rooms.json"] = out_io.rooms_json(labels, topo, info.frame)
         try:
             from roomseg_jax import viz
@@ -164,6 +167,8 @@ def finish(ep: Episode, m: dict, reason: str, info: SceneInfo, config, out: Path
                                                topo, np.asarray(ep.trajectory))
         except Exception as e:  # a picture must never lose an episode's results
             metrics["overlay_error"] = repr(e)
+    if ep.replay is not None:  # the replay ends on the final rooms
+        files["replay.mp4"] = ep.replay.closing(labels, topo)
     out_io.write_episode(out, ep.spec.k, files, labels, info.frame, map_free=m["free"][:rows, :cols])
     ep.done = True
     return metrics

@@ -5,7 +5,9 @@ for the whole batch. Each agent cycles: navigate to its goal, then a 360-degree 
 then wait for the host; the loop returns once ``min_waiting`` live agents wait (the host then
 serves only those), when every live agent waits, or after ``max_steps`` steps. Per step and agent:
 
-1. every ``replan_every`` steps (staggered over the agents), after its own collision, and when it
+1. when its plan is ``replan_every`` steps old (each agent's own clock: the plan and its age live in
+   ``NavState`` and survive the rollout's return, so where a rollout stops, which depends on the other
+   agents, changes no agent's path), after its own collision, on a new goal, and when it
    stands on a cell its plan says is unreachable, each driving agent's geodesic distance to the goal on the
    agent's own map (``roomseg_jax.kernels.geodesic_distance``; obstacles and collision marks
    inflated by ``inflate_cells``, or by ``tight_inflate_cells`` and then without the marks where
@@ -37,6 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 
 FORWARD, TURN_LEFT, TURN_RIGHT, STOP = 0, 1, 2, 3
+_NEW_GOAL_AGE = 1 << 20   # a plan age past any replan_every: plan on the next step
 
 
 @dataclasses.dataclass(frozen=True)
@@ -75,7 +78,8 @@ class NavState:
     goal_moves: chex.Array  # int32[B] movement steps spent on the current goal
     bumps: chex.Array       # int32[B] blocked forward moves in a row (recovery: 0 after a good move)
     turns_left: chex.Array  # int32[B] recovery turns still to do before a forced forward move
-    phase: chex.Array       # int32[B] replan stagger: the agent's first slot (it keeps it when the batch is compacted)
+    plan: chex.Array        # float32[B, H, W] the current goal's distance field (cells; inf: unreachable)
+    plan_age: chex.Array    # int32[B] steps since ``plan`` was computed (>= replan_every: plan next step)
     views: dict             # the current / last scan's views, kept across rollouts (a scan may straddle
                             # two): rgb uint8[B, V, h, w, 3], depth float32[B, V, h, w], view_pose
                             # float32[B, V, 3]; {} without views (V = scan turns)
@@ -98,7 +102,8 @@ def init_nav(batch: int, shape: tuple[int, int], scan_turns: int,
                     waiting=zb, scanned=zb, live=jnp.ones((batch,), bool),
                     collision=jnp.zeros((batch,) + tuple(shape), bool),
                     avoid=jnp.zeros((batch,) + tuple(shape), bool), moves=zi, goal_moves=zi,
-                    bumps=zi, turns_left=zi, phase=jnp.arange(batch, dtype=jnp.int32), views=views)
+                    bumps=zi, turns_left=zi, plan=jnp.full((batch,) + tuple(shape), jnp.inf, jnp.float32),
+                    plan_age=zi, views=views)
 
 
 def set_goals(nav: NavState, which: np.ndarray, goals: np.ndarray, budgets: np.ndarray, radius: np.ndarray,
@@ -121,7 +126,8 @@ def set_goals(nav: NavState, which: np.ndarray, goals: np.ndarray, budgets: np.n
                        waiting=jnp.where(w, False, nav.waiting), live=nav.live & ~fin,
                        scan_left=jnp.where(w, 0, nav.scan_left),
                        goal_moves=jnp.where(w, 0, nav.goal_moves), bumps=jnp.where(w, 0, nav.bumps),
-                       turns_left=jnp.where(w, 0, nav.turns_left))
+                       turns_left=jnp.where(w, 0, nav.turns_left),
+                       plan_age=jnp.where(go, _NEW_GOAL_AGE, nav.plan_age))  # a new goal plans at once
 
 
 def _disk(shape, center, radius):
@@ -204,7 +210,7 @@ def _mark_collision(collision, pose, params: NavParams):
 def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable, params: NavParams,
                  max_steps: int, *, forward_cells: float, scan_turns: int, distance_fn: Callable | None = None,
                  stg_fn: Callable | None = None, steer_fn: Callable | None = None,
-                 view_shape: tuple | None = None) -> Callable:
+                 view_shape: tuple | None = None, axis_name: str | None = None) -> Callable:
     """Builds the jitted ``rollout(env_state, nav, scenes, min_waiting) -> (env_state, nav, trace)``.
 
     ``env_step(scenes, env_state, actions int32[B]) -> (env_state, extras)`` advances the batch
@@ -217,7 +223,8 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
     ``rgb uint8[B, V, h, w, 3]``, ``depth float32[B, V, h, w]``, ``view_pose float32[B, V, 3]`` of each
     agent's last scan (V = ``scan_turns``; also ``NavState.views``, so a scan that straddles two
     rollouts arrives whole: the NavState must come from ``init_nav(..., view_shape)``). The kernels
-    default to ``roomseg_jax.kernels``.
+    default to ``roomseg_jax.kernels``. ``axis_name``: the batch is split over this ``shard_map`` axis
+    (``explore.sharding``); the loop's condition then counts the whole batch (``lax.psum``).
     """
     if distance_fn is None or stg_fn is None or steer_fn is None:
         from roomseg_jax import kernels
@@ -246,8 +253,6 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
     def rollout(env_state, nav: NavState, scenes, min_waiting):
         pose0 = get_pose(env_state)
         b = pose0.shape[0]
-        obstacle0 = get_obstacle(env_state)
-        dist0 = replan_b(nav.active, obstacle0, nav, pose0, jnp.full(obstacle0.shape, jnp.inf, jnp.float32))
         trace = dict(poses=jnp.zeros((max_steps, b, 3), jnp.float32),
                      actions=jnp.zeros((max_steps, b), jnp.int32))
         if view_shape is not None:
@@ -262,19 +267,22 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
             t, _, nav, *_ = carry
             n_wait = jnp.sum(nav.waiting & nav.live)
             busy = jnp.any(nav.live & ~nav.waiting)
+            if axis_name is not None:  # every device stops on the same step, as one device would
+                n_wait = jax.lax.psum(n_wait, axis_name)
+                busy = jax.lax.psum(busy.astype(jnp.int32), axis_name) > 0
             return (t < max_steps) & busy & (n_wait < min_waiting)
 
         def body(carry):
-            t, env_state, nav, dist, replan, trace = carry
+            t, env_state, nav, trace = carry
+            dist = nav.plan
             pose = get_pose(env_state)
             r = jnp.clip(pose[:, 0].astype(jnp.int32), 0, dist.shape[1] - 1)
             c = jnp.clip(pose[:, 1].astype(jnp.int32), 0, dist.shape[2] - 1)
             # an agent that drifted into the inflation margin since the last plan sees inf: replan
             # first (the new plan keeps its own cell traversable), give up only if it stays inf
             lost = nav.active & ~jnp.isfinite(dist[jnp.arange(b), r, c])
-            # per agent, staggered by first slot so that about a 1/replan_every of them plan each step
-            due = (t + nav.phase) % params.replan_every == 0
-            need = nav.active & (due | replan | lost) & (t > 0)
+            # each agent on its own clock (its plan's age), not the rollout's step count
+            need = nav.active & ((nav.plan_age >= params.replan_every) | lost)
             dist = replan_b(need, get_obstacle(env_state), nav, pose, dist)
             here = dist[jnp.arange(b), r, c]
             near = jnp.linalg.norm(pose[:, :2] - nav.goal, axis=-1) <= nav.radius
@@ -319,12 +327,15 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
                               moves=nav.moves + (active | scanning).astype(jnp.int32),
                               goal_moves=nav.goal_moves + active.astype(jnp.int32),
                               bumps=jnp.where(active, bumps, 0), turns_left=jnp.where(active, turns_left, 0),
+                              plan=dist,
+                              # a collision plans again on the next step
+                              plan_age=jnp.where(bumped, _NEW_GOAL_AGE, jnp.where(need, 1, nav.plan_age + 1)),
                               views=views)
             trace = dict(trace, poses=trace["poses"].at[t].set(new_pose), actions=trace["actions"].at[t].set(act))
-            return t + 1, env_state, nav, dist, bumped, trace
+            return t + 1, env_state, nav, trace
 
-        carry = (jnp.int32(0), env_state, nav, dist0, jnp.zeros((b,), bool), trace)
-        t, env_state, nav, _, _, trace = jax.lax.while_loop(cond, body, carry)
+        carry = (jnp.int32(0), env_state, nav, trace)
+        t, env_state, nav, trace = jax.lax.while_loop(cond, body, carry)
         return env_state, nav, dict(trace, **nav.views, n_steps=t)
 
     return jax.jit(rollout)

@@ -31,12 +31,15 @@ from roomseg_jax import compile_cache
 from roomseg_jax.explore import frontiers as fr
 from roomseg_jax.explore import navigate as nv
 from roomseg_jax.explore import outputs as out_io
-from roomseg_jax.explore import slots
+from roomseg_jax.explore import replay, slots
+from roomseg_jax.explore import sharding
 from roomseg_jax.explore.config import Config
 from roomseg_jax.explore.door_sources import make_door_source
 from roomseg_jax.explore.episode import Episode, explorable_from, finish, step_budget
 from roomseg_jax.explore.policy import RoomPolicy
 from roomseg_jax.explore.types import EnvAdapter, EpisodeSpec, Goal, GoalKind, ScanContext, SceneInfo
+from roomseg_jax.sim.env import agent_keys
+from roomseg_jax.sim.scene import bucket_shape
 
 _COMPILED: dict = {}   # (env key, planner setup) -> (jitted rollout, jitted maps)
 
@@ -89,16 +92,22 @@ class BatchRunner:
         self.compile = dict(seconds=0.0, programs=0, hits=0, written=0)
         self.kernels = dict(kernels or {})
         k, run = self.kernels, config.runner
+        # None: one device; else the batch split over a mesh (exact only for a batch-invariant env)
+        self._mesh = sharding.runner_mesh(run.devices) if env.batch_invariant else None
+        self._ndev = self._mesh.size if self._mesh is not None else 1
         ck = (env.cache_key, config.nav, config.forward_cells, config.scan_views, run.rollout_cap,
-              tuple(sorted(k.items())))
+              tuple(sorted(k.items())), self._ndev)
         if ck not in _COMPILED:  # one compile per environment / planner setup, shared by every runner
             _COMPILED[ck] = (nv.make_rollout(lambda sc, st, a: env.step(sc, st, a), env.pose,
                                              lambda st: env.maps(st)["obstacle"], config.nav, run.rollout_cap,
                                              forward_cells=config.forward_cells, distance_fn=k.get("distance"),
                                              stg_fn=k.get("stg"), steer_fn=k.get("steer"),
-                                             scan_turns=config.scan_views, view_shape=env.view_shape),
+                                             scan_turns=config.scan_views, view_shape=env.view_shape,
+                                             axis_name=sharding.AXIS if self._mesh is not None else None),
                              jax.jit(env.maps))
         self._rollout, self._maps = _COMPILED[ck]
+        if self._mesh is not None:  # each device runs the rollout on its slice of the batch (shard_map)
+            self._rollout = sharding.shard_rollout(self._rollout, self._mesh)
         self._compacting = run.compact and env.batch_invariant
 
     # ------------------------------------------------------------------ set-up
@@ -109,8 +118,10 @@ class BatchRunner:
     def _start(self, todo: list[EpisodeSpec]):
         """(episodes, env state, nav state, scenes) of a fresh batch, one slot per episode."""
         # scenes are padded at the bottom / right to the batch's largest grid (sim.scene.stack_scenes)
+        # and up to the size bucket (``runner.size_buckets``): maps of many sizes share compiled programs
         used = {s.scene for s in todo}
         shape = tuple(max(self.infos[i].passable.shape[d] for i in used) for d in (0, 1))
+        shape = bucket_shape(shape, self.config.runner.size_buckets)
         eps = []
         for slot, spec in enumerate(todo):
             info = self.infos[spec.scene]
@@ -121,10 +132,15 @@ class BatchRunner:
                          explorable=explorable_from(passable, spec.start[:2]))
             ep.trajectory.append(spec.start[:2].tolist())
             eps.append(ep)
-        scenes = self.env.select(self.scenes, [e.spec.scene for e in eps])
-        state = self.env.reset(jax.random.PRNGKey(self.seed), scenes,
-                               np.stack([e.spec.start for e in eps]).astype(np.float32))
+        scenes = self.env.select(self.scenes, [e.spec.scene for e in eps], shape)
+        # one key per episode, from the run's seed and the episode's index: its noise is the same in
+        # any batch, at any slot, after a resume
+        keys = agent_keys(jax.random.PRNGKey(self.seed), [e.spec.k for e in eps])
+        state = self.env.reset(keys, scenes, np.stack([e.spec.start for e in eps]).astype(np.float32))
         nav = nv.init_nav(len(eps), shape, self.config.scan_views, self.env.view_shape)
+        if self._mesh is not None:  # slots: a multiple of the device count (held-still pads), split over them
+            state, nav, scenes = sharding.place(slots.take_slots(
+                self.env, eps, sharding.round_up(len(eps), self._ndev), state, nav, scenes), self._mesh)
         return eps, state, nav, scenes
 
     @_metered
@@ -148,7 +164,8 @@ class BatchRunner:
             return time.perf_counter() - t
         nav = nav.replace(live=jnp.zeros_like(nav.live))  # nobody moves: each rollout returns at once
         run = self.config.runner
-        for nb in slots.batch_sizes(len(eps), run.compact, run.compact_min)[1:]:
+        sizes = slots.batch_sizes(int(nav.live.shape[0]), run.compact, run.compact_min)
+        for nb in sharding.device_sizes(sizes, self._ndev)[1:]:
             st, na, sc = slots.take_slots(self.env, eps[:1], nb, state, nav, scenes)
             jax.block_until_ready(self._rollout(st, na, sc, np.int32(1)))
             jax.block_until_ready(self._maps(st))
@@ -164,7 +181,7 @@ class BatchRunner:
             return []
         run = self.config.runner
         eps, state, nav, scenes = self._start(todo)
-        b = len(eps)
+        b = int(nav.live.shape[0])   # device slots: the episodes, padded to a multiple of the devices
         t0 = time.perf_counter()
         results = []
         while any(not e.done for e in eps):
@@ -172,8 +189,11 @@ class BatchRunner:
             # 1. device: every agent drives and scans until enough of them wait for the host
             t = time.perf_counter()
             nb = slots.compact_size(len(live), b, run.compact_min) if self._compacting else b
+            nb = sharding.round_up(nb, self._ndev)
             if nb < b:
                 state, nav, scenes = slots.take_slots(self.env, live, nb, state, nav, scenes)
+                if self._mesh is not None:
+                    state, nav, scenes = sharding.place((state, nav, scenes), self._mesh)
                 b = nb
                 self.counts["compactions"] += 1
             min_wait = max(1, int(math.ceil(run.wake_fraction * len(live))))
@@ -212,6 +232,8 @@ class BatchRunner:
             for e in ready:
                 m = {k: v[e.slot] for k, v in m_all.items()}
                 e.record_coverage(m["explored"])
+                if run.video:  # a replay frame after each scan (reads only; episode.finish writes it)
+                    replay.record(e, m, poses[e.slot], self.infos[e.spec.scene].crop)
                 g = goals[e.slot]
                 reason = e.termination(g, run.max_idle)
                 if reason:

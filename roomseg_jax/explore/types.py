@@ -138,7 +138,7 @@ class EnvAdapter(Protocol):
     cache_key: Any
     batch_invariant: bool
 
-    def select(self, scenes, indices: Sequence[int]) -> Any: ...  # the batch of scenes, one per slot
+    def select(self, scenes, indices: Sequence[int], shape=None) -> Any: ...  # one scene per slot, grids padded to >= shape (H, W)
     def reset(self, key, scenes, starts) -> Any: ...
     def step(self, scenes, state, actions) -> tuple[Any, dict]: ...  # jittable; (state, {"rgb", "depth"} or {})
     def pose(self, state): ...                                  # float32[B, 3], jittable

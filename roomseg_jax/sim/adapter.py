@@ -1,8 +1,11 @@
 """The embedded world as the batch runner's environment (``explore.types.EnvAdapter``).
 
 The environment ends an agent on STOP; the runner uses STOP only to hold an agent still inside a
-rollout, so the done flags are cleared before every step (budgets are the runner's). With ``views``
-the step also hands back the frames (the runner keeps each scan's views for the door detector).
+rollout, so the done flags are cleared after every step (budgets are the runner's). An agent held
+still neither senses nor draws noise (it is stepped as done): how long it waits for the others
+changes nothing of its episode. With ``views`` the step also hands back the frames (the runner keeps
+each scan's views for the door detector). Episode noise comes from one key per episode
+(``sim.env.agent_keys``), so every field of the state moves with its slot when the batch compacts.
 """
 
 from __future__ import annotations
@@ -24,24 +27,23 @@ class SimEnv:
         cam = self.params.camera
         self.view_shape = (cam.height, cam.width) if views else None
         self.cache_key = ("sim", self.params, views)
-        # the noise draws split one key over the batch positions: compaction would change them
-        p = self.params
-        self.batch_invariant = max(p.motion_noise_m, p.turn_noise_deg, p.depth_noise) == 0
+        self.batch_invariant = True   # per-agent keys and state: an agent's step ignores its slot
 
-    def select(self, scenes, indices):
-        return stack_scenes([scenes[i] for i in indices])
+    def select(self, scenes, indices, shape=None):
+        return stack_scenes([scenes[i] for i in indices], shape)
 
     def reset(self, key, scenes, starts):
         return sim_env.reset(self.params, key, scenes, starts)[0]
 
     def step(self, scenes, state, actions):
-        state = state.replace(done=jnp.zeros_like(state.done))
+        state = state.replace(done=actions == int(sim_env.Action.STOP))
         state, obs = sim_env.step(self.params, scenes, state, actions)
+        state = state.replace(done=jnp.zeros_like(state.done))
         return state, (dict(rgb=obs.rgb, depth=obs.depth) if self.views else {})
 
     def take(self, state, idx):
-        """The state of slots ``idx`` (int[B']): every field but the batch's one PRNG key."""
-        return jax.tree.map(lambda x: x[idx], state.replace(key=None)).replace(key=state.key)
+        """The state of slots ``idx`` (int[B']), PRNG keys included (one per agent)."""
+        return jax.tree.map(lambda x: x[idx], state)
 
     def pose(self, state):
         return state.odom

@@ -78,7 +78,7 @@ class EnvState:
     n_explored: chex.Array  # int32[B] explored & explorable cells (kept up to date in a window per step)
     steps: chex.Array       # int32[B] actions taken
     done: chex.Array        # bool[B] STOP taken
-    key: chex.Array         # PRNG key (consumed by noise)
+    key: chex.Array         # uint32[B, 2] one PRNG key per agent (noise), advanced only by its own actions
 
 
 @chex.dataclass
@@ -149,7 +149,8 @@ def _sense(params: EnvParams, scenes: Scene, state: EnvState, key):
     cam = params.camera
     rgb, depth, surface = render_batch(scenes.render_arrays(), state.pose, cam, CELL_M)
     if params.depth_noise > 0:   # static: no random draws at all in the exact default
-        depth = depth * (1.0 + params.depth_noise * jax.random.normal(key, depth.shape))
+        # one key per agent: an agent's noise never depends on its slot or on the batch's size
+        depth = depth * (1.0 + params.depth_noise * jax.vmap(lambda k: jax.random.normal(k, depth.shape[1:]))(key))
     rows = jnp.arange(cam.height) < int(round(params.wall_fraction * cam.height))
     wall_mask = jnp.broadcast_to(rows[:, None], (cam.height, cam.width))
     # done agents project an all-invalid frame (depth 0 is ignored): their maps stay as they are
@@ -195,12 +196,16 @@ def _coverage(state: EnvState) -> chex.Array:
 
 
 def _step(params: EnvParams, scenes: Scene, state: EnvState, actions):
-    key, k_move, k_sense = jax.random.split(state.key, 3)
-    keys = jax.random.split(k_move, actions.shape[0])
+    split = jax.vmap(lambda k: jax.random.split(k, 3))(state.key)      # [B, 3, 2]: per agent
+    # an agent that holds still (STOP, or done) keeps its key: its later noise does not depend on
+    # how long it waited for the others
+    acting = (actions != Action.STOP) & ~state.done
+    key = jnp.where(acting[:, None], split[:, 0], state.key)
     pose, odom, collided = jax.vmap(lambda sc, p, o, a, d, k: _move(params, sc, p, o, a, d, k),
                                     in_axes=(_scene_axis(scenes), 0, 0, 0, 0, 0))(
-        scenes, state.pose, state.odom, actions, state.done, keys)
+        scenes, state.pose, state.odom, actions, state.done, split[:, 1])
     steps = state.steps + (~state.done).astype(jnp.int32)
+    k_sense = split[:, 2]
     state = state.replace(pose=pose, odom=odom, key=key)
     state, rgb, depth, surface = _sense(params, scenes, state, k_sense)
     done = state.done | (actions == Action.STOP)
@@ -221,7 +226,7 @@ def _reset(params: EnvParams, key, scenes: Scene, starts, explorable):
     state = EnvState(pose=starts, odom=starts, amap=amap, wall_map=amap, explorable=explorable,
                      n_explorable=explorable.sum(axis=(1, 2), dtype=jnp.int32), n_explored=jnp.zeros(B, jnp.int32),
                      steps=jnp.zeros(B, jnp.int32), done=jnp.zeros(B, bool), key=key)
-    state, rgb, depth, surface = _sense(params, scenes, state, jax.random.fold_in(key, 1))
+    state, rgb, depth, surface = _sense(params, scenes, state, jax.vmap(lambda k: jax.random.fold_in(k, 1))(key))
     obs = Observation(rgb=rgb, depth=depth, surface=surface, pose=state.odom, collided=jnp.zeros(B, bool),
                       coverage=_coverage(state), done=state.done)
     return state, obs
@@ -260,11 +265,24 @@ def _explorable(scenes: Scene, starts: np.ndarray) -> np.ndarray:
     return np.stack(out)
 
 
+def agent_keys(key, ids) -> jax.Array:
+    """uint32[B, 2]: one PRNG key per episode, ``fold_in(key, id)`` for each episode id (int[B]), so
+    that an episode's noise depends on (key, id) only, not on its batch slot or neighbours."""
+    return jax.vmap(lambda i: jax.random.fold_in(key, i))(jnp.asarray(ids, jnp.uint32))
+
+
 def reset(params: EnvParams, key, scenes: Scene, starts):
     """Starts B episodes. scenes: a batched Scene [B, ...] (``stack_scenes``) or one Scene shared by
-    all agents; starts: float32[B, 3] (row, col, heading) in cells and radians. Returns (state, obs)."""
+    all agents; starts: float32[B, 3] (row, col, heading) in cells and radians; ``key``: one PRNG key
+    per agent (uint32[B, 2], e.g. :func:`agent_keys` of the episode ids) or one key for the batch
+    (then agent b gets ``fold_in(key, b)``). Returns (state, obs)."""
     starts = np.asarray(starts, np.float32)
     check_starts(scenes, starts, params.robot_radius_m)
+    key = jnp.asarray(key)
+    if key.ndim == 1:
+        key = agent_keys(key, np.arange(starts.shape[0]))
+    if key.shape != (starts.shape[0], 2):
+        raise ValueError(f"reset: key must be uint32[2] or uint32[B={starts.shape[0]}, 2], got shape {key.shape}")
     return _reset_jit(params, key, scenes, jnp.asarray(starts), jnp.asarray(_explorable(scenes, starts)))
 
 

@@ -15,6 +15,7 @@ carry a height band: a hit outside ``[band_lo_m, band_hi_m]`` is shown as ``band
 from __future__ import annotations
 
 import enum
+import math
 from typing import Sequence
 
 import chex
@@ -155,14 +156,40 @@ def pad_scene(s: Scene, H: int, W: int, S: int | None = None, D: int | None = No
         ceiling_m=n(s.ceiling_m), style=n(s.style), origin_m=n(s.origin_m))
 
 
-def stack_scenes(scenes: Sequence[Scene]) -> Scene:
-    """Pads scenes to the largest H, W, S, D (``pad_scene``) and stacks them on a new leading axis B."""
+def bucket_size(n: int, per_octave: int) -> int:
+    """The smallest size >= ``n`` on a ladder of ``per_octave`` geometric steps per doubling (sizes
+    ``2^k * (1 + i / per_octave)``, rounded up to a multiple of 16); ``per_octave`` 0: ``n`` itself.
+    With 4 steps a grid grows by at most 25 % per side, and maps of many sizes share a few shapes
+    (each shape compiles the rollout and the wavefront once)."""
+    if per_octave <= 0 or n <= 16:
+        return max(int(n), 1) if per_octave <= 0 else 16
+    base = 1 << (int(n - 1).bit_length() - 1)          # largest power of two below n
+    for i in range(1, per_octave + 1):
+        size = -(-int(math.ceil(base * (1 + i / per_octave))) // 16) * 16
+        if size >= n:
+            return size
+    return -(-2 * base // 16) * 16
+
+
+def bucket_shape(shape: tuple[int, int], per_octave: int) -> tuple[int, int]:
+    """(H, W) of a grid padded to its size bucket (:func:`bucket_size` per side)."""
+    return tuple(bucket_size(int(n), per_octave) for n in shape)
+
+
+def stack_scenes(scenes: Sequence[Scene], shape: tuple[int, int] | None = None) -> Scene:
+    """Pads scenes to the largest H, W, S, D (``pad_scene``) and stacks them on a new leading axis B.
+
+    ``shape`` (H, W): pad the grids to at least this (a size bucket); the surface and door tables are
+    then padded to a power of two too, so that scenes of a bucket share one compiled program."""
     if not scenes:
         raise ValueError("stack_scenes needs at least one scene")
     H = max(s.shape[0] for s in scenes)
     W = max(s.shape[1] for s in scenes)
     S = max(s.surface_kind.shape[0] for s in scenes)
     D = max(max(s.doors.shape[0] for s in scenes), 1)
+    if shape is not None:
+        H, W = max(H, int(shape[0])), max(W, int(shape[1]))
+        S, D = 1 << (S - 1).bit_length(), 1 << (D - 1).bit_length()
     padded = [pad_scene(s, H, W, S, D) for s in scenes]
     return Scene(**{k: jnp.asarray(np.stack([np.asarray(p[k]) for p in padded])) for k in padded[0].keys()})
 
