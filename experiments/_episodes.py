@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-EXPLORATION_METHODS = ("ours", "wfd", "ffd")
+EXPLORATION_METHODS = ("ours", "wfd", "ffd", "learned")
+DEFAULT_METHODS = ("ours", "wfd", "ffd")   # "learned" on request (--methods ... learned): its weights are barely trained
 
 
 def run_argv(method: str, map_args, starts: int, seed: int, out_dir: Path, extra=(),
@@ -191,7 +192,7 @@ def write_csv(rows: list[dict], path) -> None:
 def add_exploration_arguments(ap, quick_help: str = "") -> None:
     """The options shared by table2 and fig4 (fig4 reuses table2's episodes: same ``--runs``)."""
     ap.add_argument("--maps", nargs="+")
-    ap.add_argument("--methods", nargs="+", choices=EXPLORATION_METHODS, default=list(EXPLORATION_METHODS))
+    ap.add_argument("--methods", nargs="+", choices=EXPLORATION_METHODS, default=list(DEFAULT_METHODS))
     ap.add_argument("--starts", type=int, default=10)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--runs", type=Path, default=Path("runs/table2"), help="episode outputs (resumable)")
