@@ -16,7 +16,6 @@ This is the only package of the project that imports torch.
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import os
 from pathlib import Path
@@ -26,6 +25,7 @@ import torch
 
 from detector.boxes import Detections, decode_centernet, decode_set
 from detector.model import ModelConfig, build_model
+from roomseg_jax.checksums import sha256_file
 
 __all__ = ["Detections", "DoorDetector", "WeightsError", "load", "detect", "DEFAULT_WEIGHTS",
            "OPEN", "CLOSED"]
@@ -42,14 +42,6 @@ FORMAT_VERSION = 1
 
 class WeightsError(RuntimeError):
     """Missing, unverifiable or corrupt detector weights (the message names the file and the problem)."""
-
-
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 class DoorDetector:

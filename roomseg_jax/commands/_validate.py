@@ -30,6 +30,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import NoReturn
 
+from roomseg_jax.checksums import sha256_file
+
 MAX_PIXELS_ENV = "ROOMSEG_MAX_PIXELS"
 DEFAULT_MAX_PIXELS = 8_000_000       # ~2,800 px a side; 8000 x 8000 (64 M px) ran out of memory in 3 min
 MAX_STARTS = 10_000
@@ -408,7 +410,7 @@ def detector_weights(path=None) -> Path:
         expected = json.loads(manifest.read_text()).get("sha256")
     except (OSError, ValueError, AttributeError):
         fail(option, p, f"its manifest {manifest} is not a readable JSON object")
-    got = file_sha256(p)
+    got = sha256_file(p)
     if got != expected:
         fail(option, p, f"fails verification: sha256 {got[:16]}... != manifest {str(expected)[:16]}... "
                         f"({manifest}); restore the shipped file (git checkout detector/weights) or retrain")
@@ -416,14 +418,6 @@ def detector_weights(path=None) -> Path:
 
 
 # ----------------------------------------------------------------------------- run fingerprints
-def file_sha256(path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
-
-
 def _plain(obj):
     return json.loads(json.dumps(obj, sort_keys=True, default=str))
 
@@ -434,7 +428,7 @@ def run_parts(m: MapInput, starts, seed: int, method: str) -> dict:
     if m.kind == "procedural":
         map_part = {"procedural": m.procedural}
     else:
-        map_part = {role: file_sha256(p) for role, p in m.files.items()}
+        map_part = {role: sha256_file(p) for role, p in m.files.items()}
     return _plain({"map": map_part, "starts": starts, "seed": seed, "method": method})
 
 

@@ -11,7 +11,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import io
 import json
 import zipfile
@@ -21,6 +20,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from roomseg_jax.checksums import sha256_file
 from roomseg_jax.learned import policy as pol
 
 __all__ = ["WeightsError", "WEIGHTS_DIR", "sha256_file", "save_params", "load_weights", "save_checkpoint",
@@ -34,12 +34,6 @@ class WeightsError(ValueError):
     """Weights that fail verification (sha256, names, shapes, dtypes, non-finite values)."""
 
 
-def sha256_file(path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def flat_params(params: dict) -> dict[str, np.ndarray]:
