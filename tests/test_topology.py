@@ -61,7 +61,7 @@ def test_merge_moves_doors_of_the_dropped_node(scene):
     topo = TopologyMap(cell(3, 3))
     scan(topo, free, cell(3, 3), [doors["1"], doors["2"]])
     # node 2 also knows door 3 to room C (as if seen through door 2)
-    n3 = topo._add_node(doors["3"].waypoints[1], UNEXPLORED)
+    n3 = topo.add_node(doors["3"].waypoints[1], UNEXPLORED)
     topo.connect(doors["3"], 2, 0, n3)
     topo.merge(1, 2)
     assert topo.graph.has_edge(1, n3) and topo.graph.has_edge(n3, 1) and 2 not in topo.graph
@@ -99,11 +99,11 @@ def line_topology():
         a, b = np.asarray(a, float), np.asarray(b, float)
         return door_from(np.stack([(a + b) / 2 + [1, 0], (a + b) / 2 - [1, 0]]), np.stack([a, b]))
 
-    n1 = topo._add_node([0, 6], UNEXPLORED)
+    n1 = topo.add_node([0, 6], UNEXPLORED)
     topo.connect(door([0, 4], [0, 6]), 0, 0, n1)
-    n2 = topo._add_node([0, -100], UNEXPLORED)
+    n2 = topo.add_node([0, -100], UNEXPLORED)
     topo.connect(door([0, -98], [0, -100]), 0, 0, n2)
-    n3 = topo._add_node([0, 14], UNEXPLORED)
+    n3 = topo.add_node([0, 14], UNEXPLORED)
     topo.connect(door([0, 12], [0, 14]), n1, 0, n3)
     return topo, n1, n2, n3
 
@@ -148,11 +148,11 @@ def test_next_room_tour_takes_the_room_left_behind_first():
         a, b = np.asarray(a, float), np.asarray(b, float)
         return door_from(np.stack([(a + b) / 2 + [1, 0], (a + b) / 2 - [1, 0]]), np.stack([a, b]))
 
-    west = topo._add_node([0, -5], UNEXPLORED)
+    west = topo.add_node([0, -5], UNEXPLORED)
     topo.connect(door([0, -3], [0, -5]), 0, 0, west)
-    r1 = topo._add_node([0, 4], UNEXPLORED)
+    r1 = topo.add_node([0, 4], UNEXPLORED)
     topo.connect(door([0, 2], [0, 4]), 0, 0, r1)
-    r2 = topo._add_node([0, 13], UNEXPLORED)
+    r2 = topo.add_node([0, 13], UNEXPLORED)
     topo.connect(door([0, 11], [0, 13]), r1, 0, r2)
     assert topo.next_room([0.0, 0.0])[0] == r1
     node, wps = topo.next_room([0.0, 0.0], order="tour")

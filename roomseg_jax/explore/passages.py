@@ -413,7 +413,7 @@ def split_rooms(topo, labels: np.ndarray, open_: np.ndarray, free: np.ndarray,
                 continue
             dt = ndimage.distance_transform_edt(cells)
             seed = np.array(np.unravel_index(int(np.argmax(dt)), dt.shape), np.float64) + 0.5
-            part_node[j] = topo._add_node(seed, status)
+            part_node[j] = topo.add_node(seed, status)
         for pas in cuts:
             p, q = pas.p + off, pas.q + off
             mid = (p + q) / 2

@@ -95,7 +95,7 @@ class TopologyMap:
         self.doors: dict[int, Door] = {}
         self._next_node = 0
         self._next_door = 0
-        self.current = self._add_node(np.asarray(start_rc, np.float64), EXPLORING)
+        self.current = self.add_node(np.asarray(start_rc, np.float64), EXPLORING)
 
     # ----------------------------------------------------------------------------- queries
     def status(self, node: int) -> str:
@@ -123,7 +123,9 @@ class TopologyMap:
         return mask
 
     # ----------------------------------------------------------------------------- updates
-    def _add_node(self, seed: np.ndarray, status: str) -> int:
+    def add_node(self, seed: np.ndarray, status: str) -> int:
+        """A new room node (id returned) seeded at ``seed`` (row, col) cells, with ``status``; public
+        for the passage split (``passages.split_rooms`` adds the parts of a room it cuts)."""
         n = self._next_node
         self._next_node += 1
         self.graph.add_node(n, status=status, seed=np.asarray(seed, np.float64), region=None)
@@ -185,7 +187,7 @@ class TopologyMap:
             else:
                 # escape: prefer a non-explored node; explored rooms are never merged into others
                 cands = [n for n in inside if self.status(n) != EXPLORED] or inside
-                robot = cands[0] if cands else self._add_node(np.asarray(robot_rc, np.float64), UNEXPLORED)
+                robot = cands[0] if cands else self.add_node(np.asarray(robot_rc, np.float64), UNEXPLORED)
             loops = [n for n in inside if n != robot and self.status(n) == UNEXPLORED]
             for n in loops:
                 self.merge(robot, n)
@@ -207,7 +209,7 @@ class TopologyMap:
                 res.rejected.append(i)
                 continue
             inner_side = 0 if side[0] else 1
-            outer = self._add_node(door.waypoints[1 - inner_side], UNEXPLORED)
+            outer = self.add_node(door.waypoints[1 - inner_side], UNEXPLORED)
             res.added.append(self.connect(door, robot, inner_side, outer))
         node = self.graph.nodes[robot]
         node["region"] = region.copy() if node["region"] is None else (node["region"] | region)
