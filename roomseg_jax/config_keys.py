@@ -1,14 +1,17 @@
-"""The configuration tree's dotted keys without importing it: a bad ``--set`` key is refused in a
-fraction of a second, before jax loads (``explore.config`` imports every section's module).
+"""The configuration tree's dotted keys and value types without importing it: a bad ``--set`` key
+or value is refused in a fraction of a second, before jax loads (``explore.config`` imports every
+section's module).
 
-``KEYS`` is the list ``explore.config.leaf_keys()`` gives; ``tests/test_config.py`` checks that the
-two agree, and ``python -m roomseg_jax.explore.config --write-keys`` writes it again.
+``KEYS`` is the list ``explore.config.leaf_keys()`` gives and ``TYPES`` each key's type ("int",
+"float", "bool", "str", "tuple", with "|None" where None is allowed); ``tests/test_config.py``
+checks that they agree with the tree, and ``python -m roomseg_jax.explore.config --write-keys``
+writes them again. :func:`convert` is the one value conversion (``explore.config`` uses it too).
 """
 
 from __future__ import annotations
 
 import difflib
-from typing import Sequence
+from typing import Any, Sequence
 
 SECTIONS = ('env', 'nav', 'frontier', 'policy', 'doors', 'evidence', 'passages', 'runner')
 
@@ -110,6 +113,104 @@ KEYS: tuple[str, ...] = (
 )   # written by explore.config.write_key_list
 
 
+# each key's type, in KEYS order
+TYPES: tuple[str, ...] = (
+    'int',
+    'int',
+    'float',
+    'float',
+    'float',
+    'float',
+    'float',
+    'float',
+    'float',
+    'int',
+    'float',
+    'float',
+    'float',
+    'float',
+    'float',
+    'float',
+    'float',
+    'float',
+    'int',
+    'int',
+    'int',
+    'float',
+    'int',
+    'float',
+    'int',
+    'float',
+    'float',
+    'int',
+    'int',
+    'int',
+    'int',
+    'int',
+    'int',
+    'float',
+    'int',
+    'str',
+    'bool',
+    'bool',
+    'bool',
+    'int',
+    'float',
+    'float',
+    'int',
+    'int',
+    'int',
+    'float',
+    'bool',
+    'float',
+    'float',
+    'float',
+    'float',
+    'float',
+    'int',
+    'float',
+    'float',
+    'tuple',
+    'float',
+    'int',
+    'int',
+    'float',
+    'float',
+    'float',
+    'bool',
+    'float',
+    'float',
+    'int',
+    'float',
+    'float',
+    'float',
+    'float',
+    'float',
+    'float',
+    'bool',
+    'int',
+    'int',
+    'float',
+    'int',
+    'str',
+    'int|None',
+    'float',
+    'int',
+    'int',
+    'int',
+    'float',
+    'int',
+    'int',
+    'float',
+    'bool',
+    'float',
+    'bool',
+    'int',
+    'int',
+    'int',
+)   # written by explore.config.write_key_list
+
+
 class ConfigError(ValueError):
     """A configuration key or value that does not fit the tree (raised before any work starts)."""
 
@@ -129,3 +230,41 @@ def resolve(key: str, keys: Sequence[str] = KEYS) -> tuple[str, ...]:
         key, [k.rsplit(".", 1)[-1] for k in keys], n=3, cutoff=0.5)
     hint = f"; closest: {', '.join(close)}" if close else f"; sections: {', '.join(SECTIONS)}"
     raise ConfigError(f"unknown config key {key!r}{hint}")
+
+
+_WANT = {"bool": "true or false", "int": "an integer", "float": "a number", "str": "a string", "tuple": "a list"}
+
+
+def convert(value: Any, kind: str, key: str) -> Any:
+    """``value`` (from YAML or JSON) as type ``kind`` ("int", "float", "bool", "str", "tuple", with
+    "|None" for an optional field; any other kind passes through); a :class:`ConfigError` otherwise."""
+    base, _, none = kind.partition("|")
+    if none and (value is None or (isinstance(value, str) and value.lower() in ("none", "null", ""))):
+        return None
+    if base == "bool":
+        if isinstance(value, bool):
+            return value
+    elif base == "int":
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+    elif base == "float":
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+    elif base == "str":
+        if isinstance(value, str):
+            return value
+    elif base == "tuple":
+        if isinstance(value, (list, tuple)):
+            return tuple(float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in value)
+    else:
+        return value
+    raise ConfigError(f"config key {key}: expected {_WANT.get(base, base)}, got {value!r}")
+
+
+def check(key: str, value: Any) -> Any:
+    """``value`` converted for ``key`` (dotted or bare), as the tree would take it."""
+    path = ".".join(resolve(key))
+    kinds = dict(zip(KEYS, TYPES))
+    return convert(value, kinds.get(path, "any"), path)

@@ -194,6 +194,8 @@ RUN_CASES = [
     ("config_key_typo", ["--map", "{good}", "--config", "{cfg_typo}"], "closest: frontier.eps_cells"),
     ("set_key_typo", ["--map", "{good}", "--set", "frontier.eps=5"], "closest: frontier.eps_cells"),
     ("set_bad_value", ["--map", "{good}", "--set", "runner.door_source=radar"], "door_source"),
+    ("set_wrong_type", ["--map", "{good}", "--set", "frontier.eps_cells=abc"], "expected a number, got 'abc'"),
+    ("set_bool_as_int", ["--map", "{good}", "--set", "runner.compact_min=yes"], "expected an integer"),
     # refused once the scene is built (the robot's size against the map)
     ("one_free_pixel", ["--map", "{one_pixel}"], "no place where the robot (radius 0.18 m) fits"),
     ("pockets_smaller_than_the_robot", ["--map", "{pockets}", "--starts", "3"],

@@ -136,4 +136,9 @@ def test_the_jax_free_key_list_matches_the_tree():
     from roomseg_jax import config_keys
     from roomseg_jax.explore.config import leaf_keys
     assert list(config_keys.KEYS) == leaf_keys()
+    from roomseg_jax.explore.config import _field_type, _kind
+    assert list(config_keys.TYPES) == [_kind(_field_type(tuple(k.split(".")))) for k in leaf_keys()]
+    assert config_keys.check("eps_cells", 5) == 5.0 and config_keys.check("runner.step_budget", "none") is None
+    with pytest.raises(ConfigError, match="expected an integer"):
+        config_keys.check("runner.compact_min", 2.5)
     assert config_keys.SECTIONS == tuple(f.name for f in dataclasses.fields(Config))

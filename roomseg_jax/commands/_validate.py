@@ -522,13 +522,20 @@ def start_text(text: str) -> list[float]:
 
 
 def assignment(option: str, text: str) -> None:
-    """``KEY=VALUE`` with a key of the configuration tree (checked against ``config_keys.KEYS``,
-    without importing the tree and jax with it; the value is checked when the tree is built)."""
-    from roomseg_jax.config_keys import ConfigError, resolve
-    key, sep, _ = text.partition("=")
+    """``KEY=VALUE`` with a key of the configuration tree and a value of its type (checked against
+    ``config_keys``, without importing the tree and jax with it; ranges are checked when the tree is
+    built). The value is read as a YAML scalar, as ``explore.config.parse_value`` does."""
+    import yaml
+
+    from roomseg_jax.config_keys import ConfigError, check
+    key, sep, raw = text.partition("=")
     if not sep or not key.strip():
         fail(option, repr(text), "expected KEY=VALUE (e.g. frontier.eps_cells=5)")
     try:
-        resolve(key.strip())
+        value = yaml.safe_load(raw) if raw.strip() else raw
+    except yaml.YAMLError:
+        value = raw
+    try:
+        check(key.strip(), value)
     except ConfigError as e:
         fail(option, repr(text), str(e))

@@ -147,12 +147,15 @@ def resolve_key(key: str) -> tuple[str, ...]:
 
 
 def write_key_list(path: str | Path | None = None) -> Path:
-    """Writes ``leaf_keys()`` into ``roomseg_jax/config_keys.py`` (its ``KEYS`` line)."""
+    """Writes ``leaf_keys()`` and their types into ``roomseg_jax/config_keys.py`` (``KEYS``, ``TYPES``)."""
     import re
     path = Path(path or Path(config_keys.__file__))
     text = path.read_text()
-    line = "KEYS: tuple[str, ...] = (" + "".join(f"\n    {k!r}," for k in leaf_keys()) + "\n)"
-    text = re.sub(r"KEYS: tuple\[str, \.\.\.\] = \((?:.|\n)*?\)", lambda m: line, text, count=1)
+    keys = leaf_keys()
+    types = [_kind(_field_type(tuple(k.split(".")))) for k in keys]
+    for name, items in (("KEYS", keys), ("TYPES", types)):
+        line = f"{name}: tuple[str, ...] = (" + "".join(f"\n    {v!r}," for v in items) + "\n)"
+        text = re.sub(name + r": tuple\[str, \.\.\.\] = \((?:.|\n)*?\)", lambda m: line, text, count=1)
     path.write_text(text)
     return path
 
@@ -251,35 +254,20 @@ def _field_type(path: tuple) -> Any:
     return _hints(cls)[path[-1]]
 
 
-def _convert(value: Any, t: Any, key: str) -> Any:
-    """``value`` as type ``t`` (int, float, bool, str, tuple, or ``X | None``)."""
+def _kind(t: Any) -> str:
+    """The ``config_keys`` type name of a field type (int, float, bool, str, tuple, ``X | None``)."""
     args = typing.get_args(t)
-    if args and type(None) in args:   # X | None
-        if value is None or (isinstance(value, str) and value.lower() in ("none", "null", "")):
-            return None
+    optional = bool(args) and type(None) in args
+    if optional:
         t = next(a for a in args if a is not type(None))
     origin = typing.get_origin(t) or t
-    want = {bool: "true or false", int: "an integer", float: "a number", str: "a string", tuple: "a list"}
-    if origin is bool:
-        if isinstance(value, bool):
-            return value
-    elif origin is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-        if isinstance(value, float) and value.is_integer():
-            return int(value)
-    elif origin is float:
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            return float(value)
-    elif origin is str:
-        if isinstance(value, str):
-            return value
-    elif origin is tuple:
-        if isinstance(value, (list, tuple)):
-            return tuple(float(v) if isinstance(v, int) and not isinstance(v, bool) else v for v in value)
-    else:
-        return value
-    raise ConfigError(f"config key {key}: expected {want.get(origin, origin)}, got {value!r}")
+    name = {bool: "bool", int: "int", float: "float", str: "str", tuple: "tuple"}.get(origin, "any")
+    return name + ("|None" if optional else "")
+
+
+def _convert(value: Any, t: Any, key: str) -> Any:
+    """``value`` as type ``t`` (int, float, bool, str, tuple, or ``X | None``; ``config_keys.convert``)."""
+    return config_keys.convert(value, _kind(t), key)
 
 
 def _build(cls, tree: Mapping[str, Any], prefix: str):
