@@ -26,12 +26,14 @@ Design
   the process and its descendants) and the number of finished episode folders are sampled.
 * **Checks per job** (:func:`check_run`): a non-zero exit other than our kills is a crash (the log
   tail is kept); an attempt past 2.5 x its expected time + 2 min is a hang (its stack dumped with
-  py-spy where it is on PATH, then killed; the job is not resumed, its episodes left are missing); every episode folder exactly once (``episode_<k>`` for k < starts, no duplicate id,
-  no extra, no ``*.tmp`` leftover, ``metrics.json`` episode ids unique and equal to the folder's);
+  py-spy where it is on PATH, then killed; the job is not resumed, not even by a resumed soak: its
+  episodes left are missing); every episode folder exactly once (``episode_<k>`` for k < starts, no
+  duplicate id, no extra, no ``*.tmp`` leftover, ``metrics.json`` episode ids unique and equal to the
+  folder's);
   episodes finished before a kill are not written again by the resume (same inode and mtime);
   ``summary.json`` counts every episode; NaN anywhere in the JSON files and float arrays of the
   episodes (metrics, labels, topology, rooms, trajectory, coverage) and the summary; terminations
-  (``stuck`` counted apart).
+  (``stuck`` counted apart, and listed with the episode ids).
 * **Memory over time.** Per job the peak RSS; per configuration (kind, batch, starts) a linear fit of
   the peak RSS over the job order (growth over the soak), and per attempt a fit of RSS against the
   episodes finished after the first one (growth within one process).
@@ -42,7 +44,8 @@ Design
 * **Outputs.** ``RESULTS/soak.md`` (tables, the command, machine, date) and ``RESULTS/soak.json`` (every
   job's record). Run folders and logs stay under ``--out``; the soak's own state
   (``OUT/soak_state.json``) lets the same command resume an interrupted soak: finished jobs are kept,
-  the job it was in runs again from the start.
+  the job it was in runs again from the start; once every job is done the command only rewrites the
+  report.
 """
 
 from __future__ import annotations
@@ -338,6 +341,20 @@ def find_nans(run_dir: Path) -> list[str]:
     return found
 
 
+def stuck_episodes(run_dir: Path) -> list[dict]:
+    """The episodes that ended "stuck": id, steps, coverage ratio, rooms found."""
+    out = []
+    for f in sorted(run_dir.glob("episode_*/metrics.json"), key=lambda f: int(f.parent.name.split("_")[1])):
+        try:
+            m = json.loads(f.read_text())
+        except (OSError, ValueError):
+            continue
+        if m.get("termination") == "stuck":
+            out.append(dict(episode=m.get("episode"), steps=m.get("steps"),
+                            coverage=round(m.get("coverage_ratio", float("nan")), 3), rooms=m.get("n_rooms_found")))
+    return out
+
+
 def terminations(run_dir: Path) -> dict[str, int]:
     """{termination reason: episodes} over the run's metrics.json files."""
     out = {}
@@ -549,10 +566,15 @@ def totals(jobs: list[dict], exact: list[dict]) -> dict:
 
 def markdown(report: dict) -> str:
     t, m = report["totals"], report["machine"]
-    per_ep = [a["rss_per_episode_mb"] for j in report["jobs"] for a in j["attempts"] if a["rss_per_episode_mb"] is not None]
+    per_ep = {}
+    for j in report["jobs"]:
+        per_ep.setdefault(j["batch"], []).extend(a["rss_per_episode_mb"] for a in j["attempts"]
+                                                 if a["rss_per_episode_mb"] is not None)
     lines = [
         "# Soak: `roomseg run` under kills, resumes, noise and several batch sizes (issue 18 item 4)", "",
-        f"Command: `{report['command']}`", "",
+        f"Command: `{report['command']}`" + (
+            f" (this soak ran in {len(report['invocations'])} invocations of the command, each resuming the "
+            "last; see soak.json)" if len(report["invocations"]) > 1 else ""), "",
         f"Date: {report['date']} (finished {report['finished']}); soak wall time {report['soak_wall_s'] / 60:.1f} min.", "",
         f"Machine: {m['cpu']}, {m['cores']} cores, {m['mem_gb']} GB, load average at start "
         f"{report['load_start'][0]:.1f} (shared with other work), Python {m['python']}, git {m['git']}.", "",
@@ -577,9 +599,10 @@ def markdown(report: dict) -> str:
         f"{t['exactness_identical']} / {t['exactness_runs']} runs ({t['exactness_episodes']} episodes) |",
         f"| peak RSS, largest job | {t['max_peak_rss_mb']:.0f} MB |",
     ]
-    if per_ep:
-        lines.append(f"| RSS growth within a process (fit per attempt, MB per finished episode) | "
-                     f"median {np.median(per_ep):.2f}, max {max(per_ep):.2f} ({len(per_ep)} attempts) |")
+    for b, v in sorted(per_ep.items()):
+        if v:
+            lines.append(f"| RSS growth within a process, batch {b} (fit per attempt, MB per finished episode) | "
+                         f"median {np.median(v):+.2f}, range {min(v):+.2f} .. {max(v):+.2f} ({len(v)} attempts) |")
     lines += ["", "## Memory over the soak (peak RSS per job, by configuration)", "",
               "| configuration | jobs | mean peak MB | slope MB / job | growth over the soak | peaks MB |",
               "|---|---:|---:|---:|---:|---|"]
@@ -599,6 +622,12 @@ def markdown(report: dict) -> str:
                      f"{j['kills_done']} | {len(j['attempts'])} | {j['wall_s']:.0f} | {j['peak_rss_mb']:.0f} | "
                      f"{'yes' if j['exactly_once']['ok'] else 'NO'} | {len(j['nan'])} | "
                      + ", ".join(f"{k}: {v}" for k, v in sorted(j["terminations"].items())) + " |")
+    lines += ["", "## Stuck episodes (termination \"stuck\": policy.max_idle goals in a row without a move)", "",
+              "| job | command | episodes (steps, coverage) |", "|---|---|---|"]
+    for j in report["jobs"]:
+        if j.get("stuck"):
+            lines.append(f"| {j['name']} | `{j['command']}` | " + ", ".join(
+                f"{e['episode']} ({e['steps']}, {e['coverage']:.0%})" for e in j["stuck"]) + " |")
     problems = [f"- {j['name']}: {p}" for j in report["jobs"] for p in _problems(j)]
     lines += ["", "## Problems", ""] + (problems or ["none"])
     if report.get("unfinished"):
@@ -654,6 +683,7 @@ def main(argv=None) -> int:
     state = load_state(state_path)
     state.setdefault("date", datetime.datetime.now().isoformat(timespec="seconds"))
     state.setdefault("load_start", os.getloadavg())
+    state.setdefault("invocations", []).append(dict(command=command, start=datetime.datetime.now().isoformat(timespec="seconds")))
     jobs = plan_jobs(args.episodes, args.seed, tuple(args.max_steps), args.kill_fraction)
     t0, est = time.monotonic(), Estimates()
     done_eps = sum(state["jobs"][j.name]["starts"] for j in jobs if j.name in state["jobs"])
@@ -661,7 +691,8 @@ def main(argv=None) -> int:
     unfinished = 0
     for spec in jobs:
         old = state["jobs"].get(spec.name)
-        if old is not None and {k: old[k] for k in JobSpec.__dataclass_fields__} == asdict(spec) and old["completed"]:
+        if old is not None and {k: old[k] for k in JobSpec.__dataclass_fields__} == asdict(spec) and (
+                old["completed"] or old.get("hangs")):       # a hang would come back: deterministic episodes
             est.learn(old)
             continue
         if args.minutes is not None and time.monotonic() - t0 > args.minutes * 60:
@@ -679,9 +710,11 @@ def main(argv=None) -> int:
         save_state(state_path, state)
     bar.close()
     recs = [state["jobs"][j.name] for j in jobs if j.name in state["jobs"]]
+    for r in recs:
+        r["stuck"] = stuck_episodes(out / "runs" / r["name"])
     state["soak_wall_s"] = state.get("soak_wall_s", 0) + time.monotonic() - t0
     save_state(state_path, state)
-    report = dict(command=command, date=state["date"], finished=datetime.datetime.now().isoformat(timespec="seconds"),
+    report = dict(command=command, invocations=state["invocations"], date=state["date"], finished=datetime.datetime.now().isoformat(timespec="seconds"),
                   soak_wall_s=state["soak_wall_s"], load_start=state["load_start"], machine=machine(),
                   args={k: (str(v) if isinstance(v, Path) else v) for k, v in vars(args).items()},
                   totals=totals(recs, state["exactness"]), memory=memory_trend(recs),
