@@ -78,14 +78,15 @@ def _mean_scores(score_list: list[dict]) -> dict:
 
 
 def evaluate_active(maps_dir: Path, maps, starts: int, seed: int, runs: Path, progress: bool = True,
-                    run_args=(), guard: list | None = None) -> list[dict]:
-    """Rows of the active method ("active") and of the offline methods on the explored maps ("M@explored");
-    ``guard`` (a list, optional) gets the coverage guard's lines (``experiments._guard``)."""
+                    run_args=(), guard: list | None = None, variants=tuple(VARIANTS)) -> list[dict]:
+    """Rows of the active method ("active") and of the offline methods on the explored maps ("M@explored"),
+    for the given ``variants``; ``guard`` (a list, optional) gets the coverage guard's lines
+    (``experiments._guard``)."""
     from tqdm import tqdm
 
     from experiments._episodes import episode_dirs, load_episodes, run_method
     rows = []
-    for m, variant in tqdm([(m, v) for m in maps for v in VARIANTS], desc="table1 active", disable=not progress):
+    for m, variant in tqdm([(m, v) for m in maps for v in variants], desc="table1 active", disable=not progress):
         gt_png = maps_dir / f"{m}_gt_segmentation.png"
         gt = ipa_gt_labels(read_gray(gt_png))
         map_args = ["--map", maps_dir / f"{m}.png", "--gt", gt_png]
@@ -110,8 +111,14 @@ def _pct(x: float) -> str:
     return f"{100 * x:.1f}"
 
 
+def _cell(idx, m, v, meth) -> str:
+    r = idx.get((m, v, meth))
+    return "-" if r is None else f"{_pct(r['precision'])} / {_pct(r['recall'])}"
+
+
 def markdown(rows: list[dict], methods, maps, command: str, seed: int, guard: str = "") -> str:
-    """Per map: P / R of every method, plain and furnished side by side; then the mean over maps."""
+    """Per map: P / R of every method, plain and furnished side by side; then the mean over maps
+    ("-" where a method did not run on a variant, e.g. ``--active-variants furnished``)."""
     idx = {(r["map"], r["variant"], r["method"]): r for r in rows}
     head = ["map"] + [f"{meth} {v} P / R" for meth in methods for v in VARIANTS]
     lines = [
@@ -128,12 +135,14 @@ def markdown(rows: list[dict], methods, maps, command: str, seed: int, guard: st
         "|" + "---|" * len(head),
     ]
     for m in maps:
-        cells = [m] + [f"{_pct(idx[m, v, meth]['precision'])} / {_pct(idx[m, v, meth]['recall'])}"
-                       for meth in methods for v in VARIANTS]
+        cells = [m] + [_cell(idx, m, v, meth) for meth in methods for v in VARIANTS]
         lines.append("| " + " | ".join(cells) + " |")
     mean = ["**mean**"]
     for meth in methods:
         for v in VARIANTS:
+            if not all((m, v, meth) in idx for m in maps):
+                mean.append("-")
+                continue
             p = np.mean([idx[m, v, meth]["precision"] for m in maps])
             r = np.mean([idx[m, v, meth]["recall"] for m in maps])
             mean.append(f"**{_pct(p)} / {_pct(r)}**")
@@ -141,6 +150,8 @@ def markdown(rows: list[dict], methods, maps, command: str, seed: int, guard: st
     lines += ["", "Furnished minus plain (mean over maps, points):", "",
               "| method | dP | dR | dP area | dR area |", "|---|---|---|---|---|"]
     for meth in methods:
+        if not all((m, v, meth) in idx for m in maps for v in VARIANTS):
+            continue
         d = {k: np.mean([idx[m, "furnished", meth][k] - idx[m, "plain", meth][k] for m in maps])
              for k in ("precision", "recall", "precision_area", "recall_area")}
         lines.append(f"| {meth} | {100 * d['precision']:+.1f} | {100 * d['recall']:+.1f} | "
@@ -156,20 +167,22 @@ def markdown(rows: list[dict], methods, maps, command: str, seed: int, guard: st
 
 
 def _active_check(idx, methods, maps) -> str:
-    """The issue's check: active precision vs the best offline one (furnished), and its own furniture drop."""
+    """The issues' checks: active precision and recall (furnished) against the best offline port per
+    metric (issue 14: both >= 93 and each >= 3 points above), and its own furniture drop where the
+    plain variant ran too."""
     def mean(meth, v, k="precision"):
         return float(np.mean([idx[m, v, meth][k] for m in maps]))
     # the ports of other people's segmenters; "passages" is this project's own rule
     offline = [m for m in methods if m in SEGMENTER_NAMES and m not in OWN_METHODS]
-    best = max(offline, key=lambda m: mean(m, "furnished")) if offline else None
     text = (f"Active, furnished: precision {_pct(mean('active', 'furnished'))}, recall "
-            f"{_pct(mean('active', 'furnished', 'recall'))}"
-            f" (precision furnished minus plain {100 * (mean('active', 'furnished') - mean('active', 'plain')):+.1f} points)")
-    if best:
-        text += (f"; best offline on the complete furnished maps: {best} {_pct(mean(best, 'furnished'))}"
-                 f" -> difference {100 * (mean('active', 'furnished') - mean(best, 'furnished')):+.1f} points"
-                 " (target: >= +5, and the active furnished-vs-plain difference within 3 points).")
-    return text
+            f"{_pct(mean('active', 'furnished', 'recall'))}")
+    if all((m, "plain", "active") in idx for m in maps):
+        text += f" (precision furnished minus plain {100 * (mean('active', 'furnished') - mean('active', 'plain')):+.1f} points)"
+    for k in ("precision", "recall") if offline else ():
+        best = max(offline, key=lambda m: mean(m, "furnished", k))
+        text += (f"; best offline {k} on the complete furnished maps: {best} {_pct(mean(best, 'furnished', k))}"
+                 f" -> difference {100 * (mean('active', 'furnished', k) - mean(best, 'furnished', k)):+.1f} points")
+    return text + " (issue 14 target: both >= 93 and each >= +3 points over the best offline port)."
 
 
 
@@ -184,6 +197,8 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="smoke configuration: two small maps")
     ap.add_argument("--active", type=int, default=0, metavar="K",
                     help="also run the active method, K episodes per map and variant (needs roomseg run)")
+    ap.add_argument("--active-variants", nargs="+", choices=list(VARIANTS), default=list(VARIANTS),
+                    help="the variants the active method runs on (default: both)")
     ap.add_argument("--runs", type=Path, default=Path("runs/table1"), help="episode outputs of --active (resumable)")
     ap.add_argument("--run-arg", action="append", default=[], help="extra argument for roomseg run, e.g. --run-arg=--max-steps")
     ap.add_argument("--no-progress", action="store_true")
@@ -204,13 +219,13 @@ def main(argv=None) -> int:
         low: list[str] = []
         try:
             active_rows = evaluate_active(maps_dir, maps, args.active, args.seed, args.runs, not args.no_progress,
-                                          args.run_arg, guard=low)
+                                          args.run_arg, guard=low, variants=args.active_variants)
         except (RuntimeError, FileNotFoundError) as err:
             print(f"table1_segmentation: {err}", file=sys.stderr)
             return 2
         rows += active_rows
         methods += list(dict.fromkeys(r["method"] for r in active_rows))
-        guard = _guard.report(low, len(maps) * len(VARIANTS))
+        guard = _guard.report(low, len(maps) * len(args.active_variants))
         print(guard)
     args.out.mkdir(parents=True, exist_ok=True)
     command = "python -m experiments.table1_segmentation " + shlex.join(argv)

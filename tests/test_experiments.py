@@ -130,7 +130,21 @@ def test_table1_markdown_with_an_active_column():
     assert md.startswith("# Table I: room segmentation")
     assert "| a | 90.0 / 90.0 | 89.0 / 90.0 | 85.0 / 90.0 | 84.0 / 90.0 | 97.0 / 90.0 | 96.0 / 90.0 |" in md
     assert "Active, furnished: precision 96.0, recall 90.0 (precision furnished minus plain -1.0 points)" in md
-    assert "best offline on the complete furnished maps: voronoi 89.0 -> difference +7.0 points" in md
+    assert "best offline precision on the complete furnished maps: voronoi 89.0 -> difference +7.0 points" in md
+    assert "best offline recall on the complete furnished maps: voronoi 90.0 -> difference +0.0 points" in md
+
+
+def test_table1_markdown_with_the_active_method_on_furnished_maps_only():
+    from experiments.table1_segmentation import markdown
+    rows = [dict(map="a", variant=v, method="voronoi", precision=0.9, recall=0.8, precision_area=0.9,
+                 recall_area=0.8) for v in ("plain", "furnished")]
+    rows.append(dict(map="a", variant="furnished", method="active", precision=0.95, recall=0.85,
+                     precision_area=0.95, recall_area=0.85))
+    md = markdown(rows, ["voronoi", "active"], ["a"], "cmd", 0)
+    assert "| a | 90.0 / 80.0 | 90.0 / 80.0 | - | 95.0 / 85.0 |" in md
+    assert "| **mean** | **90.0 / 80.0** | **90.0 / 80.0** | - | **95.0 / 85.0** |" in md
+    assert "Active, furnished: precision 95.0, recall 85.0; best offline precision" in md
+    assert "| active |" not in md  # no furnished-minus-plain row without the plain run
 
 
 @pytest.mark.slow
