@@ -104,6 +104,30 @@ def test_step_budget_ends_an_episode(tmp_path):
     assert res[0]["termination"] == "step budget" and res[0]["steps"] <= 30 + 12
 
 
+def test_goals_reached_in_place_end_the_episode_stuck(tmp_path):
+    """A policy that keeps choosing goals where the robot stands (each "reached" at once, no step
+    spent) ends "stuck" after runner.max_unmoved goals, not never (soak: apartment 2036 seed 5
+    episode 8 made thousands of such decisions, its step count frozen below the budget)."""
+    from roomseg_jax.explore.policy import RoomPolicy
+    from roomseg_jax.explore.types import Goal, GoalKind
+
+    class InPlace(RoomPolicy):
+        calls = 0
+
+        def select(self, ctx, region, frontier, dist, recompute):
+            super().select(ctx, region, frontier, dist, recompute)   # the topology as usual
+            InPlace.calls += 1
+            if InPlace.calls > 200:   # without the bound: end, so that the test fails instead of hanging
+                return Goal(GoalKind.DONE)
+            return Goal(GoalKind.FRONTIER, np.asarray(ctx.robot_rc, np.float64).copy())
+
+    runner = make_runner(tmp_path, starts=STARTS[:1], max_unmoved=5)
+    runner.selector_factory = lambda spec, shape: InPlace(spec.start[:2], shape)
+    (result,) = runner.run()
+    assert result["termination"] == "stuck"
+    assert InPlace.calls <= 5 + 1   # the first goal follows the start scan
+
+
 def test_the_paper_detector_is_the_default_door_source():
     assert Config().runner.door_source == "detector"
     with pytest.raises(ConfigError, match="door_source"):

@@ -48,6 +48,7 @@ class RunnerParams:
     rollout_cap: int = 40              # steps one rollout may run before the host looks again
     wake_fraction: float = 0.25        # a rollout ends once this share of the live agents waits for the host
     max_idle: int = 8                  # goals in a row without a move -> "stuck"
+    max_unmoved: int = 32              # goals in a row without a move, reached ones too -> "stuck" (a policy cycling in place)
     label_grow_cells: int = 1          # final labels take this ring of obstacle cells (depth points spill ~1 cell)
     min_room_m2: float = 1.0           # final label regions under this area (m2) merge into a neighbour (0: keep all)
     video: bool = False                # write episode_<k>/replay.mp4: map, pose, doors, rooms per scan (explore/replay.py)
@@ -68,6 +69,8 @@ class RunnerParams:
             raise ValueError(f"size_buckets must be >= 0 (0: no buckets), got {self.size_buckets}")
         if self.devices < 0:
             raise ValueError(f"devices must be >= 0 (0: all local devices, 1: no sharding), got {self.devices}")
+        if self.max_idle < 1 or self.max_unmoved < 1:
+            raise ValueError(f"max_idle and max_unmoved must be at least 1, got {self.max_idle} and {self.max_unmoved}")
         if self.compact_min < 1:
             raise ValueError(f"compact_min must be at least 1, got {self.compact_min}")
         if not 0.0 < self.wake_fraction <= 1.0:

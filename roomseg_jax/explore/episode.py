@@ -3,8 +3,10 @@
 Steps: every environment action of an agent counts (moves and the turns of a scan). An episode ends
 when its selector says done: "all rooms explored", or "rooms left" when its selector reports rooms
 it leaves unfinished (``policy.RoomPolicy.rooms_left``: rooms it could not reach, or with unobserved
-space behind their doors after a revisit); at its step budget ("step budget"); or after ``max_idle``
-goals in a row without moving ("stuck"). Whatever the reason, ``metrics.json`` lists the rooms left
+space behind their doors after a revisit); at its step budget ("step budget"); or "stuck": after
+``max_idle`` goals in a row neither reached nor moved toward, or ``max_unmoved`` goals in a row
+without a move whether reached or not (a goal reached where the robot stands spends no step, so a
+policy that keeps choosing such goals would otherwise never reach its budget). Whatever the reason, ``metrics.json`` lists the rooms left
 (``rooms_left``, ``rooms_left_detail``: each one's doors and the unobserved area behind them).
 Budget default: ``steps_per_m2`` x the scene's free area (1000 steps for ~50 m2), at least
 ``min_budget``. Coverage counts the explored cells of
@@ -40,7 +42,8 @@ class Episode:
     selector: Any              # its ``types.GoalSelector``
     explorable: np.ndarray     # bool[H, W] coverage denominator (:func:`explorable_from`)
     steps: int = 0
-    idle: int = 0              # goals in a row without a move
+    idle: int = 0              # goals in a row without a move, not reached
+    unmoved: int = 0           # goals in a row without a move, reached or not
     done: bool = False
     goal: Goal | None = None
     trajectory: list = dataclasses.field(default_factory=list)  # (row, col) after every forward move
@@ -51,13 +54,14 @@ class Episode:
         seen = int((explored & self.explorable).sum())
         self.coverage.append((self.steps, seen / max(int(self.explorable.sum()), 1), seen * CELL_M ** 2))
 
-    def termination(self, goal: Goal, max_idle: int) -> str | None:
-        """Why the episode ends after this scan's ``goal``, or None while it goes on."""
+    def termination(self, goal: Goal, max_idle: int, max_unmoved: int | None = None) -> str | None:
+        """Why the episode ends after this scan's ``goal``, or None while it goes on
+        (``max_unmoved`` None: no bound on goals reached in place)."""
         if goal.kind == GoalKind.DONE:
             return "rooms left" if rooms_left_of(self.selector) else "all rooms explored"
         if self.steps >= self.budget:
             return "step budget"
-        if self.idle >= max_idle:
+        if self.idle >= max_idle or (max_unmoved is not None and self.unmoved >= max_unmoved):
             return "stuck"
         return None
 

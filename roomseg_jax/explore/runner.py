@@ -219,7 +219,9 @@ class BatchRunner:
             self.counts["scans"] += int(scanned[[e.slot for e in ready]].sum())
             for e in ready:
                 if e.goal is not None:
-                    e.idle = e.idle + 1 if (goal_moves[e.slot] == 0 and not reached[e.slot]) else 0
+                    still = goal_moves[e.slot] == 0
+                    e.idle = e.idle + 1 if (still and not reached[e.slot]) else 0
+                    e.unmoved = e.unmoved + 1 if still else 0
                     e.selector.report(e.goal, bool(reached[e.slot]))
             # 2.-4. doors, batched wavefront + distance, goals
             m_all = {k: np.asarray(v) for k, v in self._maps(state).items()}
@@ -235,7 +237,7 @@ class BatchRunner:
                 if run.video:  # a replay frame after each scan (reads only; episode.finish writes it)
                     replay.record(e, m, poses[e.slot], self.infos[e.spec.scene].crop)
                 g = goals[e.slot]
-                reason = e.termination(g, run.max_idle)
+                reason = e.termination(g, run.max_idle, run.max_unmoved)
                 if reason:
                     tw = time.perf_counter()
                     results.append(finish(e, m, reason, self.infos[e.spec.scene], self.config, self.out,
