@@ -5,7 +5,8 @@ section's module).
 ``KEYS`` is the list ``explore.config.leaf_keys()`` gives and ``TYPES`` each key's type ("int",
 "float", "bool", "str", "tuple", with "|None" where None is allowed); ``tests/test_config.py``
 checks that they agree with the tree, and ``python -m roomseg_jax.explore.config --write-keys``
-writes them again. :func:`convert` is the one value conversion (``explore.config`` uses it too).
+writes them again. :func:`parse_value` is the one reading of a value given as text and :func:`convert`
+the one value conversion (``explore.config`` and the CLI's input checks use both).
 """
 
 from __future__ import annotations
@@ -270,3 +271,14 @@ def check(key: str, value: Any) -> Any:
     path = ".".join(resolve(key))
     kinds = dict(zip(KEYS, TYPES))
     return convert(value, kinds.get(path, "any"), path)
+
+
+def parse_value(raw: str) -> Any:
+    """A value given as text (the VALUE of ``--set KEY=VALUE``) read as a YAML scalar
+    (``5`` -> 5, ``true`` -> True, ``[1, 2]`` -> [1, 2]); blank text, or text that is not YAML, stays
+    the string. The key's type is checked afterwards (:func:`check`, :func:`convert`)."""
+    import yaml
+    try:
+        return yaml.safe_load(raw) if raw.strip() else raw
+    except yaml.YAMLError:
+        return raw

@@ -26,14 +26,20 @@ def test_argument_errors_are_one_line(capsys):
     assert err.startswith("roomseg run: error: argument --starts: invalid int value: 'many'")
 
 
-def test_the_lists_kept_apart_from_jax_match_their_sources():
-    """run's --method choices, the procedural kinds and the cell size are copied into the commands so
-    that --help and the input checks need no jax; the copies must agree with their sources."""
-    from roomseg_jax.commands import _validate, run
+def test_run_help_lists_every_method(capsys):
     from roomseg_jax.methods import METHODS
+    with pytest.raises(SystemExit) as e:
+        cli.main(["run", "--help"])
+    assert e.value.code == 0
+    assert "--method {" + ",".join(METHODS) + "}" in capsys.readouterr().out
+
+
+def test_the_lists_kept_apart_from_jax_match_their_sources():
+    """The procedural kinds and the cell size are copied into the commands so that --help and the
+    input checks need no jax; the copies must agree with their sources."""
+    from roomseg_jax.commands import _validate
     from roomseg_jax.sim.generator import KINDS
     from roomseg_jax.sim.scene import CELL_M
-    assert run.METHOD_NAMES == METHODS
     assert _validate.PROCEDURAL_KINDS == KINDS
     assert _validate.CELL_M == CELL_M
     from roomseg_jax.baselines._maps import FREE_MIN_GRAY

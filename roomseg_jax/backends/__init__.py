@@ -46,9 +46,9 @@ def run_episodes(backend: str, scenes, infos, specs, config, out, batch: int, se
     if backend == "local":
         if max_retries is not None:
             raise ValueError("max_retries applies to the ray backend only")
-        from roomseg_jax.backends import local
-        return local.run_batches(scenes, infos, specs, config, out, batch, seed, progress=progress, env=env,
-                                 method=method, precompile=precompile)
+        from roomseg_jax.methods import run_batches   # this process, batch after batch
+        return run_batches(scenes, infos, specs, config, out, batch, seed, progress=progress, env=env,
+                           method=method, precompile=precompile)
     from roomseg_jax.backends import ray_backend
     retries = ray_backend.DEFAULT_MAX_RETRIES if max_retries is None else max_retries
     return ray_backend.run_batches(scenes, infos, specs, config, out, batch, seed, progress=progress, env=env,

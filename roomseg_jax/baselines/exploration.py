@@ -39,10 +39,17 @@ from roomseg_jax.explore import frontiers as fr
 from roomseg_jax.explore.types import Goal, GoalKind, ScanContext
 from roomseg_jax.sim.scene import CELL_M
 
-__all__ = ["WFDSelector", "FFDSelector", "SELECTORS", "make_selector"]
+__all__ = ["WFDSelector", "FFDSelector", "SELECTORS", "make_selector", "free_components"]
 
 RANKS = ("cost", "nearest")
 MIN_PROGRESS_CELLS = 5.0  # one forward step (0.25 m): a goal the robot got no closer to is unreachable
+
+
+def free_components(free) -> np.ndarray:
+    """int32[H, W]: the 8-connected components of ``free`` bool[H, W], numbered 1..N, 0 elsewhere: the
+    labels of an explorer that finds no rooms (WFD / FFD without a segmenter, the learned baseline)."""
+    lab, _ = ndimage.label(np.asarray(free, bool), structure=np.ones((3, 3), bool))
+    return lab.astype(np.int32)
 
 
 def _ranking_params(params: fr.FrontierParams, rank: str) -> fr.FrontierParams:
@@ -123,8 +130,7 @@ class WFDSelector:
         free = np.asarray(maps["free"], bool)
         if self.segmenter is not None:
             return get_segmenter(self.segmenter)(free, self.cell_m)
-        lab, _ = ndimage.label(free, structure=np.ones((3, 3), bool))
-        return lab.astype(np.int32)
+        return free_components(free)
 
 
 class FFDSelector(WFDSelector):

@@ -31,14 +31,16 @@ from pathlib import Path
 from typing import NoReturn
 
 from roomseg_jax.checksums import sha256_file
+# sim.spec is standard library only; its seed range and kinds are re-exported (V.MAX_SEED checks every --seed)
+from roomseg_jax.sim.spec import MAX_SEED as MAX_SEED
+from roomseg_jax.sim.spec import PROCEDURAL_KINDS as PROCEDURAL_KINDS
+from roomseg_jax.sim.spec import parse_procedural
 
 MAX_PIXELS_ENV = "ROOMSEG_MAX_PIXELS"
 DEFAULT_MAX_PIXELS = 8_000_000       # ~2,800 px a side; 8000 x 8000 (64 M px) ran out of memory in 3 min
 MAX_STARTS = 10_000
-MAX_SEED = 2 ** 31 - 1               # numpy / jax seeds: non-negative, 32-bit with room for seed + batch
 FREE_GRAY = 250                      # ipa maps: free space is gray >= 250 (baselines._maps.FREE_MIN_GRAY)
 CELL_M = 0.05                        # sim.scene.CELL_M (tests/test_cli.py checks they agree)
-PROCEDURAL_KINDS = ("apartment", "office")   # sim.generator.KINDS (checked by tests/test_cli.py)
 WEIGHTS_ENV = "ROOMSEG_DETECTOR_WEIGHTS"    # detector.WEIGHTS_ENV
 FINGERPRINT = "run_fingerprint.json"
 # what a run writes into its folder (cleared by --fresh); anything else there is left alone
@@ -195,39 +197,18 @@ class MapInput:
 
 
 def procedural(option: str, spec: str, default_seed: int) -> dict:
-    """``procedural:KIND[:seed=N][:clutter=X]`` -> {kind, seed, clutter}; each field checked."""
-    kind, *opts = spec.split(":")[1:] or [""]
-    if kind not in PROCEDURAL_KINDS:
-        fail(option, repr(spec), f"kind must be one of {', '.join(PROCEDURAL_KINDS)}, got {kind!r} "
-                                 "(procedural:KIND[:seed=N][:clutter=X])")
-    out = {"kind": kind, "seed": int(default_seed), "clutter": 0.3}
-    seen = set()
-    for opt in opts:
-        key, sep, value = opt.partition("=")
-        if key not in ("seed", "clutter") or not sep:
-            fail(option, repr(spec), f"unknown field {opt!r}; expected seed=N or clutter=X")
-        if key in seen:
-            fail(option, repr(spec), f"field {key} given twice")
-        seen.add(key)
-        if key == "seed":
-            if not re.fullmatch(r"[0-9]+", value) or int(value) > MAX_SEED:
-                fail(option, repr(spec), f"field seed={value!r}: expected an integer in 0..{MAX_SEED}")
-            out["seed"] = int(value)
-        else:
-            try:
-                x = float(value)
-            except ValueError:
-                x = float("nan")
-            if not (math.isfinite(x) and 0.0 <= x <= 1.0):
-                fail(option, repr(spec), f"field clutter={value!r}: expected a number in [0, 1]")
-            out["clutter"] = x
-    return out
+    """``procedural:KIND[:seed=N][:clutter=X]`` -> {kind, seed, clutter}; each field checked
+    (``sim.spec.parse_procedural``, the loader's parser)."""
+    try:
+        return parse_procedural(spec, default_seed)
+    except ValueError as e:
+        fail(option, repr(spec), str(e))
 
 
 def ros_map(option: str, path, cap: int, gt=None) -> MapInput:
     """A ROS map_server YAML: its fields, its image (read, sized, with free cells) and an optional
     colour-per-room ground truth of the same size holding at least one room."""
-    import numpy as np
+    from roomseg_jax.sim.image_io import ROS_FREE_THRESH, ROS_MODES, ros_free
     p = input_file(option, path, "an image or YAML file")
     meta = yaml_file(option, p)
     if not isinstance(meta, dict):
@@ -237,12 +218,12 @@ def ros_map(option: str, path, cap: int, gt=None) -> MapInput:
             fail(option, p, f"missing required field '{key}'")
     res = _number(option, p, meta, "resolution", positive=True)
     mode = meta.get("mode", "trinary")
-    if mode not in ("trinary", "scale", "raw"):
+    if mode not in ROS_MODES:
         fail(option, p, f"field mode={mode!r}: expected trinary, scale or raw")
     negate = meta.get("negate", 0)
     if negate not in (0, 1):
         fail(option, p, f"field negate={negate!r}: expected 0 or 1")
-    free_thresh = _number(option, p, meta, "free_thresh", 0.196, 0.0, 1.0)
+    free_thresh = _number(option, p, meta, "free_thresh", ROS_FREE_THRESH, 0.0, 1.0)
     _number(option, p, meta, "occupied_thresh", 0.65, 0.0, 1.0)
     origin = meta.get("origin", [0.0, 0.0, 0.0])
     if not (isinstance(origin, list) and 2 <= len(origin) <= 3
@@ -253,12 +234,7 @@ def ros_map(option: str, path, cap: int, gt=None) -> MapInput:
     scale = res / CELL_M
     shape = (max(1, round(img.shape[0] * scale)), max(1, round(img.shape[1] * scale)))
     _cap(option, p, *shape, cap, unit="cells")
-    if mode == "raw":
-        free = img.astype(np.float64) < free_thresh * 100.0
-    else:
-        prob = img / 255.0 if negate else (255.0 - img) / 255.0
-        free = prob < free_thresh
-    if not free.any():
+    if not ros_free(img, meta).any():
         fail(option, p, f"no free cell in its image {img_path} (occupancy below free_thresh={free_thresh})")
     files = {"map": p, "image": img_path}
     if gt is not None:
@@ -524,18 +500,12 @@ def start_text(text: str) -> list[float]:
 def assignment(option: str, text: str) -> None:
     """``KEY=VALUE`` with a key of the configuration tree and a value of its type (checked against
     ``config_keys``, without importing the tree and jax with it; ranges are checked when the tree is
-    built). The value is read as a YAML scalar, as ``explore.config.parse_value`` does."""
-    import yaml
-
-    from roomseg_jax.config_keys import ConfigError, check
+    built). The value is read as a YAML scalar (``config_keys.parse_value``, as ``explore.config`` reads it)."""
+    from roomseg_jax.config_keys import ConfigError, check, parse_value
     key, sep, raw = text.partition("=")
     if not sep or not key.strip():
         fail(option, repr(text), "expected KEY=VALUE (e.g. frontier.eps_cells=5)")
     try:
-        value = yaml.safe_load(raw) if raw.strip() else raw
-    except yaml.YAMLError:
-        value = raw
-    try:
-        check(key.strip(), value)
+        check(key.strip(), parse_value(raw))
     except ConfigError as e:
         fail(option, repr(text), str(e))

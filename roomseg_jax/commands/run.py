@@ -39,13 +39,7 @@ from pathlib import Path
 
 from roomseg_jax.commands import _validate as V
 from roomseg_jax.commands._validate import UsageError
-from roomseg_jax.methods import METHODS
-
-
-METHOD_NAMES = METHODS   # roomseg_jax.methods imports no jax: --help and the checks stay fast
-
-
-InputError = UsageError                 # bad user input, reported before any work starts
+from roomseg_jax.methods import METHODS   # imports no jax: --help and the checks stay fast
 
 
 @dataclass
@@ -113,7 +107,7 @@ def load_map(args, checked: Checked | None = None):
             return scene, gt, "free"
         scene = maps_io.load_ipa(spec, args.furniture, args.gt, seed=args.seed)
     except (ValueError, OSError) as e:
-        raise InputError(f"--map {spec}: {V.one_line(e)}") from e
+        raise UsageError(f"--map {spec}: {V.one_line(e)}") from e
     return scene, m.gt_rooms, "rooms"
 
 
@@ -130,7 +124,7 @@ def parse_start(text: str, frame):
 
 def add_arguments(p):
     from roomseg_jax.commands._config_args import add_config_arguments
-    p.add_argument("--method", choices=list(METHOD_NAMES), default="ours",
+    p.add_argument("--method", choices=list(METHODS), default="ours",
                    help="ours = the paper's room-by-room explorer (default); wfd / ffd = frontier baselines")
     p.add_argument("--map", required=True,
                    help="ipa PNG map, ROS map_server YAML, or procedural:apartment|office[:seed=N][:clutter=X]")
@@ -173,9 +167,9 @@ def add_arguments(p):
     add_config_arguments(p)
 
 
-def _start_error(e: Exception, where: str) -> InputError:
+def _start_error(e: Exception, where: str) -> UsageError:
     """A start check's message, naming the option it came from instead of an index the user never gave."""
-    return InputError(f"{where}: {re.sub(r'^start [0-9]+ ', 'the start ', V.one_line(e))}")
+    return UsageError(f"{where}: {re.sub(r'^start [0-9]+ ', 'the start ', V.one_line(e))}")
 
 
 def prepare(args, checked: Checked | None = None, config=None):
@@ -196,7 +190,7 @@ def prepare(args, checked: Checked | None = None, config=None):
 
     def nowhere():       # the map's fault, not a start's: say so, naming the robot's size
         if len(reach_components(info.passable, radius)[1]) < 2:
-            return InputError(f"--map {args.map}: the map has no place where the robot (radius {radius_m:.2f} m) "
+            return UsageError(f"--map {args.map}: the map has no place where the robot (radius {radius_m:.2f} m) "
                               f"fits: every free area is narrower than {2 * radius_m:.2f} m")
         return None
     if args.start:
@@ -232,11 +226,11 @@ def config_of(args):
                                                    "runner.devices": getattr(args, "devices", None)})
         if method != "ours":
             if "runner.door_source" in explicit and config.runner.door_source != "none":
-                raise InputError(f"--door-source does not apply to --method {method} "
+                raise UsageError(f"--door-source does not apply to --method {method} "
                                  "(a frontier baseline looks for no doors)")
             config = config.replace({"runner.door_source": "none"})
     except ConfigError as e:
-        raise InputError(str(e)) from e
+        raise UsageError(str(e)) from e
     return config
 
 

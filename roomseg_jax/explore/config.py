@@ -25,6 +25,7 @@ from typing import Any, Mapping
 
 from roomseg_jax import config_keys
 from roomseg_jax.config_keys import ConfigError  # one class, shared with the jax-free key check
+from roomseg_jax.config_keys import parse_value  # the one reading of text values (experiments import it from here)
 from roomseg_jax.explore.door_evidence import EvidenceParams
 from roomseg_jax.explore.door_sources import DOOR_SOURCES
 from roomseg_jax.explore.doors import DoorParams
@@ -171,14 +172,6 @@ def parse_assignment(text: str) -> tuple[str, Any]:
         raise ConfigError(f"expected KEY=VALUE (e.g. frontier.eps_cells=5), got {text!r}")
     resolve_key(key)
     return key, parse_value(raw)
-
-
-def parse_value(raw: str) -> Any:
-    import yaml
-    try:
-        return yaml.safe_load(raw) if raw.strip() else raw
-    except yaml.YAMLError:
-        return raw
 
 
 def load_file(path: str | Path) -> dict[str, Any]:

@@ -104,9 +104,6 @@ def shard_rollout(rollout: Callable, mesh: Mesh) -> Callable:
     a multiple of the device count); the trace's ``poses`` / ``actions`` [T, B, ...] are split on
     their second axis, its views on the first, and ``n_steps`` is the same on every device."""
 
-    def body(env_state, nav, scenes, min_waiting):
-        return rollout(env_state, nav, scenes, min_waiting)
-
     def out_specs(nav):
         trace = dict(poses=P(None, AXIS), actions=P(None, AXIS), n_steps=P(), **{k: P(AXIS) for k in nav.views})
         return (P(AXIS), P(AXIS), trace)
@@ -120,7 +117,7 @@ def shard_rollout(rollout: Callable, mesh: Mesh) -> Callable:
         if key not in compiled:
             # check_vma=False: the loop's carry starts unvarying (zeros) and becomes per-device;
             # n_steps is the same everywhere because the loop condition is psum'd
-            compiled[key] = jax.jit(jax.shard_map(body, mesh=mesh, in_specs=(P(AXIS), P(AXIS), P(AXIS), P()),
+            compiled[key] = jax.jit(jax.shard_map(rollout, mesh=mesh, in_specs=(P(AXIS), P(AXIS), P(AXIS), P()),
                                                   out_specs=out_specs(nav), check_vma=False))
         env_state, nav, scenes = place((env_state, nav, scenes), mesh)
         return compiled[key](env_state, nav, scenes, min_waiting)

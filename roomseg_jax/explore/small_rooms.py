@@ -1,10 +1,9 @@
 """Minimum room area: label regions too small to be rooms are merged into a neighbour, not reported.
 
 An episode's final labels can hold specks: a sliver of floor claimed by a node whose door was found at
-the edge of what was seen, a corner glimpsed through a doorway, a few cells between two door walls
-(4 of 9 "rooms" on a ROS map). A region (all cells of one label id) smaller than ``min_room_m2``
-square metres is merged into the room it shares the longest border with, or set to 0 (no room) when
-it touches none.
+the edge of what was seen, a corner glimpsed through a doorway, a few cells between two door walls. A
+region (all cells of one label id) smaller than ``min_room_m2`` square metres is merged into the room
+it shares the longest border with, or set to 0 (no room) when it touches none.
 
 Units: areas in square metres, from the cell count x ``cell_m`` ** 2 (``cell_m`` metres per cell,
 ``sim.scene.CELL_M`` = 0.05 m, so 1 m2 = 400 cells); distances in cells.
@@ -16,13 +15,8 @@ within reach: dropped to 0. Ties go to the smaller id. Regions are taken smalles
 id) and areas are updated after each merge, so a speck beside a speck ends in the room they both touch.
 
 Pure NumPy / SciPy; labels stay int32 and no id is created (merged ids simply no longer occur).
-The default threshold, ``runner.min_room_m2`` = 1.0 m2, is under half the smallest ground-truth room of
-the 13 ipa maps (2.43 m2) and a fifth of the procedural scenes' smallest (5.3 m2, apartments and
-offices 101-120). In the 33 recorded golden episodes (tests/golden, before this rule) the method's
-regions under 3.4 m2 were 0.03, 0.39, 0.54, 0.69, 0.87, 0.94, 1.06 and 1.14 m2 (then nothing until
-3.4 m2), WFD / FFD's connected components held specks of 0.002-0.008 m2; 1.0 m2 merges the first six
-(4 episodes) and the three WFD / FFD specks (2 episodes): mean precision 87.22 -> 87.08 %, recall
-87.20 -> 87.31 % (a partly seen room behind a door joins the room in front of it).
+The default threshold, ``runner.min_room_m2`` = 1.0 m2, lies below the smallest ground-truth room of
+the maps it was checked on (docs/DECISIONS.md 9.3).
 """
 
 from __future__ import annotations

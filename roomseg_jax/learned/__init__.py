@@ -10,5 +10,6 @@ on the jitted world, and its goal selector for the batch runner (``roomseg run -
 - ``selector``: ``LearnedSelector`` / ``make_factory`` (the runner's GoalSelector);
 - ``bench``:    env steps/s of the training rollout.
 
-Layering: imports ``kernels``, ``sim`` and ``explore`` (navigate, types); ``methods`` imports it lazily.
+Layering: imports ``kernels``, ``sim``, ``explore`` (navigate, types) and ``baselines.exploration`` (free-space
+components as room labels); ``methods`` imports it lazily.
 """

@@ -87,10 +87,16 @@ class Trajectory:
     env_steps: chex.Array    # int32[K] steps the round's planner loop ran
 
 
-def disk_mark(mask: chex.Array, rc: chex.Array, radius: float) -> chex.Array:
-    """bool[H, W]: ``mask`` with the cells whose centre is within ``radius`` of ``rc`` float[2] set."""
-    rr = jnp.arange(mask.shape[0], dtype=jnp.float32)[:, None] + 0.5
-    cc = jnp.arange(mask.shape[1], dtype=jnp.float32)[None, :] + 0.5
+def disk_mark(mask: chex.Array, rc: chex.Array, radius: float, xp=jnp) -> chex.Array:
+    """bool[H, W]: ``mask`` with the cells whose centre is within ``radius`` cells of ``rc`` float[2]
+    (row, col) set: the visited disks of the policy's input.
+
+    ``xp``: ``jax.numpy`` in the rollout (float32, traceable) or ``numpy`` for the runner's host
+    selector (float64: a cell on the rim may round the other way in float32, and the selector's
+    episodes are kept bit for bit)."""
+    dtype = xp.float32 if xp is jnp else xp.float64
+    rr = xp.arange(mask.shape[0], dtype=dtype)[:, None] + 0.5
+    cc = xp.arange(mask.shape[1], dtype=dtype)[None, :] + 0.5
     return mask | ((rr - rc[0]) ** 2 + (cc - rc[1]) ** 2 <= radius * radius)
 
 

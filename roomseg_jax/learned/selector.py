@@ -22,11 +22,12 @@ import zlib
 import jax
 import jax.numpy as jnp
 import numpy as np
-from scipy import ndimage
 
+from roomseg_jax.baselines.exploration import free_components
 from roomseg_jax.explore.types import Goal, GoalKind, ScanContext
 from roomseg_jax.learned import policy as pol
 from roomseg_jax.learned import weights_io as wio
+from roomseg_jax.learned.rollout import disk_mark
 
 __all__ = ["LearnedSelector", "make_factory", "episode_seed", "decide_one"]
 
@@ -68,8 +69,6 @@ class LearnedSelector:
         self.key = jax.random.PRNGKey(seed)
         self.visited = np.zeros(tuple(shape), bool)
         self.radius = float(visited_radius_cells)
-        rr, cc = np.mgrid[:shape[0], :shape[1]]
-        self._centres = (rr + 0.5, cc + 0.5)
         self.history: list[Goal] = []
         self.actions: list[int] = []
 
@@ -85,8 +84,8 @@ class LearnedSelector:
                                       np.asarray(ctx.robot_rc, np.float64), key, self.deterministic)
             self.actions.append(a)
             goal = Goal(GoalKind.FRONTIER, target)
-        r, c = np.asarray(ctx.robot_rc, np.float64)
-        self.visited |= (self._centres[0] - r) ** 2 + (self._centres[1] - c) ** 2 <= self.radius ** 2
+        # the training rollout's disk (rollout.disk_mark), in float64 on the host
+        self.visited = disk_mark(self.visited, np.asarray(ctx.robot_rc, np.float64), self.radius, xp=np)
         self.history.append(goal)
         return goal
 
@@ -95,8 +94,7 @@ class LearnedSelector:
 
     def labels(self, maps: dict) -> np.ndarray:
         """int32[H, W]: connected components of the free space it saw (it finds no rooms)."""
-        lab, _ = ndimage.label(np.asarray(maps["free"], bool), structure=np.ones((3, 3), bool))
-        return lab.astype(np.int32)
+        return free_components(maps["free"])
 
 
 def make_factory(config=None, weights_dir=wio.WEIGHTS_DIR, deterministic: bool = False):

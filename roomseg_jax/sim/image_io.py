@@ -7,7 +7,8 @@ by 8 bits (0..255 became 0: "no free pixel"), while ``segment`` read the same fi
 values, one that uses the 16-bit range is scaled by 255 / 65535; colour is converted to gray
 (BGR weights of ``cv2.COLOR_BGR2GRAY``), an alpha channel is dropped. Other sample types (float,
 32-bit) are refused. :func:`image_size` reads the size from the header (PNG, PGM / PPM / PBM) so a
-caller can refuse a huge image before decoding it.
+caller can refuse a huge image before decoding it. :func:`ros_free` is the one rule that turns a ROS
+map_server image into free cells (the input checks and ``sim.maps_io.load_ros`` both use it).
 """
 
 from __future__ import annotations
@@ -17,7 +18,10 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["image_size", "read_gray", "read_colour", "check_file"]
+__all__ = ["image_size", "read_gray", "read_colour", "check_file", "ros_free", "ROS_MODES", "ROS_FREE_THRESH"]
+
+ROS_MODES = ("trinary", "scale", "raw")   # map_server's modes
+ROS_FREE_THRESH = 0.196                   # map_server's default free_thresh
 
 
 def check_file(path, what: str = "map", expected: str = "an image file") -> Path:
@@ -114,3 +118,17 @@ def read_colour(path, what: str = "ground truth") -> np.ndarray:
     elif img.dtype != np.uint8:
         raise ValueError(f"{what} {path}: {img.dtype} samples; expected an 8- or 16-bit image")
     return img
+
+
+def ros_free(img: np.ndarray, meta) -> np.ndarray:
+    """bool[H, W]: the free cells of a ROS map_server image ``img`` uint8[H, W] under its YAML fields
+    ``meta`` (a mapping; ``mode`` one of :data:`ROS_MODES`, default trinary, checked by the caller).
+
+    trinary / scale: occupancy probability p = (255 - v) / 255 (v / 255 with ``negate: 1``), free where
+    p < ``free_thresh``; raw: the value v is the occupancy in percent, free where v < 100 x
+    ``free_thresh``. ``occupied_thresh`` does not enter: occupied and unknown cells are both walls."""
+    free_thresh = float(meta.get("free_thresh", ROS_FREE_THRESH))
+    if str(meta.get("mode", "trinary")) == "raw":
+        return img.astype(np.float64) < free_thresh * 100.0
+    prob = img / 255.0 if int(meta.get("negate", 0)) else (255.0 - img) / 255.0
+    return prob < free_thresh

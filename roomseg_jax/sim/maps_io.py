@@ -24,8 +24,9 @@ import yaml
 from scipy import ndimage
 
 from roomseg_jax.metrics import ipa_gt_labels
-from roomseg_jax.sim.image_io import read_colour, read_gray  # the one reader of every command
+from roomseg_jax.sim.image_io import ROS_MODES, read_colour, read_gray, ros_free  # the one reader of every command
 from roomseg_jax.sim.scene import BAND_NONE, CELL_M, CEILING_SURFACE, NO_SURFACE, Scene, SurfaceKind, validate_scene
+from roomseg_jax.sim.spec import parse_procedural
 
 DOOR_MAX_M = 1.3          # a GT cut at most this long between walls is a door opening
 DOOR_MIN_M = 0.5          # shorter cuts are GT drawing specks, not openings
@@ -70,8 +71,9 @@ def load_ipa(map_path, furnished_path=None, gt_path=None, seed: int = 0) -> Scen
 
 def load_ros(yaml_path, gt_path=None, seed: int = 0) -> Scene:
     """A ROS map_server map: YAML (image, resolution, origin, negate, occupied_thresh, free_thresh,
-    mode trinary | scale | raw) + image. Free = occupancy probability < free_thresh; occupied and
-    unknown are walls. ``gt_path``: optional colour-per-room image of the same size."""
+    mode trinary | scale | raw) + image. Free = occupancy probability < free_thresh
+    (``image_io.ros_free``); occupied and unknown are walls. ``gt_path``: optional colour-per-room
+    image of the same size."""
     yaml_path = Path(yaml_path)
     if not yaml_path.is_file():
         raise FileNotFoundError(f"map file not found: {yaml_path}")
@@ -89,14 +91,9 @@ def load_ros(yaml_path, gt_path=None, seed: int = 0) -> Scene:
         raise ValueError(f"{yaml_path}: resolution must be positive, got {resolution}")
     img = read_gray(yaml_path.parent / str(meta["image"]), f"{yaml_path} image")
     mode = str(meta.get("mode", "trinary"))
-    if mode not in ("trinary", "scale", "raw"):
+    if mode not in ROS_MODES:
         raise ValueError(f"{yaml_path}: mode must be trinary, scale or raw, got {mode!r}")
-    free_thresh = float(meta.get("free_thresh", 0.196))
-    if mode == "raw":
-        free = img.astype(np.float64) < free_thresh * 100.0
-    else:
-        p = img / 255.0 if int(meta.get("negate", 0)) else (255.0 - img) / 255.0
-        free = p < free_thresh
+    free = ros_free(img, meta)
     gt = _colour_rooms(gt_path, img, str(yaml_path)) if gt_path is not None else None
     free = _resample(free.astype(np.uint8), resolution).astype(bool)
     gt = None if gt is None else _resample(gt, resolution)
@@ -233,19 +230,16 @@ def _compact_ids(room: np.ndarray) -> np.ndarray:
 
 def scene_from_spec(spec: str, seed: int = 0) -> Scene:
     """A scene from a text spec (the CLI's ``--scene`` / ``--map``):
-    ``procedural:apartment|office[:seed=N][:clutter=X]``; ``PATH.png`` (ipa map; ``NAME_furnitures.png``
-    and ``NAME_gt_segmentation.png`` beside it are used when present); ``PATH.yaml`` (ROS map_server);
-    ``rose2:PATH[:gt=GT]``."""
+    ``procedural:apartment|office[:seed=N][:clutter=X]`` (``sim.spec.parse_procedural``; ``seed`` where
+    the spec gives none); ``PATH.png`` (ipa map; ``NAME_furnitures.png`` and ``NAME_gt_segmentation.png``
+    beside it are used when present); ``PATH.yaml`` (ROS map_server); ``rose2:PATH[:gt=GT]``."""
     if spec.startswith("procedural:"):
         from roomseg_jax.sim.generator import generate
-        kind, *opts = spec.split(":")[1:]
-        kw = {"seed": seed, "clutter": 0.3}
-        for opt in opts:
-            key, _, value = opt.partition("=")
-            if key not in kw or not value:
-                raise ValueError(f"scene spec {spec!r}: unknown option {opt!r} (seed=N, clutter=X)")
-            kw[key] = int(value) if key == "seed" else float(value)
-        return generate(kw["seed"], kind, kw["clutter"])
+        try:
+            p = parse_procedural(spec, seed)
+        except ValueError as e:
+            raise ValueError(f"scene spec {spec!r}: {e}") from None
+        return generate(p["seed"], p["kind"], p["clutter"])
     if spec.startswith("rose2:"):
         path, *opts = spec[len("rose2:"):].split(":gt=")
         return load_rose2(path, opts[0] if opts else None, seed=seed)
