@@ -153,3 +153,11 @@ def test_table1_active_quick_with_the_runner(ipa_maps_dir, tmp_path):
     assert t1.main(["--maps", "lab_ipa", "--methods", "voronoi", "--active", "1", "--run-arg=--max-steps",
                     "--run-arg=24", "--runs", str(tmp_path / "runs"), "--out", str(tmp_path), "--no-progress"]) == 0
     assert "Active, furnished" in (tmp_path / "table1_segmentation.md").read_text()
+
+
+def test_passages_procedural_scores_the_rule_on_wall_only_maps(capsys):
+    from experiments import passages_procedural as pp
+    assert pp.seeds_of("101-103,110") == [101, 102, 103, 110]
+    assert pp.main(["--seeds", "101"]) == 0
+    line = capsys.readouterr().out.strip().splitlines()[-1]
+    assert line.startswith("apartment x 1 (clutter 0.3) defaults: P ") and "segments" in line

@@ -47,6 +47,18 @@ def test_a_partition_with_a_wide_gap_is_cut_along_its_line():
     assert len(np.unique(ps.split_region(pair, ps.PassageParams(wall_gaps=False))[0])) == 2   # 0 and one room
 
 
+def test_a_wide_gap_between_short_wall_ends_is_cut_along_its_line():
+    """The same partition with 15 cm stubs (3 cells, the shortest wall end the generator leaves
+    beside an open-plan opening): still a boundary, not a narrowing."""
+    pair = rooms((10, 80, 10, 210))
+    pair[10:13, 108:111] = False    # 15 cm stubs, 3 cells thick: a 3.2 m gap
+    pair[77:80, 108:111] = False
+    labels, cuts = ps.split_region(pair)
+    assert len(np.unique(labels[labels > 0])) == 2 and len(cuts) == 1
+    assert all(108 <= e[1] <= 111 for e in (cuts[0].p, cuts[0].q))
+    assert len(np.unique(ps.split_region(pair, ps.PassageParams(wall_gaps=False))[0])) == 2   # 0 and one room
+
+
 def test_an_l_shaped_room_is_not_split():
     assert n_parts(L_ROOM)[0] == 1
 

@@ -48,7 +48,7 @@ class PassageParams:
     reach_factor: float = 1.5    # ... and within this many cut widths (a corridor beside a room is a corridor)
     nms_factor: float = 0.0      # a candidate this many widths from a clearer cut is the same narrowing (0: off)
     wall_gaps: bool = True       # also cut along a wall line across its gap (``wall_gaps``)
-    stub_cells: int = 6          # a wall stub beside a gap is at least this long (cells) ...
+    stub_cells: int = 3          # a wall stub beside a gap is at least this long (cells: 15 cm) ...
     stub_side_cells: int = 6     # ... with free space this near on both sides (a partition's end)
     gap_score: float = 1.0       # wall-gap cuts rank with clearance cuts of this narrowness
     thickness: int = 3           # cut line thickness (cells), as a door's virtual wall
