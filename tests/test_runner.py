@@ -128,6 +128,26 @@ def test_goals_reached_in_place_end_the_episode_stuck(tmp_path):
     assert InPlace.calls <= 5 + 1   # the first goal follows the start scan
 
 
+def test_progress_hears_every_episode_and_every_agent_step(tmp_path):
+    """The progress bar's feed (``roomseg run`` / ``demo``: episodes and steps): the episodes that
+    finish and the agent-steps of every rollout, summing to the episodes' own step counts."""
+    from roomseg_jax.commands._progress import EpisodeBar
+    heard = {"episodes": 0, "steps": 0}
+
+    def progress(episodes, steps=0):
+        heard["episodes"] += episodes
+        heard["steps"] += steps
+
+    results = make_runner(tmp_path, budget=60).run(progress)
+    assert heard == {"episodes": len(STARTS), "steps": sum(r["steps"] for r in results)} and heard["steps"] > 0
+    import io
+    text = io.StringIO()
+    with EpisodeBar(total=3, file=text) as bar:
+        bar(0, steps=40)
+        bar(1, steps=2)
+    assert bar.steps == 42 and "1/3" in text.getvalue() and "42 steps" in text.getvalue()
+
+
 def test_the_paper_detector_is_the_default_door_source():
     assert Config().runner.door_source == "detector"
     with pytest.raises(ConfigError, match="door_source"):
@@ -221,7 +241,7 @@ import os, sys
 sys.path.insert(0, {tests!r})
 from helpers import make_runner
 runner = make_runner({out!r}, budget=120)
-runner.run(progress=lambda n: os._exit(3))  # killed right after the first episode is written
+runner.run(progress=lambda n, steps=0: os._exit(3) if n else None)  # killed right after the first episode is written
 """
 
 

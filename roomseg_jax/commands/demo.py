@@ -52,7 +52,7 @@ def main(args) -> int:
         getattr(args, "_checked", None) or validate(args)
     except V.UsageError as e:
         return V.report("demo", e)
-    from tqdm import tqdm
+    from roomseg_jax.commands._progress import EpisodeBar
 
     from roomseg_jax.commands._config_args import config_from_args
     from roomseg_jax.explore import outputs as out_io
@@ -77,9 +77,8 @@ def main(args) -> int:
     where = "in one batch" if batch >= len(specs) else f"in batches of {batch}"
     print(f"roomseg demo: {len(scenes)} procedural apartments x {args.starts} starts = {len(specs)} episodes "
           f"{where} ({todo} to run), door source: {config.door_source}")
-    with tqdm(total=len(specs), initial=len(specs) - todo, unit="episode") as bar:
-        _, splits = run_batches(scenes, infos, specs, config, out, batch=batch, seed=0,
-                                progress=bar.update)
+    with EpisodeBar(len(specs), len(specs) - todo) as bar:
+        _, splits = run_batches(scenes, infos, specs, config, out, batch=batch, seed=0, progress=bar)
     wall, compiled = time.perf_counter() - t0, compile_cache.meter().since(snap)
     record = dict(command="demo", scenes=[i.name for i in infos], starts=args.starts, wall_s=wall,
                   compile_s=compiled["seconds"], compile_cache=compile_cache.describe(compiled))

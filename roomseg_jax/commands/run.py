@@ -261,9 +261,8 @@ def main(args) -> int:
         scene, info, specs, config = prepare(args, checked, config)
     except UsageError as e:
         return V.report("run", e)
-    from tqdm import tqdm
-
     from roomseg_jax import compile_cache
+    from roomseg_jax.commands._progress import EpisodeBar
     from roomseg_jax.explore import outputs as out_io
     from roomseg_jax.backends import compile_stats, run_episodes
     from roomseg_jax.methods import write_run_files
@@ -275,11 +274,10 @@ def main(args) -> int:
                                      ("map", "furniture", "gt", "starts", "start", "seed", "method")})
     todo = sum(not out_io.episode_done(out, s.k) for s in specs)
     t0, snap = time.perf_counter(), compile_cache.meter().snapshot()
-    with tqdm(total=len(specs), initial=len(specs) - todo, unit="episode", desc="episodes", file=sys.stderr,
-              disable=args.quiet or not sys.stderr.isatty()) as bar:
+    with EpisodeBar(len(specs), len(specs) - todo, disable=args.quiet or not sys.stderr.isatty()) as bar:
         backend = getattr(args, "backend", "local")
         _, splits = run_episodes(backend, [scene], [info], specs, config, out, args.batch, args.seed,
-                                 method=args.method, progress=bar.update, address=getattr(args, "address", None),
+                                 method=args.method, progress=bar, address=getattr(args, "address", None),
                                  num_cpus=getattr(args, "ray_cpus", None))
     wall, compiled = time.perf_counter() - t0, compile_cache.meter().since(snap)
     if backend == "ray":  # compiled in the workers: their figures come with the time splits

@@ -175,7 +175,10 @@ class BatchRunner:
 
     # ------------------------------------------------------------------ the loop
     @_metered
-    def run(self, progress: Callable[[int], None] | None = None) -> list[dict]:
+    def run(self, progress: Callable[..., None] | None = None) -> list[dict]:
+        """Runs every episode not yet written; returns their metrics. ``progress(episodes, steps=0)``,
+        if given, hears of each finished episode (``progress(1)``) and of the agent-steps of each
+        rollout (``progress(0, steps=n)``; ``commands._progress.EpisodeBar``)."""
         todo = self._todo()
         if not todo:
             return []
@@ -207,11 +210,15 @@ class BatchRunner:
             reached, goal_moves = np.asarray(nav.reached), np.asarray(nav.goal_moves)
             scanned = np.asarray(nav.scanned)
             acts, tp = np.asarray(trace["actions"])[:n], np.asarray(trace["poses"])[:n]
+            stepped = 0
             for e in live:
                 e.steps += int(moves[e.slot])
+                stepped += int(moves[e.slot])
                 self.counts["agent_steps"] += int(moves[e.slot])
                 fwd = acts[:, e.slot] == nv.FORWARD
                 e.trajectory.extend(tp[fwd, e.slot, :2].round(2).tolist())
+            if progress and stepped:
+                progress(0, steps=stepped)
             ready = [e for e in live if waiting[e.slot]]  # just finished a scan: host work for these only
             if not ready:
                 self.timers["host"] += time.perf_counter() - t
