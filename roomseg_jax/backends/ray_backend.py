@@ -103,7 +103,9 @@ def _fault_once(marker: str, out: Path, specs):
     from roomseg_jax.explore.outputs import episode_dir, episode_done
     before = {s.k for s in specs if episode_done(out, s.k)}
 
-    def hook(_n):
+    def hook(episodes, steps=0):
+        if not episodes:   # a rollout's steps (the runner's progress feed): only a written episode counts
+            return
         try:
             fd = os.open(marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY)
         except FileExistsError:
