@@ -3,9 +3,11 @@
     python -m experiments.passages_procedural [--kind apartment|office] [--seeds 101-160] [--clutter 0.3]
                                               [--set NAME=VALUE ...]
 
-The wall-only map is what the robot's upper height band sees (``kernels.projection``: >= 1.5 m):
-walls, lintels above open doors, closed door leaves and tall furniture block it; open-plan
-openings (no frame) and the floor under low furniture do not. Cutting it at its passages
+An idealised wall-only map: every cell whose occupied interval reaches 1.5 m (walls, tall
+furniture, closed door leaves, and the lintels above open doors) blocks; open-plan openings (no
+frame) and the floor under low furniture do not. The closed lintels stand in for perfect doors:
+the robot's own wall map (``sim.env``, the 0.25-1.5 m band of the frame's top rows) leaves
+doorways open and relies on the door pipeline for them. Cutting this map at its passages
 (``baselines.passages.segment``) is the active method's final labels with perfect doors and a
 complete map: the passage rule alone, against the scene's ground-truth rooms (scored on the
 robot-passable cells, where the ground truth has rooms: the episodes' labels hold those). ``--set`` takes

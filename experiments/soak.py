@@ -622,7 +622,7 @@ def markdown(report: dict) -> str:
                      f"{j['kills_done']} | {len(j['attempts'])} | {j['wall_s']:.0f} | {j['peak_rss_mb']:.0f} | "
                      f"{'yes' if j['exactly_once']['ok'] else 'NO'} | {len(j['nan'])} | "
                      + ", ".join(f"{k}: {v}" for k, v in sorted(j["terminations"].items())) + " |")
-    lines += ["", "## Stuck episodes (termination \"stuck\": policy.max_idle goals in a row without a move)", "",
+    lines += ["", "## Stuck episodes (termination \"stuck\": runner.max_idle / runner.max_unmoved goals in a row without a move)", "",
               "| job | command | episodes (steps, coverage) |", "|---|---|---|"]
     for j in report["jobs"]:
         if j.get("stuck"):

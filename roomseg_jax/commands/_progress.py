@@ -17,13 +17,11 @@ class EpisodeBar:
         self.steps = 0
 
     def __call__(self, episodes: int = 1, steps: int = 0) -> None:
-        self.steps += int(steps)
         if steps:
-            self.bar.set_postfix_str(f"{self.steps:,} steps", refresh=False)
+            self.steps += int(steps)
+            self.bar.set_postfix_str(f"{self.steps:,} steps", refresh=not episodes)   # update() redraws
         if episodes:
             self.bar.update(episodes)
-        elif steps:
-            self.bar.refresh() if not self.bar.disable else None
 
     def __enter__(self):
         return self

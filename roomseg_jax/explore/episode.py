@@ -6,8 +6,8 @@ it leaves unfinished (``policy.RoomPolicy.rooms_left``: rooms it could not reach
 space behind their doors after a revisit); at its step budget ("step budget"); or "stuck": after
 ``max_idle`` goals in a row neither reached nor moved toward, or ``max_unmoved`` goals in a row
 without a move whether reached or not (a goal reached where the robot stands spends no step, so a
-policy that keeps choosing such goals would otherwise never reach its budget). Whatever the reason, ``metrics.json`` lists the rooms left
-(``rooms_left``, ``rooms_left_detail``: each one's doors and the unobserved area behind them).
+policy that keeps choosing such goals would otherwise never reach its budget). Whatever the
+reason, ``metrics.json`` lists the rooms left (``rooms_left``, ``rooms_left_detail``: each one's doors and the unobserved area behind them).
 Budget default: ``steps_per_m2`` x the scene's free area (1000 steps for ~50 m2), at least
 ``min_budget``. Coverage counts the explored cells of
 the passable component the robot starts in. Results are written as each episode ends

@@ -210,13 +210,12 @@ class BatchRunner:
             reached, goal_moves = np.asarray(nav.reached), np.asarray(nav.goal_moves)
             scanned = np.asarray(nav.scanned)
             acts, tp = np.asarray(trace["actions"])[:n], np.asarray(trace["poses"])[:n]
-            stepped = 0
             for e in live:
                 e.steps += int(moves[e.slot])
-                stepped += int(moves[e.slot])
-                self.counts["agent_steps"] += int(moves[e.slot])
                 fwd = acts[:, e.slot] == nv.FORWARD
                 e.trajectory.extend(tp[fwd, e.slot, :2].round(2).tolist())
+            stepped = int(moves[[e.slot for e in live]].sum())
+            self.counts["agent_steps"] += stepped
             if progress and stepped:
                 progress(0, steps=stepped)
             ready = [e for e in live if waiting[e.slot]]  # just finished a scan: host work for these only
