@@ -2,11 +2,14 @@
 or value is refused in a fraction of a second, before jax loads (``explore.config`` imports every
 section's module).
 
-``KEYS`` is the list ``explore.config.leaf_keys()`` gives and ``TYPES`` each key's type ("int",
-"float", "bool", "str", "tuple", with "|None" where None is allowed); ``tests/test_config.py``
-checks that they agree with the tree, and ``python -m roomseg_jax.explore.config --write-keys``
-writes them again. :func:`parse_value` is the one reading of a value given as text and :func:`convert`
-the one value conversion (``explore.config`` and the CLI's input checks use both).
+``KEYS`` is the list ``explore.config.leaf_keys()`` gives, ``TYPES`` each key's type ("int",
+"float", "bool", "str", "tuple", with "|None" where None is allowed) and ``DEFAULTS`` its default;
+``tests/test_config.py`` checks that they agree with the tree, and
+``python -m roomseg_jax.explore.config --write-keys`` writes them again. :func:`resolved_values`
+gives the flat tree a set of overrides makes (what ``config_rules.check_values`` checks) and
+:func:`load_file` reads a ``--config`` file, both without the tree. :func:`parse_value` is the one
+reading of a value given as text and :func:`convert` the one value conversion (``explore.config``
+and the CLI's input checks use both).
 """
 
 from __future__ import annotations
@@ -214,6 +217,105 @@ TYPES: tuple[str, ...] = (
 )   # written by explore.config.write_key_list
 
 
+# each key's default, in KEYS order
+DEFAULTS: tuple[Any, ...] = (
+    128,
+    128,
+    90.0,
+    1.25,
+    10.0,
+    0.25,
+    30.0,
+    0.18,
+    3.0,
+    2,
+    0.0,
+    0.0,
+    0.0,
+    0.6,
+    10.0,
+    3.0,
+    5.0,
+    0.2617993877991494,
+    3,
+    2,
+    5,
+    0.8,
+    2,
+    10.0,
+    15,
+    1.0,
+    2.0,
+    3,
+    1,
+    10,
+    10,
+    50,
+    3,
+    5.0,
+    400,
+    'tour',
+    True,
+    True,
+    True,
+    1,
+    0.6,
+    1.3,
+    3,
+    4,
+    2,
+    0.7,
+    True,
+    1.0,
+    8.0,
+    25.0,
+    0.85,
+    0.9,
+    12,
+    1.0,
+    0.15,
+    (0.3, 0.7),
+    0.3,
+    16,
+    360,
+    120.0,
+    15.0,
+    30.0,
+    True,
+    0.5,
+    3.5,
+    12,
+    0.7,
+    0.6,
+    2.0,
+    3.0,
+    1.5,
+    0.0,
+    True,
+    3,
+    6,
+    1.0,
+    3,
+    'detector',
+    None,
+    20.0,
+    300,
+    20,
+    40,
+    0.25,
+    8,
+    32,
+    1,
+    1.0,
+    False,
+    70.0,
+    True,
+    8,
+    8,
+    0,
+)   # written by explore.config.write_key_list
+
+
 class ConfigError(ValueError):
     """A configuration key or value that does not fit the tree (raised before any work starts)."""
 
@@ -282,3 +384,57 @@ def parse_value(raw: str) -> Any:
         return yaml.safe_load(raw) if raw.strip() else raw
     except yaml.YAMLError:
         return raw
+
+
+def section_keys(keys: Sequence[str] = KEYS) -> set[str]:
+    """The dotted section paths of ``keys`` ("env", "env.camera", ...)."""
+    return {".".join(k.split(".")[:i]) for k in keys for i in range(1, k.count(".") + 1)}
+
+
+def resolved_values(overrides: dict[str, Any]) -> dict[str, Any]:
+    """{dotted key: value} of the whole tree: ``DEFAULTS`` with ``overrides`` {dotted or bare key:
+    value} converted to each key's type. Raises :class:`ConfigError` naming the key."""
+    values = dict(zip(KEYS, DEFAULTS))
+    kinds = dict(zip(KEYS, TYPES))
+    for key, value in overrides.items():
+        path = ".".join(resolve(key))
+        values[path] = convert(value, kinds[path], path)
+    return values
+
+
+def load_file(path, keys: Sequence[str] = KEYS) -> dict[str, Any]:
+    """{dotted key: value} of a YAML (or JSON) configuration file, nested or dotted, or a run's
+    ``config.json`` (its ``config`` entry); each key is checked against ``keys``."""
+    from pathlib import Path
+
+    import yaml
+    p = Path(path)
+    if not p.is_file():
+        raise ConfigError(f"--config {path}: no such file")
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as e:
+        where = getattr(e, "problem_mark", None)
+        line = f" (line {where.line + 1})" if where is not None else ""
+        raise ConfigError(f"--config {path}: not valid YAML{line}") from e
+    if isinstance(data, dict) and isinstance(data.get("config"), dict) and "versions" in data:
+        data = data["config"]
+        data = data.get("tree", data)
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"--config {path}: expected a mapping of config keys, got {type(data).__name__}")
+    sections = section_keys(keys)
+    flat: dict[str, Any] = {}
+
+    def walk(d, prefix):
+        for k, v in d.items():
+            key = f"{prefix}{k}"
+            if isinstance(v, dict) and key in sections:
+                walk(v, key + ".")
+            else:
+                flat[key] = v
+    walk(data, "")
+    for key in flat:
+        resolve(key, keys)
+    return flat

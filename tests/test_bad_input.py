@@ -190,12 +190,15 @@ RUN_CASES = [
     ("set_no_value", ["--map", "{good}", "--set", "frontier.eps_cells"], "expected KEY=VALUE"),
     ("baseline_with_doors", ["--map", "{good}", "--method", "wfd", "--door-source", "gt"],
      "does not apply to --method wfd"),
-    # refused once the configuration is resolved (jax imported, nothing computed)
+    # configuration keys, types and ranges (checked without jax, as the tree checks them)
     ("config_key_typo", ["--map", "{good}", "--config", "{cfg_typo}"], "closest: frontier.eps_cells"),
     ("set_key_typo", ["--map", "{good}", "--set", "frontier.eps=5"], "closest: frontier.eps_cells"),
     ("set_bad_value", ["--map", "{good}", "--set", "runner.door_source=radar"], "door_source"),
     ("set_wrong_type", ["--map", "{good}", "--set", "frontier.eps_cells=abc"], "expected a number, got 'abc'"),
     ("set_bool_as_int", ["--map", "{good}", "--set", "runner.compact_min=yes"], "expected an integer"),
+    ("set_out_of_range", ["--map", "{good}", "--set", "runner.min_room_m2=-1"],
+     "--set runner.min_room_m2=-1: config section runner: min_room_m2 must be >= 0"),
+    ("set_relation", ["--map", "{good}", "--set", "doors.min_width_m=2"], "need 0 < min_width_m < max_width_m"),
     # refused once the scene is built (the robot's size against the map)
     ("one_free_pixel", ["--map", "{one_pixel}"], "no place where the robot (radius 0.18 m) fits"),
     ("pockets_smaller_than_the_robot", ["--map", "{pockets}", "--starts", "3"],
@@ -458,7 +461,7 @@ def huge_png(tmp_path_factory):
 
 
 @pytest.mark.parametrize("case", ["run_missing_map", "run_8000x8000", "segment_no_rooms", "render_size_0",
-                                  "detector_tampered"])
+                                  "detector_tampered", "run_set_range", "demo_config_range"])
 def test_rejection_comes_before_jax_and_torch(case, files, huge_png, tmp_path):
     """Issue 18: every rejection took 5-9 s because jax and torch were imported first. The figure the
     issue asks for is <= 2 s; the bound here is loose for a slow shared CI machine."""
@@ -468,7 +471,10 @@ def test_rejection_comes_before_jax_and_torch(case, files, huge_png, tmp_path):
                                  "--out", str(tmp_path / "x")],
             "render_size_0": ["render", "--scene", "procedural:apartment", "--out", str(tmp_path / "p.png"),
                               "--size", "0"],
-            "detector_tampered": ["detector-eval", "--weights", files["tampered"]]}[case]
+            "detector_tampered": ["detector-eval", "--weights", files["tampered"]],
+            "run_set_range": ["run", "--map", "procedural:apartment", "--set", "runner.min_room_m2=-1",
+                              "--out", str(tmp_path / "x")],
+            "demo_config_range": ["demo", "--set", "env.turn_deg=25", "--out", str(tmp_path / "x")]}[case]
     t = time.perf_counter()
     proc = subprocess.run([sys.executable, "-c", PROBE, *argv], cwd=str(tmp_path), capture_output=True, text=True,
                           timeout=120, env=dict(os.environ, PYTHONPATH=str(ROOT)))

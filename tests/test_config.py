@@ -142,3 +142,42 @@ def test_the_jax_free_key_list_matches_the_tree():
     with pytest.raises(ConfigError, match="expected an integer"):
         config_keys.check("runner.compact_min", 2.5)
     assert config_keys.SECTIONS == tuple(f.name for f in dataclasses.fields(Config))
+    flat = config_keys.resolved_values({})
+    assert Config.from_dict(_nest(flat)) == Config() and list(flat) == leaf_keys()
+
+
+def _nest(flat: dict) -> dict:
+    tree: dict = {}
+    for key, value in flat.items():
+        *parents, leaf = key.split(".")
+        node = tree
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[leaf] = value
+    return tree
+
+
+@pytest.mark.parametrize("key, value", [
+    ("runner.min_room_m2", -1), ("runner.wake_fraction", 0), ("env.turn_deg", 25), ("env.camera.hfov_deg", 180),
+    ("doors.min_width_m", 2.0), ("passages.max_ratio", 1.5), ("policy.next_room_order", "random"),
+    ("frontier.eps_cells", 0), ("nav.replan_every", 0), ("evidence.rows", [0.7, 0.3]), ("env.stride", 0),
+    ("runner.step_budget", -5), ("policy.max_escapes", -1)])
+def test_the_jax_free_rules_refuse_what_the_tree_refuses(key, value):
+    """``config_rules.check_values`` on the flat keys (the CLI's range check before jax loads) gives
+    the tree's own message: one rule set, used by both."""
+    from roomseg_jax import config_keys, config_rules
+    with pytest.raises(ConfigError) as tree_error:
+        Config().replace({key: value})
+    with pytest.raises(ValueError) as flat_error:
+        config_rules.check_values(config_keys.resolved_values({key: value}))
+    assert str(flat_error.value) in str(tree_error.value)
+    assert key.rsplit(".", 1)[-1] in str(flat_error.value)
+
+
+def test_the_jax_free_rules_accept_the_defaults_and_their_edges():
+    from roomseg_jax import config_keys, config_rules
+    config_rules.check_values(config_keys.resolved_values({}))
+    edges = {"runner.min_room_m2": 0, "runner.wake_fraction": 1.0, "env.turn_deg": 90, "frontier.w_size": 0,
+             "runner.step_budget": None, "nav.inflate_cells": 0, "passages.max_ratio": 1.0}
+    config_rules.check_values(config_keys.resolved_values(edges))
+    Config().replace(edges)

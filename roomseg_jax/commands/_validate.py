@@ -509,3 +509,35 @@ def assignment(option: str, text: str) -> None:
         check(key.strip(), parse_value(raw))
     except ConfigError as e:
         fail(option, repr(text), str(e))
+
+
+def config_tree(args, shorthand: dict) -> None:
+    """The configuration a command would build (``--config``, then ``shorthand`` {dotted key: value}
+    options, then ``--set``), checked key, type and range without the tree and jax
+    (``config_keys``, ``config_rules``: the rules the tree's classes apply when they are built).
+    A range error names the options that set the section's values."""
+    from roomseg_jax import config_keys, config_rules
+    given: dict = {}      # dotted key -> (option text, value)
+    if getattr(args, "config", None):
+        yaml_file("--config", args.config)
+        try:
+            flat = config_keys.load_file(args.config)
+        except config_keys.ConfigError as e:
+            fail("--config", args.config, str(e).removeprefix(f"--config {args.config}: "))
+        given.update({".".join(config_keys.resolve(k)): (f"--config {args.config}", v) for k, v in flat.items()})
+    given.update({k: (None, v) for k, v in shorthand.items() if v is not None})
+    for text in getattr(args, "overrides", None) or []:
+        assignment("--set", text)
+        key, _, raw = text.partition("=")
+        given[".".join(config_keys.resolve(key.strip()))] = (f"--set {text}", config_keys.parse_value(raw))
+    try:
+        values = config_keys.resolved_values({k: v for k, (_, v) in given.items()})
+        config_rules.check_values(values)
+    except config_keys.ConfigError as e:      # a --config value of the wrong type
+        raise UsageError(f"--config {args.config}: {e}") from None
+    except ValueError as e:
+        section = str(e).split(":", 1)[0].removeprefix("config section ")
+        mine = {k: o for k, (o, _) in given.items() if o and k.rsplit(".", 1)[0] == section}
+        named = {k: o for k, o in mine.items() if re.search(rf"\b{k.rsplit('.', 1)[-1]}\b", str(e))}
+        options = sorted(set((named or mine).values()))
+        raise UsageError(f"{', '.join(options) + ': ' if options else ''}{e}") from None

@@ -32,6 +32,11 @@ def add_arguments(p):
     add_config_arguments(p)
 
 
+def _shorthand(args) -> dict:
+    """{dotted key: value} of the options that stand for configuration keys (None: not given)."""
+    return {"runner.door_source": args.door_source, "runner.step_budget": args.max_steps}
+
+
 def validate(args) -> bool:
     """The counts and the output folder, before jax is imported."""
     from roomseg_jax.commands import _validate as V
@@ -42,6 +47,7 @@ def validate(args) -> bool:
     if args.max_steps is not None and args.max_steps <= 0:
         V.fail("--max-steps", args.max_steps, "expected a positive step budget (steps per episode)")
     V.int_in("--seed0", args.seed0, 0, V.MAX_SEED)
+    V.config_tree(args, _shorthand(args))
     V.out_dir("--out", args.out)
     return True
 
@@ -59,8 +65,7 @@ def main(args) -> int:
     from roomseg_jax.explore.config import ConfigError
     from roomseg_jax.methods import run_batches, write_run_files
     try:
-        config, _ = config_from_args(args, {"runner.door_source": args.door_source,
-                                            "runner.step_budget": args.max_steps})
+        config, _ = config_from_args(args, _shorthand(args))
     except ConfigError as e:
         print(f"roomseg demo: error: {e}", file=sys.stderr)
         return 2

@@ -76,10 +76,7 @@ def validate(args) -> Checked:
         raise UsageError(f"--door-source does not apply to --method {args.method} "
                          "(a frontier baseline looks for no doors)")
     cap = V.max_pixels(args.max_pixels)
-    if args.config:
-        V.yaml_file("--config", args.config)
-    for text in args.overrides or []:
-        V.assignment("--set", text)
+    V.config_tree(args, shorthand(args))
     starts = [V.start_text(t) for t in args.start] if args.start else None
     m = V.map_input(args, cap)
     V.out_dir("--out", args.out)
@@ -213,6 +210,14 @@ def prepare(args, checked: Checked | None = None, config=None):
     return scene, info, specs, config
 
 
+def shorthand(args) -> dict:
+    """{dotted key: value} of the options that stand for configuration keys (None: not given)."""
+    return {"runner.door_source": getattr(args, "door_source", None),
+            "runner.step_budget": getattr(args, "max_steps", None),
+            "runner.video": True if getattr(args, "video", False) else None,
+            "runner.devices": getattr(args, "devices", None)}
+
+
 def config_of(args):
     """The resolved configuration tree: --config, then --door-source / --max-steps, then --set; the
     frontier baselines get no doors ("none"; a door source given for them is an error)."""
@@ -220,10 +225,7 @@ def config_of(args):
     from roomseg_jax.explore.config import ConfigError
     method = getattr(args, "method", "ours")
     try:
-        config, explicit = config_from_args(args, {"runner.door_source": getattr(args, "door_source", None),
-                                                   "runner.step_budget": getattr(args, "max_steps", None),
-                                                   "runner.video": True if getattr(args, "video", False) else None,
-                                                   "runner.devices": getattr(args, "devices", None)})
+        config, explicit = config_from_args(args, shorthand(args))
         if method != "ours":
             if "runner.door_source" in explicit and config.runner.door_source != "none":
                 raise UsageError(f"--door-source does not apply to --method {method} "

@@ -23,11 +23,11 @@ import typing
 from pathlib import Path
 from typing import Any, Mapping
 
+from roomseg_jax import config_rules
 from roomseg_jax import config_keys
 from roomseg_jax.config_keys import ConfigError  # one class, shared with the jax-free key check
 from roomseg_jax.config_keys import parse_value  # the one reading of text values (experiments import it from here)
 from roomseg_jax.explore.door_evidence import EvidenceParams
-from roomseg_jax.explore.door_sources import DOOR_SOURCES
 from roomseg_jax.explore.doors import DoorParams
 from roomseg_jax.explore.frontiers import FrontierParams
 from roomseg_jax.explore.navigate import NavParams
@@ -60,22 +60,7 @@ class RunnerParams:
     devices: int = 0                   # local JAX devices the batch is sharded over (0: all, 1: no sharding; explore/sharding.py); outputs identical
 
     def __post_init__(self):
-        if self.door_source not in DOOR_SOURCES:
-            raise ValueError(f"door_source must be one of {DOOR_SOURCES}, got {self.door_source!r}")
-        if self.step_budget is not None and self.step_budget <= 0:
-            raise ValueError(f"step_budget must be positive, got {self.step_budget}")
-        if self.min_room_m2 < 0:
-            raise ValueError(f"min_room_m2 must be >= 0 (0: keep every region), got {self.min_room_m2}")
-        if self.size_buckets < 0:
-            raise ValueError(f"size_buckets must be >= 0 (0: no buckets), got {self.size_buckets}")
-        if self.devices < 0:
-            raise ValueError(f"devices must be >= 0 (0: all local devices, 1: no sharding), got {self.devices}")
-        if self.max_idle < 1 or self.max_unmoved < 1:
-            raise ValueError(f"max_idle and max_unmoved must be at least 1, got {self.max_idle} and {self.max_unmoved}")
-        if self.compact_min < 1:
-            raise ValueError(f"compact_min must be at least 1, got {self.compact_min}")
-        if not 0.0 < self.wake_fraction <= 1.0:
-            raise ValueError(f"wake_fraction must be in (0, 1], got {self.wake_fraction}")
+        config_rules.check("runner", self)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -151,15 +136,18 @@ def resolve_key(key: str) -> tuple[str, ...]:
 
 
 def write_key_list(path: str | Path | None = None) -> Path:
-    """Writes ``leaf_keys()`` and their types into ``roomseg_jax/config_keys.py`` (``KEYS``, ``TYPES``)."""
+    """Writes ``leaf_keys()``, their types and defaults into ``roomseg_jax/config_keys.py`` (``KEYS``,
+    ``TYPES``, ``DEFAULTS``)."""
     import re
     path = Path(path or Path(config_keys.__file__))
     text = path.read_text()
     keys = leaf_keys()
     types = [_kind(_field_type(tuple(k.split(".")))) for k in keys]
-    for name, items in (("KEYS", keys), ("TYPES", types)):
-        line = f"{name}: tuple[str, ...] = (" + "".join(f"\n    {v!r}," for v in items) + "\n)"
-        text = re.sub(name + r": tuple\[str, \.\.\.\] = \((?:.|\n)*?\)", lambda m: line, text, count=1)
+    flat = _flat(Config().to_dict())
+    defaults = [tuple(v) if isinstance(v, list) else v for v in (flat[k] for k in keys)]
+    for name, kind, items in (("KEYS", "str", keys), ("TYPES", "str", types), ("DEFAULTS", "Any", defaults)):
+        line = f"{name}: tuple[{kind}, ...] = (" + "".join(f"\n    {v!r}," for v in items) + "\n)   #"
+        text = re.sub(name + r": tuple\[\w+, \.\.\.\] = \((?:.|\n)*?\n\)   #", lambda m: line, text, count=1)
     path.write_text(text)
     return path
 
@@ -176,37 +164,8 @@ def parse_assignment(text: str) -> tuple[str, Any]:
 
 def load_file(path: str | Path) -> dict[str, Any]:
     """{dotted key: value} of a YAML (or JSON) configuration file, nested or dotted, or a run's
-    ``config.json`` (its ``config`` entry)."""
-    import yaml
-    p = Path(path)
-    if not p.is_file():
-        raise ConfigError(f"--config {path}: no such file")
-    try:
-        data = yaml.safe_load(p.read_text())
-    except yaml.YAMLError as e:
-        where = getattr(e, "problem_mark", None)
-        line = f" (line {where.line + 1})" if where is not None else ""
-        raise ConfigError(f"--config {path}: not valid YAML{line}") from e
-    if isinstance(data, dict) and isinstance(data.get("config"), dict) and "versions" in data:
-        data = data["config"]
-        data = data.get("tree", data)
-    if data is None:
-        return {}
-    if not isinstance(data, dict):
-        raise ConfigError(f"--config {path}: expected a mapping of config keys, got {type(data).__name__}")
-    flat: dict[str, Any] = {}
-
-    def walk(d, prefix):
-        for k, v in d.items():
-            key = f"{prefix}{k}"
-            if isinstance(v, dict) and key in _SECTION_KEYS:
-                walk(v, key + ".")
-            else:
-                flat[key] = v
-    walk(data, "")
-    for key in flat:
-        resolve_key(key)
-    return flat
+    ``config.json`` (its ``config`` entry); ``config_keys.load_file`` against the tree's keys."""
+    return config_keys.load_file(path, leaf_keys())
 
 
 # ---------------------------------------------------------------------------------------- internals
@@ -228,19 +187,6 @@ def _leaf_paths(cls, prefix: tuple) -> list[tuple]:
         else:
             out.append(prefix + (f.name,))
     return out
-
-
-def _section_keys(cls, prefix: str) -> set:
-    out = set()
-    hints = _hints(cls)
-    for f in dataclasses.fields(cls):
-        if _is_dataclass_type(hints[f.name]):
-            key = f"{prefix}{f.name}"
-            out |= {key} | _section_keys(hints[f.name], key + ".")
-    return out
-
-
-_SECTION_KEYS = _section_keys(Config, "")
 
 
 def _field_type(path: tuple) -> Any:
@@ -286,6 +232,17 @@ def _build(cls, tree: Mapping[str, Any], prefix: str):
         return cls(**kw)
     except ValueError as e:
         raise ConfigError(f"config section {prefix.rstrip('.') or 'root'}: {e}") from e
+
+
+def _flat(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    """{dotted key: value} of a nested dict."""
+    out: dict[str, Any] = {}
+    for k, v in tree.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
 
 
 def _to_plain(x):

@@ -23,6 +23,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from roomseg_jax import config_rules
 from roomseg_jax.kernels.camera import CameraIntrinsics
 from roomseg_jax.kernels.door_candidates import door_candidates
 from roomseg_jax.kernels.projection import project_masked_depth
@@ -40,6 +41,9 @@ class EvidenceParams:
     max_range: float = 120.0
     gap: float = 15.0
     free_radius: float = 30.0
+
+    def __post_init__(self):
+        config_rules.check("evidence", self)
 
 
 @dataclasses.dataclass

@@ -24,8 +24,6 @@ from scipy import ndimage
 
 from roomseg_jax.explore.types import Door
 
-DOOR_SOURCES = ("detector", "rays", "gt", "none")
-
 
 class NoDoors:
     """``"none"``: nothing is ever offered."""

@@ -29,6 +29,7 @@ import dataclasses
 import numpy as np
 from scipy import ndimage
 
+from roomseg_jax import config_rules
 from roomseg_jax.explore.types import Door
 from roomseg_jax.sim.scene import CELL_M
 
@@ -53,9 +54,7 @@ class DoorParams:
     vision_min_points: float = 1.0     # a cell is a projected door point with at least this count
 
     def __post_init__(self):
-        if not 0 < self.min_width_m < self.max_width_m:
-            raise ValueError(f"door widths: need 0 < min_width_m < max_width_m, got "
-                             f"{self.min_width_m}, {self.max_width_m}")
+        config_rules.check("doors", self)
 
 
 # ----------------------------------------------------------------------------------- grid helpers

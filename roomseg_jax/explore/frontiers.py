@@ -21,6 +21,8 @@ import dataclasses
 from typing import Callable
 
 import numpy as np
+
+from roomseg_jax import config_rules
 from scipy import ndimage
 from sklearn.cluster import DBSCAN
 
@@ -38,6 +40,9 @@ class FrontierParams:
     blacklist_radius: int = 10     # cells around a tried goal whose frontier is ignored afterwards
     min_group_cells: int = 10      # smallest leftover (DBSCAN noise) frontier group still worth a visit (0.5 m)
     rim_min_unseen_cells: int = 50  # a room's rim is a goal only with this much unseen space behind (``rim_goal``)
+
+    def __post_init__(self):
+        config_rules.check("frontier", self)
 
 
 @dataclasses.dataclass(frozen=True)

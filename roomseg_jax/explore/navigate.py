@@ -38,6 +38,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from roomseg_jax import config_rules
+
 FORWARD, TURN_LEFT, TURN_RIGHT, STOP = 0, 1, 2, 3
 _NEW_GOAL_AGE = 1 << 20   # a plan age past any replan_every: plan on the next step
 
@@ -55,6 +57,9 @@ class NavParams:
     replan_every: int = 5                # steps between distance-field recomputations
     stuck_frac: float = 0.8              # a forward that advances less than this fraction is a collision
     source_radius_cells: int = 2         # goal disk used as the distance field's sources
+
+    def __post_init__(self):
+        config_rules.check("nav", self)
 
 
 @chex.dataclass

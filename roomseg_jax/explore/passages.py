@@ -26,6 +26,7 @@ import dataclasses
 import numpy as np
 from scipy import ndimage
 
+from roomseg_jax import config_rules
 from roomseg_jax.sim.scene import CELL_M
 
 _EIGHT = np.ones((3, 3), bool)
@@ -54,11 +55,7 @@ class PassageParams:
     thickness: int = 3           # cut line thickness (cells), as a door's virtual wall
 
     def __post_init__(self):
-        if not 0 < self.min_width_m < self.max_width_m:
-            raise ValueError(f"passage widths: need 0 < min_width_m < max_width_m, got "
-                             f"{self.min_width_m}, {self.max_width_m}")
-        if not 0 < self.max_ratio <= 1:
-            raise ValueError(f"max_ratio must be in (0, 1], got {self.max_ratio}")
+        config_rules.check("passages", self)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -27,8 +27,9 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from roomseg_jax import config_rules
 from roomseg_jax.explore import frontiers as fr
-from roomseg_jax.explore.topology import (EXPLORING, NEXT_ROOM_ORDERS, UNEXPLORED, TopologyMap, UpdateResult,
+from roomseg_jax.explore.topology import (EXPLORING, UNEXPLORED, TopologyMap, UpdateResult,
                                           draw_segment, in_region)
 from roomseg_jax.explore.types import Goal, GoalKind, ScanContext
 
@@ -52,11 +53,7 @@ class PolicyParams:
     max_reopen: int = 1              # times the stop check reopens one room before leaving it (reported)
 
     def __post_init__(self):
-        if self.next_room_order not in NEXT_ROOM_ORDERS:
-            raise ValueError(f"next_room_order must be one of {NEXT_ROOM_ORDERS}, got {self.next_room_order!r}")
-        if self.max_escapes < 0 or self.min_room_cells < 0 or self.max_reopen < 0:
-            raise ValueError(f"max_escapes, min_room_cells and max_reopen must be >= 0, got {self.max_escapes}, "
-                             f"{self.min_room_cells}, {self.max_reopen}")
+        config_rules.check("policy", self)
 
 
 def nearest(points: Sequence[np.ndarray], rc: np.ndarray) -> np.ndarray:

@@ -23,6 +23,7 @@ from typing import Callable, Sequence
 import networkx as nx
 import numpy as np
 
+from roomseg_jax.config_rules import NEXT_ROOM_ORDERS  # the one list: the tree checks it without jax
 from roomseg_jax.explore.types import Door
 
 UNEXPLORED, EXPLORING, EXPLORED = "unexplored", "exploring", "explored"
@@ -62,7 +63,6 @@ def draw_segment(mask: np.ndarray, a: np.ndarray, b: np.ndarray, thickness: int)
             mask[rr[ok], cc[ok]] = True
 
 
-NEXT_ROOM_ORDERS = ("nearest", "tour")
 TOUR_EXACT = 9   # Held-Karp over 2^n subsets: a few ms in NumPy for 9 rooms
 
 

@@ -15,6 +15,8 @@ import math
 
 import numpy as np
 
+from roomseg_jax import config_rules
+
 
 @dataclasses.dataclass(frozen=True)
 class CameraIntrinsics:
@@ -27,12 +29,7 @@ class CameraIntrinsics:
     max_depth_m: float = 10.0  # depth is clipped to this, metres
 
     def __post_init__(self):
-        if self.width <= 0 or self.height <= 0:
-            raise ValueError(f"camera size must be positive, got {self.width}x{self.height}")
-        if not 0.0 < self.hfov_deg < 180.0:
-            raise ValueError(f"hfov_deg must be in (0, 180), got {self.hfov_deg}")
-        if self.height_m <= 0 or self.max_depth_m <= 0:
-            raise ValueError("height_m and max_depth_m must be positive")
+        config_rules.check("env.camera", self)
 
     @property
     def focal_px(self) -> float:

@@ -23,6 +23,7 @@ import jax.numpy as jnp
 import numpy as np
 from scipy import ndimage
 
+from roomseg_jax import config_rules
 from roomseg_jax.kernels.camera import CameraIntrinsics
 from roomseg_jax.kernels import projection as P
 from roomseg_jax.kernels.projection import AgentMap, explored_map, init_agent_map
@@ -57,12 +58,7 @@ class EnvParams:
         return int(round(360.0 / self.turn_deg))
 
     def __post_init__(self):
-        if self.forward_m <= 0 or self.robot_radius_m <= 0 or self.sensor_range_m <= 0:
-            raise ValueError("forward_m, robot_radius_m and sensor_range_m must be positive")
-        if not 0 < self.turn_deg <= 180 or (360.0 / self.turn_deg) % 1:
-            raise ValueError(f"turn_deg must divide 360 (a scan is a whole number of turns), got {self.turn_deg}")
-        if min(self.motion_noise_m, self.turn_noise_deg, self.depth_noise) < 0:
-            raise ValueError("noise standard deviations must be >= 0")
+        config_rules.check("env", self)
 
 
 @chex.dataclass
