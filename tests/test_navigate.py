@@ -209,3 +209,77 @@ def test_collision_marks_are_dropped_only_when_they_seal_every_way():
     sealed = _wall_field([(18, 28)], marks=marks)[22, 10]
     assert np.isfinite(round_by) and np.isfinite(sealed)
     assert round_by > sealed + 20                 # kept marks: the detour by the far gap
+
+
+# ----------------------------------------------------------------------------- the planning window
+WIN = nv.NavParams(window_cells=48, window_margin_cells=8)
+
+
+def _windowed(obs, goal, pose, params=WIN, extent=None, marks=None):
+    d, _, _ = kernels_or_toy()
+    marks = np.zeros(obs.shape, bool) if marks is None else marks
+    args = (jnp.asarray(obs), jnp.asarray(marks), jnp.asarray(goal, jnp.float32), jnp.asarray(pose, jnp.float32))
+    win = nv.plan_field_windowed(*args, params, d, None, None if extent is None else jnp.asarray(extent))
+    return np.asarray(win), np.asarray(nv.plan_field(*args, params, d))
+
+
+def _rooms(h=96, w=128, seed=0):
+    """Random boxes on an open floor with a border wall (bool[h, w], True = obstacle)."""
+    rng = np.random.default_rng(seed)
+    obs = np.zeros((h, w), bool)
+    obs[:2], obs[-2:], obs[:, :2], obs[:, -2:] = True, True, True, True
+    for _ in range(25):
+        r, c = rng.integers(4, h - 8), rng.integers(4, w - 8)
+        obs[r:r + rng.integers(2, 6), c:c + rng.integers(2, 6)] = True
+    return obs
+
+
+def test_a_near_goal_is_planned_in_the_window_and_a_far_one_on_the_whole_map():
+    """Issue 16: robot and goal 20 cells apart plan on a 48-cell window: the robot's distance agrees
+    with the whole map's (the shortest path stays inside), the field is inf outside the window. A
+    goal 90 cells away (no window holds both) gets the whole map's field, bit for bit."""
+    obs = _rooms()
+    free = np.argwhere(~obs)
+    rng = np.random.default_rng(1)
+    pose = np.r_[free[rng.integers(len(free))] + 0.5, 0.0]
+    near = pose[:2] + np.array([12.0, 16.0])
+    near = np.clip(near, 4, np.array(obs.shape) - 5)
+    obs[int(near[0]) - 3:int(near[0]) + 4, int(near[1]) - 3:int(near[1]) + 4] = False
+    obs[int(pose[0]) - 3:int(pose[0]) + 4, int(pose[1]) - 3:int(pose[1]) + 4] = False
+    win, whole = _windowed(obs, near, pose)
+    r, c = int(pose[0]), int(pose[1])
+    assert np.isfinite(win[r, c]) and abs(win[r, c] - whole[r, c]) <= 0.01 * whole[r, c] + 1e-3
+    assert np.isinf(win).sum() > np.isinf(whole).sum() and np.isfinite(win).sum() <= 48 * 48
+    far_pose, far_goal = np.array([10.5, 10.5, 0.0]), np.array([85.5, 110.5])
+    obs[6:15, 6:15] = False
+    obs[81:90, 106:115] = False
+    win, whole = _windowed(obs, far_goal, far_pose)
+    np.testing.assert_array_equal(win, whole)
+
+
+def test_a_window_without_a_path_falls_back_to_the_whole_map():
+    """A wall across the window whose only gap lies outside it: the window holds no path, so the
+    whole map plans the detour (the field equals plan_field's)."""
+    obs = np.zeros((96, 128), bool)
+    obs[:, 60:62] = True
+    obs[88:94, 60:62] = False                     # the gap, 60 rows below the robot
+    pose, goal = np.array([30.5, 50.5, 0.0]), np.array([30.5, 72.5])
+    win, whole = _windowed(obs, goal, pose)
+    np.testing.assert_array_equal(win, whole)
+    assert np.isfinite(win[30, 50]) and win[30, 50] > 100
+
+
+def test_a_map_no_bigger_than_the_window_is_planned_whole_and_padding_changes_nothing():
+    """A 40 x 44 map under a 48-cell window: the field is plan_field's, bit for bit. The same map
+    padded to 96 x 128 (unknown beyond it) with its extent given: the window stays on the map, so the
+    field on the map is the same as unpadded."""
+    obs = _rooms(40, 44, seed=3)
+    pose, goal = np.array([6.5, 6.5, 0.0]), np.array([33.5, 37.5])
+    obs[3:10, 3:10] = False
+    obs[30:37, 34:41] = False
+    win, whole = _windowed(obs, goal, pose)
+    np.testing.assert_array_equal(win, whole)
+    big = np.zeros((96, 128), bool)
+    big[:40, :44] = obs
+    padded, _ = _windowed(big, goal, pose, extent=(40, 44))
+    np.testing.assert_array_equal(padded[:40, :44], win)

@@ -57,6 +57,8 @@ class NavParams:
     replan_every: int = 5                # steps between distance-field recomputations
     stuck_frac: float = 0.8              # a forward that advances less than this fraction is a collision
     source_radius_cells: int = 2         # goal disk used as the distance field's sources
+    window_cells: int = 320              # plan on a window this big (16 m) around robot and goal when both fit (0: whole map)
+    window_margin_cells: int = 40        # ... with this much room (2 m) around both, else on the whole map
 
     def __post_init__(self):
         config_rules.check("nav", self)
@@ -85,15 +87,20 @@ class NavState:
     turns_left: chex.Array  # int32[B] recovery turns still to do before a forced forward move
     plan: chex.Array        # float32[B, H, W] the current goal's distance field (cells; inf: unreachable)
     plan_age: chex.Array    # int32[B] steps since ``plan`` was computed (>= replan_every: plan next step)
+    extent: chex.Array      # int32[B, 2] rows, cols of the agent's own map (the grid may be padded
+                            # beyond it): the planning window stays inside it
     views: dict             # the current / last scan's views, kept across rollouts (a scan may straddle
                             # two): rgb uint8[B, V, h, w, 3], depth float32[B, V, h, w], view_pose
                             # float32[B, V, 3]; {} without views (V = scan turns)
 
 
 def init_nav(batch: int, shape: tuple[int, int], scan_turns: int,
-             view_shape: tuple[int, int] | None = None) -> NavState:
+             view_shape: tuple[int, int] | None = None, extent=None) -> NavState:
     """Every agent starts with a scan; no collision marks. ``view_shape`` (h, w): the rollout keeps
-    the scan views (``make_rollout(view_shape=...)``, the same shape)."""
+    the scan views (``make_rollout(view_shape=...)``, the same shape). ``extent`` int[B, 2]: each
+    agent's map size within the (padded) ``shape`` (default: ``shape``)."""
+    if extent is None:
+        extent = np.tile(np.asarray(shape, np.int32), (batch, 1))
     zi = jnp.zeros((batch,), jnp.int32)
     zb = jnp.zeros((batch,), bool)
     views = {}
@@ -108,7 +115,7 @@ def init_nav(batch: int, shape: tuple[int, int], scan_turns: int,
                     collision=jnp.zeros((batch,) + tuple(shape), bool),
                     avoid=jnp.zeros((batch,) + tuple(shape), bool), moves=zi, goal_moves=zi,
                     bumps=zi, turns_left=zi, plan=jnp.full((batch,) + tuple(shape), jnp.inf, jnp.float32),
-                    plan_age=zi, views=views)
+                    plan_age=zi, extent=jnp.asarray(extent, jnp.int32).reshape(batch, 2), views=views)
 
 
 def set_goals(nav: NavState, which: np.ndarray, goals: np.ndarray, budgets: np.ndarray, radius: np.ndarray,
@@ -196,20 +203,61 @@ def plan_field(obstacle, collision, goal, pose, params: NavParams, distance_fn, 
                                           params, distance_fn, avoid))
 
 
-def _mark_collision(collision, pose, params: NavParams):
-    """Marks the cells 3-4 cells straight ahead of the pose as blocked (narrow: a wide strip seals
-    the passages the recovery turns are meant to find)."""
-    shape = collision.shape
-    ahead = jnp.stack([jnp.sin(pose[2]), jnp.cos(pose[2])])
-    side = jnp.stack([ahead[1], -ahead[0]])
-    mask = jnp.zeros(shape, bool)
+def plan_field_windowed(obstacle, collision, goal, pose, params: NavParams, distance_fn, avoid=None,
+                        extent=None):
+    """:func:`plan_field` on a square window of ``window_cells`` when the robot and the goal both lie
+    ``window_margin_cells`` inside one and the window holds a path at the full inflation; otherwise
+    on the whole map (fallbacks included). float32[H, W], ``inf`` outside the window. ``extent``
+    int[2]: the agent's own map within a padded grid (the window stays inside it, so padding changes
+    nothing). Why: a field costs time in proportion to the map's area (~80 ms for 576 x 832 cells,
+    ~1.1 s for 2560 x 2304 on 2 CPU cores), while most goals (the room's frontiers) lie a few metres
+    away. A map no bigger than the window is planned whole, as before (docs/DECISIONS.md 7.9)."""
+    shape = obstacle.shape
+    size = (min(params.window_cells, shape[0]), min(params.window_cells, shape[1]))
+
+    def whole():
+        return plan_field(obstacle, collision, goal, pose, params, distance_fn, avoid)
+
+    if params.window_cells <= 0 or size == tuple(shape):
+        return whole()
+    extent = jnp.asarray(shape if extent is None else extent, jnp.int32)
+    win = jnp.asarray(size, jnp.float32)
+    m = float(params.window_margin_cells)
+    lo = jnp.minimum(pose[:2], goal) - m
+    hi = jnp.maximum(pose[:2], goal) + m
+    # the agent's map no bigger than the window along an axis: the window covers it from 0
+    fits = jnp.all((hi - lo <= win) | (extent <= jnp.asarray(size, jnp.int32)))
+    limit = jnp.maximum(extent - jnp.asarray(size, jnp.int32), 0)
+    start = jnp.clip(jnp.floor(0.5 * (lo + hi - win)).astype(jnp.int32), 0, limit)
+    off = start.astype(jnp.float32)
+    r = jnp.clip(pose[0].astype(jnp.int32), 0, shape[0] - 1)
+    c = jnp.clip(pose[1].astype(jnp.int32), 0, shape[1] - 1)
+
+    def windowed():
+        cut = lambda x: jax.lax.dynamic_slice(x, (start[0], start[1]), size)  # noqa: E731
+        d = _field(cut(obstacle), cut(collision), goal - off, pose.at[:2].add(-off), params.inflate_cells,
+                   params, distance_fn, None if avoid is None else cut(avoid))
+        full = jax.lax.dynamic_update_slice(jnp.full(shape, jnp.inf, jnp.float32), d.astype(jnp.float32),
+                                            (start[0], start[1]))
+        # no path inside the window at the full inflation: the whole map decides (detours, fallbacks)
+        return jax.lax.cond(jnp.isfinite(full[r, c]), lambda: full, whole)
+
+    return jax.lax.cond(fits, windowed, whole)
+
+
+def _mark_collisions(collision, pose, bumped):
+    """``collision`` bool[B, H, W] with the cells 3 and 4 cells straight ahead of each ``bumped``
+    agent's pose (float32[B, 3]) marked blocked (narrow: a wide strip seals the passages the recovery
+    turns are meant to find). Writes two cells per agent, not whole maps."""
+    b, h, w = collision.shape
+    ahead = jnp.stack([jnp.sin(pose[:, 2]), jnp.cos(pose[:, 2])], -1)
+    rows = jnp.arange(b)
     for f in (3.0, 4.0):
-        for s in (0.0,):
-            p = pose[:2] + f * ahead + s * side
-            r = jnp.clip(jnp.floor(p[0]).astype(jnp.int32), 0, shape[0] - 1)
-            c = jnp.clip(jnp.floor(p[1]).astype(jnp.int32), 0, shape[1] - 1)
-            mask = mask.at[r, c].set(True)
-    return collision | mask
+        p = pose[:, :2] + f * ahead
+        r = jnp.clip(jnp.floor(p[:, 0]).astype(jnp.int32), 0, h - 1)
+        c = jnp.clip(jnp.floor(p[:, 1]).astype(jnp.int32), 0, w - 1)
+        collision = collision.at[rows, r, c].max(bumped)
+    return collision
 
 
 def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable, params: NavParams,
@@ -241,12 +289,11 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
         elsewhere. ``lax.map`` + ``cond`` skips the others for real (under vmap a cond runs both
         branches); a field costs ~2.5 ms per agent on a 190 x 250 map, most of a step's planning."""
         def one(x):
-            n, o, c, g, p, a, d = x
-            return jax.lax.cond(n, lambda: plan_field(o, c, g, p, params, distance_fn, a), lambda: d)
-        return jax.lax.map(one, (need, obstacle, nav.collision, nav.goal, pose, nav.avoid, dist))
+            n, o, c, g, p, a, d, e = x
+            return jax.lax.cond(n, lambda: plan_field_windowed(o, c, g, p, params, distance_fn, a, e), lambda: d)
+        return jax.lax.map(one, (need, obstacle, nav.collision, nav.goal, pose, nav.avoid, dist, nav.extent))
     stg_b = jax.vmap(lambda d, p: stg_fn(d, p, params.stg_radius_cells))
     steer_b = jax.vmap(lambda p, t: steer_fn(p, t, params.turn_threshold_rad))
-    mark_b = jax.vmap(lambda c, p: _mark_collision(c, p, params))
 
     def store(buf, idx, scanning, frame):
         """buf[b, idx[b]] = frame[b] for the scanning agents."""
@@ -288,7 +335,9 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
             lost = nav.active & ~jnp.isfinite(dist[jnp.arange(b), r, c])
             # each agent on its own clock (its plan's age), not the rollout's step count
             need = nav.active & ((nav.plan_age >= params.replan_every) | lost)
-            dist = replan_b(need, get_obstacle(env_state), nav, pose, dist)
+            # the obstacle maps (a pass over every map) only on the steps where some agent plans
+            dist = jax.lax.cond(jnp.any(need), lambda: replan_b(need, get_obstacle(env_state), nav, pose, dist),
+                                lambda: dist)
             here = dist[jnp.arange(b), r, c]
             near = jnp.linalg.norm(pose[:, :2] - nav.goal, axis=-1) <= nav.radius
             active = nav.active & ~near & (nav.budget > 0) & jnp.isfinite(here)
@@ -321,7 +370,7 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
             moved = jnp.linalg.norm(new_pose[:, :2] - pose[:, :2], axis=-1)
             tried = active & (act == FORWARD)
             bumped = tried & (moved < params.stuck_frac * forward_cells)
-            collision = jnp.where(bumped[:, None, None], mark_b(nav.collision, pose), nav.collision)
+            collision = _mark_collisions(nav.collision, pose, bumped)
             bumps = jnp.where(bumped, jnp.minimum(nav.bumps + 1, 6), jnp.where(tried, 0, nav.bumps))
             turns_left = jnp.where(bumped, bumps, jnp.where(active & recovering, nav.turns_left - 1, nav.turns_left))
             scan_left = scan_left - scanning.astype(jnp.int32)

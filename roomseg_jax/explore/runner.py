@@ -137,7 +137,8 @@ class BatchRunner:
         # any batch, at any slot, after a resume
         keys = agent_keys(jax.random.PRNGKey(self.seed), [e.spec.k for e in eps])
         state = self.env.reset(keys, scenes, np.stack([e.spec.start for e in eps]).astype(np.float32))
-        nav = nv.init_nav(len(eps), shape, self.config.scan_views, self.env.view_shape)
+        nav = nv.init_nav(len(eps), shape, self.config.scan_views, self.env.view_shape,
+                          extent=[self.infos[e.spec.scene].passable.shape for e in eps])
         if self._mesh is not None:  # slots: a multiple of the device count (held-still pads), split over them
             state, nav, scenes = sharding.place(slots.take_slots(
                 self.env, eps, sharding.round_up(len(eps), self._ndev), state, nav, scenes), self._mesh)
