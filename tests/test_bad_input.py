@@ -199,6 +199,7 @@ RUN_CASES = [
     ("set_out_of_range", ["--map", "{good}", "--set", "runner.min_room_m2=-1"],
      "--set runner.min_room_m2=-1: config section runner: min_room_m2 must be >= 0"),
     ("set_relation", ["--map", "{good}", "--set", "doors.min_width_m=2"], "need 0 < min_width_m < max_width_m"),
+    ("devices_more_than_jax_sees", ["--map", "{good}", "--devices", "64"], "runner.devices=64, but jax sees"),
     # refused once the scene is built (the robot's size against the map)
     ("one_free_pixel", ["--map", "{one_pixel}"], "no place where the robot (radius 0.18 m) fits"),
     ("pockets_smaller_than_the_robot", ["--map", "{pockets}", "--starts", "3"],
@@ -461,7 +462,7 @@ def huge_png(tmp_path_factory):
 
 
 @pytest.mark.parametrize("case", ["run_missing_map", "run_8000x8000", "segment_no_rooms", "render_size_0",
-                                  "detector_tampered", "run_set_range", "demo_config_range"])
+                                  "detector_tampered", "run_set_range", "demo_config_range", "run_devices"])
 def test_rejection_comes_before_jax_and_torch(case, files, huge_png, tmp_path):
     """Issue 18: every rejection took 5-9 s because jax and torch were imported first. The figure the
     issue asks for is <= 2 s; the bound here is loose for a slow shared CI machine."""
@@ -474,7 +475,8 @@ def test_rejection_comes_before_jax_and_torch(case, files, huge_png, tmp_path):
             "detector_tampered": ["detector-eval", "--weights", files["tampered"]],
             "run_set_range": ["run", "--map", "procedural:apartment", "--set", "runner.min_room_m2=-1",
                               "--out", str(tmp_path / "x")],
-            "demo_config_range": ["demo", "--set", "env.turn_deg=25", "--out", str(tmp_path / "x")]}[case]
+            "demo_config_range": ["demo", "--set", "env.turn_deg=25", "--out", str(tmp_path / "x")],
+            "run_devices": ["run", "--map", "procedural:apartment", "--devices", "64", "--out", str(tmp_path / "x")]}[case]
     t = time.perf_counter()
     proc = subprocess.run([sys.executable, "-c", PROBE, *argv], cwd=str(tmp_path), capture_output=True, text=True,
                           timeout=120, env=dict(os.environ, PYTHONPATH=str(ROOT)))

@@ -541,3 +541,23 @@ def config_tree(args, shorthand: dict) -> None:
         named = {k: o for k, o in mine.items() if re.search(rf"\b{k.rsplit('.', 1)[-1]}\b", str(e))}
         options = sorted(set((named or mine).values()))
         raise UsageError(f"{', '.join(options) + ': ' if options else ''}{e}") from None
+    devices, have = values["runner.devices"], cpu_device_count()
+    if have is not None and devices > have:   # the message sharding.device_count gives once jax is up
+        raise UsageError(f"--devices / runner.devices: runner.devices={devices}, but jax sees {have} local "
+                         "device(s) (cpu); use 0 for all of them")
+
+
+def cpu_device_count() -> int | None:
+    """The local devices jax will see, where that is known without importing it: an install with no
+    accelerator plugin (no ``jax-cuda*`` / ``jax-rocm*`` / ``libtpu`` package) and ``JAX_PLATFORMS``
+    unset or "cpu" runs on the CPU, with ``--xla_force_host_platform_device_count`` devices (1 when
+    ``XLA_FLAGS`` does not set it). None otherwise: jax decides."""
+    import importlib.metadata
+    if os.environ.get("JAX_PLATFORMS", "").strip().lower() not in ("", "cpu"):
+        return None
+    for dist in importlib.metadata.distributions():
+        name = (dist.metadata["Name"] or "").lower().replace("_", "-")
+        if name.startswith(("jax-cuda", "jax-rocm", "libtpu", "jax-tpu")):
+            return None
+    found = re.findall(r"--xla_force_host_platform_device_count=(\d+)", os.environ.get("XLA_FLAGS", ""))
+    return int(found[-1]) if found else 1
