@@ -497,16 +497,18 @@ def start_text(text: str) -> list[float]:
     return vals
 
 
-def assignment(option: str, text: str) -> None:
-    """``KEY=VALUE`` with a key of the configuration tree and a value of its type (checked against
-    ``config_keys``, without importing the tree and jax with it; ranges are checked when the tree is
-    built). The value is read as a YAML scalar (``config_keys.parse_value``, as ``explore.config`` reads it)."""
-    from roomseg_jax.config_keys import ConfigError, check, parse_value
+def assignment(option: str, text: str) -> tuple[str, object]:
+    """(dotted key, value) of ``KEY=VALUE``: a key of the configuration tree and a value of its type,
+    checked against ``config_keys`` without importing the tree (ranges: :func:`config_tree`). The
+    value is read as a YAML scalar (``config_keys.parse_value``, as ``explore.config`` reads it)."""
+    from roomseg_jax.config_keys import ConfigError, check, parse_value, resolve
     key, sep, raw = text.partition("=")
     if not sep or not key.strip():
         fail(option, repr(text), "expected KEY=VALUE (e.g. frontier.eps_cells=5)")
     try:
-        check(key.strip(), parse_value(raw))
+        value = parse_value(raw)
+        check(key.strip(), value)
+        return ".".join(resolve(key.strip())), value
     except ConfigError as e:
         fail(option, repr(text), str(e))
 
@@ -527,9 +529,8 @@ def config_tree(args, shorthand: dict) -> None:
         given.update({".".join(config_keys.resolve(k)): (f"--config {args.config}", v) for k, v in flat.items()})
     given.update({k: (None, v) for k, v in shorthand.items() if v is not None})
     for text in getattr(args, "overrides", None) or []:
-        assignment("--set", text)
-        key, _, raw = text.partition("=")
-        given[".".join(config_keys.resolve(key.strip()))] = (f"--set {text}", config_keys.parse_value(raw))
+        key, value = assignment("--set", text)
+        given[key] = (f"--set {text}", value)
     try:
         values = config_keys.resolved_values({k: v for k, (_, v) in given.items()})
         config_rules.check_values(values)

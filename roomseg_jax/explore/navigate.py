@@ -209,9 +209,9 @@ def plan_field_windowed(obstacle, collision, goal, pose, params: NavParams, dist
     ``window_margin_cells`` inside one and the window holds a path at the full inflation; otherwise
     on the whole map (fallbacks included). float32[H, W], ``inf`` outside the window. ``extent``
     int[2]: the agent's own map within a padded grid (the window stays inside it, so padding changes
-    nothing). Why: a field costs time in proportion to the map's area (~80 ms for 576 x 832 cells,
-    ~1.1 s for 2560 x 2304 on 2 CPU cores), while most goals (the room's frontiers) lie a few metres
-    away. A map no bigger than the window is planned whole, as before (docs/DECISIONS.md 7.9)."""
+    nothing). Why: a field costs time in proportion to the map's area, while most goals (the room's
+    frontiers) lie a few metres away. A map no bigger than the window is planned whole, as before
+    (figures: docs/DECISIONS.md 7.9)."""
     shape = obstacle.shape
     size = (min(params.window_cells, shape[0]), min(params.window_cells, shape[1]))
 
