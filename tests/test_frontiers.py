@@ -149,3 +149,29 @@ def test_the_rim_is_a_goal_only_with_unseen_space_behind_it():
     explored2[1:19, 1:63] = True
     goal, d = fr.rim_goal(region, boxed, explored2, dist, goal_of)
     assert goal is None and d is dist
+
+
+def test_robot_distances_on_a_window_equal_the_whole_map_bit_for_bit():
+    """Each map's traversable cells inside a window: the field solved there equals the whole map's
+    (fresh random rooms with obstacles, cells touching the window's edge, a batch pad); a room that
+    does not fit falls back to the whole map. Fails if the window's edge acted unlike a blocked cell."""
+    rng = np.random.default_rng()
+    b, h, w, win = 4, 72, 90, 40
+    trav = np.zeros((b, h, w), bool)
+    seeds = np.zeros((b, 2), np.int32)
+    for i in range(3):
+        r0, c0 = rng.integers(0, h - win + 1), rng.integers(0, w - win + 1)
+        room = rng.random((win, win)) > 0.25                   # clutter
+        room[0, :] = room[-1, :] = room[:, 0] = room[:, -1] = True   # cells on all four window edges
+        trav[i, r0:r0 + win, c0:c0 + win] = room
+        seeds[i] = np.argwhere(trav[i])[rng.integers(trav[i].sum())]
+    # slot 3: a padded slot (nothing traversable, seed at the corner)
+    whole = fr.robot_distances(trav, seeds, window=0)
+    assert fr.distance_windows(trav | (np.arange(h)[:, None] < 0), (win, win)) is not None
+    np.testing.assert_array_equal(fr.robot_distances(trav, seeds, window=win), whole)
+    assert np.isfinite(whole[:3]).sum() > 3 * 500 and not np.isnan(whole).any()
+    wide = trav.copy()
+    wide[0, 5, 2:2 + win + 5] = True                              # wider than the window: whole map
+    assert fr.distance_windows(wide, (win, win)) is None
+    np.testing.assert_array_equal(fr.robot_distances(wide, seeds, window=win),
+                                  fr.robot_distances(wide, seeds, window=0))

@@ -37,6 +37,7 @@ from scipy import ndimage
 from roomseg_jax.baselines.offline import get_segmenter
 from roomseg_jax.explore import frontiers as fr
 from roomseg_jax.explore.types import Goal, GoalKind, ScanContext
+from roomseg_jax.morphology import dilate_square
 from roomseg_jax.sim.scene import CELL_M
 
 __all__ = ["WFDSelector", "FFDSelector", "SELECTORS", "make_selector", "free_components"]
@@ -144,7 +145,7 @@ class FFDSelector(WFDSelector):
     def latest_frontier(self, ctx: ScanContext, frontier: np.ndarray) -> np.ndarray:
         """bool[H, W] frontier cells 8-adjacent to (or inside) the cells first observed in this scan."""
         new = np.asarray(ctx.explored, bool) & ~self.seen_before
-        near_new = ndimage.binary_dilation(new, structure=np.ones((3, 3), bool))
+        near_new = dilate_square(new, 1)
         return frontier & near_new
 
     def select(self, ctx: ScanContext, region, frontier, dist, recompute=None) -> Goal:

@@ -23,6 +23,7 @@ import numpy as np
 from scipy import ndimage
 
 from roomseg_jax.explore.types import Door
+from roomseg_jax.morphology import dilate_square
 
 
 class NoDoors:
@@ -143,11 +144,15 @@ def gt_separators(room: np.ndarray, min_cells: int = 4) -> np.ndarray:
             pairs.setdefault(key, []).append(p)
     for key in sorted(pairs):
         pts = np.asarray(pairs[key])
-        mask = np.zeros(room.shape, bool)
         cells = np.floor(pts).astype(int).clip(0, np.array(room.shape) - 1)
-        mask[cells[:, 0], cells[:, 1]] = True
-        lab, n = ndimage.label(ndimage.binary_dilation(mask, np.ones((3, 3), bool)), np.ones((3, 3), bool))
-        comp = lab[cells[:, 0], cells[:, 1]]
+        # runs of the boundary: on the cells' bounding box plus the dilation's reach (a whole map per
+        # pair of rooms costs seconds on a big building); components and their order are the same
+        lo = np.maximum(cells.min(0) - 2, 0)
+        local = cells - lo
+        mask = np.zeros(tuple(np.minimum(cells.max(0) + 3, room.shape) - lo), bool)
+        mask[local[:, 0], local[:, 1]] = True
+        lab, n = ndimage.label(dilate_square(mask, 1), np.ones((3, 3), bool))
+        comp = lab[local[:, 0], local[:, 1]]
         for k in range(1, n + 1):
             q = pts[comp == k]
             if len(q) < min_cells:

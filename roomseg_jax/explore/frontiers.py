@@ -23,6 +23,7 @@ from typing import Callable
 import numpy as np
 
 from roomseg_jax import config_rules
+from roomseg_jax.morphology import dilate_square, min_filter3
 from scipy import ndimage
 from sklearn.cluster import DBSCAN
 
@@ -62,7 +63,7 @@ def wavefront_inputs(free: np.ndarray, obstacle: np.ndarray, explored: np.ndarra
     Obstacles are dilated by ``inflate_cells`` first (the authors' 3x3), and door walls block.
     """
     if inflate_cells > 0:
-        obstacle = ndimage.binary_dilation(obstacle, iterations=inflate_cells, structure=np.ones((3, 3), bool))
+        obstacle = dilate_square(obstacle, inflate_cells)
     blocked = obstacle | door_walls
     return free & ~blocked, blocked, ~explored & ~blocked
 
@@ -90,8 +91,36 @@ def room_regions(free: np.ndarray, blocked: np.ndarray, unknown: np.ndarray, see
     return np.asarray(region), np.asarray(frontier)
 
 
-def robot_distances(traversable: np.ndarray, seeds: np.ndarray, distance: Callable | None = None) -> np.ndarray:
-    """Geodesic distance (cells) from each robot cell: traversable bool[B, H, W], seeds int[B, 2] -> float32[B, H, W]."""
+DISTANCE_WINDOW_CELLS = 320   # robot_distances runs on a square this big (16 m) when every map's
+                              # traversable cells fit in one; 0: always the whole map
+
+
+def distance_windows(traversable: np.ndarray, size: tuple[int, int]) -> np.ndarray | None:
+    """int[B, 2] top-left corners of windows of ``size`` that hold every traversable cell of each
+    map (bool[B, H, W]), or None when some map's cells span more than ``size``."""
+    b, h, w = traversable.shape
+    starts = np.zeros((b, 2), np.int64)
+    for i in range(b):
+        rows, cols = np.flatnonzero(traversable[i].any(1)), np.flatnonzero(traversable[i].any(0))
+        if len(rows) == 0:
+            continue
+        for axis, idx, n in ((0, rows, h), (1, cols, w)):
+            lo, hi = int(idx[0]), int(idx[-1]) + 1
+            if hi - lo > size[axis]:
+                return None
+            # centred on the cells, inside the map
+            starts[i, axis] = min(max((lo + hi - size[axis]) // 2, 0), n - size[axis])
+    return starts
+
+
+def robot_distances(traversable: np.ndarray, seeds: np.ndarray, distance: Callable | None = None,
+                    window: int = DISTANCE_WINDOW_CELLS) -> np.ndarray:
+    """Geodesic distance (cells) from each robot cell: traversable bool[B, H, W], seeds int[B, 2] -> float32[B, H, W].
+
+    When every map's traversable cells (the room's region and frontier, a few metres across) fit in
+    a ``window`` x ``window`` square, the field is solved on those squares and ``inf`` written
+    elsewhere: the same values bit for bit (cells outside are blocked either way, and the solver
+    treats the grid's edge as it treats a blocked cell), at a fraction of a big map's cost."""
     import jax
     if distance is None:
         from roomseg_jax.kernels import geodesic_distance as distance
@@ -102,7 +131,17 @@ def robot_distances(traversable: np.ndarray, seeds: np.ndarray, distance: Callab
     sources = np.zeros((b, h, w), bool)
     sources[np.arange(b), seeds[:, 0], seeds[:, 1]] = True
     trav = traversable | sources
-    return np.asarray(_JITTED[key](trav, sources))
+    size = (min(window, h), min(window, w))
+    starts = distance_windows(trav, size) if window > 0 and size != (h, w) else None
+    if starts is None:
+        return np.asarray(_JITTED[key](trav, sources))
+    cut = lambda a, i: a[i, starts[i, 0]:starts[i, 0] + size[0], starts[i, 1]:starts[i, 1] + size[1]]  # noqa: E731
+    d = np.asarray(_JITTED[key](np.stack([cut(trav, i) for i in range(b)]),
+                                np.stack([cut(sources, i) for i in range(b)])))
+    out = np.full((b, h, w), np.inf, np.float32)
+    for i in range(b):
+        cut(out, i)[...] = d[i]
+    return out
 
 
 def cluster_frontiers(frontier: np.ndarray, params: FrontierParams = FrontierParams(),
@@ -192,13 +231,13 @@ def open_rim(region: np.ndarray, blocked: np.ndarray) -> np.ndarray:
     (``kernels.projection``), e.g. the floor glimpsed past a table. The wavefront cannot enter them
     and they are no frontier, yet space behind them may be unseen.
     """
-    return ndimage.binary_dilation(region, np.ones((3, 3), bool)) & ~region & ~blocked
+    return dilate_square(region, 1) & ~region & ~blocked
 
 
 def rim_distances(dist: np.ndarray, region: np.ndarray, rim: np.ndarray) -> np.ndarray:
     """float[H, W]: ``dist`` (geodesic cells over region + frontier) extended one step onto ``rim``."""
     inside = np.where(region, dist, np.inf)
-    step = ndimage.minimum_filter(inside, size=3, mode="constant", cval=np.inf) + 1.0
+    step = min_filter3(inside) + 1.0
     return np.where(rim & ~np.isfinite(dist), step, dist)
 
 

@@ -27,6 +27,7 @@ import numpy as np
 from scipy import ndimage
 
 from roomseg_jax import config_rules
+from roomseg_jax.morphology import dilate_square
 from roomseg_jax.sim.scene import CELL_M
 
 _EIGHT = np.ones((3, 3), bool)
@@ -270,7 +271,7 @@ def split_region(free: np.ndarray, params: PassageParams = PassageParams()) -> t
         _draw(line, pas, params.thickness)
         if (line & cut & free).sum() > params.thickness ** 2:   # crosses an earlier, clearer cut
             continue
-        near = ndimage.binary_dilation(cut, _EIGHT, iterations=params.thickness) if lines else cut
+        near = dilate_square(cut, params.thickness) if lines else cut
         if (line & free & near).sum() > 0.5 * max((line & free).sum(), 1):   # the same cut again, beside it
             continue
         cut |= line
@@ -283,7 +284,7 @@ def split_region(free: np.ndarray, params: PassageParams = PassageParams()) -> t
     # which parts each cut line touches (its cells' 8-neighbours)
     touch = []
     for pas, line in lines:
-        ring = ndimage.binary_dilation(line, _EIGHT, iterations=2)
+        ring = dilate_square(line, 2)
         touch.append(set(np.unique(parts[ring & (parts > 0)]).tolist()))
     owner = np.arange(n + 1)   # union-find over merged parts
 

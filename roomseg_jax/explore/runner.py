@@ -160,7 +160,8 @@ class BatchRunner:
             one[:, 0, 0] = True
             seeds = np.zeros((nb, 2), np.int32)
             region, frontier = fr.room_regions(one, ~one, ~one, seeds, self.kernels.get("wavefront"))
-            fr.robot_distances(region | frontier, seeds, self.kernels.get("distance"))
+            fr.robot_distances(region | frontier, seeds, self.kernels.get("distance"))            # on the window
+            fr.robot_distances(region | frontier, seeds, self.kernels.get("distance"), window=0)  # whole
         if not self._compacting:
             return time.perf_counter() - t
         nav = nav.replace(live=jnp.zeros_like(nav.live))  # nobody moves: each rollout returns at once

@@ -1,0 +1,35 @@
+"""Host-side morphology on grid maps: the cells scipy.ndimage gives, computed with OpenCV.
+
+The runner dilates and min-filters whole maps on the host after every scan (the wavefront's
+obstacle inflation, a room's rim, the rim's distances). On a big building map (965 x 1683 cells)
+``ndimage.binary_dilation`` takes ~90 ms a call and ``cv2.dilate`` a few; each function here equals
+its scipy counterpart cell for cell (``tests/test_morphology.py``).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+
+
+def dilate_square(mask: np.ndarray, radius: int = 1) -> np.ndarray:
+    """bool[H, W]: ``mask`` (bool[H, W]) grown by ``radius`` cells in all 8 directions, i.e. by a
+    (2 radius + 1)-cell square; outside the grid counts as False. Equals
+    ``ndimage.binary_dilation(mask, np.ones((3, 3)), iterations=radius)``."""
+    mask = np.ascontiguousarray(mask, bool)
+    if radius <= 0:
+        return mask.copy()
+    if mask.ndim != 2:
+        raise ValueError(f"dilate_square: mask must be 2-D [H, W], got shape {mask.shape}")
+    size = 2 * int(radius) + 1
+    return cv2.dilate(mask.view(np.uint8), np.ones((size, size), np.uint8)).view(bool)
+
+
+def min_filter3(values: np.ndarray) -> np.ndarray:
+    """float[H, W]: the minimum over each cell's 3 x 3 neighbourhood of ``values`` (float32 or
+    float64, ``inf`` allowed), outside the grid ``+inf``. Equals
+    ``ndimage.minimum_filter(values, size=3, mode="constant", cval=np.inf)``."""
+    values = np.ascontiguousarray(values)
+    if values.ndim != 2 or values.dtype not in (np.float32, np.float64):
+        raise ValueError(f"min_filter3: values must be float32 / float64 [H, W], got {values.dtype}{list(values.shape)}")
+    return cv2.erode(values, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=np.inf)
