@@ -24,7 +24,7 @@ import numpy as np
 import torch
 
 from detector.boxes import Detections, decode_centernet, decode_set
-from detector.model import ModelConfig, build_model
+from detector.model import ModelConfig, build_model, fold_batchnorm
 from roomseg_jax.checksums import sha256_file
 
 __all__ = ["Detections", "DoorDetector", "WeightsError", "load", "detect", "DEFAULT_WEIGHTS",
@@ -51,6 +51,7 @@ class DoorDetector:
                  accept_score: float = 0.5, max_dets: int = 16, chunk: int = 128, flip_test: bool = False,
                  door_score: float | None = None):
         self.model = model.eval()
+        self._net = fold_batchnorm(model)   # what detect runs: the same network with BatchNorm folded in
         # the score from which a box counts as door evidence in a scan (``explore.door_evidence``);
         # chosen on the validation scan sequences (``door_eval.choose_door_score``); None: accept_score
         self.door_score = None if door_score is None else float(door_score)
@@ -77,10 +78,10 @@ class DoorDetector:
     def raw(self, images: np.ndarray) -> dict[str, torch.Tensor]:
         """The network's outputs for uint8[N,h,w,3] images (one forward pass)."""
         x = torch.from_numpy(np.array(images, np.uint8)).permute(0, 3, 1, 2).float()  # a writable copy
-        out = self.model(x)
+        out = self._net(x)
         if self.flip_test and "ltrb" in out:
             # mirror test: a door seen mirrored is still a door; left and right edge distances swap
-            m = self.model(x.flip(-1))
+            m = self._net(x.flip(-1))
             out = {k: 0.5 * (v + (m[k].flip(-1)[:, [2, 1, 0, 3]] if k.startswith("ltrb") else m[k].flip(-1)))
                    for k, v in out.items()}
         return out

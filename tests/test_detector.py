@@ -244,3 +244,23 @@ def test_scan_evidence_takes_boxes_from_the_door_score():
         probe = Probe(door_score)
         scan_evidence(probe, *args, CameraIntrinsics(width=32, height=32), 3.0, accept_score=explicit)
         assert probe.seen == [expected]
+
+
+def test_folded_batchnorm_is_the_same_network():
+    """detect runs the net with each BatchNorm folded into its convolution: no BatchNorm left, the
+    same outputs up to float rounding on random weights and statistics, the saved model untouched."""
+    from detector.model import fold_batchnorm
+    torch.manual_seed(int(np.random.default_rng().integers(1 << 30)))
+    model = build_model(ModelConfig(width=16, box_head="ltrb", levels=2))
+    for m in model.modules():
+        if isinstance(m, torch.nn.BatchNorm2d):   # statistics far from the identity
+            m.running_mean.uniform_(-2, 2), m.running_var.uniform_(0.2, 3), m.weight.data.uniform_(0.5, 2)
+    model.eval()
+    folded = fold_batchnorm(model)
+    assert not any(isinstance(m, torch.nn.BatchNorm2d) for m in folded.modules())
+    assert sum(isinstance(m, torch.nn.BatchNorm2d) for m in model.modules()) > 5
+    x = torch.rand(3, 3, 64, 64) * 255
+    with torch.inference_mode():
+        a, b = model(x), folded(x)
+    for k in a:
+        torch.testing.assert_close(b[k], a[k], rtol=1e-4, atol=1e-4)

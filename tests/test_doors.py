@@ -206,3 +206,37 @@ def test_match_doors_needs_both_ends_within_tolerance():
              door([30, 61], [30, 79], 0.5)]       # true
     assert match_doors(found, gt, 6.0) == (2, 1)
     assert match_doors([door([31, 38], [31, 20]), door([30, 21], [30, 37])], gt, 6.0) == (1, 1)  # once
+
+
+def test_candidates_on_the_scored_box_equal_the_whole_map_ones():
+    """vision / fused candidates computed on the box around the scored cells equal scipy on the
+    whole map, bit for bit (fresh random blobs, some on the grid's edge, ray points in and out)."""
+    from scipy import ndimage
+
+    from roomseg_jax.explore.doors import DoorParams, fused_candidates, vision_candidates
+    rng = np.random.default_rng()
+    params = DoorParams()
+    for _ in range(5):
+        score = np.zeros((90, 130), np.float32)
+        for _ in range(rng.integers(1, 6)):
+            r, c = rng.integers(0, 90), rng.integers(0, 130)
+            score[max(r - 2, 0):r + 3, max(c - 3, 0):c + 2] = rng.uniform(0.1, 1.0)
+        score[rng.random(score.shape) < 0.7] = 0.0
+        mask = score > 0
+        lab, n = ndimage.label(mask, structure=np.ones((3, 3)))
+        idx = np.arange(1, n + 1)
+        want_c = np.asarray(ndimage.center_of_mass(mask, lab, idx), np.float32).reshape(-1, 2) + 0.5
+        want_s = np.asarray(ndimage.maximum(score, lab, idx), np.float32)
+        got_c, got_s = vision_candidates(score, params)
+        np.testing.assert_array_equal(got_c, want_c)
+        np.testing.assert_array_equal(got_s, want_s)
+        rays = rng.uniform([-5, -5], [95, 135], (40, 2)).astype(np.float32)
+        near = ndimage.maximum_filter(score, size=2 * params.match_radius_cells + 1, mode="constant")
+        keep = [(p, near[int(p[0]), int(p[1])]) for p in rays
+                if 0 <= p[0] < 90 and 0 <= p[1] < 130 and near[int(p[0]), int(p[1])] > 0]
+        pts, sc = fused_candidates(rays, score, params)
+        np.testing.assert_array_equal(pts, np.asarray([p for p, _ in keep], np.float32).reshape(-1, 2))
+        np.testing.assert_array_equal(sc, np.asarray([s for _, s in keep], np.float32))
+    empty = np.zeros((20, 20), np.float32)
+    assert vision_candidates(empty, params)[0].shape == (0, 2)
+    assert fused_candidates(np.ones((3, 2), np.float32), empty, params)[0].shape == (0, 2)

@@ -304,19 +304,37 @@ def place_waypoints(p: np.ndarray, q: np.ndarray, free: np.ndarray, obstacle: np
 
 
 # ----------------------------------------------------------------------------------- the pipeline
+def _support(score: np.ndarray, margin: int) -> tuple[slice, slice] | None:
+    """The bounding box of ``score > 0`` grown by ``margin`` cells (inside the grid), or None when
+    no cell scores: a scan's projected door cells lie within the sensor's range of the robot, so the
+    per-scan work below runs on that box, not on a building's whole map."""
+    rows, cols = np.flatnonzero((score > 0).any(1)), np.flatnonzero((score > 0).any(0))
+    if len(rows) == 0:
+        return None
+    h, w = score.shape
+    return (slice(max(rows[0] - margin, 0), min(rows[-1] + margin + 1, h)),
+            slice(max(cols[0] - margin, 0), min(cols[-1] + margin + 1, w)))
+
+
 def vision_candidates(vision_score: np.ndarray, params: DoorParams) -> tuple[np.ndarray, np.ndarray]:
     """Projected door cells -> one candidate per connected blob (its centroid) and the blob's best score.
 
     vision_score float32[H,W]: per cell, the best detector score of the boxes whose jamb strips
     project there (0 where none). Returns (points float32[k,2] cell centres, scores float32[k]).
     """
-    mask = vision_score > 0
-    lab, n = ndimage.label(mask, structure=np.ones((3, 3)))
-    if n == 0:
+    box = _support(vision_score, 1)
+    if box is None:
         return np.zeros((0, 2), np.float32), np.zeros(0, np.float32)
+    score = vision_score[box]
+    mask = score > 0
+    lab, n = ndimage.label(mask, structure=np.ones((3, 3)))   # blobs in the same order as on the whole map
     idx = np.arange(1, n + 1)
-    cents = np.asarray(ndimage.center_of_mass(mask, lab, idx), np.float32).reshape(-1, 2) + 0.5
-    scores = np.asarray(ndimage.maximum(vision_score, lab, idx), np.float32)
+    # centroids as ndimage.center_of_mass gives them on the whole map (global coordinates, same sums)
+    count = ndimage.sum_labels(mask, lab, idx)
+    grid = np.ogrid[box[0].start:box[0].stop, box[1].start:box[1].stop]
+    cents = np.stack([ndimage.sum_labels(mask * g.astype(float), lab, idx) / count for g in grid], -1)
+    cents = np.asarray(cents, np.float32).reshape(-1, 2) + 0.5
+    scores = np.asarray(ndimage.maximum(score, lab, idx), np.float32)
     return cents, scores
 
 
@@ -324,13 +342,18 @@ def fused_candidates(ray_points: np.ndarray, vision_score: np.ndarray, params: D
                      ) -> tuple[np.ndarray, np.ndarray]:
     """Ray candidates confirmed by projected door points within ``match_radius_cells`` (paper: joint set)."""
     r = params.match_radius_cells
-    near = ndimage.maximum_filter(vision_score, size=2 * r + 1, mode="constant")
+    box = _support(vision_score, r)
     pts, scores = [], []
-    for pt in ray_points:
-        c = _cell(pt, vision_score.shape)
-        if c is not None and near[c] > 0:
-            pts.append(pt)
-            scores.append(near[c])
+    if box is not None:
+        near = ndimage.maximum_filter(vision_score[box], size=2 * r + 1, mode="constant")
+        for pt in ray_points:
+            c = _cell(pt, vision_score.shape)
+            if c is None:
+                continue
+            i, j = c[0] - box[0].start, c[1] - box[1].start
+            if 0 <= i < near.shape[0] and 0 <= j < near.shape[1] and near[i, j] > 0:
+                pts.append(pt)
+                scores.append(near[i, j])
     return np.asarray(pts, np.float32).reshape(-1, 2), np.asarray(scores, np.float32)
 
 
