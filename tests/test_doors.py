@@ -240,3 +240,32 @@ def test_candidates_on_the_scored_box_equal_the_whole_map_ones():
     empty = np.zeros((20, 20), np.float32)
     assert vision_candidates(empty, params)[0].shape == (0, 2)
     assert fused_candidates(np.ones((3, 2), np.float32), empty, params)[0].shape == (0, 2)
+
+
+def test_vision_scores_on_scan_windows_equal_the_whole_map():
+    """Eq. 2 projected into each agent's scan window (door_evidence.scan_windows) and pasted equals
+    the projection into the whole map, bit for bit; fresh random masks, depths and poses, one
+    agent by a corner of the map; a map smaller than the window falls back to the whole map."""
+    from roomseg_jax.explore import door_evidence as de
+    cam = CameraIntrinsics()
+    rng = np.random.default_rng()
+    H, W, B, V, K = 260, 330, 3, 4, 16
+    centres = np.array([[130.0, 160.0], [20.0, 15.0], [240.0, 300.0]])
+    poses = np.concatenate([np.repeat(centres[:, None], V, 1) + rng.normal(0, 0.3, (B, V, 2)),
+                            rng.uniform(-np.pi, np.pi, (B, V, 1))], -1).astype(np.float32)
+    masks = rng.random((K, cam.height, cam.width)) < 0.2
+    depth = rng.uniform(0.2, 4.0, (B * V, cam.height, cam.width)).astype(np.float32)
+    views = rng.integers(0, B * V, K)
+    scores = rng.uniform(0.1, 1.0, K).astype(np.float32)
+    args = (masks, depth[views], poses.reshape(-1, 3)[views], scores, (views // V).astype(np.int32))
+    kw = dict(camera=cam, n_agents=B, sensor_range_m=3.0)
+    whole = np.asarray(de._vision_scores(*args, np.zeros((B, 2), np.int32), map_shape=(H, W), **kw))
+    origins, size = de.scan_windows(poses, (H, W), cam, 3.0)
+    assert size[0] < H and size[1] < W
+    win = np.asarray(de._vision_scores(*args, origins, map_shape=size, **kw))
+    pasted = np.zeros_like(whole)
+    for b, (r0, c0) in enumerate(origins):
+        pasted[b, r0:r0 + size[0], c0:c0 + size[1]] = win[b]
+    assert (whole > 0).sum() > 100
+    np.testing.assert_array_equal(pasted, whole)
+    assert de.scan_windows(poses, (150, 400), cam, 3.0)[1] == (150, 400)

@@ -7,7 +7,8 @@ For B agents with V views each (one 360-degree scan):
    edges at mid height, keeping only the pixels within ``jamb_depth_tol_m`` of the strip's nearest
    depth (the jamb, not the room seen through the opening);
 3. device, one jit call: paper Eq. 2 for every mask (``kernels.project_masked_depth``, vmapped) ->
-   per agent a float32[H, W] score map (best box score of the masks landing in each cell);
+   per agent a float32[H, W] score map (best box score of the masks landing in each cell),
+   computed on the window of the map the agent's scan can reach (``scan_windows``);
 4. device, one jit call: stage-1 ray-gap candidates for every agent (``kernels.door_candidates``).
 
 ``roomseg_jax.explore.doors.extract_doors`` then works per episode on the host with these arrays.
@@ -27,6 +28,7 @@ from roomseg_jax import config_rules
 from roomseg_jax.kernels.camera import CameraIntrinsics
 from roomseg_jax.kernels.door_candidates import door_candidates
 from roomseg_jax.kernels.projection import project_masked_depth
+from roomseg_jax.sim.scene import CELL_M
 
 OPEN_DOOR = 0
 
@@ -78,14 +80,35 @@ def jamb_mask(box: np.ndarray, depth_m: np.ndarray, params: EvidenceParams) -> n
 
 
 @functools.partial(jax.jit, static_argnames=("camera", "map_shape", "n_agents", "sensor_range_m"))
-def _vision_scores(masks, depth, poses, scores, agent, *, camera, map_shape, n_agents, sensor_range_m):
-    """masks bool[K,h,w], depth float32[K,h,w], poses float32[K,3], scores float32[K], agent int32[K]
-    -> float32[B,H,W]: per agent and cell the best score of the masks projecting there."""
-    counts = jax.vmap(lambda m, d, p: project_masked_depth(m, d, p, camera, map_shape,
-                                                           sensor_range_m=sensor_range_m))(masks, depth, poses)
+def _vision_scores(masks, depth, poses, scores, agent, origins, *, camera, map_shape, n_agents, sensor_range_m):
+    """masks bool[K,h,w], depth float32[K,h,w], poses float32[K,3], scores float32[K], agent int32[K],
+    origins int32[B,2] -> float32[B,H,W]: per agent and cell of its window (``map_shape`` cells from
+    its origin) the best score of the masks projecting there."""
+    counts = jax.vmap(lambda m, d, p, o: project_masked_depth(m, d, p, camera, map_shape, sensor_range_m=sensor_range_m,
+                                                              origin=o))(masks, depth, poses, origins[agent])
     per_mask = jnp.where(counts >= 1.0, scores[:, None, None], 0.0)
     best = jax.ops.segment_max(per_mask, agent, num_segments=n_agents)
     return jnp.maximum(best, 0.0)  # agents without boxes: -inf -> 0
+
+
+def scan_windows(view_poses: np.ndarray, map_shape: tuple[int, int], camera: CameraIntrinsics,
+                 sensor_range_m: float, cell_m: float = CELL_M) -> tuple[np.ndarray, tuple[int, int]]:
+    """(origins int32[B, 2], (rows, cols)): a window of the map per agent that holds every cell its
+    scan's views (view_poses float32[B, V, 3]) can project a point into (``sensor_range_m`` of
+    planar depth, the frame's width at that depth), or the whole map (origins 0) when one does not
+    fit. A scan turns in place, so its window is a few metres across, not the building."""
+    h, w = map_shape
+    x_max = float(np.abs(camera.column_tangents()).max())
+    reach = int(np.ceil(sensor_range_m / cell_m * np.sqrt(1.0 + x_max * x_max))) + 2
+    size = 2 * reach + 8   # room for views a few cells apart (noise); a wider spread: the whole map
+    if size >= h or size >= w:
+        return np.zeros((len(view_poses), 2), np.int32), (h, w)
+    lo = np.floor(view_poses[..., :2].min(1)).astype(np.int64) - reach
+    hi = np.floor(view_poses[..., :2].max(1)).astype(np.int64) + reach + 1
+    if np.any(hi - lo > size) or not np.all(np.isfinite(view_poses[..., :2])):
+        return np.zeros((len(view_poses), 2), np.int32), (h, w)
+    origins = np.clip(lo, 0, np.array([h - size, w - size]))
+    return origins.astype(np.int32), (size, size)
 
 
 @functools.partial(jax.jit, static_argnames=("n_rays", "max_range", "gap", "free_radius"))
@@ -132,10 +155,15 @@ def scan_evidence(detector, rgb: np.ndarray, depth_m: np.ndarray, view_poses: np
         m = np.concatenate([np.stack(masks), np.zeros((pad, *masks[0].shape), bool)])
         v = np.asarray(views + [0] * pad)
         flat_depth = depth_m.reshape(B * V, *depth_m.shape[2:])
-        vision = np.asarray(_vision_scores(
+        # each agent's masks are projected into its scan's window only (same scores, a fraction of
+        # the cost on a big map), then written into the whole map
+        origins, size = scan_windows(view_poses, (H, W), camera, sensor_range_m)
+        win = np.asarray(_vision_scores(
             m, flat_depth[v], view_poses.reshape(B * V, 3)[v], np.asarray(scores + [0.0] * pad, np.float32),
-            (v // V).astype(np.int32), camera=camera, map_shape=(H, W), n_agents=B,
+            (v // V).astype(np.int32), origins, camera=camera, map_shape=size, n_agents=B,
             sensor_range_m=sensor_range_m))
+        for b, (r0, c0) in enumerate(origins):
+            vision[b, r0:r0 + size[0], c0:c0 + size[1]] = win[b]
     pts, valid = _ray_candidates(np.asarray(free, bool), np.asarray(robot_rc, np.float32),
                                  n_rays=params.n_rays, max_range=params.max_range, gap=params.gap,
                                  free_radius=params.free_radius)

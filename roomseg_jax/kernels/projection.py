@@ -132,10 +132,11 @@ def _band(height_m):
     return (height_m >= BAND_EDGES_M[0]).astype(jnp.int32) + (height_m >= BAND_EDGES_M[1]).astype(jnp.int32)
 
 
-def _flat_cells(row, col, keep, H: int, W: int):
-    """int32 flat index ``r * W + c`` of each point, or ``H * W`` (dropped) where not kept / off the map."""
-    r = jnp.floor(row).astype(jnp.int32)
-    c = jnp.floor(col).astype(jnp.int32)
+def _flat_cells(row, col, keep, H: int, W: int, shift=(0, 0)):
+    """int32 flat index ``r * W + c`` of each point, or ``H * W`` (dropped) where not kept / off the
+    map; ``shift`` (int cells) is subtracted from the cell indices (a window's top-left cell)."""
+    r = jnp.floor(row).astype(jnp.int32) - shift[0]
+    c = jnp.floor(col).astype(jnp.int32) - shift[1]
     inside = keep & (r >= 0) & (r < H) & (c >= 0) & (c < W) & jnp.isfinite(row) & jnp.isfinite(col)
     return jnp.where(inside, r * W + c, H * W)
 
@@ -323,7 +324,8 @@ def project_depth(amap: AgentMap, depth_m, pose, camera: CameraIntrinsics, *, se
 
 
 def project_masked_depth(mask, depth_m, pose, camera: CameraIntrinsics, map_shape: tuple[int, int], *,
-                         sensor_range_m: float = 3.0, cell_m: float = 0.05, stride: int = 1) -> jax.Array:
+                         sensor_range_m: float = 3.0, cell_m: float = 0.05, stride: int = 1,
+                         origin=None) -> jax.Array:
     """Paper Eq. 2: detection mask x depth -> points per map cell, all heights.
 
     Args:
@@ -332,6 +334,9 @@ def project_masked_depth(mask, depth_m, pose, camera: CameraIntrinsics, map_shap
       pose: float32[3] ``(row, col, heading)`` in cells and radians.
       camera: static ``CameraIntrinsics``.
       map_shape: static ``(H, W)`` of the output map.
+      origin: int32[2] ``(row, col)`` of the map cell at the output's top left (default ``(0, 0)``):
+        the output is the window ``[origin, origin + map_shape)`` of a larger map, with the same
+        counts there as the whole map's (points are binned to map cells first, then shifted).
 
     Returns:
       float32[H, W]: the number of masked depth points that fall in each cell.
@@ -345,7 +350,8 @@ def project_masked_depth(mask, depth_m, pose, camera: CameraIntrinsics, map_shap
     row, col, _ = _world_points(depth, jnp.asarray(pose, jnp.float32), camera, cell_m)
     sub = (slice(None, None, stride), slice(None, None, stride))
     keep = _valid_depth(depth, mask)[sub] & (depth[sub] <= sensor_range_m)
-    flat = _flat_cells(row[sub], col[sub], keep, H, W).ravel()
+    shift = (0, 0) if origin is None else (jnp.asarray(origin, jnp.int32)[0], jnp.asarray(origin, jnp.int32)[1])
+    flat = _flat_cells(row[sub], col[sub], keep, H, W, shift).ravel()
     return jnp.zeros(H * W, jnp.float32).at[flat].add(1.0, mode="drop").reshape(H, W)
 
 
