@@ -171,7 +171,12 @@ def _sense(params: EnvParams, scenes: Scene, state: EnvState, key):
     geometry = jax.vmap(lambda d, p: P.frame_geometry(d, p, cam, CELL_M))(seen, state.odom)   # shared by both maps
     new = P.project_into_windows(win, origins, shape, geometry, state.odom, cam, **kw)
     new_wall = P.project_into_windows(wall_win, origins, shape, geometry, state.odom, cam, pixel_mask=wall_mask, **kw)
-    gained = jax.vmap(lambda n, w, e: _explored_count(n, e) - _explored_count(w, e))(new, win, near)
+    before = jax.vmap(_explored_count)(win, near)
+    # the pastes wait for every read of the old windows (``+ 0 * before``): a read XLA fused into a
+    # later op would reach into the whole old map after the paste wrote it, and XLA would then copy
+    # both maps on every step (it did at batch 1, where the cut above is inlined)
+    tie = before.astype(jnp.float32) * 0.0
+    new = new.replace(hits=new.hits + tie[:, None, None, None], seen_free=new.seen_free | (tie > 0)[:, None, None])
 
     def paste(b, maps):
         at = (b, origins[0][b], origins[1][b])
@@ -179,7 +184,9 @@ def _sense(params: EnvParams, scenes: Scene, state: EnvState, key):
         return P.update_window(maps[0], pick(new), at), P.update_window(maps[1], pick(new_wall), at)
 
     amap, wall_map = jax.lax.fori_loop(0, seen.shape[0], paste, (state.amap, state.wall_map))
-    return state.replace(amap=amap, wall_map=wall_map, n_explored=state.n_explored + gained), rgb, depth, surface
+    after = jax.lax.map(lambda b: _explored_count(P.slice_window(amap, (b, origins[0][b], origins[1][b]), size), near[b]),
+                        jnp.arange(seen.shape[0]))
+    return state.replace(amap=amap, wall_map=wall_map, n_explored=state.n_explored + after - before), rgb, depth, surface
 
 
 def _explored_count(window: AgentMap, explorable) -> chex.Array:
