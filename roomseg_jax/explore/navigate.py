@@ -286,12 +286,15 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
         steer_fn = steer_fn or kernels.steer_action
     def replan_b(need, obstacle, nav, pose, dist):
         """float32[B, H, W]: new fields for the agents flagged ``need`` (bool[B]), the old ones
-        elsewhere. ``lax.map`` + ``cond`` skips the others for real (under vmap a cond runs both
-        branches); a field costs ~2.5 ms per agent on a 190 x 250 map, most of a step's planning."""
-        def one(x):
-            n, o, c, g, p, a, d, e = x
-            return jax.lax.cond(n, lambda: plan_field_windowed(o, c, g, p, params, distance_fn, a, e), lambda: d)
-        return jax.lax.map(one, (need, obstacle, nav.collision, nav.goal, pose, nav.avoid, dist, nav.extent))
+        elsewhere. A loop over the agents with a ``cond`` each skips the others for real (under vmap
+        a cond runs both branches) and writes the new fields into ``dist`` in place (a ``lax.map``
+        would build a new [B, H, W] array, then copy it: three whole batches of maps per planning
+        step); a field costs ~2.5 ms per agent on a 190 x 250 map, most of a step's planning."""
+        def one(b, d):
+            field = lambda: plan_field_windowed(obstacle[b], nav.collision[b], nav.goal[b], pose[b],  # noqa: E731
+                                                params, distance_fn, nav.avoid[b], nav.extent[b])
+            return jax.lax.cond(need[b], lambda d: d.at[b].set(field()), lambda d: d, d)
+        return jax.lax.fori_loop(0, need.shape[0], one, dist)
     stg_b = jax.vmap(lambda d, p: stg_fn(d, p, params.stg_radius_cells))
     steer_b = jax.vmap(lambda p, t: steer_fn(p, t, params.turn_threshold_rad))
 
