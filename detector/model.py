@@ -165,7 +165,7 @@ def fold_batchnorm(model: nn.Module) -> nn.Module:
     """An inference copy of ``model`` in eval mode: each ``BatchNorm2d`` right after a ``Conv2d`` in
     an ``nn.Sequential`` is folded into that convolution (``w' = w s``, ``b' = (b - mean) s + beta``
     with ``s = gamma / sqrt(var + eps)``) and replaced by an identity. The same function up to float
-    rounding (logits differ by ~1e-5); one pass over each feature map less, ~1.5-2x faster on CPU.
+    rounding; one pass over each feature map less (figures: docs/DECISIONS.md 8.8).
     ``model`` itself is left as it is (its weights are what ``detector.save`` writes)."""
     model = copy.deepcopy(model).eval()
     for seq in model.modules():

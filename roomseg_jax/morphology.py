@@ -1,9 +1,9 @@
 """Host-side morphology on grid maps: the cells scipy.ndimage gives, computed with OpenCV.
 
 The runner dilates and min-filters whole maps on the host after every scan (the wavefront's
-obstacle inflation, a room's rim, the rim's distances). On a big building map (965 x 1683 cells)
-``ndimage.binary_dilation`` takes ~90 ms a call and ``cv2.dilate`` a few; each function here equals
-its scipy counterpart cell for cell (``tests/test_morphology.py``).
+obstacle inflation, a room's rim, the rim's distances), where scipy's cost on a building-sized map
+showed in the profile (docs/DECISIONS.md 8.8); each function here equals its scipy counterpart cell
+for cell (``tests/test_morphology.py``).
 """
 
 from __future__ import annotations

@@ -167,7 +167,7 @@ def test_robot_distances_on_a_window_equal_the_whole_map_bit_for_bit():
         seeds[i] = np.argwhere(trav[i])[rng.integers(trav[i].sum())]
     # slot 3: a padded slot (nothing traversable, seed at the corner)
     whole = fr.robot_distances(trav, seeds, window=0)
-    assert fr.distance_windows(trav | (np.arange(h)[:, None] < 0), (win, win)) is not None
+    assert fr.distance_windows(trav, (win, win)) is not None
     np.testing.assert_array_equal(fr.robot_distances(trav, seeds, window=win), whole)
     assert np.isfinite(whole[:3]).sum() > 3 * 500 and not np.isnan(whole).any()
     wide = trav.copy()

@@ -103,9 +103,11 @@ def scan_windows(view_poses: np.ndarray, map_shape: tuple[int, int], camera: Cam
     size = 2 * reach + 8   # room for views a few cells apart (noise); a wider spread: the whole map
     if size >= h or size >= w:
         return np.zeros((len(view_poses), 2), np.int32), (h, w)
+    if not np.all(np.isfinite(view_poses[..., :2])):
+        return np.zeros((len(view_poses), 2), np.int32), (h, w)
     lo = np.floor(view_poses[..., :2].min(1)).astype(np.int64) - reach
     hi = np.floor(view_poses[..., :2].max(1)).astype(np.int64) + reach + 1
-    if np.any(hi - lo > size) or not np.all(np.isfinite(view_poses[..., :2])):
+    if np.any(hi - lo > size):
         return np.zeros((len(view_poses), 2), np.int32), (h, w)
     origins = np.clip(lo, 0, np.array([h - size, w - size]))
     return origins.astype(np.int32), (size, size)
