@@ -11,7 +11,8 @@ Offline methods (morphological, distance, voronoi) run on the complete map. A me
 ``(gray uint8[H, W], resolution_m, seed) -> labels int32[H, W]``; ``METHODS`` is the registry.
 With ``--active K`` the active method runs K episodes per map and variant through ``roomseg run
 --map NAME.png [--furniture NAME_furnitures.png] --gt ...`` (episodes under ``--runs``, resumable); its column is the mean over the
-episodes of each episode's scores, and where the episodes saved the map they built
+episodes of each episode's scores ("active doors only": the same episodes' rooms bounded by doors
+only, the paper's segmentation, from each ``metrics.json``), and where the episodes saved the map they built
 (``episode_<k>/map_free.npy``) the offline methods also run on that map ("METHOD@explored").
 
 Writes ``OUT/table1_offline.md`` (furnished vs plain side by side, the command and seed at the top)
@@ -24,6 +25,7 @@ and the rooms it left, and listed in the markdown.
 from __future__ import annotations
 
 import argparse
+import json
 import shlex
 import sys
 import time
@@ -98,6 +100,11 @@ def evaluate_active(maps_dir: Path, maps, starts: int, seed: int, runs: Path, pr
             guard += _guard.guard_lines(f"{m} {variant}", load_episodes(run_dir))
         active = [segmentation_scores(np.load(d / "labels.npy"), gt) for d in dirs]
         rows.append(dict(map=m, variant=variant, method="active", **_mean_scores(active), episodes=len(dirs)))
+        # the same episodes with the paper's door-only rooms (scored by the episode before its passage split)
+        metrics = [json.loads((d / "metrics.json").read_text()) for d in dirs]
+        if metrics and all("door_only_precision" in x for x in metrics):
+            door = {k: float(np.mean([x.get(f"door_only_{k}", np.nan) for x in metrics])) for k in SCORE_KEYS}
+            rows.append(dict(map=m, variant=variant, method="active doors only", **door, episodes=len(dirs)))
         if dirs and all((d / "map_free.npy").is_file() for d in dirs):
             built = [np.load(d / "map_free.npy").astype(bool) for d in dirs]
             for name in SEGMENTER_NAMES:

@@ -152,7 +152,8 @@ def test_table1_active_quick_with_the_runner(ipa_maps_dir, tmp_path):
     from experiments import table1_segmentation as t1
     assert t1.main(["--maps", "lab_ipa", "--methods", "voronoi", "--active", "1", "--run-arg=--max-steps",
                     "--run-arg=24", "--runs", str(tmp_path / "runs"), "--out", str(tmp_path), "--no-progress"]) == 0
-    assert "Active, furnished" in (tmp_path / "table1_segmentation.md").read_text()
+    md = (tmp_path / "table1_segmentation.md").read_text()
+    assert "Active, furnished" in md and "active doors only furnished P / R" in md
 
 
 def test_passages_procedural_scores_the_rule_on_wall_only_maps(capsys):

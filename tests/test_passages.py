@@ -59,6 +59,44 @@ def test_a_wide_gap_between_short_wall_ends_is_cut_along_its_line():
     assert len(np.unique(ps.split_region(pair, ps.PassageParams(wall_gaps=False))[0])) == 2   # 0 and one room
 
 
+def open_bays():
+    """lab_a_scan's open cubicles: a 2 m corridor (rows 10-50) over four 3 m x 2 m bays (rows 50-90)
+    whose 20 cm partitions end at the corridor, three of them with a 75 cm hook along the front."""
+    free = rooms((10, 90, 10, 252), shape=(100, 262))
+    for c in (70, 130, 190):
+        free[50:90, c:c + 4] = False
+    for c in (130, 190, 252):
+        free[50:53, c - 15:c] = False
+    return free
+
+
+def test_open_bays_are_cut_between_a_partition_tip_and_a_hook():
+    """Each bay's front runs from a partition's tip (a wall across the front line that ends there,
+    for bays 3 and 4 with the neighbour's hook at the tip) to a hook (a stub on the line); the free
+    space does not narrow enough for a clearance cut (2.05 m against 2 m deep bays), so only the
+    tips make them wall ends."""
+    corridor = (slice(20, 45), slice(20, 240))
+    bays = [(slice(60, 88), slice(c + 6, c + 56)) for c in (70, 130, 190)]   # bays 2, 3 and 4
+    labels, cuts = ps.split_region(open_bays())
+    for bay in bays:
+        assert len(np.unique(labels[bay])) == 1
+        assert not set(np.unique(labels[bay])) & set(np.unique(labels[corridor]))
+    assert sum(abs(c.p[0] - 50.5) <= 1 and abs(c.q[0] - 50.5) <= 1 for c in cuts) == 3   # along the fronts
+    labels, _ = ps.split_region(open_bays(), ps.PassageParams(wall_tips=False))
+    assert all(set(np.unique(labels[bay])) & set(np.unique(labels[corridor])) for bay in bays)
+
+
+def test_facing_door_jambs_do_not_cut_a_corridor():
+    """Two doors facing each other across a 1.5 m corridor: each jamb is a wall's tip, and a line
+    between two tips would cross the corridor; only the doorways themselves are cut."""
+    free = rooms((10, 47, 10, 250), (50, 80, 10, 250), (83, 130, 10, 250))
+    free[47:50, 100:118] = True
+    free[80:83, 100:118] = True
+    labels, cuts = ps.split_region(free)
+    assert len(np.unique(labels[labels > 0])) == 3 and len(np.unique(labels[55:75, 20:240])) == 1
+    assert all(abs(c.p[0] - c.q[0]) <= 1 for c in cuts)   # along the walls, none across the corridor
+
+
 def test_an_l_shaped_room_is_not_split():
     assert n_parts(L_ROOM)[0] == 1
 

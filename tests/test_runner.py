@@ -229,6 +229,9 @@ def test_roomseg_run_end_to_end_with_the_detector(tmp_path, capsys):
     assert metrics["n_rooms_found"] >= 1 and (labels > 0).any()
     for key in ("precision", "recall", "coverage_ratio", "coverage_m2", "wall_s"):
         assert np.isfinite(metrics[key]), key
+    # the same episode scored with the paper's door-only rooms: never more segments than the final rooms
+    assert 0 <= metrics["door_only_precision"] <= 1 and 0 <= metrics["door_only_recall"] <= 1
+    assert metrics["door_only_n_segments"] <= metrics["n_segments"]
     free = np.load(ep / "map_free.npy")
     assert free.dtype == bool and free.shape == labels.shape and free.any()
     assert json.loads((out / "config.json").read_text())["config"]["door_source"] == "detector"

@@ -8,6 +8,9 @@ space behind their doors after a revisit); at its step budget ("step budget"); o
 without a move whether reached or not (a goal reached where the robot stands spends no step, so a
 policy that keeps choosing such goals would otherwise never reach its budget). Whatever the
 reason, ``metrics.json`` lists the rooms left (``rooms_left``, ``rooms_left_detail``: each one's doors and the unobserved area behind them).
+With a ground truth, ``metrics.json`` scores the final rooms (``precision``, ``recall``) and the
+same episode's rooms bounded by doors only, before the passage split (``door_only_precision``,
+``door_only_recall``: the paper's segmentation).
 Budget default: ``steps_per_m2`` x the scene's free area (1000 steps for ~50 m2), at least
 ``min_budget``. Coverage counts the explored cells of
 the passable component the robot starts in. Results are written as each episode ends
@@ -133,6 +136,7 @@ def finish(ep: Episode, m: dict, reason: str, info: SceneInfo, config, out: Path
     if topo is not None:
         labels = out_io.final_labels(topo, m["free"], m["wall"], m["explored"], config.frontier.door_thickness,
                                      info.fill, grow_cells=config.runner.label_grow_cells)
+        door_rooms = labels   # the paper's rooms, bounded by doors only: scored beside the final ones
         # rooms without a door between them: cut at the narrowings of the wall-only map
         if config.passages.enabled and passages.split_rooms(topo, labels, m["explored"] & ~m["wall"], m["free"],
                                                             config.passages):
@@ -140,7 +144,7 @@ def finish(ep: Episode, m: dict, reason: str, info: SceneInfo, config, out: Path
                                          config.frontier.door_thickness, info.fill,
                                          grow_cells=config.runner.label_grow_cells)
     else:
-        labels = ep.selector.labels(m)
+        labels = door_rooms = ep.selector.labels(m)
     # regions under runner.min_room_m2 are specks, not rooms: merged into a neighbour (small_rooms)
     labels = small_rooms.merge_small_rooms(labels[:rows, :cols], config.runner.min_room_m2,
                                            info.frame.resolution, topo=topo)
@@ -158,6 +162,11 @@ def finish(ep: Episode, m: dict, reason: str, info: SceneInfo, config, out: Path
         s = segmentation_scores(labels, info.gt)
         metrics.update({k: float(s[k]) for k in ("precision", "recall", "precision_area", "recall_area")},
                        n_gt_rooms=int(s["n_rooms"]), n_segments=int(s["n_segments"]))
+        if topo is not None:   # the same episode scored with the paper's rooms (doors only)
+            d = segmentation_scores(small_rooms.merge_small_rooms(door_rooms[:rows, :cols], config.runner.min_room_m2,
+                                                                  info.frame.resolution), info.gt)
+            metrics.update({f"door_only_{k}": float(d[k]) for k in ("precision", "recall", "precision_area",
+                                                                    "recall_area", "n_segments")})
     files = {"metrics.json": metrics,
              "trajectory.json": dict(rc=np.asarray(ep.trajectory, np.float32).round(2).tolist()),
              "coverage.json": dict(steps=[c[0] for c in ep.coverage], ratio=[c[1] for c in ep.coverage],

@@ -181,8 +181,10 @@ def _json_default(o):
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
-NUMERIC = ("precision", "recall", "precision_area", "recall_area", "coverage_ratio", "coverage_m2",
-           "steps", "wall_s", "n_rooms_found")
+NUMERIC = ("precision", "recall", "precision_area", "recall_area", "door_only_precision", "door_only_recall",
+           "coverage_ratio", "coverage_m2", "steps", "wall_s", "n_rooms_found")
+PERCENT = ("precision", "recall", "precision_area", "recall_area", "door_only_precision", "door_only_recall",
+           "coverage_ratio")
 
 
 def summarize(out: Path, n_episodes: int) -> dict:
@@ -216,7 +218,7 @@ def format_table(summary: dict) -> str:
     lines = [f"episodes: {summary['episodes']} / {summary['expected']}   termination: {summary['termination']}",
              "| metric | mean | std |", "|---|---:|---:|"]
     for key, s in summary["stats"].items():
-        scale = 100.0 if key in ("precision", "recall", "precision_area", "recall_area", "coverage_ratio") else 1.0
+        scale = 100.0 if key in PERCENT else 1.0
         unit = " %" if scale == 100.0 else ""
         lines.append(f"| {key}{unit} | {s['mean'] * scale:.2f} | {s['std'] * scale:.2f} |")
     return "\n".join(lines)

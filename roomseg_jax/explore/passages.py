@@ -52,6 +52,7 @@ class PassageParams:
     wall_gaps: bool = True       # also cut along a wall line across its gap (``wall_gaps``)
     stub_cells: int = 3          # a wall stub beside a gap is at least this long (cells: 15 cm) ...
     stub_side_cells: int = 6     # ... with free space this near on both sides (a partition's end)
+    wall_tips: bool = True       # a gap may also end at a partition meeting the line across it
     gap_score: float = 1.0       # wall-gap cuts rank with clearance cuts of this narrowness
     thickness: int = 3           # cut line thickness (cells), as a door's virtual wall
 
@@ -191,34 +192,58 @@ def _segment_distance(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     return float(np.hypot(*(x - (a + t * v))))
 
 
+def _partition_tip(f: np.ndarray, r: int, c: int, length: int, side: int) -> bool:
+    """Whether wall cell (r, c) of ``f`` is the free end of a thin partition that runs along row r
+    (across the column line through it) for at least ``length`` cells and stops at c: the front edge
+    of an open bay. Thin past its first ``side`` cells: a hook or frame at the tip may be thick."""
+    n_cols = f.shape[1]
+    for step in (1, -1):
+        beyond, run = c - step, c + step * np.arange(length)
+        if not 0 <= beyond < n_cols or run.min() < 0 or run.max() >= n_cols or not f[r, beyond]:
+            continue
+        if f[r, run].any():
+            continue
+        # thin: free cells within ``side`` rows on both sides, past the tip's own hook or frame
+        thin = run[side:] if length > side else run
+        up, down = f[max(r - side, 0):r, thin], f[r + 1:r + 1 + side, thin]
+        if up.size and down.size and up.any(0).all() and down.any(0).all():
+            return True
+    return False
+
+
 def wall_gaps(free: np.ndarray, params: PassageParams = PassageParams()) -> list[Passage]:
-    """Cuts along a wall line across its gap: two thin wall stubs on one line (rows or columns)
-    with 0.5-3.5 m of free space between them, the stubs free on both sides (a partition, not the
-    side of a corridor). An open-plan opening leaves such stubs without narrowing the free space
-    much; ROSE2's idea that room boundaries line up with the building's walls."""
+    """Cuts along a wall line across its gap: 0.5-3.5 m of free space on one line (rows or columns)
+    between two wall ends, each a thin wall stub on the line (a partition's end, free on both sides,
+    not the side of a corridor) or, with ``wall_tips``, the end of a thin partition that meets the
+    line across it (an open cubicle's front: a partition on one side, a stub on the other; never two
+    tips, which facing door jambs across a corridor are). An open-plan opening leaves such ends without narrowing the free space much; ROSE2's
+    idea that room boundaries line up with the building's walls."""
     lo, hi = params.min_width_m / CELL_M, params.max_width_m / CELL_M
     stub, side = params.stub_cells, params.stub_side_cells
     out = []
     for flip in (False, True):
         f = free.T if flip else free
         n_rows, n_cols = f.shape
-        found = []   # (col, a, b): free run [a, b) in column col between two stubs
+
+        def stub_end(rows: slice, c: int) -> bool:
+            """A thin wall stub on the line: wall cells ``rows`` of column c, free on both sides."""
+            if rows.start < 0 or rows.stop > n_rows or f[rows, c].any():
+                return False
+            left, right = f[rows, c - side:c], f[rows, c + 1:c + 1 + side]
+            return bool(left.any(1).all() and right.any(1).all())
+
+        found = []   # (col, a, b): free run [a, b) in column col between two wall ends
         for c in range(side, n_cols - side):
             wall = ~f[:, c]
             d = np.diff(np.concatenate([[1], wall.astype(np.int8), [1]]))
             starts, ends = np.flatnonzero(d == -1), np.flatnonzero(d == 1)   # free runs [s, e)
             for a, b in zip(starts, ends):
-                if not lo <= b - a <= hi or a < stub or b + stub > n_rows:
+                if not lo <= b - a <= hi or a < 1 or b >= n_rows:
                     continue
-                above, below = slice(a - stub, a), slice(b, b + stub)
-                if not (wall[above].all() and wall[below].all()):
-                    continue
-                # thin: free cells within ``side`` on both sides of each stub (a partition's end)
-                ok = True
-                for rows in (above, below):
-                    left, right = f[rows, c - side:c], f[rows, c + 1:c + 1 + side]
-                    ok &= bool(left.any(1).all() and right.any(1).all())
-                if ok:
+                top, bottom = stub_end(slice(a - stub, a), c), stub_end(slice(b, b + stub), c)
+                # or one end a partition's tip, never both: facing door jambs across a corridor are tips
+                if (top and bottom) or (params.wall_tips and (top or bottom) and (
+                        _partition_tip(f, a - 1, c, 2 * side, side) or _partition_tip(f, b, c, 2 * side, side))):
                     found.append((c, a, b))
         # a wall a few cells thick gives the same gap in neighbouring columns: keep the middle one
         found.sort()
