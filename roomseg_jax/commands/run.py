@@ -14,7 +14,8 @@ free space of the map it built, ``map_free.npy`` (bool, the labels' frame).
 Parameters: ``--config FILE.yaml`` and ``--set KEY=VALUE`` (dotted keys of ``explore.config.Config``,
 e.g. ``--set frontier.eps_cells=5``); ``config.json`` records the resolved tree. Compiled programs are
 kept in the persistent cache (``roomseg_jax.compile_cache``; ``--no-cache`` or ``ROOMSEG_NO_CACHE=1``:
-off); the run prints ``compile X s (cache hit|miss ...), run Y s`` under its table.
+off); the run prints ``compile X s (cache hit|miss ...), run Y s`` under its table, then the time
+per stage (rollout, wavefront, detector, host, write) and the agent-steps per second.
 
 Every input is checked before any work starts, most of it before jax or torch is imported
 (``commands._validate``: paths, images and their sizes, starts and seed ranges, a YAML map's fields,
@@ -289,6 +290,7 @@ def main(args) -> int:
     summary = write_run_files(out, len(specs), record, config, splits)
     print(out_io.format_table(summary))
     print(compile_cache.compile_line(compiled, wall))
+    print(compile_cache.stage_line(splits))
     print(f"outputs in {out}/episode_<k>/ (labels.npy, labels.png, overlay.png, topology.json, metrics.json, "
           "map_free.npy)")
     return 0
