@@ -216,8 +216,10 @@ def wall_gaps(free: np.ndarray, params: PassageParams = PassageParams()) -> list
     between two wall ends, each a thin wall stub on the line (a partition's end, free on both sides,
     not the side of a corridor) or, with ``wall_tips``, the end of a thin partition that meets the
     line across it (an open cubicle's front: a partition on one side, a stub on the other; never two
-    tips, which facing door jambs across a corridor are). An open-plan opening leaves such ends without narrowing the free space much; ROSE2's
-    idea that room boundaries line up with the building's walls."""
+    tips, which facing door jambs across a corridor are). An open-plan opening leaves such ends
+    without narrowing the free space much; ROSE2's idea that room boundaries line up with the
+    building's walls. (A stub end cannot be a tip as well: the tip's partition leaves no free cell
+    beside the stub on its side.)"""
     lo, hi = params.min_width_m / CELL_M, params.max_width_m / CELL_M
     stub, side = params.stub_cells, params.stub_side_cells
     out = []
