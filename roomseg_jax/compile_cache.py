@@ -167,21 +167,6 @@ def describe(stats: dict, cache_on: bool | None = None) -> str:
     return f"partly cached: {h} of {n} programs loaded"
 
 
-def stage_line(splits: list[dict]) -> str:
-    """``time: rollout X s, wavefront X s, ...; N agent-steps/s`` summed over the batches' time splits
-    (``BatchRunner.time_split``; the stages overlap nothing, compile time falls inside them)."""
-    if not splits:
-        return "time: no batch ran (every episode was already written)"
-    timers: dict[str, float] = {}
-    for s in splits:
-        for k, v in s["timers"].items():
-            timers[k] = timers.get(k, 0.0) + v
-    steps = sum(s["counts"].get("agent_steps", 0) for s in splits)
-    wall = sum(s.get("wall_s", 0.0) for s in splits)
-    rate = f"; {steps / wall:.0f} agent-steps/s" if wall > 0 else ""
-    return "time: " + ", ".join(f"{k} {v:.1f} s" for k, v in timers.items()) + rate
-
-
 def compile_line(stats: dict, wall_s: float) -> str:
     """``compile X s (cache hit|miss ...), run Y s`` (run = wall time less compile time)."""
     return (f"compile {stats['seconds']:.1f} s ({describe(stats)}), "

@@ -46,6 +46,7 @@ def device_info() -> dict:
 def measure(batch: int, steps: int, doors: str, devices: int, seed0: int = 700) -> dict:
     """One batch size: warm-up (compile) then the measured run; returns the row."""
     from roomseg_jax.explore.config import Config
+    from roomseg_jax.explore.outputs import split_totals
     from roomseg_jax.explore.scenes import apartment_suite
     from roomseg_jax.methods import run_batches
     n_scenes = min(N_SCENES, batch)
@@ -64,8 +65,8 @@ def measure(batch: int, steps: int, doors: str, devices: int, seed0: int = 700) 
         res, splits = run_batches(scenes, infos, specs, config.replace({"runner.step_budget": steps}),
                                   out, batch, seed=0)
         wall = time.perf_counter() - t0
-    counts = {k: sum(s["counts"][k] for s in splits) for k in splits[0]["counts"]}
-    timers = {k: sum(s["timers"][k] for s in splits) for k in splits[0]["timers"]}
+    total = split_totals(splits)
+    counts, timers = total["counts"], total["timers"]
     compile_s = sum(s["compile"]["seconds"] for s in splits)
     return dict(batch=batch, scenes=n_scenes, step_budget=steps, doors=doors, episodes=len(res),
                 agent_steps=counts["agent_steps"], wall_s=round(wall, 3),

@@ -26,6 +26,7 @@ from roomseg_jax.benchmarks.harness import Row
 
 def _measure(scenes, infos, specs, door_source: str, batch: int, max_steps=None, compact: bool = True):
     from roomseg_jax.explore.config import Config
+    from roomseg_jax.explore.outputs import split_totals
     from roomseg_jax.methods import run_batches
     config = Config().replace({"runner.door_source": door_source, "runner.compact": compact})
     with tempfile.TemporaryDirectory() as warm:
@@ -38,13 +39,10 @@ def _measure(scenes, infos, specs, door_source: str, batch: int, max_steps=None,
         res, splits = run_batches(scenes, infos, specs, config.replace({"runner.step_budget": max_steps}),
                                   out, batch, seed=0)
         wall = time.perf_counter() - t0
-    steps = sum(s["counts"]["agent_steps"] for s in splits)
-    waste = 1 - steps / max(sum(s["counts"]["slot_steps"] for s in splits), 1)
-    timers = {}
-    for s in splits:
-        for k, v in s["timers"].items():
-            timers[k] = timers.get(k, 0.0) + v
-    return dict(wall_s=wall, steps=steps, compile_s=compile_s, timers=timers, episodes=len(res), waste=waste,
+    total = split_totals(splits)
+    steps = total["counts"]["agent_steps"]
+    waste = 1 - steps / max(total["counts"]["slot_steps"], 1)
+    return dict(wall_s=wall, steps=steps, compile_s=compile_s, timers=total["timers"], episodes=len(res), waste=waste,
                 precision=sum(r.get("precision", 0) for r in res) / max(len(res), 1),
                 recall=sum(r.get("recall", 0) for r in res) / max(len(res), 1))
 

@@ -290,7 +290,7 @@ def main(args) -> int:
     summary = write_run_files(out, len(specs), record, config, splits)
     print(out_io.format_table(summary))
     print(compile_cache.compile_line(compiled, wall))
-    print(compile_cache.stage_line(splits))
+    print(out_io.stage_line(splits))
     print(f"outputs in {out}/episode_<k>/ (labels.npy, labels.png, overlay.png, topology.json, metrics.json, "
           "map_free.npy)")
     return 0

@@ -133,18 +133,19 @@ def finish(ep: Episode, m: dict, reason: str, info: SceneInfo, config, out: Path
     topo = ep.selector.topo
     # what was left, on the topology as explored (before the outputs add anything to it)
     left, left_m2 = left_report(ep, m["explored"], info.frame, config.frontier.door_thickness)
+    door_rooms = None   # the paper's rooms (doors only), where passages cut the final ones: scored beside them
     if topo is not None:
         labels = out_io.final_labels(topo, m["free"], m["wall"], m["explored"], config.frontier.door_thickness,
                                      info.fill, grow_cells=config.runner.label_grow_cells)
-        door_rooms = labels   # the paper's rooms, bounded by doors only: scored beside the final ones
         # rooms without a door between them: cut at the narrowings of the wall-only map
         if config.passages.enabled and passages.split_rooms(topo, labels, m["explored"] & ~m["wall"], m["free"],
                                                             config.passages):
+            door_rooms = labels
             labels = out_io.final_labels(topo, m["free"], m["wall"], m["explored"],
                                          config.frontier.door_thickness, info.fill,
                                          grow_cells=config.runner.label_grow_cells)
     else:
-        labels = door_rooms = ep.selector.labels(m)
+        labels = ep.selector.labels(m)
     # regions under runner.min_room_m2 are specks, not rooms: merged into a neighbour (small_rooms)
     labels = small_rooms.merge_small_rooms(labels[:rows, :cols], config.runner.min_room_m2,
                                            info.frame.resolution, topo=topo)
@@ -163,8 +164,9 @@ def finish(ep: Episode, m: dict, reason: str, info: SceneInfo, config, out: Path
         metrics.update({k: float(s[k]) for k in ("precision", "recall", "precision_area", "recall_area")},
                        n_gt_rooms=int(s["n_rooms"]), n_segments=int(s["n_segments"]))
         if topo is not None:   # the same episode scored with the paper's rooms (doors only)
-            d = segmentation_scores(small_rooms.merge_small_rooms(door_rooms[:rows, :cols], config.runner.min_room_m2,
-                                                                  info.frame.resolution), info.gt)
+            d = s if door_rooms is None else segmentation_scores(
+                small_rooms.merge_small_rooms(door_rooms[:rows, :cols], config.runner.min_room_m2,
+                                              info.frame.resolution), info.gt)
             metrics.update({f"door_only_{k}": float(d[k]) for k in ("precision", "recall", "precision_area",
                                                                     "recall_area", "n_segments")})
     files = {"metrics.json": metrics,

@@ -224,6 +224,30 @@ def format_table(summary: dict) -> str:
     return "\n".join(lines)
 
 
+def split_totals(splits: list[dict]) -> dict:
+    """The batches' time splits (``BatchRunner.time_split``) summed: ``timers`` (seconds per stage),
+    ``counts`` (agent steps, slot steps, scans, ...) and ``wall_s``."""
+    timers: dict[str, float] = {}
+    counts: dict[str, int] = {}
+    for s in splits:
+        for k, v in s["timers"].items():
+            timers[k] = timers.get(k, 0.0) + v
+        for k, v in s["counts"].items():
+            counts[k] = counts.get(k, 0) + v
+    return dict(timers=timers, counts=counts, wall_s=sum(s.get("wall_s", 0.0) for s in splits))
+
+
+def stage_line(splits: list[dict]) -> str:
+    """``time: rollout X s, wavefront X s, ...; N agent-steps/s`` over the batches' time splits (the
+    stages overlap nothing; compile time falls inside them)."""
+    if not splits:
+        return "time: no batch ran (every episode was already written)"
+    t = split_totals(splits)
+    steps, wall = t["counts"].get("agent_steps", 0), t["wall_s"]
+    rate = f"; {steps / wall:.0f} agent-steps/s" if wall > 0 else ""
+    return "time: " + ", ".join(f"{k} {v:.1f} s" for k, v in t["timers"].items()) + rate
+
+
 def run_config_record(config: dict) -> dict:
     """The resolved configuration with package versions and the git revision."""
     import importlib.metadata as md

@@ -192,20 +192,19 @@ def _segment_distance(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
     return float(np.hypot(*(x - (a + t * v))))
 
 
-def _partition_tip(f: np.ndarray, r: int, c: int, length: int, side: int) -> bool:
+def _partition_tip(f: np.ndarray, r: int, c: int, side: int) -> bool:
     """Whether wall cell (r, c) of ``f`` is the free end of a thin partition that runs along row r
-    (across the column line through it) for at least ``length`` cells and stops at c: the front edge
-    of an open bay. Thin past its first ``side`` cells: a hook or frame at the tip may be thick."""
+    (across the column line through it) for at least ``2 * side`` cells and stops at c: the front
+    edge of an open bay. Thin past its first ``side`` cells: a hook or frame at the tip may be thick."""
     n_cols = f.shape[1]
     for step in (1, -1):
-        beyond, run = c - step, c + step * np.arange(length)
+        beyond, run = c - step, c + step * np.arange(2 * side)
         if not 0 <= beyond < n_cols or run.min() < 0 or run.max() >= n_cols or not f[r, beyond]:
             continue
         if f[r, run].any():
             continue
         # thin: free cells within ``side`` rows on both sides, past the tip's own hook or frame
-        thin = run[side:] if length > side else run
-        up, down = f[max(r - side, 0):r, thin], f[r + 1:r + 1 + side, thin]
+        up, down = f[max(r - side, 0):r, run[side:]], f[r + 1:r + 1 + side, run[side:]]
         if up.size and down.size and up.any(0).all() and down.any(0).all():
             return True
     return False
@@ -218,8 +217,7 @@ def wall_gaps(free: np.ndarray, params: PassageParams = PassageParams()) -> list
     line across it (an open cubicle's front: a partition on one side, a stub on the other; never two
     tips, which facing door jambs across a corridor are). An open-plan opening leaves such ends
     without narrowing the free space much; ROSE2's idea that room boundaries line up with the
-    building's walls. (A stub end cannot be a tip as well: the tip's partition leaves no free cell
-    beside the stub on its side.)"""
+    building's walls."""
     lo, hi = params.min_width_m / CELL_M, params.max_width_m / CELL_M
     stub, side = params.stub_cells, params.stub_side_cells
     out = []
@@ -243,9 +241,10 @@ def wall_gaps(free: np.ndarray, params: PassageParams = PassageParams()) -> list
                 if not lo <= b - a <= hi or a < 1 or b >= n_rows:
                     continue
                 top, bottom = stub_end(slice(a - stub, a), c), stub_end(slice(b, b + stub), c)
-                # or one end a partition's tip, never both: facing door jambs across a corridor are tips
-                if (top and bottom) or (params.wall_tips and (top or bottom) and (
-                        _partition_tip(f, a - 1, c, 2 * side, side) or _partition_tip(f, b, c, 2 * side, side))):
+                # or a stub at one end and a partition's tip at the other, never two tips: facing
+                # door jambs across a corridor are tips
+                if (top and bottom) or (params.wall_tips and (
+                        (top and _partition_tip(f, b, c, side)) or (bottom and _partition_tip(f, a - 1, c, side)))):
                     found.append((c, a, b))
         # a wall a few cells thick gives the same gap in neighbouring columns: keep the middle one
         found.sort()
