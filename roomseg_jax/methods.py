@@ -54,12 +54,28 @@ def run_batches(scenes, infos, specs, config: Config, out, batch: int, seed: int
     return results, splits
 
 
+def ran(splits: list) -> list:
+    """The time splits of the batches that ran a rollout (a resumed batch whose episodes were all
+    written already ran none: its split is empty)."""
+    return [s for s in splits if s.get("counts", {}).get("rollouts", 0)]
+
+
 def write_run_files(out: Path, n: int, record: dict, config: Config, splits: list) -> dict:
     """``summary.json`` (with the time splits) and ``config.json`` (the command's ``record``, the
-    resolved configuration tree, package versions, git revision) of a run folder."""
+    resolved configuration tree, package versions, git revision) of a run folder.
+
+    A resumed run keeps the time splits of the earlier ``summary.json`` and appends those of its own
+    batches that ran, so its episodes' time is not lost (that of a killed run, which wrote no
+    summary, is)."""
     from roomseg_jax.explore import outputs as out_io
+    earlier = []
+    if (out / "summary.json").exists():
+        try:
+            earlier = json.loads((out / "summary.json").read_text()).get("time_split", [])
+        except (OSError, ValueError):   # unreadable: rewritten below, without the earlier splits
+            earlier = []
     summary = out_io.summarize(out, n)
-    summary["time_split"] = splits
+    summary["time_split"] = ran(earlier if isinstance(earlier, list) else []) + ran(splits)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     rec = out_io.run_config_record(dict(record, tree=config.to_dict()))
     (out / "config.json").write_text(json.dumps(rec, indent=1, default=str))

@@ -18,3 +18,20 @@ def test_stage_line_gives_the_stages_and_the_rate():
     assert line == "time: rollout 3.0 s, host 0.8 s; 38 agent-steps/s"
     assert stage_line([]) == "time: no batch ran (every episode was already written)"
     assert stage_line([_split(0.0, 0.0, 0, 0.0)]) == "time: rollout 0.0 s, host 0.0 s"   # no rate without time
+
+
+def test_a_resumed_run_keeps_the_earlier_time_splits(tmp_path):
+    """A run folder's summary.json keeps the splits of the run that wrote its episodes when a resumed
+    run finds them all written (its own batch ran no rollout), and appends the batches that did run."""
+    import json
+
+    from roomseg_jax.explore.config import Config
+    from roomseg_jax.methods import write_run_files
+    first = dict(_split(2.0, 0.5, 100, 3.0), counts=dict(agent_steps=100, rollouts=4))
+    idle = dict(_split(0.0, 0.0, 0, 0.0), counts=dict(agent_steps=0, rollouts=0))
+    write_run_files(tmp_path, 0, {}, Config(), [first])
+    write_run_files(tmp_path, 0, {}, Config(), [idle])
+    assert json.loads((tmp_path / "summary.json").read_text())["time_split"] == [first]
+    later = dict(first, wall_s=1.0)
+    write_run_files(tmp_path, 0, {}, Config(), [idle, later])
+    assert json.loads((tmp_path / "summary.json").read_text())["time_split"] == [first, later]
