@@ -77,7 +77,7 @@ def _nav(v: _Fields) -> None:
     _positive(v, "success_radius_cells", "waypoint_radius_cells", "stg_radius_cells", "turn_threshold_rad")
     _at_least(v, 0, "inflate_cells", "tight_inflate_cells", "source_radius_cells", "window_cells",
               "window_margin_cells")
-    _at_least(v, 1, "replan_every")
+    _at_least(v, 1, "replan_every", "window_levels")
     _fraction(v, "stuck_frac")
 
 

@@ -257,6 +257,23 @@ def test_a_near_goal_is_planned_in_the_window_and_a_far_one_on_the_whole_map():
     np.testing.assert_array_equal(win, whole)
 
 
+def test_a_goal_past_the_first_window_is_planned_on_the_next_size():
+    """Robot and goal 70 cells apart on a 96 x 160 map: no 48-cell window holds both, the 96-cell
+    one does (``window_levels``): the robot's distance agrees with the whole map's, the field is inf
+    outside those 96 columns. With one level the same goal is planned on the whole map, bit for bit."""
+    obs = _rooms(96, 160, seed=2)
+    pose, goal = np.array([40.5, 30.5, 0.0]), np.array([50.5, 100.5])
+    obs[37:44, 27:34] = False
+    obs[47:54, 97:104] = False
+    win, whole = _windowed(obs, goal, pose)
+    r, c = int(pose[0]), int(pose[1])
+    assert np.isfinite(win[r, c]) and abs(win[r, c] - whole[r, c]) <= 0.01 * whole[r, c] + 1e-3
+    assert 48 * 48 < np.isfinite(win).sum() <= 96 * 96 and np.isinf(win[:, :10]).all()
+    one, whole1 = _windowed(obs, goal, pose, params=nv.NavParams(window_cells=48, window_margin_cells=8,
+                                                                  window_levels=1))
+    np.testing.assert_array_equal(one, whole1)
+
+
 def test_a_window_without_a_path_falls_back_to_the_whole_map():
     """A wall across the window whose only gap lies outside it: the window holds no path, so the
     whole map plans the detour (the field equals plan_field's)."""

@@ -59,6 +59,7 @@ class NavParams:
     source_radius_cells: int = 2         # goal disk used as the distance field's sources
     window_cells: int = 320              # plan on a window this big (16 m) around robot and goal when both fit (0: whole map)
     window_margin_cells: int = 40        # ... with this much room (2 m) around both, else on the whole map
+    window_levels: int = 3               # windows of window_cells x 1, 2, 4 ...: the smallest that fits (1: one size)
 
     def __post_init__(self):
         config_rules.check("nav", self)
@@ -205,44 +206,58 @@ def plan_field(obstacle, collision, goal, pose, params: NavParams, distance_fn, 
 
 def plan_field_windowed(obstacle, collision, goal, pose, params: NavParams, distance_fn, avoid=None,
                         extent=None):
-    """:func:`plan_field` on a square window of ``window_cells`` when the robot and the goal both lie
+    """:func:`plan_field` on a square window when the robot and the goal both lie
     ``window_margin_cells`` inside one and the window holds a path at the full inflation; otherwise
-    on the whole map (fallbacks included). float32[H, W], ``inf`` outside the window. ``extent``
-    int[2]: the agent's own map within a padded grid (the window stays inside it, so padding changes
-    nothing). Why: a field costs time in proportion to the map's area, while most goals (the room's
-    frontiers) lie a few metres away. A map no bigger than the window is planned whole, as before
-    (figures: docs/DECISIONS.md 7.9)."""
+    on the whole map (fallbacks included). float32[H, W], ``inf`` outside the window. The window is
+    the smallest of ``window_cells`` x 1, 2, 4, ... (``window_levels`` sizes, each smaller than the
+    map) that fits. ``extent`` int[2]: the agent's own map within a padded grid (the window stays
+    inside it, so padding changes nothing). Why: a field costs time in proportion to the area it
+    covers, while most goals (the room's frontiers) lie a few metres away and the routes between
+    rooms of a large building span a part of it. A map no bigger than the first window is planned
+    whole (figures: docs/DECISIONS.md 7.9, 7.10)."""
     shape = obstacle.shape
-    size = (min(params.window_cells, shape[0]), min(params.window_cells, shape[1]))
+    sizes = []
+    for k in range(max(params.window_levels, 1)):
+        size = (min(params.window_cells << k, shape[0]), min(params.window_cells << k, shape[1]))
+        if size == tuple(shape):
+            break
+        sizes.append(size)
 
     def whole():
         return plan_field(obstacle, collision, goal, pose, params, distance_fn, avoid)
 
-    if params.window_cells <= 0 or size == tuple(shape):
+    if params.window_cells <= 0 or not sizes:
         return whole()
     extent = jnp.asarray(shape if extent is None else extent, jnp.int32)
-    win = jnp.asarray(size, jnp.float32)
     m = float(params.window_margin_cells)
     lo = jnp.minimum(pose[:2], goal) - m
     hi = jnp.maximum(pose[:2], goal) + m
-    # the agent's map no bigger than the window along an axis: the window covers it from 0
-    fits = jnp.all((hi - lo <= win) | (extent <= jnp.asarray(size, jnp.int32)))
-    limit = jnp.maximum(extent - jnp.asarray(size, jnp.int32), 0)
-    start = jnp.clip(jnp.floor(0.5 * (lo + hi - win)).astype(jnp.int32), 0, limit)
-    off = start.astype(jnp.float32)
     r = jnp.clip(pose[0].astype(jnp.int32), 0, shape[0] - 1)
     c = jnp.clip(pose[1].astype(jnp.int32), 0, shape[1] - 1)
 
-    def windowed():
-        cut = lambda x: jax.lax.dynamic_slice(x, (start[0], start[1]), size)  # noqa: E731
-        d = _field(cut(obstacle), cut(collision), goal - off, pose.at[:2].add(-off), params.inflate_cells,
-                   params, distance_fn, None if avoid is None else cut(avoid))
-        full = jax.lax.dynamic_update_slice(jnp.full(shape, jnp.inf, jnp.float32), d.astype(jnp.float32),
-                                            (start[0], start[1]))
-        # no path inside the window at the full inflation: the whole map decides (detours, fallbacks)
-        return jax.lax.cond(jnp.isfinite(full[r, c]), lambda: full, whole)
+    def windowed(size):
+        win = jnp.asarray(size, jnp.float32)
+        # the agent's map no bigger than the window along an axis: the window covers it from 0
+        fits = jnp.all((hi - lo <= win) | (extent <= jnp.asarray(size, jnp.int32)))
+        limit = jnp.maximum(extent - jnp.asarray(size, jnp.int32), 0)
+        start = jnp.clip(jnp.floor(0.5 * (lo + hi - win)).astype(jnp.int32), 0, limit)
+        off = start.astype(jnp.float32)
 
-    return jax.lax.cond(fits, windowed, whole)
+        def field():
+            cut = lambda x: jax.lax.dynamic_slice(x, (start[0], start[1]), size)  # noqa: E731
+            d = _field(cut(obstacle), cut(collision), goal - off, pose.at[:2].add(-off), params.inflate_cells,
+                       params, distance_fn, None if avoid is None else cut(avoid))
+            return jax.lax.dynamic_update_slice(jnp.full(shape, jnp.inf, jnp.float32), d.astype(jnp.float32),
+                                                (start[0], start[1]))
+        return fits, field
+
+    levels = [windowed(size) for size in sizes]
+    fits = jnp.stack([f for f, _ in levels])
+    # the smallest window that fits; none: an all-inf field, so the whole map decides below
+    pick = jnp.where(jnp.any(fits), jnp.argmax(fits), len(levels))
+    full = jax.lax.switch(pick, [f for _, f in levels] + [lambda: jnp.full(shape, jnp.inf, jnp.float32)])
+    # no path inside the window at the full inflation: the whole map decides (detours, fallbacks)
+    return jax.lax.cond(jnp.isfinite(full[r, c]), lambda: full, whole)
 
 
 def _mark_collisions(collision, pose, bumped):
