@@ -189,3 +189,32 @@ def test_noise_depends_on_the_episode_not_its_slot_or_its_waits(world):
         np.testing.assert_array_equal(hits, hits_pair)
     other, _ = run((1,), (5,), 0)          # another episode id: other noise
     assert not np.array_equal(other, pose_pair)
+
+
+def test_a_blocked_forward_slides_along_the_wall_with_env_slide():
+    """``env.slide``: a move at 30 degrees into a wall along the columns keeps its part along the
+    wall (2.5 of 5 cells), never ends inside an obstacle, reports the collision, and moves the
+    exact odometry the same way; head-on (nothing along the wall) it stays. Off (the default), the
+    same move stays where it was."""
+    from roomseg_jax.sim.maps_io import extrude
+    free = np.zeros((40, 60), bool)
+    free[2:38, 2:58] = True
+    scene = extrude(free)
+    batch = stack_scenes([scene, scene])
+    # 1.1 cells of room between the robot's disk (3.6 cells) and the wall below (row 38)
+    starts = np.array([[33.3, 20.5, math.radians(60)], [33.3, 40.5, math.radians(90)]], np.float32)
+    fwd = jnp.array([Action.FORWARD, Action.FORWARD])
+    for slide in (False, True):
+        params = EnvParams(camera=CameraIntrinsics(width=32, height=32), slide=slide)
+        state, _ = env.reset(params, jax.random.PRNGKey(0), batch, starts)
+        st, obs = env.step(params, batch, state, fwd)
+        pose = np.asarray(st.pose)
+        assert bool(obs.collided.all())
+        np.testing.assert_allclose(pose[1], starts[1], atol=1e-6)            # head-on: stays
+        np.testing.assert_allclose(np.asarray(st.odom), pose, atol=1e-5)
+        for p in pose:
+            assert not bool(env.collides(scene, jnp.asarray(p[:2]), params.robot_radius_m / 0.05))
+        if slide:
+            np.testing.assert_allclose(pose[0, :2], [33.3, 20.5 + 5 * math.cos(math.radians(60))], atol=1e-4)
+        else:
+            np.testing.assert_allclose(pose[0], starts[0], atol=1e-6)

@@ -175,3 +175,36 @@ def test_robot_distances_on_a_window_equal_the_whole_map_bit_for_bit():
     assert fr.distance_windows(wide, (win, win)) is None
     np.testing.assert_array_equal(fr.robot_distances(wide, seeds, window=win),
                                   fr.robot_distances(wide, seeds, window=0))
+
+
+def test_room_regions_on_a_window_equal_the_whole_map_bit_for_bit():
+    """Fresh random cluttered maps with unknown patches: the wavefront on the smallest window that
+    holds each map's wave cells one cell inside (first size, the next size for a wider room, a room on
+    the map's edge, one exactly as wide as the first window, past every size) gives the whole map's
+    region and frontier bit for bit; a pad slot (no free cell) too. Fails if the window lost the
+    frontier's ring around the region (no margin) or shifted the seed."""
+    rng = np.random.default_rng()
+    b, h, w, win = 5, 72, 90, 24
+    free = np.zeros((b, h, w), bool)
+    seeds = np.zeros((b, 2), np.int32)
+    for i, size in enumerate((20, 30, 24, 50)):
+        r0, c0 = rng.integers(1, h - size), rng.integers(1, w - size)
+        if i == 1:
+            r0 = 0                                       # on the map's edge
+        room = rng.random((size, size)) > 0.2
+        room[0, :] = room[-1, :] = room[:, 0] = room[:, -1] = True   # the region reaches all four sides
+        free[i, r0:r0 + size, c0:c0 + size] = room
+        seeds[i] = np.argwhere(free[i])[rng.integers(free[i].sum())]
+    blocked = ~free & (rng.random((b, h, w)) > 0.5)
+    unknown = ~free & ~blocked
+    region, frontier = fr.room_regions(free, blocked, unknown, seeds, window=0)
+    assert region[:4].sum() > 100 and frontier[:4].sum() > 20
+    sizes = [fr._windows(free[i:i + 1], win, 1) for i in range(4)]
+    assert [s[0] if s else None for s in sizes] == [(24, 24), (48, 48), (48, 48), None]
+    got = fr.room_regions(free, blocked, unknown, seeds, window=win)
+    np.testing.assert_array_equal(got[0], region)
+    np.testing.assert_array_equal(got[1], frontier)
+    for i in range(4):   # one map at a time: each on its own window size
+        one = fr.room_regions(free[i:i + 1], blocked[i:i + 1], unknown[i:i + 1], seeds[i:i + 1], window=win)
+        np.testing.assert_array_equal(one[0][0], region[i])
+        np.testing.assert_array_equal(one[1][0], frontier[i])

@@ -77,27 +77,54 @@ _JITTED: dict = {}
 
 
 def room_regions(free: np.ndarray, blocked: np.ndarray, unknown: np.ndarray, seeds: np.ndarray,
-                 wavefront: Callable | None = None) -> tuple[np.ndarray, np.ndarray]:
+                 wavefront: Callable | None = None, window: int | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Batched bounded wavefront: bool[B, H, W] x 3, seeds int32[B, 2] -> (region, frontier) bool[B, H, W].
 
-    One device call for the whole batch (``jax.vmap`` of the kernel, compiled once per shape).
-    """
+    One device call for the whole batch (``jax.vmap`` of the kernel, compiled once per shape). The
+    maps are cut to the smallest window of :func:`ladder` that holds each map's wave cells (free and
+    not blocked, and the seed) one cell inside: the same region and frontier bit for bit (the wave
+    moves only through those cells, and the frontier lies within one cell of it), at the cost of the
+    window instead of the whole map. ``window``: the first size (default ``DISTANCE_WINDOW_CELLS``;
+    0: always the whole map)."""
     import jax
     fn = wavefront or _default_wavefront()
     key = ("wave", fn)
     if key not in _JITTED:
         _JITTED[key] = jax.jit(jax.vmap(fn))
-    region, frontier = _JITTED[key](free, blocked, unknown, np.asarray(seeds, np.int32))
-    return np.asarray(region), np.asarray(frontier)
+    seeds = np.asarray(seeds, np.int32)
+    b, h, w = free.shape
+    wave = free & ~blocked
+    wave[np.arange(b), seeds[:, 0], seeds[:, 1]] = True
+    found = _windows(wave, DISTANCE_WINDOW_CELLS if window is None else window, margin=1)
+    if found is None:
+        region, frontier = _JITTED[key](free, blocked, unknown, seeds)
+        return np.asarray(region), np.asarray(frontier)
+    size, starts = found
+    cut = _cutter(starts, size)
+    region, frontier = _JITTED[key](cut(free), cut(blocked), cut(unknown), (seeds - starts).astype(np.int32))
+    return _paste(np.asarray(region), starts, (h, w)), _paste(np.asarray(frontier), starts, (h, w))
 
 
-DISTANCE_WINDOW_CELLS = 320   # robot_distances runs on a square this big (16 m) when every map's
-                              # traversable cells fit in one; 0: always the whole map
+DISTANCE_WINDOW_CELLS = 320   # robot_distances / room_regions run on a square this big (16 m), or 2 or 4
+WINDOW_LEVELS = 3             # times as big, the smallest that holds every map's cells; 0: the whole map
 
 
-def distance_windows(traversable: np.ndarray, size: tuple[int, int]) -> np.ndarray | None:
+def ladder(window: int, h: int, w: int, levels: int = WINDOW_LEVELS) -> list[tuple[int, int]]:
+    """Window sizes (rows, cols) ``window`` x 1, 2, 4, ... (``levels`` of them), each smaller than the
+    (h, w) map: few shapes, so few compiled programs."""
+    sizes = []
+    for k in range(levels if window > 0 else 0):
+        size = (min(window << k, h), min(window << k, w))
+        if size == (h, w):
+            break
+        sizes.append(size)
+    return sizes
+
+
+def distance_windows(traversable: np.ndarray, size: tuple[int, int], margin: int = 0) -> np.ndarray | None:
     """int[B, 2] top-left corners of windows of ``size`` that hold every traversable cell of each
-    map (bool[B, H, W]), or None when some map's cells span more than ``size``."""
+    map (bool[B, H, W]) ``margin`` cells inside (or at the map's edge), or None when some map's cells
+    span more than that."""
     b, h, w = traversable.shape
     starts = np.zeros((b, 2), np.int64)
     for i in range(b):
@@ -105,7 +132,7 @@ def distance_windows(traversable: np.ndarray, size: tuple[int, int]) -> np.ndarr
         if len(rows) == 0:
             continue
         for axis, idx, n in ((0, rows, h), (1, cols, w)):
-            lo, hi = int(idx[0]), int(idx[-1]) + 1
+            lo, hi = max(int(idx[0]) - margin, 0), min(int(idx[-1]) + 1 + margin, n)
             if hi - lo > size[axis]:
                 return None
             # centred on the cells, inside the map
@@ -113,14 +140,38 @@ def distance_windows(traversable: np.ndarray, size: tuple[int, int]) -> np.ndarr
     return starts
 
 
+def _windows(mask: np.ndarray, window: int, margin: int = 0):
+    """(size, starts) of the smallest :func:`ladder` window holding each map's cells, or None."""
+    _, h, w = mask.shape
+    for size in ladder(window, h, w):
+        starts = distance_windows(mask, size, margin)
+        if starts is not None:
+            return size, starts
+    return None
+
+
+def _cutter(starts: np.ndarray, size: tuple[int, int]) -> Callable:
+    """a -> a[i, window i] stacked over the maps of a bool / float [B, H, W] batch."""
+    return lambda a: np.stack([a[i, r:r + size[0], c:c + size[1]] for i, (r, c) in enumerate(starts)])
+
+
+def _paste(parts: np.ndarray, starts: np.ndarray, shape: tuple[int, int], fill=False) -> np.ndarray:
+    """[B, h, w] windows back into [B, H, W] maps (``fill`` elsewhere)."""
+    out = np.full((len(parts),) + tuple(shape), fill, parts.dtype)
+    for i, (r, c) in enumerate(starts):
+        out[i, r:r + parts.shape[1], c:c + parts.shape[2]] = parts[i]
+    return out
+
+
 def robot_distances(traversable: np.ndarray, seeds: np.ndarray, distance: Callable | None = None,
                     window: int = DISTANCE_WINDOW_CELLS) -> np.ndarray:
     """Geodesic distance (cells) from each robot cell: traversable bool[B, H, W], seeds int[B, 2] -> float32[B, H, W].
 
     When every map's traversable cells (the room's region and frontier, a few metres across) fit in
-    a ``window`` x ``window`` square, the field is solved on those squares and ``inf`` written
-    elsewhere: the same values bit for bit (cells outside are blocked either way, and the solver
-    treats the grid's edge as it treats a blocked cell), at a fraction of a big map's cost."""
+    a window of :func:`ladder` (``window`` x 1, 2, 4), the field is solved on the smallest such
+    window and ``inf`` written elsewhere: the same values bit for bit (cells outside are blocked
+    either way, and the solver treats the grid's edge as it treats a blocked cell), at a fraction
+    of a big map's cost."""
     import jax
     if distance is None:
         from roomseg_jax.kernels import geodesic_distance as distance
@@ -131,17 +182,25 @@ def robot_distances(traversable: np.ndarray, seeds: np.ndarray, distance: Callab
     sources = np.zeros((b, h, w), bool)
     sources[np.arange(b), seeds[:, 0], seeds[:, 1]] = True
     trav = traversable | sources
-    size = (min(window, h), min(window, w))
-    starts = distance_windows(trav, size) if window > 0 and size != (h, w) else None
-    if starts is None:
+    found = _windows(trav, window)
+    if found is None:
         return np.asarray(_JITTED[key](trav, sources))
-    cut = lambda a, i: a[i, starts[i, 0]:starts[i, 0] + size[0], starts[i, 1]:starts[i, 1] + size[1]]  # noqa: E731
-    d = np.asarray(_JITTED[key](np.stack([cut(trav, i) for i in range(b)]),
-                                np.stack([cut(sources, i) for i in range(b)])))
-    out = np.full((b, h, w), np.inf, np.float32)
-    for i in range(b):
-        cut(out, i)[...] = d[i]
-    return out
+    size, starts = found
+    cut = _cutter(starts, size)
+    return _paste(np.asarray(_JITTED[key](cut(trav), cut(sources))), starts, (h, w), np.inf)
+
+
+def warm_up(nb: int, shape: tuple[int, int], wavefront: Callable | None = None,
+            distance: Callable | None = None) -> None:
+    """Compiles :func:`room_regions` and :func:`robot_distances` for ``nb`` maps of ``shape`` at every
+    window size of :func:`ladder` and on the whole map (``BatchRunner.precompile``)."""
+    h, w = shape
+    for size in ladder(DISTANCE_WINDOW_CELLS, h, w) + [(h, w)]:
+        one = np.zeros((nb,) + tuple(size), bool)
+        one[:, 0, 0] = True
+        seeds = np.zeros((nb, 2), np.int32)
+        region, frontier = room_regions(one, ~one, ~one, seeds, wavefront, window=0)
+        robot_distances(region | frontier, seeds, distance, window=0)
 
 
 def cluster_frontiers(frontier: np.ndarray, params: FrontierParams = FrontierParams(),

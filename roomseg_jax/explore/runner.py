@@ -147,8 +147,9 @@ class BatchRunner:
     @_metered
     def precompile(self) -> float:
         """Compiles ahead what a run otherwise compiles the first time it needs it (warm-ups): the
-        wavefront and distance at every ready-batch size (powers of two up to B) and, with compaction,
-        the rollout, maps and goal set-up at every smaller batch size; returns the seconds spent."""
+        wavefront and distance at every ready-batch size (powers of two up to B) and window size
+        (``frontiers.warm_up``) and, with compaction, the rollout, maps and goal set-up at every
+        smaller batch size; returns the seconds spent."""
         t = time.perf_counter()
         todo = self._todo()
         if not todo:
@@ -156,12 +157,7 @@ class BatchRunner:
         eps, state, nav, scenes = self._start(todo)
         _, h, w = nav.collision.shape
         for nb in (1 << i for i in range((len(eps) - 1).bit_length() + 1)):
-            one = np.zeros((nb, h, w), bool)
-            one[:, 0, 0] = True
-            seeds = np.zeros((nb, 2), np.int32)
-            region, frontier = fr.room_regions(one, ~one, ~one, seeds, self.kernels.get("wavefront"))
-            fr.robot_distances(region | frontier, seeds, self.kernels.get("distance"))            # on the window
-            fr.robot_distances(region | frontier, seeds, self.kernels.get("distance"), window=0)  # whole
+            fr.warm_up(nb, (h, w), self.kernels.get("wavefront"), self.kernels.get("distance"))
         if not self._compacting:
             return time.perf_counter() - t
         nav = nav.replace(live=jnp.zeros_like(nav.live))  # nobody moves: each rollout returns at once

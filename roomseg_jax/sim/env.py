@@ -51,6 +51,7 @@ class EnvParams:
     turn_noise_deg: float = 0.0     # std of the true heading error per action, degrees
     depth_noise: float = 0.0        # relative std of Gaussian depth noise
     wall_fraction: float = 0.6      # the wall-only map uses the top 3/5 of each frame
+    slide: bool = False             # a blocked forward move slides along the wall it meets (Habitat's allow_sliding), else stays
 
     @property
     def scan_views(self) -> int:
@@ -129,12 +130,34 @@ def _move(params: EnvParams, scene: Scene, pose, odom, action, done, key):
     if params.motion_noise_m > 0:
         target += jax.random.normal(k_pos, (2,)) * (params.motion_noise_m / CELL_M)
     radius = params.robot_radius_m / CELL_M
-    blocked = collides(scene, 0.5 * (pose[:2] + target), radius) | collides(scene, target, radius)
-    moved = fwd & ~blocked & ~done
+
+    def free_to(end):
+        return ~(collides(scene, 0.5 * (pose[:2] + end), radius) | collides(scene, end, radius))
+
+    blocked = ~free_to(target)
+    odom_dir = jnp.array([jnp.sin(odom[2]), jnp.cos(odom[2])])
+    odom_xy = odom[:2] + odom_dir * step
+    if params.slide:
+        # the move's part along the rows or along the columns, whichever is free and longer: the
+        # robot slides along the (axis-aligned) wall it meets, as Habitat's agents do
+        delta = target - pose[:2]
+        rows_only, cols_only = pose[:2] + delta * jnp.array([1.0, 0.0]), pose[:2] + delta * jnp.array([0.0, 1.0])
+        ok_r, ok_c = free_to(rows_only) & (jnp.abs(delta[0]) > 0.5), free_to(cols_only) & (jnp.abs(delta[1]) > 0.5)
+        take_r = ok_r & (~ok_c | (jnp.abs(delta[0]) >= jnp.abs(delta[1])))
+        slid = jnp.where(take_r, rows_only, cols_only)
+        can_slide = blocked & (ok_r | ok_c)
+        target = jnp.where(can_slide, slid, target)
+        # the odometry takes the same part of the commanded step, in the robot's own frame
+        local = jnp.where(take_r, jnp.array([1.0, 0.0]), jnp.array([0.0, 1.0])) * delta
+        c, s_ = jnp.cos(odom[2] - pose[2]), jnp.sin(odom[2] - pose[2])
+        odom_xy = jnp.where(can_slide, odom[:2] + jnp.array([c * local[0] + s_ * local[1],
+                                                            -s_ * local[0] + c * local[1]]), odom_xy)
+        moved = fwd & (~blocked | can_slide) & ~done
+    else:
+        moved = fwd & ~blocked & ~done
     new_xy = jnp.where(moved, target, pose[:2])
     new_pose = jnp.where(done, pose, jnp.concatenate([new_xy, true_heading[None]]))
-    odom_dir = jnp.array([jnp.sin(odom[2]), jnp.cos(odom[2])])
-    new_odom = jnp.concatenate([jnp.where(moved, odom[:2] + odom_dir * step, odom[:2]),
+    new_odom = jnp.concatenate([jnp.where(moved, odom_xy, odom[:2]),
                                 jnp.where(done, odom[2], odom[2] + d_heading)[None]])
     return new_pose, new_odom, fwd & blocked & ~done
 
