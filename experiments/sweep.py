@@ -34,7 +34,8 @@ from roomseg_jax.baselines.offline import SEGMENTER_NAMES
 
 
 def parse_grid(items: list[str]) -> list[dict]:
-    """["a=1,2", "b=x"] -> [{"a": 1, "b": "x"}, {"a": 2, "b": "x"}] (numbers parsed, the cartesian product)."""
+    """["a=1,2", "b=x"] -> [{"a": 1, "b": "x"}, {"a": 2, "b": "x"}] (numbers and true / false parsed, the
+    cartesian product)."""
     axes = []
     for item in items:
         name, sep, values = item.partition("=")
@@ -45,6 +46,8 @@ def parse_grid(items: list[str]) -> list[dict]:
 
 
 def _number(v: str):
+    if v.lower() in ("true", "false"):   # a switch (env.slide=false,true)
+        return v.lower() == "true"
     try:
         return int(v)
     except ValueError:

@@ -104,6 +104,7 @@ def test_sweep_grid_parsing():
     from experiments.sweep import parse_grid
     assert parse_grid(["a=1,2", "b=x"]) == [dict(a=1, b="x"), dict(a=2, b="x")]
     assert parse_grid(["eps=0.5"]) == [dict(eps=0.5)]
+    assert parse_grid(["env.slide=false,True"]) == [{"env.slide": False}, {"env.slide": True}]
     with pytest.raises(ValueError, match="NAME=V1"):
         parse_grid(["a"])
 
