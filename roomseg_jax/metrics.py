@@ -36,12 +36,27 @@ def _check_label_image(name: str, a: np.ndarray) -> np.ndarray:
     return a.astype(np.int64)
 
 
+def _ids(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(sorted distinct values, each pixel's index among them, flat) of an int label image: what
+    ``np.unique(a, return_inverse=True)`` gives, by a lookup table when the ids are small."""
+    flat = a.ravel()
+    lo, hi = (int(flat.min()), int(flat.max())) if flat.size else (0, 0)
+    if lo < 0 or hi > 4 * flat.size + 1024:
+        ids, inv = np.unique(flat, return_inverse=True)
+        return ids, inv.ravel()
+    present = np.bincount(flat, minlength=hi + 1) > 0
+    ids = np.flatnonzero(present)
+    lut = np.cumsum(present) - 1
+    return ids.astype(flat.dtype), lut[flat]
+
+
 def _overlap_table(labels: np.ndarray, gt: np.ndarray, min_px: int):
     """Overlap counts o(s, g) of the kept segments (rows) and kept rooms (columns), with their sizes."""
-    s_ids, s_inv = np.unique(labels, return_inverse=True)
-    g_ids, g_inv = np.unique(gt, return_inverse=True)
-    table = np.zeros((len(s_ids), len(g_ids)), np.int64)
-    np.add.at(table, (s_inv.ravel(), g_inv.ravel()), 1)
+    s_ids, s_inv = _ids(labels)
+    g_ids, g_inv = _ids(gt)
+    # one bincount over the pair codes (np.add.at took seconds on a 5 M-pixel building)
+    table = np.bincount(s_inv * len(g_ids) + g_inv, minlength=len(s_ids) * len(g_ids))
+    table = table.reshape(len(s_ids), len(g_ids)).astype(np.int64)
     s_size = table.sum(1)  # full segment sizes (pixels outside rooms included)
     g_size = table.sum(0)
     keep_s = (s_ids != 0) & (s_size > min_px)

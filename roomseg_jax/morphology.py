@@ -33,3 +33,12 @@ def min_filter3(values: np.ndarray) -> np.ndarray:
     if values.ndim != 2 or values.dtype not in (np.float32, np.float64):
         raise ValueError(f"min_filter3: values must be float32 / float64 [H, W], got {values.dtype}{list(values.shape)}")
     return cv2.erode(values, np.ones((3, 3), np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=np.inf)
+
+
+def box(mask: np.ndarray, margin: int) -> tuple[tuple[int, int], tuple[int, int]]:
+    """((r0, r1), (c0, c1)): the bounding box of the cells of ``mask`` bool[H, W] (at least one) grown by
+    ``margin`` cells, inside the map: slices ``[r0:r1, c0:c1]``."""
+    h, w = mask.shape
+    rows, cols = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))
+    return ((max(int(rows[0]) - margin, 0), min(int(rows[-1]) + 1 + margin, h)),
+            (max(int(cols[0]) - margin, 0), min(int(cols[-1]) + 1 + margin, w)))

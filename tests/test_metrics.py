@@ -143,3 +143,25 @@ def test_agrees_with_independent_scorer_on_a_real_map(ipa_maps_dir, tmp_path):
     seg[gt_mine == 0] = 0
     np.save(tmp_path / "seg.npy", seg)
     _compare(segmentation_scores(seg, gt_mine), segeval.score(segeval.load_seg(str(tmp_path / "seg.npy")), gt_theirs))
+
+
+def test_overlap_table_equals_the_unique_and_add_at_reference():
+    """The bincount overlap table (small ids by a lookup, large ids by np.unique) equals the plain
+    np.unique + np.add.at table on fresh random label images, kept rows and columns and sizes alike."""
+    from roomseg_jax.metrics import _overlap_table
+
+    def reference(labels, gt, min_px):
+        s_ids, s_inv = np.unique(labels, return_inverse=True)
+        g_ids, g_inv = np.unique(gt, return_inverse=True)
+        table = np.zeros((len(s_ids), len(g_ids)), np.int64)
+        np.add.at(table, (s_inv.ravel(), g_inv.ravel()), 1)
+        s_size, g_size = table.sum(1), table.sum(0)
+        keep_s, keep_g = (s_ids != 0) & (s_size > min_px), (g_ids != 0) & (g_size > min_px)
+        return table[np.ix_(keep_s, keep_g)], s_size[keep_s], g_size[keep_g]
+
+    rng = np.random.default_rng()
+    for high in (7, 40, 10 ** 9):                     # the last: ids far above the pixel count
+        labels = rng.choice(rng.integers(0, high, 12), size=(60, 70)).astype(np.int64)
+        gt = rng.integers(0, 9, size=(60, 70)).astype(np.int64)
+        for got, want in zip(_overlap_table(labels, gt, 20), reference(labels, gt, 20)):
+            np.testing.assert_array_equal(got, want)

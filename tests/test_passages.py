@@ -173,3 +173,78 @@ def test_bad_parameters_are_refused():
         ps.PassageParams(min_width_m=2.0, max_width_m=1.0)
     with pytest.raises(ValueError, match="resolution"):
         ps.segment(OPEN_PLAN, 0.1)
+
+
+def test_near_rooms_on_the_rooms_box_equal_the_whole_map():
+    """``near_rooms`` (furniture cells to the nearest room, on the rooms' box) equals the whole-map
+    transform bit for bit on fresh random rooms in a larger map, equidistant ties included (rooms of
+    different labels side by side); no room: the labels unchanged."""
+    from scipy import ndimage
+
+    from roomseg_jax.explore.passages import near_rooms
+    rng = np.random.default_rng()
+    for _ in range(3):
+        labels = np.zeros((160, 200), np.int32)
+        r0, c0 = rng.integers(50, 90), rng.integers(50, 110)
+        for k in range(1, 5):   # four rooms in a row, gaps of unlabelled open cells between them
+            labels[r0:r0 + 30, c0 + 22 * (k - 1):c0 + 22 * (k - 1) + 18] = k
+        labels[rng.random(labels.shape) < 0.2] = 0
+        open_ = rng.random(labels.shape) < 0.8
+        dist, (ri, ci) = ndimage.distance_transform_edt(labels == 0, return_indices=True)
+        want = np.where(open_ & (labels == 0) & (dist <= 10), labels[ri, ci], labels)
+        got = near_rooms(labels, open_, reach=10)
+        np.testing.assert_array_equal(got, want)
+        assert (got != labels).sum() > 100
+    empty = np.zeros((20, 20), np.int32)
+    assert near_rooms(empty, np.ones((20, 20), bool)) is empty
+
+
+def _final_labels_whole_map(topo, free, wall, explored, thickness, fill="free", fill_radius=20, grow_cells=1):
+    """``outputs.final_labels`` as it was, every transform on the whole map (the reference)."""
+    from scipy import ndimage
+    walls = topo.door_walls(free.shape, thickness)
+    parts, _ = ndimage.label(free & ~walls, structure=np.ones((3, 3), bool))
+    labels = np.zeros(free.shape, np.int32)
+    next_id = 1
+    for node in sorted(topo.graph.nodes):
+        ids = {int(parts[int(a[0]), int(a[1])]) for a in topo.anchors(node)}
+        ids.discard(0)
+        ids = [i for i in ids if not (labels[parts == i] > 0).any()]
+        if ids:
+            labels[np.isin(parts, ids)] = next_id
+            next_id += 1
+    target = walls & free
+    if fill == "rooms":
+        target = target | (explored & ~wall & ~free) | (ndimage.binary_fill_holes(labels > 0) & ~wall)
+    if labels.any():
+        dist, (ri, ci) = ndimage.distance_transform_edt(labels == 0, return_indices=True)
+        take = ((target & (dist <= fill_radius)) | (explored & ~free & (dist <= grow_cells))) & (labels == 0)
+        labels[take] = labels[ri[take], ci[take]]
+    return labels
+
+
+def test_final_labels_on_the_rooms_box_equal_the_whole_map():
+    """``final_labels`` (its transforms on the rooms' box) equals the whole-map reference bit for bit
+    on fresh random rooms with furniture holes inside a larger map, both fill rules; rooms touching
+    the map's edge too."""
+    from roomseg_jax.explore.outputs import final_labels
+    rng = np.random.default_rng()
+    for trial in range(4):
+        h, w = 150, 190
+        wall = np.ones((h, w), bool)
+        r0, c0 = (0, 0) if trial == 3 else (rng.integers(30, 60), rng.integers(30, 70))
+        for k in range(3):   # three rooms side by side, walls between them
+            wall[r0 + 2:r0 + 50, c0 + 2 + 40 * k:c0 + 38 + 40 * k] = False
+            wall[r0 + 20:r0 + 26, c0 + 38 + 40 * k:c0 + 42 + 40 * k] = False     # an opening to the next
+        furniture = rng.random((h, w)) < 0.15
+        furniture[r0 + 10:r0 + 40, c0 + 122:c0 + 135] = True   # seen, unwalled, off every room: near ones join
+        wall[r0 + 10:r0 + 40, c0 + 122:c0 + 135] = False
+        free = ~wall & ~furniture
+        explored = ~wall | (rng.random((h, w)) < 0.3)
+        topo = TopologyMap(np.array([r0 + 10.5, c0 + 10.5]))
+        topo.add_node(np.array([r0 + 30.5, c0 + 90.5]), EXPLORED)
+        for fill in ("free", "rooms"):
+            want = _final_labels_whole_map(topo, free, wall, explored, 3, fill)
+            got = final_labels(topo, free, wall, explored, 3, fill)
+            np.testing.assert_array_equal(got, want)
+            assert (got > 0).sum() > 1000

@@ -30,6 +30,7 @@ import numpy as np
 from scipy import ndimage
 
 from roomseg_jax.explore.topology import TopologyMap
+from roomseg_jax.morphology import box
 from roomseg_jax.explore.types import MapFrame
 
 
@@ -52,18 +53,26 @@ def final_labels(topo: TopologyMap, free: np.ndarray, wall: np.ndarray, explored
         labels[np.isin(parts, ids)] = next_id
         topo.graph.nodes[node]["label"] = next_id
         next_id += 1
-    target = walls & free
+    if not labels.any():
+        return labels
+    # the rest on the rooms' bounding box and a ring wider than any reach below: the same answer as
+    # on the whole map (every room cell lies inside, and the ring joins the outside as the map's
+    # border would), at a fraction of a big building's cost
+    (r0, r1), (c0, c1) = box(labels > 0, max(fill_radius, grow_cells) + 2)
+    win = (slice(r0, r1), slice(c0, c1))
+    sub, free_b, wall_b, explored_b = labels[win], free[win], wall[win], explored[win]
+    target = walls[win] & free_b
     if fill == "rooms":
-        holes = ndimage.binary_fill_holes(labels > 0) & ~wall
-        target = target | (explored & ~wall & ~free) | holes
-    if labels.any():
-        dist, (ri, ci) = ndimage.distance_transform_edt(labels == 0, return_indices=True)
-        # depth points of a wall face spill into the free cell before it: the obstacle map is about a
-        # cell fatter than the wall, so the ring of ``grow_cells`` cells around a room is its own
-        take = (target & (dist <= fill_radius)) | (explored & ~free & (dist <= grow_cells))
-        take &= labels == 0
-        labels[take] = labels[ri[take], ci[take]]
+        holes = ndimage.binary_fill_holes(sub > 0) & ~wall_b
+        target = target | (explored_b & ~wall_b & ~free_b) | holes
+    dist, (ri, ci) = ndimage.distance_transform_edt(sub == 0, return_indices=True)
+    # depth points of a wall face spill into the free cell before it: the obstacle map is about a
+    # cell fatter than the wall, so the ring of ``grow_cells`` cells around a room is its own
+    take = (target & (dist <= fill_radius)) | (explored_b & ~free_b & (dist <= grow_cells))
+    take &= sub == 0
+    sub[take] = sub[ri[take], ci[take]]   # a view: writes into labels
     return labels
+
 
 
 def _polygon(mask: np.ndarray, frame: MapFrame) -> list:

@@ -27,7 +27,7 @@ import numpy as np
 from scipy import ndimage
 
 from roomseg_jax import config_rules
-from roomseg_jax.morphology import dilate_square
+from roomseg_jax.morphology import box, dilate_square
 from roomseg_jax.sim.scene import CELL_M
 
 _EIGHT = np.ones((3, 3), bool)
@@ -393,6 +393,21 @@ def _waypoint(mid: np.ndarray, normal: np.ndarray, off: float, inside: np.ndarra
     return None
 
 
+def near_rooms(labels: np.ndarray, open_: np.ndarray, reach: float = _FURNITURE_REACH) -> np.ndarray:
+    """int32[H, W]: ``labels`` with each open unlabelled cell (furniture, the floor under it) within
+    ``reach`` cells of a room given the nearest room's label. Computed on the rooms' bounding box
+    and a ring wider than the reach: the same answer as on the whole map (every labelled cell lies
+    inside), at a fraction of a big building's transform."""
+    if not (labels > 0).any():
+        return labels
+    (r0, r1), (c0, c1) = box(labels > 0, int(np.ceil(reach)) + 2)
+    sub, win = labels[r0:r1, c0:c1], open_[r0:r1, c0:c1]
+    dist, (ri, ci) = ndimage.distance_transform_edt(sub == 0, return_indices=True)
+    near = labels.copy()
+    near[r0:r1, c0:c1] = np.where(win & (sub == 0) & (dist <= reach), sub[ri, ci], sub)
+    return near
+
+
 def split_rooms(topo, labels: np.ndarray, open_: np.ndarray, free: np.ndarray,
                 params: PassageParams = PassageParams()) -> list:
     """Splits the rooms of an episode's ``labels`` int32[H, W] (``outputs.final_labels`` of ``topo``)
@@ -406,10 +421,7 @@ def split_rooms(topo, labels: np.ndarray, open_: np.ndarray, free: np.ndarray,
     added = []
     h, w = labels.shape
     # the open cells the labels leave out (furniture, unseen floor under it) go to the nearest room
-    near = labels
-    if (labels > 0).any():
-        dist, (ri, ci) = ndimage.distance_transform_edt(labels == 0, return_indices=True)
-        near = np.where(open_ & (labels == 0) & (dist <= _FURNITURE_REACH), labels[ri, ci], labels)
+    near = near_rooms(labels, open_)
     for k, node in sorted(node_of.items()):
         room = (near == k) & open_
         if room.sum() < 2 * params.min_area_m2 / CELL_M ** 2:
@@ -435,8 +447,11 @@ def split_rooms(topo, labels: np.ndarray, open_: np.ndarray, free: np.ndarray,
             cells = (full == j) & free
             if not cells.any():
                 continue
-            dt = ndimage.distance_transform_edt(cells)
-            seed = np.array(np.unravel_index(int(np.argmax(dt)), dt.shape), np.float64) + 0.5
+            # the part's box with a ring of background: its distances, hence its first deepest cell, as
+            # on the whole map
+            (a0, a1), (b0, b1) = box(cells, 1)
+            dt = ndimage.distance_transform_edt(cells[a0:a1, b0:b1])
+            seed = np.array(np.unravel_index(int(np.argmax(dt)), dt.shape), np.float64) + [a0 + 0.5, b0 + 0.5]
             part_node[j] = topo.add_node(seed, status)
         for pas in cuts:
             p, q = pas.p + off, pas.q + off
