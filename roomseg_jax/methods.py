@@ -54,7 +54,7 @@ def run_batches(scenes, infos, specs, config: Config, out, batch: int, seed: int
     return results, splits
 
 
-def ran(splits: list) -> list:
+def splits_that_ran(splits: list) -> list:
     """The time splits of the batches that ran a rollout (a resumed batch whose episodes were all
     written already ran none: its split is empty)."""
     return [s for s in splits if s.get("counts", {}).get("rollouts", 0)]
@@ -72,10 +72,11 @@ def write_run_files(out: Path, n: int, record: dict, config: Config, splits: lis
     if (out / "summary.json").exists():
         try:
             earlier = json.loads((out / "summary.json").read_text()).get("time_split", [])
-        except (OSError, ValueError):   # unreadable: rewritten below, without the earlier splits
+        except (OSError, ValueError, AttributeError):   # unreadable: rewritten, without the earlier splits
             earlier = []
     summary = out_io.summarize(out, n)
-    summary["time_split"] = ran(earlier if isinstance(earlier, list) else []) + ran(splits)
+    earlier = earlier if isinstance(earlier, list) else []
+    summary["time_split"] = splits_that_ran(earlier) + splits_that_ran(splits)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     rec = out_io.run_config_record(dict(record, tree=config.to_dict()))
     (out / "config.json").write_text(json.dumps(rec, indent=1, default=str))

@@ -268,7 +268,7 @@ def main(args) -> int:
     from roomseg_jax.commands._progress import EpisodeBar
     from roomseg_jax.explore import outputs as out_io
     from roomseg_jax.backends import compile_stats, run_episodes
-    from roomseg_jax.methods import ran, write_run_files
+    from roomseg_jax.methods import splits_that_ran, write_run_files
     out = Path(args.out)
     if args.fresh:
         V.clear_run(out)
@@ -290,7 +290,7 @@ def main(args) -> int:
     summary = write_run_files(out, len(specs), record, config, splits)
     print(out_io.format_table(summary))
     print(compile_cache.compile_line(compiled, wall))
-    print(out_io.stage_line(ran(splits)))
+    print(out_io.stage_line(splits_that_ran(splits)))
     print(f"outputs in {out}/episode_<k>/ (labels.npy, labels.png, overlay.png, topology.json, metrics.json, "
           "map_free.npy)")
     return 0
