@@ -142,3 +142,23 @@ def test_every_shared_map_extrudes_with_its_gt_rooms(ipa_maps_dir):
         assert len(scene.doors) >= n_rooms // 4, f"{name}: only {len(scene.doors)} door frames"
         widths = np.hypot(scene.doors[:, 2] - scene.doors[:, 0], scene.doors[:, 3] - scene.doors[:, 1]) * CELL_M
         assert (widths <= maps_io.DOOR_MAX_M + 0.1).all(), name
+
+
+def test_a_free_pocket_that_furniture_fills_extrudes_without_ground_truth():
+    """No ground truth: the rooms are the free map's components. A pocket that furniture fills
+    entirely has no passable cell, hence no room id: the ids stay 1..N over the passable cells and
+    its floor takes a valid material (this indexed past the floor table before)."""
+    import numpy as np
+    from roomseg_jax.sim.maps_io import extrude
+    free = np.zeros((40, 60), bool)
+    free[2:38, 2:30] = True           # a room
+    free[2:38, 34:58] = True          # another
+    free[10:14, 31:33] = True         # a pocket between them, filled below
+    furniture = np.zeros_like(free)
+    furniture[10:14, 31:33] = True
+    furniture[2:38, 34:58] = True     # the second room is furniture wall to wall
+    scene = extrude(free, furniture)
+    room = np.asarray(scene.room)
+    assert sorted(np.unique(room[room > 0])) == [1]
+    kinds = np.asarray(scene.surface_kind)
+    assert (np.asarray(scene.floor_surface) < len(kinds)).all()

@@ -128,29 +128,39 @@ def _cell_index(arrays: RenderArrays, row: chex.Array, col: chex.Array) -> chex.
     return jnp.where(inside, row * W + col, H * W)
 
 
-def _height_code(arrays: RenderArrays) -> chex.Array:
-    """float32[H * W]: one number per cell for one gather: ``top`` of standing cells (0: empty),
-    ``-bottom`` of hanging cells (their top is the ceiling, by the scene rule)."""
-    return jnp.where(arrays.bottom_m > 0, -arrays.bottom_m, arrays.top_m).reshape(-1)
-
-
 class _CellTables(NamedTuple):
-    """Flat per-cell lookups of one scene, with one entry past the grid (index H * W, cells off the
-    grid): a floor-to-ceiling wall of surface NO_SURFACE. Built once per scene, not per frame."""
+    """Per-cell lookups of one scene by flat index ``row * W + col``; the index ``H * W`` (cells off
+    the grid) reads as a floor-to-ceiling wall of surface NO_SURFACE. They gather from the scene's
+    own arrays (flattened views): nothing is built over the whole grid per frame, whose cost grew
+    with the building."""
 
-    height: chex.Array   # float32[H * W + 1] ``_height_code``
-    surface: chex.Array  # int32[H * W + 1]
+    top: chex.Array       # float32[H * W]
+    bottom: chex.Array    # float32[H * W]
+    cells: chex.Array     # int32[H * W] surface rows
+    ceiling: chex.Array   # float32[]
+
+    def height(self, flat: chex.Array) -> chex.Array:
+        """One number per cell: ``top`` of standing cells (0: empty), ``-bottom`` of hanging cells
+        (their top is the ceiling, by the scene rule); the ceiling off the grid."""
+        n = self.top.shape[0]
+        i = jnp.minimum(flat, n - 1)
+        bottom = self.bottom[i]
+        return jnp.where(flat < n, jnp.where(bottom > 0, -bottom, self.top[i]), self.ceiling)
+
+    def surface(self, flat: chex.Array) -> chex.Array:
+        n = self.cells.shape[0]
+        return jnp.where(flat < n, self.cells[jnp.minimum(flat, n - 1)], NO_SURFACE)
 
 
 def _cell_tables(arrays: RenderArrays) -> _CellTables:
-    return _CellTables(jnp.concatenate([_height_code(arrays), arrays.ceiling_m[None]]),
-                       jnp.concatenate([arrays.surface.reshape(-1), jnp.full((1,), NO_SURFACE, jnp.int32)]))
+    return _CellTables(arrays.top_m.reshape(-1), arrays.bottom_m.reshape(-1), arrays.surface.reshape(-1),
+                       arrays.ceiling_m)
 
 
-def _blocking(heights: chex.Array, ceiling, z_per_cell, h_cam: float, flat, t_in, t_out):
+def _blocking(tables: _CellTables, ceiling, z_per_cell, h_cam: float, flat, t_in, t_out):
     """hi, lo and z_in of events: standing cells block rows with tangent <= hi, hanging ones rows >= lo.
-    ``heights``: ``_height_code`` with one more entry, a floor-to-ceiling wall for cells off the grid."""
-    v = heights[flat]
+    ``tables``: the cells' height codes (``_CellTables.height``; a floor-to-ceiling wall off the grid)."""
+    v = tables.height(flat)
     v = jnp.where(t_out > t_in, v, 0.0)                       # empty second cells block nothing
     z_in = jnp.maximum(t_in * z_per_cell, 1e-6)
     z_out = jnp.maximum(t_out * z_per_cell, 1e-6)
@@ -172,7 +182,7 @@ def _running(values, start, op):
     return jnp.stack(out)
 
 
-def _running_bounds(arrays: RenderArrays, heights, rays: _Rays, z_per_cell, camera: CameraIntrinsics, cell_m: float):
+def _running_bounds(arrays: RenderArrays, tables: _CellTables, rays: _Rays, z_per_cell, camera: CameraIntrinsics, cell_m: float):
     """Per column, over its events in ray order, float32[E, w]: the running max of hi, the running
     min of lo, each event's entry depth z_in, and int32[E, w] ``code = 2 * flat cell index + side``.
 
@@ -196,7 +206,7 @@ def _running_bounds(arrays: RenderArrays, heights, rays: _Rays, z_per_cell, came
         (ra, ca, ta, ua), (rb, cb, tb, ub), side_a = _step_cells(rays, step + (i * _CHUNK).astype(jnp.float32))
         pair = lambda a, b: jnp.stack([a, b], axis=1).reshape(n_ev, w)  # noqa: E731  ray order: a, b
         flat = pair(_cell_index(arrays, ra, ca), _cell_index(arrays, rb, cb))
-        hi, lo, z_in = _blocking(heights, arrays.ceiling_m, z_per_cell, camera.height_m, flat, pair(ta, tb), pair(ua, ub))
+        hi, lo, z_in = _blocking(tables, arrays.ceiling_m, z_per_cell, camera.height_m, flat, pair(ta, tb), pair(ua, ub))
         hi, lo = _running(hi, cur_hi, jnp.maximum), _running(lo, cur_lo, jnp.minimum)
         code = 2 * flat + pair(jnp.broadcast_to(side_a, ra.shape), jnp.broadcast_to(1 - side_a, rb.shape))
         update = jnp.stack([hi, lo, z_in, jax.lax.bitcast_convert_type(code.astype(jnp.int32), jnp.float32)])
@@ -330,7 +340,7 @@ def _frame_hits(arrays: RenderArrays, tables: _CellTables, pose, camera: CameraI
     floor-material lookup only where a floor can be); returned apart, (upper, lower): stacked in
     the frame, XLA fuses their whole computation into the stacking, a scalar loop on CPU."""
     d_row, d_col, z_per_cell = _column_rays(pose, camera, cell_m)
-    run_hi, run_lo, z_in_ev, code_ev = _running_bounds(arrays, tables.height, _rays(pose[:2], d_row, d_col),
+    run_hi, run_lo, z_in_ev, code_ev = _running_bounds(arrays, tables, _rays(pose[:2], d_row, d_col),
                                                        z_per_cell, camera, cell_m)
     k_std, k_hang = _first_hits(run_hi, run_lo, camera.row_tangents())   # [h, w] event indices
     n_up = int((camera.row_tangents() > 0).sum())
@@ -349,14 +359,14 @@ class _EventTables:
     def __init__(self, tables: _CellTables, z_in_ev, code_ev):
         self.n_ev, self.w = z_in_ev.shape
         self.z_in, self.code = z_in_ev.reshape(-1), code_ev.reshape(-1)
-        self.height, self.surface = tables
+        self.tables = tables
 
     def hit(self, k_ev):
         """z_in, height code, surface and entry side of event ``k_ev`` int32[n, w] of each column."""
         flat = jnp.minimum(k_ev, self.n_ev - 1) * self.w + jnp.arange(self.w)[None, :]
         code = self.code[flat]
         cell = code >> 1
-        return self.z_in[flat], self.height[cell], self.surface[cell], code & 1
+        return self.z_in[flat], self.tables.height(cell), self.tables.surface(cell), code & 1
 
 
 class _Hits(NamedTuple):

@@ -200,11 +200,16 @@ def extrude(free, furniture=None, gt=None, *, seed: int = 0, origin_m=(0.0, 0.0)
         surface = np.where(blobs > 0, ids[blobs], surface)
     passable = (top <= 0) | (bottom >= 1.8)
     _, (ir, ic) = ndimage.distance_transform_edt(rooms == 0, return_indices=True)
-    room = np.where(passable, rooms[ir, ic], 0).astype(np.int32)
-    room = _compact_ids(room)
+    nearest = rooms[ir, ic]
+    # one renumbering (1..N in id order) for the passable cells and the floor under the others: a
+    # room with no passable cell (a free pocket that furniture fills) gets no id, its floor the first's
+    present = np.unique(nearest[passable & (nearest > 0)])
+    lut = np.zeros(int(nearest.max()) + 1, np.int32)
+    lut[present] = np.arange(1, len(present) + 1)
+    room = np.where(passable, lut[nearest], 0).astype(np.int32)
     floor_ids = np.array([0] + [add(SurfaceKind.FLOOR, np.array([0.6, 0.5, 0.4]) + rng.normal(0, 0.08, 3))
                                 for _ in range(int(room.max()))], np.int32)
-    floor = floor_ids[np.where(room > 0, room, rooms[ir, ic])]
+    floor = floor_ids[np.where(room > 0, room, lut[nearest])]
     S = len(kind)
     scene = Scene(
         top_m=top, bottom_m=bottom, surface=surface, floor_surface=np.where(floor > 0, floor, floor_ids[1]),
@@ -218,14 +223,6 @@ def extrude(free, furniture=None, gt=None, *, seed: int = 0, origin_m=(0.0, 0.0)
         origin_m=np.asarray(origin_m, np.float32))
     validate_scene(scene)
     return scene
-
-
-def _compact_ids(room: np.ndarray) -> np.ndarray:
-    """Renumbers room ids to 1..N in order of their first id."""
-    ids = np.unique(room[room > 0])
-    lut = np.zeros(int(room.max()) + 1, np.int32)
-    lut[ids] = np.arange(1, len(ids) + 1)
-    return lut[room]
 
 
 def scene_from_spec(spec: str, seed: int = 0) -> Scene:
