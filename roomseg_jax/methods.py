@@ -60,6 +60,16 @@ def splits_that_ran(splits: list) -> list:
     return [s for s in splits if s.get("counts", {}).get("rollouts", 0)]
 
 
+def _earlier_splits(path: Path) -> list:
+    """The time splits of an earlier ``summary.json``; none when it is missing or unreadable (it is
+    rewritten)."""
+    try:
+        splits = json.loads(path.read_text()).get("time_split", [])
+    except (OSError, ValueError, AttributeError):
+        return []
+    return splits if isinstance(splits, list) else []
+
+
 def write_run_files(out: Path, n: int, record: dict, config: Config, splits: list) -> dict:
     """``summary.json`` (with the time splits) and ``config.json`` (the command's ``record``, the
     resolved configuration tree, package versions, git revision) of a run folder.
@@ -68,14 +78,8 @@ def write_run_files(out: Path, n: int, record: dict, config: Config, splits: lis
     batches that ran, so its episodes' time is not lost (that of a killed run, which wrote no
     summary, is)."""
     from roomseg_jax.explore import outputs as out_io
-    earlier = []
-    if (out / "summary.json").exists():
-        try:
-            earlier = json.loads((out / "summary.json").read_text()).get("time_split", [])
-        except (OSError, ValueError, AttributeError):   # unreadable: rewritten, without the earlier splits
-            earlier = []
+    earlier = _earlier_splits(out / "summary.json")
     summary = out_io.summarize(out, n)
-    earlier = earlier if isinstance(earlier, list) else []
     summary["time_split"] = splits_that_ran(earlier) + splits_that_ran(splits)
     (out / "summary.json").write_text(json.dumps(summary, indent=1))
     rec = out_io.run_config_record(dict(record, tree=config.to_dict()))

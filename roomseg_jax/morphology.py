@@ -42,3 +42,15 @@ def box(mask: np.ndarray, margin: int) -> tuple[tuple[int, int], tuple[int, int]
     rows, cols = np.flatnonzero(mask.any(1)), np.flatnonzero(mask.any(0))
     return ((max(int(rows[0]) - margin, 0), min(int(rows[-1]) + 1 + margin, h)),
             (max(int(cols[0]) - margin, 0), min(int(cols[-1]) + 1 + margin, w)))
+
+
+def window_ladder(window: int, h: int, w: int, levels: int) -> list[tuple[int, int]]:
+    """Window sizes (rows, cols) ``window`` x 1, 2, 4, ... (``levels`` of them), each smaller than the
+    (h, w) map (none for ``window`` <= 0): few shapes, so few compiled programs."""
+    sizes = []
+    for k in range(levels if window > 0 else 0):
+        size = (min(window << k, h), min(window << k, w))
+        if size == (h, w):
+            break
+        sizes.append(size)
+    return sizes

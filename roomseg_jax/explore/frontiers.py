@@ -23,7 +23,7 @@ from typing import Callable
 import numpy as np
 
 from roomseg_jax import config_rules
-from roomseg_jax.morphology import dilate_square, min_filter3
+from roomseg_jax.morphology import box, dilate_square, min_filter3, window_ladder
 from scipy import ndimage
 from sklearn.cluster import DBSCAN
 
@@ -81,7 +81,7 @@ def room_regions(free: np.ndarray, blocked: np.ndarray, unknown: np.ndarray, see
     """Batched bounded wavefront: bool[B, H, W] x 3, seeds int32[B, 2] -> (region, frontier) bool[B, H, W].
 
     One device call for the whole batch (``jax.vmap`` of the kernel, compiled once per shape). The
-    maps are cut to the smallest window of :func:`ladder` that holds each map's wave cells (free and
+    maps are cut to the smallest window of ``morphology.window_ladder`` that holds each map's wave cells (free and
     not blocked, and the seed) one cell inside: the same region and frontier bit for bit (the wave
     moves only through those cells, and the frontier lies within one cell of it), at the cost of the
     window instead of the whole map. ``window``: the first size (default ``DISTANCE_WINDOW_CELLS``;
@@ -109,18 +109,6 @@ DISTANCE_WINDOW_CELLS = 320   # robot_distances / room_regions run on a square t
 WINDOW_LEVELS = 3             # times as big, the smallest that holds every map's cells; 0: the whole map
 
 
-def ladder(window: int, h: int, w: int, levels: int = WINDOW_LEVELS) -> list[tuple[int, int]]:
-    """Window sizes (rows, cols) ``window`` x 1, 2, 4, ... (``levels`` of them), each smaller than the
-    (h, w) map: few shapes, so few compiled programs."""
-    sizes = []
-    for k in range(levels if window > 0 else 0):
-        size = (min(window << k, h), min(window << k, w))
-        if size == (h, w):
-            break
-        sizes.append(size)
-    return sizes
-
-
 def distance_windows(traversable: np.ndarray, size: tuple[int, int], margin: int = 0) -> np.ndarray | None:
     """int[B, 2] top-left corners of windows of ``size`` that hold every traversable cell of each
     map (bool[B, H, W]) ``margin`` cells inside (or at the map's edge), or None when some map's cells
@@ -128,11 +116,9 @@ def distance_windows(traversable: np.ndarray, size: tuple[int, int], margin: int
     b, h, w = traversable.shape
     starts = np.zeros((b, 2), np.int64)
     for i in range(b):
-        rows, cols = np.flatnonzero(traversable[i].any(1)), np.flatnonzero(traversable[i].any(0))
-        if len(rows) == 0:
+        if not traversable[i].any():
             continue
-        for axis, idx, n in ((0, rows, h), (1, cols, w)):
-            lo, hi = max(int(idx[0]) - margin, 0), min(int(idx[-1]) + 1 + margin, n)
+        for axis, (lo, hi), n in zip((0, 1), box(traversable[i], margin), (h, w)):
             if hi - lo > size[axis]:
                 return None
             # centred on the cells, inside the map
@@ -141,9 +127,9 @@ def distance_windows(traversable: np.ndarray, size: tuple[int, int], margin: int
 
 
 def _windows(mask: np.ndarray, window: int, margin: int = 0):
-    """(size, starts) of the smallest :func:`ladder` window holding each map's cells, or None."""
+    """(size, starts) of the smallest ``morphology.window_ladder`` window holding each map's cells, or None."""
     _, h, w = mask.shape
-    for size in ladder(window, h, w):
+    for size in window_ladder(window, h, w, WINDOW_LEVELS):
         starts = distance_windows(mask, size, margin)
         if starts is not None:
             return size, starts
@@ -168,7 +154,7 @@ def robot_distances(traversable: np.ndarray, seeds: np.ndarray, distance: Callab
     """Geodesic distance (cells) from each robot cell: traversable bool[B, H, W], seeds int[B, 2] -> float32[B, H, W].
 
     When every map's traversable cells (the room's region and frontier, a few metres across) fit in
-    a window of :func:`ladder` (``window`` x 1, 2, 4), the field is solved on the smallest such
+    a window of ``morphology.window_ladder`` (``window`` x 1, 2, 4), the field is solved on the smallest such
     window and ``inf`` written elsewhere: the same values bit for bit (cells outside are blocked
     either way, and the solver treats the grid's edge as it treats a blocked cell), at a fraction
     of a big map's cost."""
@@ -193,9 +179,9 @@ def robot_distances(traversable: np.ndarray, seeds: np.ndarray, distance: Callab
 def warm_up(nb: int, shape: tuple[int, int], wavefront: Callable | None = None,
             distance: Callable | None = None) -> None:
     """Compiles :func:`room_regions` and :func:`robot_distances` for ``nb`` maps of ``shape`` at every
-    window size of :func:`ladder` and on the whole map (``BatchRunner.precompile``)."""
+    window size of ``morphology.window_ladder`` and on the whole map (``BatchRunner.precompile``)."""
     h, w = shape
-    for size in ladder(DISTANCE_WINDOW_CELLS, h, w) + [(h, w)]:
+    for size in window_ladder(DISTANCE_WINDOW_CELLS, h, w, WINDOW_LEVELS) + [(h, w)]:
         one = np.zeros((nb,) + tuple(size), bool)
         one[:, 0, 0] = True
         seeds = np.zeros((nb, 2), np.int32)

@@ -39,6 +39,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from roomseg_jax import config_rules
+from roomseg_jax.morphology import window_ladder
 
 FORWARD, TURN_LEFT, TURN_RIGHT, STOP = 0, 1, 2, 3
 _NEW_GOAL_AGE = 1 << 20   # a plan age past any replan_every: plan on the next step
@@ -216,17 +217,12 @@ def plan_field_windowed(obstacle, collision, goal, pose, params: NavParams, dist
     rooms of a large building span a part of it. A map no bigger than the first window is planned
     whole (figures: docs/DECISIONS.md 7.9, 7.10)."""
     shape = obstacle.shape
-    sizes = []
-    for k in range(max(params.window_levels, 1)):
-        size = (min(params.window_cells << k, shape[0]), min(params.window_cells << k, shape[1]))
-        if size == tuple(shape):
-            break
-        sizes.append(size)
+    sizes = window_ladder(params.window_cells, shape[0], shape[1], params.window_levels)
 
     def whole():
         return plan_field(obstacle, collision, goal, pose, params, distance_fn, avoid)
 
-    if params.window_cells <= 0 or not sizes:
+    if not sizes:
         return whole()
     extent = jnp.asarray(shape if extent is None else extent, jnp.int32)
     m = float(params.window_margin_cells)

@@ -30,8 +30,8 @@ import numpy as np
 from scipy import ndimage
 
 from roomseg_jax.explore.topology import TopologyMap
-from roomseg_jax.morphology import box
 from roomseg_jax.explore.types import MapFrame
+from roomseg_jax.morphology import box
 
 
 def final_labels(topo: TopologyMap, free: np.ndarray, wall: np.ndarray, explored: np.ndarray,
@@ -72,7 +72,6 @@ def final_labels(topo: TopologyMap, free: np.ndarray, wall: np.ndarray, explored
     take &= sub == 0
     sub[take] = sub[ri[take], ci[take]]   # a view: writes into labels
     return labels
-
 
 
 def _polygon(mask: np.ndarray, frame: MapFrame) -> list:
