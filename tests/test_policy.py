@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 from scipy import ndimage
-from helpers import S, cell, parse, region_from, scan
+from helpers import S, cell, door_from, parse, region_from, scan
 
 from roomseg_jax.explore import policy as pol
 from roomseg_jax.explore.topology import EXPLORED, EXPLORING, TopologyMap
@@ -125,15 +125,15 @@ def test_room_policy_gives_up_an_escape_it_could_not_drive(stop_check):
     left = np.zeros_like(free)
     left[24, 6:22] = True   # room A still has a frontier: it stays the room being explored
 
-    def recompute(walls, rc, seed_rc=None):
+    def recompute(walls, rc, seed_rc=None, distances=False):
         region = region_from(free, walls, rc if seed_rc is None else seed_rc)
-        return region, left & region
+        return (region, left & region) + ((np.where(region, 1.0, np.inf),) if distances else ())
 
     def select_at(rc, new_doors):
         ctx = _ctx(free, rc, new_doors)
         region, frontier = recompute(policy.walls(ctx), rc)
         return policy.select(ctx, region, frontier, np.where(region, 1.0, np.inf),
-                             recompute=lambda walls, seed_rc=None: recompute(walls, rc, seed_rc))
+                             recompute=lambda walls, seed_rc=None, distances=False: recompute(walls, rc, seed_rc, distances))
 
     first = select_at(cell(1, 1), [doors["1"], doors["2"]])
     assert first.kind == pol.GoalKind.FRONTIER
@@ -167,13 +167,22 @@ TWO_ROOMS = """
 """
 
 
+def _with_distances(recompute):
+    """``recompute(walls, seed_rc=None)`` -> (region, frontier) as the runner's, which with
+    ``distances=True`` also gives the distances (1 inside region and frontier, inf elsewhere)."""
+    def full(walls, seed_rc=None, distances=False):
+        region, frontier = recompute(walls, seed_rc)
+        return (region, frontier) + ((np.where(region | frontier, 1.0, np.inf),) if distances else ())
+    return full
+
+
 def _view(known, unknown, rc):
     """The runner's ``recompute(walls, seed_rc=None) -> (region, frontier)`` on a map that has seen
     ``known`` (free cells) and not ``unknown``, the wave from ``rc`` unless a seed is given."""
     def recompute(walls, seed_rc=None):
         region = region_from(known, walls, rc if seed_rc is None else seed_rc)
         return region, unknown & ndimage.binary_dilation(region, np.ones((3, 3), bool))
-    return recompute
+    return _with_distances(recompute)
 
 
 def _finish_room_a(unknown_in_b=None, skip=True, plan=TWO_ROOMS, rc=cell(3, 3)):
@@ -224,8 +233,8 @@ def test_an_escape_from_a_room_with_nothing_left_carries_on_where_it_stands():
 
     def select_at(rc, new_doors, left):
         ctx = _ctx(free, rc, new_doors)
-        rec = lambda walls, seed_rc=None: (  # noqa: E731
-            region_from(free, walls, rc if seed_rc is None else seed_rc), left)
+        rec = _with_distances(lambda walls, seed_rc=None: (
+            region_from(free, walls, rc if seed_rc is None else seed_rc), left))
         region = rec(policy.walls(ctx))[0]
         return policy.select(ctx, region, left & region, np.where(region, 1.0, np.inf), recompute=rec)
 
@@ -249,6 +258,7 @@ def test_a_seen_room_whose_rim_hides_nothing_is_not_visited():
     rc = cell(3, 3)
     policy = pol.RoomPolicy(rc, free.shape)
 
+    @_with_distances
     def recompute(walls, seed_rc=None):
         return region_from(known, walls, rc if seed_rc is None else seed_rc), np.zeros_like(free)
 
@@ -349,3 +359,27 @@ def test_a_room_smaller_than_min_room_cells_is_visited_only_for_a_frontier_clust
     rows[3 * S:4 * S, 8 * S:10 * S] = True
     goal, _ = select(rows)
     assert goal.kind == pol.GoalKind.NEXT_ROOM and goal.node == 1
+
+
+def test_a_door_the_map_rejects_hides_nothing_behind_it():
+    """A door line drawn across the only way on, both of its waypoints outside the region (one in a
+    wall), is rejected by the topology map; the frontier behind it must still be this scan's goal.
+    Before, the region and frontier of the scan came from the map with the rejected door drawn as a
+    wall: no frontier, the room explored, the episode over with the room below unseen."""
+    free, _ = parse("#########\n#.......#\n#.......#\n###..####\n#.......#\n#########")
+    unknown = np.zeros_like(free)
+    unknown[4 * S:5 * S] = free[4 * S:5 * S]      # the room below the opening: never seen
+    known = free & ~unknown
+    mid = np.array([3 * S + S / 2, 4 * S])
+    ends = np.stack([mid - [0, S], mid + [0, S]])
+    door = door_from(ends, np.stack([mid - [0, 2 * S], mid + [3, 0]]))
+    assert not free[tuple(door.waypoints[0].astype(int))]  # in the wall beside the opening
+    rc = cell(1, 2)
+    policy = pol.RoomPolicy(rc, free.shape)
+    recompute = _view(known, unknown, rc)
+    ctx = pol.ScanContext(free=known, obstacle=~free, explored=known | ~free, robot_rc=rc, new_doors=[door])
+    region, frontier = recompute(policy.walls(ctx))
+    assert not frontier.any()                     # the drawn door hides the frontier
+    goal = policy.select(ctx, region, frontier, np.where(region | frontier, 1.0, np.inf), recompute)
+    assert policy.last_kept == []
+    assert goal.kind == pol.GoalKind.FRONTIER and goal.target_rc[0] >= 3 * S

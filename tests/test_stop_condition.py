@@ -71,9 +71,10 @@ def _explore(boxed_goals: int, rules=pol.PolicyParams(), max_goals: int = 60):
         kn = known & free
         unknown = free & ~known
 
-        def recompute(walls, seed_rc=None, kn=kn, unknown=unknown, rc=rc):
+        def recompute(walls, seed_rc=None, distances=False, kn=kn, unknown=unknown, rc=rc):
             region = region_from(kn, walls, rc if seed_rc is None else seed_rc)
-            return region, unknown & ndimage.binary_dilation(region, np.ones((3, 3), bool))
+            frontier = unknown & ndimage.binary_dilation(region, np.ones((3, 3), bool))
+            return (region, frontier) + ((np.where(region | frontier, 1.0, np.inf),) if distances else ())
 
         ctx = pol.ScanContext(free=kn, obstacle=~free, explored=known | ~free, robot_rc=rc, new_doors=new_doors)
         new_doors = []
@@ -169,9 +170,10 @@ def test_a_room_is_not_judged_on_the_view_from_a_seed_in_another_room(anchors):
     policy = pol.RoomPolicy(cell(3, 3), free.shape, rules=pol.PolicyParams(seen_from_anchors=anchors))
 
     def select_at(rc, new_doors):
-        def recompute(walls, seed_rc=None):
+        def recompute(walls, seed_rc=None, distances=False):
             region = region_from(known, walls, rc if seed_rc is None else seed_rc)
-            return region, corner & free & ndimage.binary_dilation(region, np.ones((3, 3), bool))
+            frontier = corner & free & ndimage.binary_dilation(region, np.ones((3, 3), bool))
+            return (region, frontier) + ((np.where(region | frontier, 1.0, np.inf),) if distances else ())
 
         ctx = pol.ScanContext(free=known, obstacle=~free, explored=known | ~free, robot_rc=rc,
                               new_doors=new_doors)

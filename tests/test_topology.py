@@ -185,3 +185,39 @@ def test_json_is_node_link_in_map_coordinates(scene):
     link = next(l for l in data["links"] if l["source"] == 0)
     assert len(link["door_ends"]) == 2 and len(link["waypoint"]) == 2
     assert link["waypoint"][0] == pytest.approx(doors["1"].waypoints[1][1] * 0.05)
+
+
+# A (top left) opens by door 1 onto B (top right); B by door 2 onto C (below).
+CHAIN_PLAN = """
+#############
+#.....#.....#
+#.....1.....#
+#.....#.....#
+#######2#####
+#...........#
+#############
+"""
+
+
+def test_an_escape_takes_the_new_room_out_of_the_old_rooms_region():
+    """Apartment 106 (clutter 0.3, start 1, env.slide): the start room's region grew through its
+    undetected door into the corridor; the robot crossed it, found it from the corridor, and the
+    start room, explored, was later cut out of the corridor's region, its stale corridor cells with
+    it, so every door the corridor's own scans found was rejected (both waypoints outside) and the
+    episode ended "rooms left" at 87 %. The escape must leave the old room's region without the
+    room the robot stands in, so that a door found there later is kept."""
+    free, doors = parse(CHAIN_PLAN)
+    topo = TopologyMap(cell(2, 2))
+    scan(topo, free, cell(2, 2), [])              # no door yet: A's region runs through B into C
+    assert in_region(topo.graph.nodes[0]["region"], cell(2, 9))
+    rc = cell(2, 9)                               # in B; door 1 seen from there
+    res = scan(topo, free, rc, [doors["1"]])
+    assert res.escaped and res.robot_node != 0
+    assert not topo.graph.nodes[0]["region"][int(rc[0]), int(rc[1])]
+    assert in_region(topo.graph.nodes[0]["region"], cell(2, 2))
+    topo.set_explored(0)                          # as the policy does: nothing left in A, carry on in B
+    topo.enter(res.robot_node)
+    res = scan(topo, free, rc, [doors["2"]])
+    assert res.rejected == [] and len(res.added) == 1
+    (_, c), = {(u, v) for u, v, k in topo.graph.edges(keys=True) if k == res.added[0] and u == topo.current}
+    assert topo.status(c) == UNEXPLORED and in_region(np.asarray(free), doors["2"].waypoints[1])

@@ -145,8 +145,12 @@ class RoomPolicy:
         resume = self._resumed_route(ctx.robot_rc)
         if resume is not None and res.escaped and not res.merged and topo.current == resume.node:
             return self._issue(resume, ctx.robot_rc)
-        if res.merged:  # walls moved: this episode's frontier comes from the new region
-            region, frontier = recompute(topo.door_walls(ctx.free.shape, self.params.door_thickness))
+        if (res.merged or res.rejected) and recompute is not None:
+            # walls moved (a loop opened one; a door the map did not keep is no wall: drawn, it had
+            # cut this scan's region short and hidden the frontier behind it): the frontier and the
+            # distances come from the region with the kept doors only
+            region, frontier, dist = recompute(topo.door_walls(ctx.free.shape, self.params.door_thickness),
+                                               distances=True)
         @functools.cache
         def grids():  # the known doors' walls and the wavefront's blocked cells, once per select
             walls = topo.door_walls(ctx.free.shape, self.params.door_thickness)

@@ -293,15 +293,18 @@ class BatchRunner:
         goals = {}
         for j, e in enumerate(ready):
 
-            def recompute(new_walls, seed_rc=None, j=j):
+            def recompute(new_walls, seed_rc=None, distances=False, j=j):
                 """(region, frontier) of this episode's map with ``new_walls``, from the robot or from
-                the cell ``seed_rc`` (a batch of one, not the whole padded batch again)."""
+                the cell ``seed_rc`` (a batch of one, not the whole padded batch again); with
+                ``distances``, (region, frontier, dist) as the batched call gives them."""
                 fi, bl, un = fr.wavefront_inputs(ctxs[j].free, ctxs[j].obstacle, ctxs[j].explored,
                                                  new_walls, cfg.inflate_cells)
                 seed = seeds[j] if seed_rc is None else fr.wave_seed(fi, np.asarray(seed_rc, np.float64))
                 fi[seed[0], seed[1]] = True
                 r, f = fr.room_regions(fi[None], bl[None], un[None], seed[None], wave)
-                return r[0], f[0]
+                if not distances:
+                    return r[0], f[0]
+                return r[0], f[0], fr.robot_distances(r | f, seed[None], distf)[0]
 
             goals[e.slot] = e.selector.select(ctxs[j], region[j], frontier[j], dist[j], recompute)
             self.doors.keep(e.spec.k, e.selector.last_kept)

@@ -198,6 +198,11 @@ class TopologyMap:
         cur = self.current
         res.escaped = robot != cur
         res.robot_node = robot
+        if res.escaped and self.graph.nodes[cur]["region"] is not None:
+            # the region holds none of cur's anchors, so it is not cur's room: cur's stored region
+            # had grown into it through a door not yet detected, and would later be cut out of this
+            # room as an explored room's (below), rejecting this room's own doors
+            self.graph.nodes[cur]["region"] = self.graph.nodes[cur]["region"] & ~region
         # explored rooms reached through an undetected door are not part of this room
         for n in self.graph.nodes:
             rn = self.graph.nodes[n]["region"]

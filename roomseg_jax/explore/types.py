@@ -116,8 +116,9 @@ class GoalSelector(Protocol):
 
     def select(self, ctx: ScanContext, region: np.ndarray, frontier: np.ndarray, dist: np.ndarray,
                recompute: Callable[..., tuple[np.ndarray, np.ndarray]]) -> Goal:
-        """Next goal. ``recompute(walls, seed_rc=None) -> (region, frontier)`` reruns the wavefront for
-        this episode's map, from the robot or from the cell ``seed_rc`` (row, col)."""
+        """Next goal. ``recompute(walls, seed_rc=None, distances=False) -> (region, frontier)`` reruns
+        the wavefront for this episode's map, from the robot or from the cell ``seed_rc`` (row, col);
+        with ``distances``, ``(region, frontier, dist)``."""
 
     def report(self, goal: Goal, reached: bool) -> None:
         """After the rollout toward ``goal``: whether the agent got within the success radius."""

@@ -47,7 +47,8 @@ EVAL_SEEDS = frozenset(list(range(0, 3)) + list(range(11, 16)) + list(range(100,
                        + list(range(1000, 1200)) + list(range(5000, 5024)) + list(range(9000, 9024)))
 TRAIN_GRID = (256, 256)
 TRAIN_KINDS = ("apartment", "office")
-TRAIN_ENV = sim_env.EnvParams(camera=CameraIntrinsics(width=64, height=64), stride=1)
+# slide=False: the shipped weights were trained before sliding became the world's default (DECISIONS 1.7)
+TRAIN_ENV = sim_env.EnvParams(camera=CameraIntrinsics(width=64, height=64), stride=1, slide=False)
 
 assert not EVAL_SEEDS & set(TRAIN_SEEDS), "train seeds overlap evaluation seeds"
 

@@ -51,7 +51,7 @@ class EnvParams:
     turn_noise_deg: float = 0.0     # std of the true heading error per action, degrees
     depth_noise: float = 0.0        # relative std of Gaussian depth noise
     wall_fraction: float = 0.6      # the wall-only map uses the top 3/5 of each frame
-    slide: bool = False             # a blocked forward move slides along the wall it meets (Habitat's allow_sliding), else stays
+    slide: bool = True              # a blocked forward move slides along the wall it meets (Habitat's allow_sliding), else stays
 
     @property
     def scan_views(self) -> int:
