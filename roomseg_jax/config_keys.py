@@ -243,7 +243,7 @@ DEFAULTS: tuple[Any, ...] = (
     0.0,
     0.0,
     0.6,
-    False,
+    True,
     10.0,
     3.0,
     5.0,

@@ -109,12 +109,13 @@ def test_sweep_rejects_a_misspelt_key_before_any_episode(tmp_path, capsys):
 def test_a_sweep_over_a_policy_and_a_planner_knob_changes_the_episodes(tmp_path):
     """--grid over the frontier cost's size weight and the planner's obstacle inflation: each knob
     alone changes the episode from the defaults (before the tree, a bare inflate_cells reached the frontier section,
-    never the planner); config.json records the resolved values."""
+    never the planner); config.json records the resolved values. 320 steps: the size weight first
+    picks another goal after about 90 forward moves here (with sliding, 80 steps no longer reach it)."""
     from experiments import sweep
     runs = tmp_path / "runs"
     rc = sweep.main(["--method", "ours", "--grid", "frontier.w_size=2,0", "--grid", "nav.inflate_cells=3,5",
                      "--maps", "procedural:apartment:seed=105", "--starts", "1", "--seed", "4",
-                     "--run-arg=--door-source", "--run-arg=gt", "--run-arg=--max-steps", "--run-arg=80",
+                     "--run-arg=--door-source", "--run-arg=gt", "--run-arg=--max-steps", "--run-arg=320",
                      "--runs", str(runs), "--out", str(tmp_path / "out"), "--no-progress"])
     assert rc == 0
     traj = {}
