@@ -114,6 +114,15 @@ def region_from(free, walls, rc):
     return lab == lab[int(rc[0]), int(rc[1])]
 
 
+def with_distances(recompute):
+    """``recompute(walls, seed_rc=None)`` -> (region, frontier) as the runner's, which with
+    ``distances=True`` also gives the distances (1 inside region and frontier, inf elsewhere)."""
+    def full(walls, seed_rc=None, distances=False):
+        region, frontier = recompute(walls, seed_rc)
+        return (region, frontier) + ((np.where(region | frontier, 1.0, np.inf),) if distances else ())
+    return full
+
+
 def cell(r, c):
     """Centre of text cell (r, c) in grid cells."""
     return np.array([r * S + S / 2, c * S + S / 2])

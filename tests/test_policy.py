@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 from scipy import ndimage
-from helpers import S, cell, door_from, parse, region_from, scan
+from helpers import S, cell, door_from, parse, region_from, scan, with_distances
 
 from roomseg_jax.explore import policy as pol
 from roomseg_jax.explore.topology import EXPLORED, EXPLORING, TopologyMap
@@ -125,15 +125,15 @@ def test_room_policy_gives_up_an_escape_it_could_not_drive(stop_check):
     left = np.zeros_like(free)
     left[24, 6:22] = True   # room A still has a frontier: it stays the room being explored
 
-    def recompute(walls, rc, seed_rc=None, distances=False):
+    def recompute(walls, rc, seed_rc=None):
         region = region_from(free, walls, rc if seed_rc is None else seed_rc)
-        return (region, left & region) + ((np.where(region, 1.0, np.inf),) if distances else ())
+        return region, left & region
 
     def select_at(rc, new_doors):
         ctx = _ctx(free, rc, new_doors)
         region, frontier = recompute(policy.walls(ctx), rc)
         return policy.select(ctx, region, frontier, np.where(region, 1.0, np.inf),
-                             recompute=lambda walls, seed_rc=None, distances=False: recompute(walls, rc, seed_rc, distances))
+                             recompute=with_distances(lambda walls, seed_rc=None: recompute(walls, rc, seed_rc)))
 
     first = select_at(cell(1, 1), [doors["1"], doors["2"]])
     assert first.kind == pol.GoalKind.FRONTIER
@@ -167,22 +167,13 @@ TWO_ROOMS = """
 """
 
 
-def _with_distances(recompute):
-    """``recompute(walls, seed_rc=None)`` -> (region, frontier) as the runner's, which with
-    ``distances=True`` also gives the distances (1 inside region and frontier, inf elsewhere)."""
-    def full(walls, seed_rc=None, distances=False):
-        region, frontier = recompute(walls, seed_rc)
-        return (region, frontier) + ((np.where(region | frontier, 1.0, np.inf),) if distances else ())
-    return full
-
-
 def _view(known, unknown, rc):
     """The runner's ``recompute(walls, seed_rc=None) -> (region, frontier)`` on a map that has seen
     ``known`` (free cells) and not ``unknown``, the wave from ``rc`` unless a seed is given."""
     def recompute(walls, seed_rc=None):
         region = region_from(known, walls, rc if seed_rc is None else seed_rc)
         return region, unknown & ndimage.binary_dilation(region, np.ones((3, 3), bool))
-    return _with_distances(recompute)
+    return with_distances(recompute)
 
 
 def _finish_room_a(unknown_in_b=None, skip=True, plan=TWO_ROOMS, rc=cell(3, 3)):
@@ -233,7 +224,7 @@ def test_an_escape_from_a_room_with_nothing_left_carries_on_where_it_stands():
 
     def select_at(rc, new_doors, left):
         ctx = _ctx(free, rc, new_doors)
-        rec = _with_distances(lambda walls, seed_rc=None: (
+        rec = with_distances(lambda walls, seed_rc=None: (
             region_from(free, walls, rc if seed_rc is None else seed_rc), left))
         region = rec(policy.walls(ctx))[0]
         return policy.select(ctx, region, left & region, np.where(region, 1.0, np.inf), recompute=rec)
@@ -258,7 +249,7 @@ def test_a_seen_room_whose_rim_hides_nothing_is_not_visited():
     rc = cell(3, 3)
     policy = pol.RoomPolicy(rc, free.shape)
 
-    @_with_distances
+    @with_distances
     def recompute(walls, seed_rc=None):
         return region_from(known, walls, rc if seed_rc is None else seed_rc), np.zeros_like(free)
 

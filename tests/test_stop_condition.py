@@ -11,7 +11,7 @@ coverage with eight rooms behind detected doors never entered.
 
 import numpy as np
 import pytest
-from helpers import S, cell, parse, region_from
+from helpers import S, cell, parse, region_from, with_distances
 from scipy import ndimage
 
 from roomseg_jax.explore import policy as pol
@@ -71,10 +71,10 @@ def _explore(boxed_goals: int, rules=pol.PolicyParams(), max_goals: int = 60):
         kn = known & free
         unknown = free & ~known
 
-        def recompute(walls, seed_rc=None, distances=False, kn=kn, unknown=unknown, rc=rc):
+        @with_distances
+        def recompute(walls, seed_rc=None, kn=kn, unknown=unknown, rc=rc):
             region = region_from(kn, walls, rc if seed_rc is None else seed_rc)
-            frontier = unknown & ndimage.binary_dilation(region, np.ones((3, 3), bool))
-            return (region, frontier) + ((np.where(region | frontier, 1.0, np.inf),) if distances else ())
+            return region, unknown & ndimage.binary_dilation(region, np.ones((3, 3), bool))
 
         ctx = pol.ScanContext(free=kn, obstacle=~free, explored=known | ~free, robot_rc=rc, new_doors=new_doors)
         new_doors = []
@@ -170,10 +170,10 @@ def test_a_room_is_not_judged_on_the_view_from_a_seed_in_another_room(anchors):
     policy = pol.RoomPolicy(cell(3, 3), free.shape, rules=pol.PolicyParams(seen_from_anchors=anchors))
 
     def select_at(rc, new_doors):
-        def recompute(walls, seed_rc=None, distances=False):
+        @with_distances
+        def recompute(walls, seed_rc=None):
             region = region_from(known, walls, rc if seed_rc is None else seed_rc)
-            frontier = corner & free & ndimage.binary_dilation(region, np.ones((3, 3), bool))
-            return (region, frontier) + ((np.where(region | frontier, 1.0, np.inf),) if distances else ())
+            return region, corner & free & ndimage.binary_dilation(region, np.ones((3, 3), bool))
 
         ctx = pol.ScanContext(free=known, obstacle=~free, explored=known | ~free, robot_rc=rc,
                               new_doors=new_doors)

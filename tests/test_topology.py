@@ -200,12 +200,9 @@ CHAIN_PLAN = """
 
 
 def test_an_escape_takes_the_new_room_out_of_the_old_rooms_region():
-    """Apartment 106 (clutter 0.3, start 1, env.slide): the start room's region grew through its
-    undetected door into the corridor; the robot crossed it, found it from the corridor, and the
-    start room, explored, was later cut out of the corridor's region, its stale corridor cells with
-    it, so every door the corridor's own scans found was rejected (both waypoints outside) and the
-    episode ended "rooms left" at 87 %. The escape must leave the old room's region without the
-    room the robot stands in, so that a door found there later is kept."""
+    """A room's region grown through its undetected door into the next room must lose that room on
+    the escape, or, once explored, it is cut out of the next room's scans and rejects the doors
+    found there (docs/DECISIONS.md 6.14)."""
     free, doors = parse(CHAIN_PLAN)
     topo = TopologyMap(cell(2, 2))
     scan(topo, free, cell(2, 2), [])              # no door yet: A's region runs through B into C
