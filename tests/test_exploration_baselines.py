@@ -93,6 +93,21 @@ def test_wfd_blacklists_only_failed_or_unobservable_goals():
     assert not sel2.blacklist.any() and abs(b.target_rc - a.target_rc).max() <= 10
     assert g4.kind == GoalKind.FRONTIER
 
+def test_wfd_keeps_a_missed_rim_goal_while_it_progresses():
+    """A goal outside the known region (a rim goal: the field is infinite there) is judged one step
+    beyond the region, as it was ranked: progress keeps it off the blacklist."""
+    sel = WFDSelector(ROBOT, SHAPE, rank="nearest")
+    region = np.zeros(SHAPE, bool)
+    region[:, :60] = True
+    sel.last_goal, sel.last_goal_dist = np.array([40.5, 60.5]), 50.0
+    d = np.where(region, _dist(np.array([40.0, 40.0])), np.inf)
+    sel.select(_ctx_at([40.0, 40.0]), region, _frontier(FAR_LARGE) & region, d)
+    assert not sel.blacklist[40, 60]
+    sel.last_goal, sel.last_goal_dist = np.array([40.5, 60.5]), 20.0   # no nearer than when chosen
+    sel.select(_ctx_at([40.0, 40.0]), region, _frontier(FAR_LARGE) & region, d)
+    assert sel.blacklist[40, 60]
+
+
 def test_ffd_prefers_the_latest_scan():
     f, d = _frontier(NEAR_SMALL, FAR_LARGE), _dist()
     sel = FFDSelector(ROBOT, SHAPE, rank="nearest")

@@ -208,3 +208,17 @@ def test_room_regions_on_a_window_equal_the_whole_map_bit_for_bit():
         one = fr.room_regions(free[i:i + 1], blocked[i:i + 1], unknown[i:i + 1], seeds[i:i + 1], window=win)
         np.testing.assert_array_equal(one[0][0], region[i])
         np.testing.assert_array_equal(one[1][0], frontier[i])
+
+
+def test_goal_distance_is_rim_distances_at_the_goal_on_fresh_random_maps():
+    """On random regions and fields: a cell inside region + frontier keeps its distance, a rim cell
+    the field leaves infinite gets ``rim_distances``' one step beyond its nearest region cell."""
+    rng = np.random.default_rng()
+    for _ in range(20):
+        region = rng.random((24, 31)) < 0.5
+        dist = np.where(region | (rng.random(region.shape) < 0.2), rng.uniform(0, 50, region.shape), np.inf)
+        rim = fr.open_rim(region, np.zeros_like(region))
+        want = fr.rim_distances(dist, region, rim)
+        for r, c in np.argwhere(rim | np.isfinite(dist)):
+            assert fr.goal_distance(dist, region, (r + 0.5, c + 0.5)) == pytest.approx(want[r, c])
+        assert fr.goal_distance(dist, None, (0, 0)) == dist[0, 0]

@@ -114,6 +114,21 @@ def test_room_policy_drops_a_missed_goal_only_without_progress():
     assert other.kind == pol.GoalKind.FRONTIER and other.target_rc[0] == 2.5
 
 
+def test_a_missed_rim_goal_is_kept_while_the_robot_gets_closer():
+    """A rim goal (``frontiers.rim_goal``: a cell seen but never carved free, outside region +
+    frontier, so the field is infinite there) is judged by the distance one step beyond the region,
+    the distance it was chosen with: 10 cells nearer keeps it, no nearer drops it. Judged on the raw
+    field it was always dropped, and the room closed with the unseen space behind it (dev apartment
+    116, start 3: 92.4 % "all rooms explored")."""
+    free, policy, rc, ctx, region, frontier = _open_room()
+    rim = np.argwhere(ndimage.binary_dilation(region, np.ones((3, 3), bool)) & ~region)[0] + 0.5
+    for now, dropped in ((19.0, False), (29.5, True)):
+        policy.blacklist[:] = False
+        policy._missed, policy._goal_dist = rim, 30.0
+        policy._judge_missed(np.where(region, now, np.inf), region)
+        assert policy.blacklist[int(rim[0]), int(rim[1])] == dropped
+
+
 @pytest.mark.parametrize("stop_check", [False, True])
 def test_room_policy_gives_up_an_escape_it_could_not_drive(stop_check):
     """Outside its room (crossed door 1 into B): ESCAPE; once that way back is missed, the next scan

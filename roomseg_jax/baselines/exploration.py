@@ -106,8 +106,8 @@ class WFDSelector:
         reached = False
         if self.last_goal is not None:
             reached = self._near(ctx.robot_rc, self.last_goal)
-            r, c = (int(v) for v in self.last_goal)
-            progress = self.last_goal_dist - float(dist[r, c])  # inf - inf is nan: no progress either
+            # inf - inf is nan: no progress either
+            progress = self.last_goal_dist - fr.goal_distance(dist, region, self.last_goal)
             if not reached and not progress >= MIN_PROGRESS_CELLS:  # the robot got no closer: unreachable
                 fr.blacklist_disk(self.blacklist, self.last_goal, self.params.blacklist_radius)
         goal, dist = self._best_or_rim(ctx, region, candidates, dist)

@@ -286,6 +286,22 @@ def rim_distances(dist: np.ndarray, region: np.ndarray, rim: np.ndarray) -> np.n
     return np.where(rim & ~np.isfinite(dist), step, dist)
 
 
+def goal_distance(dist: np.ndarray, region: np.ndarray | None, rc) -> float:
+    """Geodesic cells to the goal cell ``rc`` (row, col): ``dist`` there or, for a rim goal outside
+    region + frontier (``rim_goal``: cells seen but never carved free, which the wavefront does not
+    enter), one step beyond its nearest region cell, the rule of :func:`rim_distances`. Why: a missed
+    goal is judged by the progress toward it; measured on the raw field, a rim goal is infinitely far
+    however near the robot came, and was dropped with the unseen space behind it (DECISIONS 5.5).
+    ``region`` None: ``dist`` alone."""
+    r, c = int(rc[0]), int(rc[1])
+    d = float(dist[r, c])
+    if np.isfinite(d) or region is None:
+        return d
+    r0, c0 = max(r - 1, 0), max(c - 1, 0)
+    near = np.where(np.asarray(region[r0:r + 2, c0:c + 2], bool), np.asarray(dist[r0:r + 2, c0:c + 2]), np.inf)
+    return float(near.min()) + 1.0
+
+
 def hiding_rim(region: np.ndarray, blocked: np.ndarray, explored: np.ndarray,
                params: FrontierParams = FrontierParams()) -> np.ndarray:
     """bool[H, W]: the cells of :func:`open_rim` whose connected unblocked space outside ``region``

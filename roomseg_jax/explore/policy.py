@@ -178,7 +178,7 @@ class RoomPolicy:
             self._escapes = 0
         goal_rc = None
         if not res.escaped:
-            self._judge_missed(dist)
+            self._judge_missed(dist, region)
             robot = np.asarray(ctx.robot_rc, np.float64)
             goal_rc = self._frontier_goal(frontier, dist, robot)
             if goal_rc is None:
@@ -349,7 +349,7 @@ class RoomPolicy:
             out.append(dict(node=int(n), reason=reason, doors=doors))
         return out
 
-    def _judge_missed(self, dist) -> None:
+    def _judge_missed(self, dist, region=None) -> None:
         """A frontier goal missed in its step budget is dropped (blacklisted) unless the robot got at
         least ``min_progress_cells`` closer to it (geodesically): a far goal takes several budgets, but
         one the robot cannot approach (blocked on its map, or a frontier no path reaches) would
@@ -357,7 +357,7 @@ class RoomPolicy:
         if self._missed is None:
             return
         g, self._missed = self._missed, None
-        progress = self._goal_dist - float(dist[int(g[0]), int(g[1])])
+        progress = self._goal_dist - fr.goal_distance(dist, region, g)
         if not progress >= self.min_progress_cells:   # inf - inf is nan: no progress either
             fr.blacklist_disk(self.blacklist, g, self.params.blacklist_radius)
 
