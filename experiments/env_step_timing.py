@@ -1,7 +1,9 @@
 """``python -m experiments.env_step_timing MAP [MAP ...]``: milliseconds per ``sim.env.step`` (state
 donated, one agent, 40 turns and 40 forwards after a warm-up call) on real furnished maps of
 ``../shared/data/ipa_maps`` (or ``$ROOMSEG_DATA``), padded to their size bucket as the runner pads
-them: the cost that grows with the map (docs/DECISIONS.md 8.10).
+them: the cost that grows with the map (docs/DECISIONS.md 8.10), with full frames and with depth-only
+frames (``views`` False: what a navigation step of the rollout renders, DECISIONS 8.11), each
+measured ``--repeats`` times, alternating, in one process.
 """
 
 from __future__ import annotations
@@ -17,8 +19,8 @@ import numpy as np
 from roomseg_jax.shared_data import ipa_maps_dir, missing_message
 
 
-def step_ms(name: str, n: int = 40) -> tuple[float, float]:
-    """(turn ms, forward ms) per step on map ``name``."""
+def step_ms(name: str, n: int = 40, views: bool = True) -> tuple[float, float]:
+    """(turn ms, forward ms) per step on map ``name``; ``views`` False: depth-only frames."""
     from roomseg_jax.explore.config import Config
     from roomseg_jax.sim import env as sim_env
     from roomseg_jax.sim.adapter import SimEnv
@@ -36,11 +38,12 @@ def step_ms(name: str, n: int = 40) -> tuple[float, float]:
     for action in (sim_env.Action.TURN_LEFT, sim_env.Action.FORWARD):
         state = adapter.reset(sim_env.agent_keys(jax.random.PRNGKey(0), [0]), scenes, start)
         a = jnp.full((1,), int(action), jnp.int32)
-        state, _ = sim_env.step(cfg.env, scenes, state, a, donate=True)
+        v = None if views else jnp.zeros((1,), bool)
+        state, _ = sim_env.step(cfg.env, scenes, state, a, donate=True, views=v)
         jax.block_until_ready(state.pose)
         t = time.perf_counter()
         for _ in range(n):
-            state, _ = sim_env.step(cfg.env, scenes, state, a, donate=True)
+            state, _ = sim_env.step(cfg.env, scenes, state, a, donate=True, views=v)
         jax.block_until_ready(state.pose)
         times.append(1000.0 * (time.perf_counter() - t) / n)
     return times[0], times[1]
@@ -49,14 +52,20 @@ def step_ms(name: str, n: int = 40) -> tuple[float, float]:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("maps", nargs="+", help="ipa map names, e.g. lab_c_scan office_g")
+    ap.add_argument("--repeats", type=int, default=3, help="alternating measurements per map (the best is shown)")
     args = ap.parse_args(argv)
     if ipa_maps_dir() is None:
         print(missing_message(), file=sys.stderr)
         return 2
-    print("| map | turn ms | forward ms |\n|---|---:|---:|")
+    print("| map | turn ms | forward ms | depth-only turn ms | depth-only forward ms | forward ratio |\n"
+          "|---|---:|---:|---:|---:|---:|")
     for name in args.maps:
-        turn, fwd = step_ms(name)
-        print(f"| {name} | {turn:.1f} | {fwd:.1f} |")
+        full, depth = [], []
+        for _ in range(args.repeats):
+            full.append(step_ms(name))
+            depth.append(step_ms(name, views=False))
+        (turn, fwd), (d_turn, d_fwd) = (tuple(map(min, zip(*m))) for m in (full, depth))
+        print(f"| {name} | {turn:.1f} | {fwd:.1f} | {d_turn:.1f} | {d_fwd:.1f} | {fwd / d_fwd:.2f}x |")
     return 0
 
 

@@ -110,11 +110,13 @@ def test_budget_and_unreachable_goal(rollout):
 def test_a_scan_cut_by_the_rollout_cap_keeps_its_first_views():
     """A rollout may return mid-scan (cap, or enough other agents wait): the next one carries on with
     the views so far (``NavState.views``), so the host gets all 12, none blank."""
-    def step(scenes, state, actions):
+    def step(scenes, state, actions, views):
         state = toy_step(scenes, state, actions)
         b = state.pose.shape[0]
         depth = jnp.broadcast_to(10.0 + state.pose[:, 2][:, None, None], (b, 2, 2))  # one value per heading
-        return state, {"rgb": jnp.ones((b, 2, 2, 3), jnp.uint8), "depth": depth}
+        # rgb only for the frames the rollout asks for (the scanning agents'), as SimEnv does
+        rgb = jnp.where(views[:, None, None, None], jnp.uint8(1), jnp.uint8(0))
+        return state, {"rgb": jnp.broadcast_to(rgb, (b, 2, 2, 3)), "depth": depth}
 
     d, s, st = kernels_or_toy()
     ro = nv.make_rollout(step, lambda s: s.pose, lambda s: s.obstacle, nv.NavParams(), max_steps=5, forward_cells=FWD, scan_turns=12,
@@ -128,6 +130,7 @@ def test_a_scan_cut_by_the_rollout_cap_keeps_its_first_views():
     depth = np.asarray(trace["depth"])[0, :, 0, 0]
     assert (depth >= 10.0 - np.pi).all() and len(np.unique(depth.round(4))) == 12
     np.testing.assert_array_equal(np.asarray(nav.views["depth"]), np.asarray(trace["depth"]))
+    assert (np.asarray(trace["rgb"]) == 1).all()   # every kept view was rendered with its colour
     with pytest.raises(ValueError, match="view_shape"):
         ro(state, nv.init_nav(1, (H, W), 12), None, np.int32(1))
 

@@ -215,3 +215,25 @@ def test_render_command_writes_a_panel(tmp_path, capsys):
     assert out.stat().st_size > 10_000
     bad = parser.parse_args(["--scene", "procedural:castle", "--out", str(out)])
     assert command.main(bad) == 2 and "kind must be one of" in capsys.readouterr().err
+
+
+def test_depth_only_frames_keep_their_depth_bit_for_bit(scenes, rng):
+    """``views``: the frames asked for are the full render; the others have the same depth, bit for
+    bit, and zero rgb / surface (one scene shared, and a batch of scenes, fresh random poses)."""
+    from roomseg_jax.sim.scene import stack_scenes
+    batch = stack_scenes(scenes)
+    poses = []
+    for s in scenes:
+        free = np.argwhere(np.asarray(passable(s)))
+        pick = free[rng.choice(len(free), 4)] + rng.random((4, 2))
+        poses.append(np.concatenate([pick, rng.uniform(-np.pi, np.pi, (4, 1))], 1))
+    poses = jnp.asarray(poses, jnp.float32)                         # [2 scenes, 4 poses, 3]
+    views = jnp.asarray(rng.random((2, 4)) < 0.5).at[0, 0].set(True).at[0, 1].set(False)
+    for arrays, p, v in ((batch.render_arrays(), poses, views), (_arrays(scenes[0]), poses[0], views[0])):
+        full = render_batch(arrays, p, CAM)
+        part = render_batch(arrays, p, CAM, views=v)
+        np.testing.assert_array_equal(np.asarray(part[1]), np.asarray(full[1]))
+        keep = np.asarray(v)
+        for k in (0, 2):
+            np.testing.assert_array_equal(np.asarray(part[k])[keep], np.asarray(full[k])[keep])
+            assert not np.asarray(part[k])[~keep].any()

@@ -279,7 +279,8 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
 
     ``env_step(scenes, env_state, actions int32[B]) -> (env_state, extras)`` advances the batch
     (``extras``: ``{"rgb", "depth"}`` of the new frames when ``view_shape = (h, w)`` is given, else
-    anything); ``get_pose(env_state) -> float32[B, 3]``; ``get_obstacle(env_state) -> bool[B, H, W]``.
+    anything; with ``view_shape`` it is called with a fourth argument, ``views`` bool[B]: the agents
+    whose rgb is kept, the scanning ones; the others' may be anything); ``get_pose(env_state) -> float32[B, 3]``; ``get_obstacle(env_state) -> bool[B, H, W]``.
     The loop runs until at least ``min_waiting`` live agents wait for the host, or every live agent
     waits, or ``max_steps`` steps. ``forward_cells``: one forward step of the world (a move shorter
     than ``stuck_frac`` of it is a collision); ``scan_turns``: turns of a 360-degree scan. ``trace``: ``poses float32[max_steps, B, 3]`` after each step,
@@ -373,7 +374,9 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
             rec_turn = jnp.where(nav.bumps % 2 == 1, TURN_LEFT, TURN_RIGHT)
             act = jnp.where(recovering, rec_turn, jnp.where(forced, FORWARD, act))
             act = jnp.where(active, act, jnp.where(scanning, TURN_RIGHT, STOP))
-            env_state, extras = env_step(scenes, env_state, act)
+            # the frames of the scanning agents are the only ones kept: the others' render depth only
+            env_state, extras = (env_step(scenes, env_state, act, scanning) if view_shape is not None
+                                 else env_step(scenes, env_state, act))
             new_pose = get_pose(env_state)
             views = nav.views
             if view_shape is not None:

@@ -98,7 +98,7 @@ class BatchRunner:
         ck = (env.cache_key, config.nav, config.forward_cells, config.scan_views, run.rollout_cap,
               tuple(sorted(k.items())), self._ndev)
         if ck not in _COMPILED:  # one compile per environment / planner setup, shared by every runner
-            _COMPILED[ck] = (nv.make_rollout(lambda sc, st, a: env.step(sc, st, a), env.pose,
+            _COMPILED[ck] = (nv.make_rollout(lambda sc, st, a, *views: env.step(sc, st, a, *views), env.pose,
                                              lambda st: env.maps(st)["obstacle"], config.nav, run.rollout_cap,
                                              forward_cells=config.forward_cells, distance_fn=k.get("distance"),
                                              stg_fn=k.get("stg"), steer_fn=k.get("steer"),

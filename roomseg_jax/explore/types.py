@@ -141,7 +141,9 @@ class EnvAdapter(Protocol):
 
     def select(self, scenes, indices: Sequence[int], shape=None) -> Any: ...  # one scene per slot, grids padded to >= shape (H, W)
     def reset(self, key, scenes, starts) -> Any: ...
-    def step(self, scenes, state, actions) -> tuple[Any, dict]: ...  # jittable; (state, {"rgb", "depth"} or {})
+    # jittable; (state, {"rgb", "depth"} or {}); with a view_shape also called with views bool[B] (the
+    # agents whose rgb is kept: the others' may be zeros)
+    def step(self, scenes, state, actions, views=None) -> tuple[Any, dict]: ...
     def pose(self, state): ...                                  # float32[B, 3], jittable
     def maps(self, state) -> dict: ...                          # free/obstacle/explored/wall bool[B, H, W], jittable
     def take(self, state, idx) -> Any: ...

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import NamedTuple
+from typing import Callable, NamedTuple
 
 import chex
 import jax
@@ -456,26 +456,60 @@ def _colour(arrays: RenderArrays, pose, z, shade, sid, camera: CameraIntrinsics,
     return jnp.round(jnp.clip(rgb, 0.0, 1.0) * 255.0).astype(jnp.uint8)
 
 
+def _frame_depth(arrays: RenderArrays, tables: _CellTables, pose, camera: CameraIntrinsics, cell_m: float):
+    """``_frame_hits`` without the surfaces: the same z (the same ops, bit for bit), zero shading and
+    surface rows; XLA drops the surface and floor-material gathers (about a third of a frame)."""
+    halves = _frame_hits(arrays, tables, pose, camera, cell_m)
+    return tuple((z, jnp.zeros_like(shade), jnp.zeros_like(sid)) for z, shade, sid in halves)
+
+
+def _when_any(views, colour: Callable, shape) -> chex.Array:
+    """``colour()`` (uint8[*shape, 3]), or zeros without computing it when no frame wants its view."""
+    if views is None:
+        return colour()
+    return jax.lax.cond(jnp.any(views), colour, lambda: jnp.zeros(shape + (3,), jnp.uint8))
+
+
 @functools.partial(jax.jit, static_argnames=("camera", "cell_m"))
 def render_batch(arrays: RenderArrays, poses: chex.Array, camera: CameraIntrinsics = CameraIntrinsics(),
-                 cell_m: float = 0.05):
+                 cell_m: float = 0.05, views: chex.Array | None = None):
     """``render_rgbd`` over poses float32[B, ..., 3]. The geometry runs one frame at a time
     (``lax.map``): each frame's traversal loop stops on its own (under vmap the loop would run for
     the slowest frame, and its buffer updates at per-frame offsets would become scatters), and its
     buffers stay in cache; the colour stage then runs vectorised over all frames.
     ``arrays`` is one scene shared by all poses, or batched with the same leading axis B.
+    ``views`` bool[B, ...] (optional): the frames whose colour and surfaces are wanted; the others
+    get depth only (their rgb and surface are zeros; depth bit for bit the same), a ``cond`` per
+    frame, so a navigation step that keeps no view skips the surface lookups for real.
     Returns rgb [B, ..., h, w, 3], depth [B, ..., h, w], surface [B, ..., h, w]."""
     lead = poses.shape[:-1]
-    hits = lambda a, tables, ps: jax.lax.map(lambda p: _frame_hits(a, tables, p, camera, cell_m), ps)  # noqa: E731
+    want = None if views is None else jnp.broadcast_to(jnp.asarray(views, bool), lead)
+
+    def hits(a, tables, ps, vs):
+        if vs is None:
+            return jax.lax.map(lambda p: _frame_hits(a, tables, p, camera, cell_m), ps)
+        return jax.lax.map(lambda pv: jax.lax.cond(pv[1], lambda p: _frame_hits(a, tables, p, camera, cell_m),
+                                                   lambda p: _frame_depth(a, tables, p, camera, cell_m), pv[0]),
+                           (ps, vs))
     colour = lambda a, p, z, shade, sid: _colour(a, p, z, shade, sid, camera, cell_m)  # noqa: E731
     if arrays.top_m.ndim == 2:
         flat = poses.reshape(-1, 3)
-        z, shade, sid = _stack_halves(*hits(arrays, _cell_tables(arrays), flat), axis=1)   # cell tables once
-        rgb = jax.vmap(functools.partial(colour, arrays))(flat, z, shade, sid)
+        vs = None if want is None else want.reshape(-1)
+        z, shade, sid = _stack_halves(*hits(arrays, _cell_tables(arrays), flat, vs), axis=1)   # cell tables once
+        rgb = _when_any(vs, lambda: jax.vmap(functools.partial(colour, arrays))(flat, z, shade, sid), z.shape)
     else:
         grouped = poses.reshape(arrays.top_m.shape[0], -1, 3)   # [scenes, poses per scene, 3]
-        z, shade, sid = _stack_halves(*jax.lax.map(lambda item: hits(item[0], _cell_tables(item[0]), item[1]),
-                                                   (arrays, grouped)), axis=2)
-        rgb = jax.vmap(lambda a, *frames: jax.vmap(functools.partial(colour, a))(*frames))(arrays, grouped, z, shade, sid)
-    return tuple(o.reshape(lead + o.shape[(1 if arrays.top_m.ndim == 2 else 2):])
-                 for o in (rgb, _depth(z, camera), sid))
+        if want is None:
+            per_scene = jax.lax.map(lambda item: hits(item[0], _cell_tables(item[0]), item[1], None), (arrays, grouped))
+        else:
+            vs = want.reshape(grouped.shape[:2])
+            per_scene = jax.lax.map(lambda item: hits(item[0], _cell_tables(item[0]), item[1], item[2]),
+                                    (arrays, grouped, vs))
+        z, shade, sid = _stack_halves(*per_scene, axis=2)
+        rgb = _when_any(want, lambda: jax.vmap(lambda a, *frames: jax.vmap(functools.partial(colour, a))(*frames))(
+            arrays, grouped, z, shade, sid), z.shape)
+    rgb, depth, sid = (o.reshape(lead + o.shape[(1 if arrays.top_m.ndim == 2 else 2):])
+                       for o in (rgb, _depth(z, camera), sid))
+    if want is not None:   # the colour of a depth-only frame is that of "nothing": zeros instead
+        rgb = jnp.where(want[..., None, None, None], rgb, jnp.uint8(0))
+    return rgb, depth, sid

@@ -35,9 +35,11 @@ class SimEnv:
     def reset(self, key, scenes, starts):
         return sim_env.reset(self.params, key, scenes, starts)[0]
 
-    def step(self, scenes, state, actions):
+    def step(self, scenes, state, actions, views=None):
+        """``views`` bool[B] (optional): the agents whose rgb is wanted (the rollout: the scanning
+        ones); the others' rgb is zeros and their frames skip the surface lookups."""
         state = state.replace(done=actions == int(sim_env.Action.STOP))
-        state, obs = sim_env.step(self.params, scenes, state, actions)
+        state, obs = sim_env.step(self.params, scenes, state, actions, views=views if self.views else None)
         state = state.replace(done=jnp.zeros_like(state.done))
         return state, (dict(rgb=obs.rgb, depth=obs.depth) if self.views else {})
 

@@ -162,11 +162,12 @@ def _move(params: EnvParams, scene: Scene, pose, odom, action, done, key):
     return new_pose, new_odom, fwd & blocked & ~done
 
 
-def _sense(params: EnvParams, scenes: Scene, state: EnvState, key):
-    """Renders every agent, adds noise, updates both maps and the explored count.
-    Returns (state, rgb, depth, surface)."""
+def _sense(params: EnvParams, scenes: Scene, state: EnvState, key, views=None):
+    """Renders every agent, adds noise, updates both maps and the explored count. ``views`` bool[B]
+    (optional): the agents whose rgb and surface frames are wanted (the others: zeros, depth only;
+    ``render_batch``). Returns (state, rgb, depth, surface)."""
     cam = params.camera
-    rgb, depth, surface = render_batch(scenes.render_arrays(), state.pose, cam, CELL_M)
+    rgb, depth, surface = render_batch(scenes.render_arrays(), state.pose, cam, CELL_M, views)
     if params.depth_noise > 0:   # static: no random draws at all in the exact default
         # one key per agent: an agent's noise never depends on its slot or on the batch's size
         depth = depth * (1.0 + params.depth_noise * jax.vmap(lambda k: jax.random.normal(k, depth.shape[1:]))(key))
@@ -221,7 +222,7 @@ def _coverage(state: EnvState) -> chex.Array:
     return state.n_explored / jnp.maximum(state.n_explorable, 1)
 
 
-def _step(params: EnvParams, scenes: Scene, state: EnvState, actions):
+def _step(params: EnvParams, scenes: Scene, state: EnvState, actions, views=None):
     split = jax.vmap(lambda k: jax.random.split(k, 3))(state.key)      # [B, 3, 2]: per agent
     # an agent that holds still (STOP, or done) keeps its key: its later noise does not depend on
     # how long it waited for the others
@@ -233,7 +234,7 @@ def _step(params: EnvParams, scenes: Scene, state: EnvState, actions):
     steps = state.steps + (~state.done).astype(jnp.int32)
     k_sense = split[:, 2]
     state = state.replace(pose=pose, odom=odom, key=key)
-    state, rgb, depth, surface = _sense(params, scenes, state, k_sense)
+    state, rgb, depth, surface = _sense(params, scenes, state, k_sense, views)
     done = state.done | (actions == Action.STOP)
     state = state.replace(steps=steps, done=done)
     obs = Observation(rgb=rgb, depth=depth, surface=surface, pose=state.odom, collided=collided,
@@ -312,15 +313,19 @@ def reset(params: EnvParams, key, scenes: Scene, starts):
     return _reset_jit(params, key, scenes, jnp.asarray(starts), jnp.asarray(_explorable(scenes, starts)))
 
 
-def step(params: EnvParams, scenes: Scene, state: EnvState, actions, donate: bool = False):
+def step(params: EnvParams, scenes: Scene, state: EnvState, actions, donate: bool = False, views=None):
     """One action per agent (int32[B], ``Action``); done agents stay put. Returns (state, obs).
 
     ``donate=True`` hands the old state's buffers to the new state (the maps are updated in place,
-    not copied); the old ``state`` must not be used afterwards."""
+    not copied); the old ``state`` must not be used afterwards. ``views`` bool[B] (optional, may be
+    traced): the agents whose ``obs.rgb`` / ``obs.surface`` are wanted; the others get zeros there
+    and skip the renderer's surface lookups (depth, maps and poses are the same bit for bit)."""
     actions = jnp.asarray(actions, jnp.int32)
     if actions.shape != state.steps.shape:
         raise ValueError(f"actions must be int32[{state.steps.shape[0]}], got shape {actions.shape}")
-    return (_step_donating if donate else _step_jit)(params, scenes, state, actions)
+    if views is not None and jnp.shape(views) != state.steps.shape:
+        raise ValueError(f"views must be bool[{state.steps.shape[0]}], got shape {jnp.shape(views)}")
+    return (_step_donating if donate else _step_jit)(params, scenes, state, actions, views)
 
 
 def _scan(params: EnvParams, scenes: Scene, state: EnvState):
