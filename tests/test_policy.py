@@ -117,9 +117,8 @@ def test_room_policy_drops_a_missed_goal_only_without_progress():
 def test_a_missed_rim_goal_is_kept_while_the_robot_gets_closer():
     """A rim goal (``frontiers.rim_goal``: a cell seen but never carved free, outside region +
     frontier, so the field is infinite there) is judged by the distance one step beyond the region,
-    the distance it was chosen with: 10 cells nearer keeps it, no nearer drops it. Judged on the raw
-    field it was always dropped, and the room closed with the unseen space behind it (dev apartment
-    116, start 3: 92.4 % "all rooms explored")."""
+    the distance it was chosen with: 10 cells nearer keeps it, no nearer drops it (on the raw field it
+    was always dropped; docs/DECISIONS.md 5.5)."""
     free, policy, rc, ctx, region, frontier = _open_room()
     rim = np.argwhere(ndimage.binary_dilation(region, np.ones((3, 3), bool)) & ~region)[0] + 0.5
     for now, dropped in ((19.0, False), (29.5, True)):

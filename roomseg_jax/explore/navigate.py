@@ -280,7 +280,8 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
     ``env_step(scenes, env_state, actions int32[B]) -> (env_state, extras)`` advances the batch
     (``extras``: ``{"rgb", "depth"}`` of the new frames when ``view_shape = (h, w)`` is given, else
     anything; with ``view_shape`` it is called with a fourth argument, ``views`` bool[B]: the agents
-    whose rgb is kept, the scanning ones; the others' may be anything); ``get_pose(env_state) -> float32[B, 3]``; ``get_obstacle(env_state) -> bool[B, H, W]``.
+    whose rgb is kept, the scanning ones; the others' may be anything);
+    ``get_pose(env_state) -> float32[B, 3]``; ``get_obstacle(env_state) -> bool[B, H, W]``.
     The loop runs until at least ``min_waiting`` live agents wait for the host, or every live agent
     waits, or ``max_steps`` steps. ``forward_cells``: one forward step of the world (a move shorter
     than ``stuck_frac`` of it is a collision); ``scan_turns``: turns of a 360-degree scan. ``trace``: ``poses float32[max_steps, B, 3]`` after each step,

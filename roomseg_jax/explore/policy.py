@@ -349,9 +349,10 @@ class RoomPolicy:
             out.append(dict(node=int(n), reason=reason, doors=doors))
         return out
 
-    def _judge_missed(self, dist, region=None) -> None:
+    def _judge_missed(self, dist, region) -> None:
         """A frontier goal missed in its step budget is dropped (blacklisted) unless the robot got at
-        least ``min_progress_cells`` closer to it (geodesically): a far goal takes several budgets, but
+        least ``min_progress_cells`` closer to it (geodesically, ``frontiers.goal_distance`` on this
+        scan's ``dist`` and ``region``, so a rim goal counts too): a far goal takes several budgets, but
         one the robot cannot approach (blocked on its map, or a frontier no path reaches) would
         otherwise be chosen again and again, the cluster's goal cell moving a little each time."""
         if self._missed is None:

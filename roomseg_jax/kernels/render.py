@@ -458,7 +458,7 @@ def _colour(arrays: RenderArrays, pose, z, shade, sid, camera: CameraIntrinsics,
 
 def _frame_depth(arrays: RenderArrays, tables: _CellTables, pose, camera: CameraIntrinsics, cell_m: float):
     """``_frame_hits`` without the surfaces: the same z (the same ops, bit for bit), zero shading and
-    surface rows; XLA drops the surface and floor-material gathers (about a third of a frame)."""
+    surface rows; XLA drops the surface and floor-material gathers (DECISIONS 8.11)."""
     halves = _frame_hits(arrays, tables, pose, camera, cell_m)
     return tuple((z, jnp.zeros_like(shade), jnp.zeros_like(sid)) for z, shade, sid in halves)
 
@@ -499,13 +499,9 @@ def render_batch(arrays: RenderArrays, poses: chex.Array, camera: CameraIntrinsi
         rgb = _when_any(vs, lambda: jax.vmap(functools.partial(colour, arrays))(flat, z, shade, sid), z.shape)
     else:
         grouped = poses.reshape(arrays.top_m.shape[0], -1, 3)   # [scenes, poses per scene, 3]
-        if want is None:
-            per_scene = jax.lax.map(lambda item: hits(item[0], _cell_tables(item[0]), item[1], None), (arrays, grouped))
-        else:
-            vs = want.reshape(grouped.shape[:2])
-            per_scene = jax.lax.map(lambda item: hits(item[0], _cell_tables(item[0]), item[1], item[2]),
-                                    (arrays, grouped, vs))
-        z, shade, sid = _stack_halves(*per_scene, axis=2)
+        vs = None if want is None else want.reshape(grouped.shape[:2])   # None: no leaves to map over
+        z, shade, sid = _stack_halves(*jax.lax.map(lambda item: hits(item[0], _cell_tables(item[0]), item[1], item[2]),
+                                                   (arrays, grouped, vs)), axis=2)
         rgb = _when_any(want, lambda: jax.vmap(lambda a, *frames: jax.vmap(functools.partial(colour, a))(*frames))(
             arrays, grouped, z, shade, sid), z.shape)
     rgb, depth, sid = (o.reshape(lead + o.shape[(1 if arrays.top_m.ndim == 2 else 2):])
