@@ -116,9 +116,9 @@ def _evidence(v: _Fields) -> None:
 def _passages(v: _Fields) -> None:
     _widths(v, "passage")
     _fraction(v, "max_ratio")
-    _at_least(v, 0.0, "min_side_ratio", "min_area_m2", "nms_factor", "gap_score")
+    _at_least(v, 0.0, "min_side_ratio", "min_area_m2", "nms_factor", "gap_score", "online_growth")
     _positive(v, "reach_m", "reach_factor")
-    _at_least(v, 1, "window_cells", "stub_cells", "stub_side_cells", "thickness")
+    _at_least(v, 1, "window_cells", "stub_cells", "stub_side_cells", "thickness", "online_every_cells")
 
 
 def _runner(v: _Fields) -> None:

@@ -34,6 +34,7 @@ FREE_BGR = (215, 215, 215)
 SEEN_BGR = (238, 238, 238)   # observed, neither free nor obstacle (floor under furniture)
 OBSTACLE_BGR = (70, 70, 70)
 DOOR_BGR = (0, 0, 230)
+PASSAGE_BGR = (200, 0, 200)   # a passage (no door frame, ``explore.passages``): magenta, not a door's red
 WAYPOINT_BGR = (230, 60, 0)
 EDGE_BGR = (0, 160, 0)
 NODE_BGR = (0, 120, 0)
@@ -143,8 +144,8 @@ def _door_edges(labels: np.ndarray, doors) -> list[tuple[int, int]]:
 def overlay(labels: np.ndarray, free: np.ndarray, obstacle: np.ndarray, topo=None,
             path: np.ndarray | None = None, scale: int | None = None) -> np.ndarray:
     """BGR uint8[H*s, W*s, 3]: labels int[H, W] coloured (neighbours differ), free (unlabelled) light
-    grey, obstacles dark grey; doors (red), their waypoints (blue), graph edges between room centres
-    (green), path (yellow)."""
+    grey, obstacles dark grey; doors (red), passages (magenta), their waypoints (blue), graph edges
+    between room centres (green), path (yellow)."""
     h, w = labels.shape
     scale = scale or max(1, int(np.ceil(600 / max(h, w))))
     doors = list(topo.doors.values()) if topo is not None else []
@@ -169,7 +170,8 @@ def overlay(labels: np.ndarray, free: np.ndarray, obstacle: np.ndarray, topo=Non
             if u in centres and v in centres:
                 cv2.line(img, _pt(centres[u], scale), _pt(centres[v], scale), EDGE_BGR, max(1, scale // 2))
         for d in doors:
-            cv2.line(img, _pt(d.ends[0], scale), _pt(d.ends[1], scale), DOOR_BGR, max(2, scale))
+            colour = PASSAGE_BGR if getattr(d, "kind", "door") == "passage" else DOOR_BGR
+            cv2.line(img, _pt(d.ends[0], scale), _pt(d.ends[1], scale), colour, max(2, scale))
             for wp in d.waypoints:
                 cv2.circle(img, _pt(wp, scale), max(2, scale), WAYPOINT_BGR, -1)
         for n, c in centres.items():

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from roomseg_jax.explore import passages as ps
+from roomseg_jax.explore import room_split
 from roomseg_jax.explore.topology import EXPLORED, TopologyMap
 
 
@@ -144,7 +145,7 @@ def test_split_rooms_adds_a_passage_edge_and_a_node():
     from roomseg_jax.explore.outputs import final_labels
     topo, labels, free, wall, explored = _explored_room_pair()
     assert len(np.unique(labels[labels > 0])) == 1          # doors only: the pair is one room
-    added = ps.split_rooms(topo, labels, explored & ~wall, free)
+    added = room_split.split_rooms(topo, labels, explored & ~wall, free)
     assert len(added) == 1 and added[0].kind == "passage" and topo.graph.number_of_nodes() == 2
     assert topo.status(1) == EXPLORED
     labels = final_labels(topo, free, wall, explored, 3)
@@ -164,7 +165,7 @@ def test_furniture_narrowing_a_room_cuts_nothing():
     topo = TopologyMap(np.array([60.5, 40.5]))
     free, wall, explored = one_room & ~sofa, ~one_room, np.ones_like(one_room)
     labels = final_labels(topo, free, wall, explored, 3)
-    assert ps.split_rooms(topo, labels, explored & ~wall, free) == []
+    assert room_split.split_rooms(topo, labels, explored & ~wall, free) == []
     assert ps.split_region(one_room & ~sofa)[1]   # the rule itself would cut at the sofa: the map decides
 
 
@@ -181,7 +182,7 @@ def test_near_rooms_on_the_rooms_box_equal_the_whole_map():
     different labels side by side); no room: the labels unchanged."""
     from scipy import ndimage
 
-    from roomseg_jax.explore.passages import near_rooms
+    from roomseg_jax.explore.room_split import near_rooms
     rng = np.random.default_rng()
     for _ in range(3):
         labels = np.zeros((160, 200), np.int32)
@@ -237,6 +238,8 @@ def test_final_labels_on_the_rooms_box_equal_the_whole_map():
             wall[r0 + 2:r0 + 50, c0 + 2 + 40 * k:c0 + 38 + 40 * k] = False
             wall[r0 + 20:r0 + 26, c0 + 38 + 40 * k:c0 + 42 + 40 * k] = False     # an opening to the next
         furniture = rng.random((h, w)) < 0.15
+        furniture[r0 + 9:r0 + 12, c0 + 9:c0 + 12] = False    # the seeds stand on free cells: each room is claimed
+        furniture[r0 + 29:r0 + 32, c0 + 89:c0 + 92] = False
         furniture[r0 + 10:r0 + 40, c0 + 122:c0 + 135] = True   # seen, unwalled, off every room: near ones join
         wall[r0 + 10:r0 + 40, c0 + 122:c0 + 135] = False
         free = ~wall & ~furniture

@@ -117,3 +117,21 @@ def test_overlay_and_offline_labels_use_the_colouring(many_rooms):
 def test_colours_beyond_the_palette_stay_distinct():
     cols = [tuple(viz.colour(i)) for i in range(40)]
     assert len(set(cols)) == 40
+
+
+def test_overlay_draws_passages_apart_from_doors():
+    """A passage (no door frame) is drawn magenta, a door red: the picture tells them apart."""
+    from roomseg_jax.explore.topology import TopologyMap
+    from roomseg_jax.explore.types import Door
+    labels = np.zeros((60, 90), np.int32)
+    labels[5:55, 5:40], labels[5:55, 45:85] = 1, 2
+    topo = TopologyMap(np.array([30.5, 20.5]))
+    wp = np.array([[30.5, 38.5], [30.5, 48.5]])
+    topo.connect(Door(np.array([10.0, 42.5]), np.array([25.0, 42.5]), wp, kind="passage"), 0, 0,
+                 topo.add_node(np.array([30.5, 60.5]), "explored"))
+    topo.connect(Door(np.array([35.0, 42.5]), np.array([50.0, 42.5]), wp + [10, 0]), 0, 0,
+                 topo.add_node(np.array([40.5, 60.5]), "explored"))
+    img = viz.overlay(labels, labels > 0, labels == 0, topo, scale=2)
+    colours = {tuple(int(x) for x in c) for c in img.reshape(-1, 3)}
+    assert viz.PASSAGE_BGR in colours and viz.DOOR_BGR in colours
+    assert tuple(img[2 * 17, 2 * 42 + 1]) == viz.PASSAGE_BGR and tuple(img[2 * 42, 2 * 42 + 1]) == viz.DOOR_BGR

@@ -9,7 +9,7 @@ without a move whether reached or not (a goal reached where the robot stands spe
 policy that keeps choosing such goals would otherwise never reach its budget). Whatever the
 reason, ``metrics.json`` lists the rooms left (``rooms_left``, ``rooms_left_detail``: each one's doors and the unobserved area behind them).
 With a ground truth, ``metrics.json`` scores the final rooms (``precision``, ``recall``) and the
-same episode's rooms bounded by doors only, before the passage split (``door_only_precision``,
+same episode's rooms bounded by doors only, passages left out (``door_only_precision``,
 ``door_only_recall``: the paper's segmentation).
 Budget default: ``steps_per_m2`` x the scene's free area (1000 steps for ~50 m2), at least
 ``min_budget``. Coverage counts the explored cells of
@@ -28,7 +28,7 @@ import numpy as np
 from scipy import ndimage
 
 from roomseg_jax.explore import outputs as out_io
-from roomseg_jax.explore import passages, small_rooms
+from roomseg_jax.explore import room_split, small_rooms
 from roomseg_jax.explore.types import Goal, GoalKind, SceneInfo
 from roomseg_jax.sim.scene import CELL_M
 
@@ -135,15 +135,20 @@ def finish(ep: Episode, m: dict, reason: str, info: SceneInfo, config, out: Path
     left, left_m2 = left_report(ep, m["explored"], info.frame, config.frontier.door_thickness)
     door_rooms = None   # the paper's rooms (doors only), where passages cut the final ones: scored beside them
     if topo is not None:
-        labels = out_io.final_labels(topo, m["free"], m["wall"], m["explored"], config.frontier.door_thickness,
-                                     info.fill, grow_cells=config.runner.label_grow_cells)
-        # rooms without a door between them: cut at the narrowings of the wall-only map
-        if config.passages.enabled and passages.split_rooms(topo, labels, m["explored"] & ~m["wall"], m["free"],
-                                                            config.passages):
-            door_rooms = labels
-            labels = out_io.final_labels(topo, m["free"], m["wall"], m["explored"],
-                                         config.frontier.door_thickness, info.fill,
-                                         grow_cells=config.runner.label_grow_cells)
+        args = (topo, m["free"], m["wall"], m["explored"], config.frontier.door_thickness, info.fill)
+        grow = config.runner.label_grow_cells
+        labels = out_io.final_labels(*args, grow_cells=grow)
+        if config.passages.enabled:
+            open_ = m["explored"] & ~m["wall"]
+            # the online cuts served the exploration's order; the output keeps those the final map makes
+            if room_split.confirm_online(topo, lambda: out_io.final_labels(*args, grow_cells=grow), open_,
+                                         config.passages):
+                labels = out_io.final_labels(*args, grow_cells=grow)
+            # then every room is cut at the narrowings of the final wall-only map not cut yet
+            room_split.split_rooms(topo, labels, open_, m["free"], config.passages)
+        if any(d.kind == "passage" for d in topo.doors.values()):
+            door_rooms = out_io.final_labels(*args, grow_cells=grow, kinds=("door",))
+            labels = out_io.final_labels(*args, grow_cells=grow)
     else:
         labels = ep.selector.labels(m)
     # regions under runner.min_room_m2 are specks, not rooms: merged into a neighbour (small_rooms)

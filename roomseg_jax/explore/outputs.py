@@ -24,6 +24,7 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
+from typing import Sequence
 
 import cv2
 import numpy as np
@@ -35,14 +36,19 @@ from roomseg_jax.morphology import box
 
 
 def final_labels(topo: TopologyMap, free: np.ndarray, wall: np.ndarray, explored: np.ndarray,
-                 thickness: int, fill: str = "free", fill_radius: int = 20, grow_cells: int = 1) -> np.ndarray:
-    """int32[H, W] room ids 1..N (node order), 0 = no room. ``free``/``wall``/``explored`` bool[H, W]."""
+                 thickness: int, fill: str = "free", fill_radius: int = 20, grow_cells: int = 1,
+                 kinds: Sequence[str] = ("door", "passage")) -> np.ndarray:
+    """int32[H, W] room ids 1..N (node order), 0 = no room. ``free``/``wall``/``explored`` bool[H, W].
+    ``kinds``: the boundaries that divide rooms (``("door",)``: the paper's rooms; the nodes a
+    passage split then share one room, the first node's)."""
     if fill not in ("free", "rooms"):
         raise ValueError(f"fill must be 'free' or 'rooms', got {fill!r}")
-    walls = topo.door_walls(free.shape, thickness)
+    walls = topo.door_walls(free.shape, thickness, kinds)
     parts, _ = ndimage.label(free & ~walls, structure=np.ones((3, 3), bool))
     labels = np.zeros(free.shape, np.int32)
     next_id = 1
+    for node in topo.graph.nodes:   # each node's ``label``: this call's room id, none where it claims nothing
+        topo.graph.nodes[node].pop("label", None)
     for node in sorted(topo.graph.nodes):
         ids = {int(parts[int(a[0]), int(a[1])]) for a in topo.anchors(node)
                if 0 <= int(a[0]) < free.shape[0] and 0 <= int(a[1]) < free.shape[1]}

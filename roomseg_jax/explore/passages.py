@@ -16,22 +16,23 @@ segmenter (critical points of the medial axis), run on one region at a time:
    two parts of at least ``min_area_m2``.
 
 ``split_region`` gives the labels of one region; ``segment`` runs it on every 8-connected
-component of a complete map (``roomseg segment --method passages``). Geometry in cells.
+component of a complete map (``roomseg segment --method passages``); ``room_split`` turns the cuts
+into the topology's nodes and passage edges, online and on the final map. Geometry in cells.
 """
 
 from __future__ import annotations
 
 import dataclasses
+from typing import Callable
 
 import numpy as np
 from scipy import ndimage
 
 from roomseg_jax import config_rules
-from roomseg_jax.morphology import box, dilate_square
+from roomseg_jax.morphology import dilate_square
 from roomseg_jax.sim.scene import CELL_M
 
 _EIGHT = np.ones((3, 3), bool)
-_FURNITURE_REACH = 40   # cells: furniture up to 4 m across is part of the room around it
 _SLIVER_CELLS = 50   # components this small that a cut line leaves are part of the line
 
 
@@ -40,6 +41,10 @@ class PassageParams:
     """Where free space narrows enough to be a room boundary (metres unless named otherwise)."""
 
     enabled: bool = True         # False: rooms are bounded by doors only (the paper's segmentation)
+    online: bool = True          # also cut the room being explored, after each scan (``room_split``):
+                                 # its parts are explored as rooms; False: cut on the final map only
+    online_every_cells: int = 200  # ... tried again once the room's region grew this much (cells: 0.5 m2) ...
+    online_growth: float = 0.1   # ... and by this fraction of itself (a big region costs more: fewer tries)
     min_width_m: float = 0.5     # narrower openings are doors' business (or none at all)
     max_width_m: float = 3.5     # open-plan openings of homes and offices
     window_cells: int = 12       # the clearance must be the least within this many cells along the axis
@@ -186,7 +191,8 @@ def _beside(shape, a: np.ndarray, b: np.ndarray, thickness: int) -> np.ndarray:
     return (t > 0.05) & (t < 0.95) & (d <= thickness / 2 + 2)
 
 
-def _segment_distance(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+def segment_distance(x: np.ndarray, a: np.ndarray, b: np.ndarray) -> float:
+    """Euclidean distance (cells) from point ``x`` float[2] to the segment a-b."""
     v = b - a
     t = np.clip(((x - a) @ v) / max(v @ v, 1e-9), 0.0, 1.0)
     return float(np.hypot(*(x - (a + t * v))))
@@ -269,8 +275,11 @@ def _draw(mask: np.ndarray, passage: Passage, thickness: int) -> None:
     draw_segment(mask, passage.ends[0], passage.ends[1], thickness)
 
 
-def split_region(free: np.ndarray, params: PassageParams = PassageParams()) -> tuple[np.ndarray, list[Passage]]:
+def split_region(free: np.ndarray, params: PassageParams = PassageParams(),
+                 accept: Callable[[Passage], bool] | None = None) -> tuple[np.ndarray, list[Passage]]:
     """(int32[H, W] parts 1..N of ``free`` bool[H, W] (one region), the passages between parts).
+    ``accept(passage) -> bool``, if given, vetoes candidates before any is drawn (the online split:
+    ends on observed walls, ``room_split.split_current``).
 
     Candidates are drawn clearest first, each judged again with the cuts before it as walls; every
     kept one is drawn before any is required to separate (a loop of free space needs two cuts
@@ -282,6 +291,8 @@ def split_region(free: np.ndarray, params: PassageParams = PassageParams()) -> t
     scored = [(s, False, pas) for s, pas in candidates(free, params, dt)]
     if params.wall_gaps:
         scored += [(params.gap_score, True, pas) for pas in wall_gaps(free, params)]
+    if accept is not None:
+        scored = [t for t in scored if accept(t[2])]
     lines = []
     cut = np.zeros(free.shape, bool)
     for _, gap, pas in sorted(scored, key=lambda t: t[0]):
@@ -290,7 +301,7 @@ def split_region(free: np.ndarray, params: PassageParams = PassageParams()) -> t
             continue
         # one narrowing, one cut: the clearest; a candidate beside an accepted cut measures the same place
         mid = (pas.p + pas.q) / 2
-        if any(_segment_distance(mid, a.p, a.q) < params.nms_factor * max(a.width_m, pas.width_m) / CELL_M
+        if any(segment_distance(mid, a.p, a.q) < params.nms_factor * max(a.width_m, pas.width_m) / CELL_M
                for a, _ in lines):
             continue
         line = np.zeros(free.shape, bool)
@@ -379,98 +390,3 @@ def segment(free: np.ndarray, resolution_m: float = CELL_M, params: PassageParam
             out[sl][parts == j] = next_id
             next_id += 1
     return out
-
-
-def _waypoint(mid: np.ndarray, normal: np.ndarray, off: float, inside: np.ndarray) -> np.ndarray | None:
-    """The first of mid + off x normal, shrunk by 0.9 up to 12 times, that lies in ``inside``."""
-    h, w = inside.shape
-    for _ in range(12):
-        cand = mid + off * normal
-        r, c = int(cand[0]), int(cand[1])
-        if 0 <= r < h and 0 <= c < w and inside[r, c]:
-            return cand
-        off *= 0.9
-    return None
-
-
-def near_rooms(labels: np.ndarray, open_: np.ndarray, reach: float = _FURNITURE_REACH) -> np.ndarray:
-    """int32[H, W]: ``labels`` with each open unlabelled cell (furniture, the floor under it) within
-    ``reach`` cells of a room given the nearest room's label. Computed on the rooms' bounding box
-    and a ring wider than the reach: the same answer as on the whole map (every labelled cell lies
-    inside), at a fraction of a big building's transform."""
-    if not (labels > 0).any():
-        return labels
-    (r0, r1), (c0, c1) = box(labels > 0, int(np.ceil(reach)) + 2)
-    sub, win = labels[r0:r1, c0:c1], open_[r0:r1, c0:c1]
-    dist, (ri, ci) = ndimage.distance_transform_edt(sub == 0, return_indices=True)
-    near = labels.copy()
-    near[r0:r1, c0:c1] = np.where(win & (sub == 0) & (dist <= reach), sub[ri, ci], sub)
-    return near
-
-
-def split_rooms(topo, labels: np.ndarray, open_: np.ndarray, free: np.ndarray,
-                params: PassageParams = PassageParams()) -> list:
-    """Splits the rooms of an episode's ``labels`` int32[H, W] (``outputs.final_labels`` of ``topo``)
-    at their passages, found on ``open_`` bool[H, W] (observed and not a wall of the wall-only map:
-    furniture does not narrow a room). Each further part becomes a node of ``topo`` (its status the
-    room's, seeded on a ``free`` cell, the agent's free map) joined by a passage edge (``Door`` with
-    ``kind="passage"``, a waypoint on each side). Returns the passages added; relabel with
-    ``final_labels`` afterwards (the passages are door walls now)."""
-    from roomseg_jax.explore.types import Door
-    node_of = {d.get("label"): n for n, d in topo.graph.nodes(data=True) if d.get("label")}
-    added = []
-    h, w = labels.shape
-    # the open cells the labels leave out (furniture, unseen floor under it) go to the nearest room
-    near = near_rooms(labels, open_)
-    for k, node in sorted(node_of.items()):
-        room = (near == k) & open_
-        if room.sum() < 2 * params.min_area_m2 / CELL_M ** 2:
-            continue
-        rows, cols = np.nonzero(room)
-        r0, r1 = max(rows.min() - 2, 0), min(rows.max() + 3, h)
-        c0, c1 = max(cols.min() - 2, 0), min(cols.max() + 3, w)
-        parts, cuts = split_region(room[r0:r1, c0:c1], params)
-        if parts.max() <= 1 or not cuts:
-            continue
-        full = np.zeros((h, w), np.int32)
-        full[r0:r1, c0:c1] = parts
-        off = np.array([r0, c0], np.float64)
-        # the part holding the room's anchors keeps its node; each other part gets a new one
-        anchor_parts = [full[int(a[0]), int(a[1])] for a in topo.anchors(node)
-                        if 0 <= int(a[0]) < h and 0 <= int(a[1]) < w]
-        keep = next((p for p in anchor_parts if p > 0), 1)
-        part_node = {keep: node}
-        status = topo.status(node)
-        for j in range(1, int(parts.max()) + 1):
-            if j == keep:
-                continue
-            cells = (full == j) & free
-            if not cells.any():
-                continue
-            # the part's box with a ring of background: its distances, hence its first deepest cell, as
-            # on the whole map
-            (a0, a1), (b0, b1) = box(cells, 1)
-            dt = ndimage.distance_transform_edt(cells[a0:a1, b0:b1])
-            seed = np.array(np.unravel_index(int(np.argmax(dt)), dt.shape), np.float64) + [a0 + 0.5, b0 + 0.5]
-            part_node[j] = topo.add_node(seed, status)
-        for pas in cuts:
-            p, q = pas.p + off, pas.q + off
-            mid = (p + q) / 2
-            along = (q - p) / max(np.hypot(*(q - p)), 1e-9)
-            normal = np.array([-along[1], along[0]])
-            reach = float(np.clip(0.85 * np.hypot(*(q - p)), 8.0, 16.0))
-            sides = []
-            for sgn in (1.0, -1.0):
-                wp = None
-                for j, n in part_node.items():
-                    wp = _waypoint(mid, sgn * normal, reach, (full == j) & free)
-                    if wp is not None:
-                        sides.append((n, wp))
-                        break
-            if len(sides) != 2 or sides[0][0] == sides[1][0]:
-                continue
-            door = Door(p, q, np.stack([sides[0][1], sides[1][1]]), width_m=pas.width_m, score=1.0,
-                        source="passage", kind="passage")
-            topo.connect(door, sides[0][0], 0, sides[1][0])
-            added.append(door)
-    return added

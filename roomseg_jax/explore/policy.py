@@ -29,6 +29,8 @@ import numpy as np
 
 from roomseg_jax import config_rules
 from roomseg_jax.explore import frontiers as fr
+from roomseg_jax.explore import room_split
+from roomseg_jax.explore.passages import PassageParams
 from roomseg_jax.explore.topology import (EXPLORING, UNEXPLORED, TopologyMap, UpdateResult,
                                           draw_segment, in_region)
 from roomseg_jax.explore.types import Goal, GoalKind, ScanContext
@@ -101,10 +103,15 @@ class RoomPolicy:
     """The paper's active room segmentation policy for one episode (implements GoalSelector)."""
 
     def __init__(self, start_rc: Sequence[float], shape: tuple[int, int],
-                 params: fr.FrontierParams = fr.FrontierParams(), rules: PolicyParams = PolicyParams()):
+                 params: fr.FrontierParams = fr.FrontierParams(), rules: PolicyParams = PolicyParams(),
+                 passages: PassageParams | None = None):
         self.topo = TopologyMap(start_rc)
         self.params = params
         self.rules = rules
+        # the online passage split (``room_split.split_current``): with ``passages.enabled`` and ``.online``
+        self.passages = passages if passages is not None and passages.enabled and passages.online else None
+        self.refused_passages: list[np.ndarray] = []   # midpoints of passages a loop undid: not cut again
+        self._split_tried: dict[int, int] = {}          # node -> its region's cells at the last split try
         self.blacklist = np.zeros(shape, bool)   # cells around frontier goals already tried
         self.max_escapes = rules.max_escapes
         self.min_progress_cells = rules.min_progress_cells
@@ -137,7 +144,10 @@ class RoomPolicy:
         def region_of():  # after a merge: known doors (minus the dropped ones) and this scan's doors
             return recompute(self.walls(ctx))[0]
 
+        passages_before = {k: d for k, d in topo.doors.items() if d.kind == "passage"}
         res = topo.update(region, ctx.new_doors, ctx.robot_rc, region_of=region_of)
+        # a passage a loop undid joined one room: the same cut is not made again
+        self.refused_passages += [(d.p + d.q) / 2 for k, d in passages_before.items() if k not in topo.doors]
         self.last_kept = [i for i in range(len(ctx.new_doors)) if i not in res.rejected]
         self.visited.add(res.robot_node)
         if not res.escaped:
@@ -151,6 +161,11 @@ class RoomPolicy:
             # distances come from the region with the kept doors only
             region, frontier, dist = recompute(topo.door_walls(ctx.free.shape, self.params.door_thickness),
                                                distances=True)
+        if not res.escaped and recompute is not None and self._split_online(ctx):
+            # the room turned out to be rooms: this one is the robot's part, the others wait behind passages
+            region, frontier, dist = recompute(topo.door_walls(ctx.free.shape, self.params.door_thickness),
+                                               distances=True)
+
         @functools.cache
         def grids():  # the known doors' walls and the wavefront's blocked cells, once per select
             walls = topo.door_walls(ctx.free.shape, self.params.door_thickness)
@@ -192,6 +207,26 @@ class RoomPolicy:
         if goal.kind == GoalKind.FRONTIER:
             self._goal_dist = float(dist[int(goal.target_rc[0]), int(goal.target_rc[1])])
         return self._issue(goal, ctx.robot_rc)
+
+    def _split_online(self, ctx: ScanContext) -> bool:
+        """Splits the exploring room at its passages (``room_split.split_current``) when its region has
+        grown by ``passages.online_every_cells`` and by ``online_growth`` of itself since the last try
+        (the cost grows with the region); whether it split."""
+        p = self.passages
+        if p is None or ctx.wall is None:
+            return False
+        node = self.topo.current
+        region = self.topo.graph.nodes[node]["region"]
+        size = int(region.sum()) if region is not None else 0
+        last = self._split_tried.get(node)
+        if last is not None and size - last < max(p.online_every_cells, p.online_growth * last):
+            return False
+        self._split_tried[node] = size
+        added = room_split.split_current(self.topo, ctx.explored & ~ctx.wall, ctx.wall, ctx.explored, ctx.free,
+                                         ctx.robot_rc, p, self.params.door_thickness, self.refused_passages)
+        if added:   # its region is the robot's part now: the next try counts from that
+            self._split_tried[node] = int(self.topo.graph.nodes[node]["region"].sum())
+        return bool(added)
 
     def _issue(self, goal: Goal, robot_rc) -> Goal:
         self._route = None

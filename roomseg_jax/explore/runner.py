@@ -82,7 +82,7 @@ class BatchRunner:
         self.specs = list(specs)
         self.seed = seed
         self.selector_factory = selector_factory or (
-            lambda spec, shape: RoomPolicy(spec.start[:2], shape, config.frontier, config.policy))
+            lambda spec, shape: RoomPolicy(spec.start[:2], shape, config.frontier, config.policy, config.passages))
         self.doors = make_door_source(config, self.infos, detector)
         self.timers = dict(rollout=0.0, wavefront=0.0, detector=0.0, host=0.0, write=0.0)
         # slot_steps: rollout steps x device batch (agent_steps of it did work; the rest is waste)
@@ -278,7 +278,8 @@ class BatchRunner:
         for j, e in enumerate(ready):
             s = e.slot
             ctx = ScanContext(free=m_all["free"][s], obstacle=m_all["obstacle"][s], explored=m_all["explored"][s],
-                              robot_rc=poses[s, :2].astype(np.float64), new_doors=door_lists[s], step=e.steps)
+                              robot_rc=poses[s, :2].astype(np.float64), new_doors=door_lists[s], step=e.steps,
+                              wall=m_all["wall"][s])
             ctxs[j] = ctx
             walls[j] = e.selector.walls(ctx)
             free_in[j], blocked[j], unknown[j] = fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored,

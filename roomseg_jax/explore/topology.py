@@ -115,17 +115,20 @@ class TopologyMap:
     def all_explored(self) -> bool:
         return all(s == EXPLORED for _, s in self.graph.nodes(data="status"))
 
-    def door_walls(self, shape: tuple[int, int], thickness: int) -> np.ndarray:
-        """bool[H, W]: every known door drawn as a virtual wall ``thickness`` cells thick (Sec. III-B)."""
+    def door_walls(self, shape: tuple[int, int], thickness: int,
+                   kinds: Sequence[str] = ("door", "passage")) -> np.ndarray:
+        """bool[H, W]: every known door (of ``kinds``: a door frame, a passage) drawn as a virtual
+        wall ``thickness`` cells thick (Sec. III-B)."""
         mask = np.zeros(shape, bool)
         for d in self.doors.values():
-            draw_segment(mask, d.ends[0], d.ends[1], thickness)
+            if d.kind in kinds:
+                draw_segment(mask, d.ends[0], d.ends[1], thickness)
         return mask
 
     # ----------------------------------------------------------------------------- updates
     def add_node(self, seed: np.ndarray, status: str) -> int:
         """A new room node (id returned) seeded at ``seed`` (row, col) cells, with ``status``; public
-        for the passage split (``passages.split_rooms`` adds the parts of a room it cuts)."""
+        for the passage split (``room_split`` adds the parts of a room it cuts)."""
         n = self._next_node
         self._next_node += 1
         self.graph.add_node(n, status=status, seed=np.asarray(seed, np.float64), region=None)

@@ -99,6 +99,7 @@ class ScanContext:
     robot_rc: np.ndarray    # float[2] (row, col) cells
     new_doors: Sequence[Door] = ()   # doors extracted from this scan (cells)
     step: int = 0                     # agent steps so far
+    wall: np.ndarray | None = None    # bool[H, W] wall-only map (upper band, no furniture); None: not given
 
 
 class GoalSelector(Protocol):

@@ -1,0 +1,162 @@
+"""Rooms split at their passages in the topology (issue 14, ``explore.room_split``): online, so that
+a region that turns out to be two rooms is explored as two, and on the final map; door edges go to
+the part they lie in; an online cut the final map does not make is merged back."""
+
+import numpy as np
+from helpers import region_from, with_distances
+from scipy import ndimage
+
+from roomseg_jax.explore import policy as pol
+from roomseg_jax.explore import room_split as rs
+from roomseg_jax.explore.outputs import final_labels
+from roomseg_jax.explore.passages import PassageParams, split_region
+from roomseg_jax.explore.topology import EXPLORED, EXPLORING, UNEXPLORED, TopologyMap
+from roomseg_jax.explore.types import Door, GoalKind, ScanContext
+
+
+def rooms(*boxes, shape=(140, 260)):
+    """bool[H, W] free cells: the union of (r0, r1, c0, c1) boxes (cells, 5 cm), walls elsewhere."""
+    free = np.zeros(shape, bool)
+    for r0, r1, c0, c1 in boxes:
+        free[r0:r1, c0:c1] = True
+    return free
+
+
+OPEN_PLAN = rooms((10, 110, 10, 110), (10, 110, 116, 216), (40, 80, 108, 118))   # 2 m wide opening, no door
+LEFT, RIGHT = np.array([60.5, 60.5]), np.array([60.5, 170.5])
+
+
+def _exploring(region):
+    topo = TopologyMap(LEFT)
+    topo.graph.nodes[0]["region"] = region.copy()
+    return topo
+
+
+def _split_now(free, explored, wall, robot=LEFT, refused=()):
+    topo = _exploring(region_from(free & explored, np.zeros_like(free), robot))
+    added = rs.split_current(topo, explored & ~wall, wall, explored, free & explored, robot, PassageParams(), 3,
+                             refused)
+    return topo, added
+
+
+def test_the_exploring_room_is_split_online_at_an_open_plan_opening():
+    """The robot's part keeps the node (exploring, its region cut to the part); the other part is a
+    new unexplored room behind a passage edge, reached through the passage's waypoints."""
+    topo, added = _split_now(OPEN_PLAN, np.ones_like(OPEN_PLAN), ~OPEN_PLAN)
+    assert len(added) == 1 and added[0].kind == "passage" and 1.5 <= added[0].width_m <= 2.3
+    assert topo.graph.number_of_nodes() == 2 and topo.current == 0
+    assert topo.status(0) == EXPLORING and topo.status(1) == UNEXPLORED
+    region = topo.graph.nodes[0]["region"]
+    assert region[60, 60] and not region[60, 170]
+    seed = topo.graph.nodes[1]["seed"]
+    assert OPEN_PLAN[int(seed[0]), int(seed[1])] and seed[1] > 116
+    node, wps = topo.next_room(LEFT)
+    assert node == 1 and wps[-1][1] > 113   # the waypoint on the far side of the passage
+
+
+def test_a_narrowing_against_unobserved_space_is_not_cut_online():
+    """One large room, its right half seen only through a 1.5 m strip: the observed free space
+    narrows there, but the strip's sides are unobserved, not walls. The same rule on the observed
+    cells alone (unobserved as wall, as on a final map) would cut it."""
+    room = rooms((10, 110, 10, 216))
+    explored = rooms((0, 140, 0, 110)) | rooms((52, 82, 0, 200))
+    wall = ~room & explored
+    topo, added = _split_now(room, explored, wall)
+    assert added == [] and topo.graph.number_of_nodes() == 1
+    observed = room & explored
+    assert len(np.unique(split_region(observed)[0])) > 2   # the check above can fail: the rule alone cuts
+
+
+def test_a_refused_cut_is_not_made_again():
+    """A passage a loop undid (its midpoint refused) is not cut again at the same place."""
+    _, added = _split_now(OPEN_PLAN, np.ones_like(OPEN_PLAN), ~OPEN_PLAN)
+    mid = (added[0].p + added[0].q) / 2
+    topo, again = _split_now(OPEN_PLAN, np.ones_like(OPEN_PLAN), ~OPEN_PLAN, refused=[mid])
+    assert again == [] and topo.graph.number_of_nodes() == 1
+
+
+def _ctx(known, explored, wall, rc):
+    return ScanContext(free=known, obstacle=~known & explored, explored=explored, robot_rc=rc, wall=wall)
+
+
+def _select(passages):
+    """Robot in the left room of the open-plan pair, the left room fully seen, the right room's far
+    end unobserved: one select of the room policy."""
+    unknown = np.zeros_like(OPEN_PLAN)
+    unknown[:, 190:] = True
+    known, explored = OPEN_PLAN & ~unknown, ~unknown
+    wall = ~OPEN_PLAN & explored
+
+    def recompute(walls, seed_rc=None):
+        region = region_from(known, walls, LEFT if seed_rc is None else seed_rc)
+        return region, unknown & ndimage.binary_dilation(region, np.ones((3, 3), bool))
+
+    recompute = with_distances(recompute)
+    policy = pol.RoomPolicy(LEFT, OPEN_PLAN.shape, passages=passages)
+    ctx = _ctx(known, explored, wall, LEFT)
+    region, frontier, dist = recompute(policy.walls(ctx), distances=True)
+    return policy, policy.select(ctx, region, frontier, dist, recompute)
+
+
+def test_a_room_split_online_is_explored_as_two_rooms():
+    """Online: the left part is finished, so the robot heads for the right part as the next room
+    through the passage. Without the online split (the final map's split only) the pair is one room
+    and the robot chases the frontier at the right room's far end from where it stands."""
+    policy, goal = _select(PassageParams())
+    assert goal.kind == GoalKind.NEXT_ROOM and goal.node == 1
+    assert policy.topo.status(0) == EXPLORED and policy.topo.doors[0].kind == "passage"
+    _, goal = _select(PassageParams(online=False))
+    assert goal.kind == GoalKind.FRONTIER
+
+
+def _three_rooms():
+    """The open-plan pair, and a third room right of it behind a door in the right room's wall."""
+    free = OPEN_PLAN | rooms((10, 110, 222, 255), (50, 70, 216, 222))
+    door = Door(np.array([50.0, 219.0]), np.array([70.0, 219.0]), np.array([[60.5, 210.5], [60.5, 230.5]]))
+    topo = TopologyMap(LEFT)
+    topo.connect(door, 0, 0, topo.add_node(np.array([60.5, 240.5]), EXPLORED))
+    topo.set_explored(0)
+    return free, topo
+
+
+def test_the_final_split_gives_each_part_its_doors():
+    """The final map's split of the pair: the door in the right room's wall goes to the right part's
+    node, so the right room is a room of its own in the labels (left with the left part's node, the
+    door's waypoint claimed the right part for it and the split changed no label)."""
+    free, topo = _three_rooms()
+    wall, explored = ~free, np.ones_like(free)
+    labels = final_labels(topo, free, wall, explored, 3)
+    assert len(np.unique(labels[labels > 0])) == 2
+    added = rs.split_rooms(topo, labels, explored & ~wall, free)
+    assert len(added) == 1
+    right = next(n for n in topo.graph.nodes if n not in (0, 1))
+    assert set(topo.graph.successors(1)) == {right} and topo.status(right) == EXPLORED
+    labels = final_labels(topo, free, wall, explored, 3)
+    assert len({labels[60, 60], labels[60, 170], labels[60, 240]}) == 3
+    door_only = final_labels(topo, free, wall, explored, 3, kinds=("door",))
+    assert door_only[60, 60] == door_only[60, 170] != door_only[60, 240]   # the paper's rooms
+
+
+def test_an_online_cut_the_final_map_does_not_make_is_merged_back():
+    """A passage cut online across a plain room (where a partial map narrowed) is merged back; the
+    cut at the open-plan opening stands."""
+    free = OPEN_PLAN.copy()
+    wall, explored = ~free, np.ones_like(free)
+    topo, added = _split_now(OPEN_PLAN, explored, wall)
+    false_cut = Door(np.array([10.0, 60.0]), np.array([110.0, 60.0]), np.array([[60.5, 50.5], [60.5, 70.5]]),
+                     source="passage", kind="passage")
+    topo.connect(false_cut, 0, 0, topo.add_node(np.array([60.5, 30.5]), EXPLORED))
+    removed = rs.confirm_online(topo, lambda: final_labels(topo, free, wall, explored, 3), explored & ~wall)
+    assert [topo.doors.get(k) for k in removed] == [None] and len(removed) == 1
+    assert [d.kind for d in topo.doors.values()] == ["passage"] and topo.graph.number_of_nodes() == 2
+    labels = final_labels(topo, free, wall, explored, 3)
+    assert labels[60, 30] == labels[60, 90] != labels[60, 170]
+
+
+def test_part_at_finds_the_nearest_part_within_its_radius():
+    parts = np.zeros((20, 20), np.int32)
+    parts[5:10, 5:10] = 1
+    parts[5:10, 13:18] = 2
+    assert rs.part_at(parts, np.array([7.5, 7.5])) == 1
+    assert rs.part_at(parts, np.array([7.5, 11.5])) == 1 and rs.part_at(parts, np.array([7.5, 12.2])) == 2
+    assert rs.part_at(parts, np.array([16.5, 1.5])) == 0 and rs.part_at(parts, np.array([7.5, 11.5]), 0) == 0
