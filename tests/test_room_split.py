@@ -137,20 +137,22 @@ def test_the_final_split_gives_each_part_its_doors():
     assert door_only[60, 60] == door_only[60, 170] != door_only[60, 240]   # the paper's rooms
 
 
-def test_an_online_cut_the_final_map_does_not_make_is_merged_back():
-    """A passage cut online across a plain room (where a partial map narrowed) is merged back; the
-    cut at the open-plan opening stands."""
-    free = OPEN_PLAN.copy()
+def test_the_final_map_decides_the_online_cuts():
+    """Online passages are merged back at the end and the final map's split decides: a cut made
+    online across a plain room (where a partial map narrowed) is gone, the open-plan opening is cut
+    again, and its part's door edge goes with it."""
+    free, topo = _three_rooms()
     wall, explored = ~free, np.ones_like(free)
-    topo, added = _split_now(OPEN_PLAN, explored, wall)
     false_cut = Door(np.array([10.0, 60.0]), np.array([110.0, 60.0]), np.array([[60.5, 50.5], [60.5, 70.5]]),
                      source="passage", kind="passage")
     topo.connect(false_cut, 0, 0, topo.add_node(np.array([60.5, 30.5]), EXPLORED))
-    removed = rs.confirm_online(topo, lambda: final_labels(topo, free, wall, explored, 3), explored & ~wall)
-    assert [topo.doors.get(k) for k in removed] == [None] and len(removed) == 1
-    assert [d.kind for d in topo.doors.values()] == ["passage"] and topo.graph.number_of_nodes() == 2
+    assert rs.merge_online(topo) == [1] and topo.graph.number_of_nodes() == 2
     labels = final_labels(topo, free, wall, explored, 3)
-    assert labels[60, 30] == labels[60, 90] != labels[60, 170]
+    assert labels[60, 30] == labels[60, 90] == labels[60, 170]
+    assert len(rs.split_rooms(topo, labels, explored & ~wall, free)) == 1
+    labels = final_labels(topo, free, wall, explored, 3)
+    assert labels[60, 30] == labels[60, 90] != labels[60, 170] != labels[60, 240]
+    assert [d.kind for d in topo.doors.values()] == ["door", "passage"]
 
 
 def test_part_at_finds_the_nearest_part_within_its_radius():

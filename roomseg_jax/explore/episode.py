@@ -140,11 +140,10 @@ def finish(ep: Episode, m: dict, reason: str, info: SceneInfo, config, out: Path
         labels = out_io.final_labels(*args, grow_cells=grow)
         if config.passages.enabled:
             open_ = m["explored"] & ~m["wall"]
-            # the online cuts served the exploration's order; the output keeps those the final map makes
-            if room_split.confirm_online(topo, lambda: out_io.final_labels(*args, grow_cells=grow), open_,
-                                         config.passages):
+            # the online cuts served the exploration's order; the output's are the final map's, each
+            # door-bounded room cut with the whole of it in view
+            if room_split.merge_online(topo):
                 labels = out_io.final_labels(*args, grow_cells=grow)
-            # then every room is cut at the narrowings of the final wall-only map not cut yet
             room_split.split_rooms(topo, labels, open_, m["free"], config.passages)
         if any(d.kind == "passage" for d in topo.doors.values()):
             door_rooms = out_io.final_labels(*args, grow_cells=grow, kinds=("door",))

@@ -13,8 +13,9 @@ region and edges are divided). It runs twice:
   explored as two. A narrowing against unobserved space is no passage: both ends of a cut must be
   observed walls and its line observed space. A cut that a loop undoes (the wavefront came round
   it, ``TopologyMap.update`` merged the parts back) is not made again there (``refused``).
-- on the final map (:func:`split_rooms`, ``episode.finish``): every room of the final labels, for
-  the narrowings seen only late (the rooms split keep their status).
+- on the final map (``episode.finish``): the online cuts are merged back (:func:`merge_online`) and
+  every door-bounded room of the final labels is cut with the whole room in view (:func:`split_rooms`;
+  the parts keep the room's status), so the output's rooms are the final map's.
 
 Geometry in cells, (row, col).
 """
@@ -175,36 +176,22 @@ def split_rooms(topo: TopologyMap, labels: np.ndarray, open_: np.ndarray, free: 
     return added
 
 
-def confirm_online(topo: TopologyMap, label_fn, open_: np.ndarray, params: PassageParams = PassageParams()) -> list[int]:
-    """Merges back the rooms of every passage that the final map does not cut: an online cut was made
-    on the map as far as it was seen, and served the exploration's order, but the output's rooms
-    are the final map's. A passage stands when :func:`passages.split_region`, run on the open cells
-    (``open_`` bool[H, W]) of its two rooms together, cuts within its width of its midpoint.
-    ``label_fn() -> int32[H, W]``: ``outputs.final_labels`` of ``topo`` (it sets each node's ``label``),
-    called again after each merge. Returns the ids of the passages removed."""
+def merge_online(topo: TopologyMap) -> list[int]:
+    """Merges back the parts of every passage in ``topo`` (the online cuts: the final map's are not
+    made yet) and returns the ids of the passages removed. An online cut was made on the map as far
+    as it was seen, and served the exploration's order; the output's rooms are the final map's,
+    cut with the whole of each door-bounded room in view (:func:`split_rooms`). Kept, an online cut
+    also took that view away: a corridor cut between facing partition ends leaves each piece too
+    little of its neighbours for the wall-gap rule to find the open bays' fronts."""
     removed = []
-    labels = None
     for k in sorted(k for k, d in topo.doors.items() if d.kind == "passage"):
         if k not in topo.doors:
             continue
-        labels = label_fn() if labels is None else labels
-        ends = {n for u, v, kk in topo.graph.edges(keys=True) if kk == k for n in (u, v)}
-        nodes = sorted(ends)
-        ids = [topo.graph.nodes[n].get("label") for n in nodes]
-        pas = topo.doors[k]
-        if len(nodes) == 2 and all(ids):
-            near = near_rooms(labels, open_)
-            both = np.isin(near, ids) & open_
-            (r0, r1), (c0, c1) = box(both, 2)
-            _, cuts = split_region(both[r0:r1, c0:c1], params)
-            mid = (pas.p + pas.q) / 2 - [r0, c0]
-            if any(np.hypot(*((c.p + c.q) / 2 - mid)) <= max(pas.width_m / CELL_M, 4.0) for c in cuts):
-                continue
+        nodes = sorted({n for u, v, kk in topo.graph.edges(keys=True) if kk == k for n in (u, v)})
         if len(nodes) == 2:
-            topo.merge(nodes[0], nodes[1])
+            topo.merge(nodes[0], nodes[1])   # the older node keeps its id, status and seed
         topo.doors.pop(k, None)
         removed.append(k)
-        labels = None
     return removed
 
 
