@@ -251,3 +251,25 @@ def test_final_labels_on_the_rooms_box_equal_the_whole_map():
             got = final_labels(topo, free, wall, explored, 3, fill)
             np.testing.assert_array_equal(got, want)
             assert (got > 0).sum() > 1000
+
+
+def test_window_primitives_equal_the_whole_map():
+    """``split_region`` tests each candidate on its line's window: ``draw_segment`` with an
+    ``origin`` marks the whole-map cells that fall in the window, and ``_dilated_in`` equals the
+    whole-map dilation there, on fresh random segments and masks (map edges included)."""
+    from roomseg_jax.explore.topology import draw_segment
+    from roomseg_jax.morphology import dilate_square
+    rng = np.random.default_rng()
+    shape = (90, 120)
+    for _ in range(40):
+        a, b = rng.uniform(-3, [93, 123], 2), rng.uniform(-3, [93, 123], 2)
+        pas = ps.Passage(a, b, float(np.hypot(*(b - a))) * 0.05)
+        full = np.zeros(shape, bool)
+        draw_segment(full, a, b, 3)
+        win = ps._window(shape, pas, 5)
+        part = np.zeros((win[0].stop - win[0].start, win[1].stop - win[1].start), bool)
+        draw_segment(part, a, b, 3, origin=(win[0].start, win[1].start))
+        np.testing.assert_array_equal(part, full[win])
+        assert part.sum() == full.sum()   # the window holds the whole line
+        mask = rng.random(shape) < 0.02
+        np.testing.assert_array_equal(ps._dilated_in(mask, win, 3), dilate_square(mask, 3)[win])

@@ -77,6 +77,10 @@ class Passage:
     def ends(self) -> np.ndarray:
         return np.stack([self.p, self.q]).astype(np.float64)
 
+    def shifted(self, off: np.ndarray) -> "Passage":
+        """The same cut ``off`` float[2] cells away (a window's frame to the map's, or back)."""
+        return Passage(self.p + off, self.q + off, self.width_m)
+
 
 def _skeleton(mask: np.ndarray) -> np.ndarray:
     from skimage.morphology import skeletonize
@@ -270,9 +274,28 @@ def wall_gaps(free: np.ndarray, params: PassageParams = PassageParams()) -> list
     return out
 
 
-def _draw(mask: np.ndarray, passage: Passage, thickness: int) -> None:
+def _window(shape, pas: Passage, margin: int) -> tuple[slice, slice]:
+    """The cells within ``margin`` of the box of segment ``pas.p``-``pas.q``, inside the map."""
+    lo = np.floor(np.minimum(pas.p, pas.q)).astype(int) - margin
+    hi = np.floor(np.maximum(pas.p, pas.q)).astype(int) + margin + 1
+    return (slice(max(lo[0], 0), min(hi[0], shape[0])), slice(max(lo[1], 0), min(hi[1], shape[1])))
+
+
+def _grown(win: tuple[slice, slice], margin: int, shape) -> tuple[slice, slice]:
+    return tuple(slice(max(s.start - margin, 0), min(s.stop + margin, n)) for s, n in zip(win, shape))
+
+
+def _dilated_in(mask: np.ndarray, win: tuple[slice, slice], radius: int) -> np.ndarray:
+    """``dilate_square(mask, radius)[win]``, from ``mask`` within ``radius`` of the window only."""
+    big = _grown(win, radius, mask.shape)
+    d = dilate_square(mask[big], radius)
+    return d[win[0].start - big[0].start:win[0].stop - big[0].start,
+             win[1].start - big[1].start:win[1].stop - big[1].start]
+
+
+def _draw(mask: np.ndarray, passage: Passage, thickness: int, origin: tuple[int, int] = (0, 0)) -> None:
     from roomseg_jax.explore.topology import draw_segment
-    draw_segment(mask, passage.ends[0], passage.ends[1], thickness)
+    draw_segment(mask, passage.ends[0], passage.ends[1], thickness, origin)
 
 
 def split_region(free: np.ndarray, params: PassageParams = PassageParams(),
@@ -293,26 +316,33 @@ def split_region(free: np.ndarray, params: PassageParams = PassageParams(),
         scored += [(params.gap_score, True, pas) for pas in wall_gaps(free, params)]
     if accept is not None:
         scored = [t for t in scored if accept(t[2])]
-    lines = []
+    lines = []   # (passage, its window, its line's free cells there)
     cut = np.zeros(free.shape, bool)
+    free_uncut = free
+    t = params.thickness
     for _, gap, pas in sorted(scored, key=lambda t: t[0]):
         # judged again with the clearer cuts as walls: a corridor beside an opening no longer sees the room
-        if lines and not gap and _narrowness(free & ~cut, dt, pas, params) is None:
+        if lines and not gap and _narrowness(free_uncut, dt, pas, params) is None:
             continue
         # one narrowing, one cut: the clearest; a candidate beside an accepted cut measures the same place
-        mid = (pas.p + pas.q) / 2
-        if any(segment_distance(mid, a.p, a.q) < params.nms_factor * max(a.width_m, pas.width_m) / CELL_M
-               for a, _ in lines):
+        if params.nms_factor > 0:
+            mid = (pas.p + pas.q) / 2
+            if any(segment_distance(mid, a.p, a.q) < params.nms_factor * max(a.width_m, pas.width_m) / CELL_M
+                   for a, _, _ in lines):
+                continue
+        # the tests below on the line's window (its cells and ``t`` beyond): the whole map's answers
+        win = _window(free.shape, pas, t + 2)
+        line = np.zeros((win[0].stop - win[0].start, win[1].stop - win[1].start), bool)
+        _draw(line, pas, t, origin=(win[0].start, win[1].start))
+        free_w, cut_w = free[win], cut[win]
+        if (line & cut_w & free_w).sum() > t ** 2:   # crosses an earlier, clearer cut
             continue
-        line = np.zeros(free.shape, bool)
-        _draw(line, pas, params.thickness)
-        if (line & cut & free).sum() > params.thickness ** 2:   # crosses an earlier, clearer cut
+        near = _dilated_in(cut, win, t) if lines else cut_w
+        if (line & free_w & near).sum() > 0.5 * max((line & free_w).sum(), 1):   # the same cut again, beside it
             continue
-        near = dilate_square(cut, params.thickness) if lines else cut
-        if (line & free & near).sum() > 0.5 * max((line & free).sum(), 1):   # the same cut again, beside it
-            continue
-        cut |= line
-        lines.append((pas, line & free))
+        cut[win] |= line
+        free_uncut = free & ~cut
+        lines.append((pas, win, line & free_w))
     parts, n = ndimage.label(free & ~cut, structure=_EIGHT)
     if n == 0:
         return parts.astype(np.int32), []
@@ -320,9 +350,14 @@ def split_region(free: np.ndarray, params: PassageParams = PassageParams(),
     sizes[0] = np.inf
     # which parts each cut line touches (its cells' 8-neighbours)
     touch = []
-    for pas, line in lines:
-        ring = dilate_square(line, 2)
-        touch.append(set(np.unique(parts[ring & (parts > 0)]).tolist()))
+    for pas, win, line in lines:
+        big = _grown(win, 2, free.shape)
+        ring = np.zeros((big[0].stop - big[0].start, big[1].stop - big[1].start), bool)
+        ring[win[0].start - big[0].start:win[0].stop - big[0].start,
+             win[1].start - big[1].start:win[1].stop - big[1].start] = line
+        ring = dilate_square(ring, 2)
+        sub = parts[big]
+        touch.append(set(np.unique(sub[ring & (sub > 0)]).tolist()))
     owner = np.arange(n + 1)   # union-find over merged parts
 
     def find(i):
@@ -342,7 +377,7 @@ def split_region(free: np.ndarray, params: PassageParams = PassageParams(),
             break
         _, r = small[0]
         shared: dict[int, float] = {}
-        for (pas, line), t in zip(lines, touch):
+        for (pas, _, _), t in zip(lines, touch):
             rs = {find(i) for i in t}
             if r in rs:
                 for o in rs - {r}:
@@ -355,7 +390,7 @@ def split_region(free: np.ndarray, params: PassageParams = PassageParams(),
     merged[0] = 0
     lab = merged[parts]
     kept = []
-    for (pas, line), t in zip(lines, touch):
+    for (pas, _, _), t in zip(lines, touch):
         if len({find(i) for i in t}) >= 2:
             kept.append(pas)
     _, (ri, ci) = ndimage.distance_transform_edt(lab == 0, return_indices=True)

@@ -144,10 +144,6 @@ def divide_node(topo: TopologyMap, node: int, parts: np.ndarray, cuts: Sequence[
     return added
 
 
-def _shifted(pas: Passage, off: np.ndarray) -> Passage:
-    return Passage(pas.p + off, pas.q + off, pas.width_m)
-
-
 def split_rooms(topo: TopologyMap, labels: np.ndarray, open_: np.ndarray, free: np.ndarray,
                 params: PassageParams = PassageParams()) -> list[Door]:
     """Splits the rooms of an episode's ``labels`` int32[H, W] (``outputs.final_labels`` of ``topo``)
@@ -172,7 +168,7 @@ def split_rooms(topo: TopologyMap, labels: np.ndarray, open_: np.ndarray, free: 
         off = np.array([r0, c0], np.float64)
         anchor_parts = [part_at(full, a, 0) for a in topo.anchors(node)]
         keep = next((p for p in anchor_parts if p > 0), 1)
-        added += divide_node(topo, node, full, [_shifted(c, off) for c in cuts], free, keep, topo.status(node))
+        added += divide_node(topo, node, full, [c.shifted(off) for c in cuts], free, keep, topo.status(node))
     return added
 
 
@@ -256,5 +252,5 @@ def split_current(topo: TopologyMap, open_: np.ndarray, wall: np.ndarray, explor
     keep = part_at(full, robot_rc, _ROBOT_CLEARANCE + _PART_RADIUS)
     if keep == 0:
         return []
-    return divide_node(topo, node, full, [_shifted(c, off) for c in cuts], free, keep, UNEXPLORED)
+    return divide_node(topo, node, full, [c.shifted(off) for c in cuts], free, keep, UNEXPLORED)
 

@@ -48,8 +48,11 @@ def in_region(region: np.ndarray, rc: np.ndarray, radius: int = 1) -> bool:
     return bool(r0 < r1 and c0 < c1 and region[r0:r1, c0:c1].any())
 
 
-def draw_segment(mask: np.ndarray, a: np.ndarray, b: np.ndarray, thickness: int) -> None:
-    """Marks the cells within ``thickness / 2`` of the segment a-b (cells) in ``mask`` bool[H, W], in place."""
+def draw_segment(mask: np.ndarray, a: np.ndarray, b: np.ndarray, thickness: int,
+                 origin: tuple[int, int] = (0, 0)) -> None:
+    """Marks the cells within ``thickness / 2`` of the segment a-b (cells) in ``mask`` bool[H, W], in
+    place; ``mask`` may be a window whose first cell is the map's cell ``origin`` (the same cells as
+    drawn on the whole map, where they fall in the window)."""
     h, w = mask.shape
     n = int(math.ceil(np.abs(b - a).max() * 2)) + 1
     t = np.linspace(0.0, 1.0, n)[:, None]
@@ -57,8 +60,8 @@ def draw_segment(mask: np.ndarray, a: np.ndarray, b: np.ndarray, thickness: int)
     half = (thickness - 1) // 2
     for dr in range(-half, half + 1):
         for dc in range(-half, half + 1):
-            rr = np.floor(pts[:, 0]).astype(int) + dr
-            cc = np.floor(pts[:, 1]).astype(int) + dc
+            rr = np.floor(pts[:, 0]).astype(int) + (dr - origin[0])
+            cc = np.floor(pts[:, 1]).astype(int) + (dc - origin[1])
             ok = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
             mask[rr[ok], cc[ok]] = True
 
