@@ -72,8 +72,17 @@ def test_table2_rows_and_markdown(tmp_path):
         rows.append(summarise("toy", method, load_episodes(d)))
     assert rows[0]["steps"] == 310 and abs(rows[0]["coverage_ratio"] - 0.89) < 1e-12
     md = markdown(rows, ["ours", "wfd", "ffd"], "python -m experiments.table2_exploration --maps toy", 0, 2)
-    assert "| toy | ours | 2 | 89.0 (1.4) | 26.70 | 310 | 1.0 |" in md
+    assert "| toy | ours | 2 | 89.0 (1.4) | 26.70 | 310 | 300 (1) | 1.0 |" in md   # one episode reached 90 %
+    assert "| toy | ffd | 2 | 84.0 (1.4) | 25.20 | 360 | - (0) | 1.0 |" in md
+    assert "| ours | 89.0 | 26.70 | 310 | - (0) | 1.0 |" in md   # no scene where every episode reached it
     assert "Ours vs WFD: coverage -1.0 points, 24.4 % fewer steps" in md
+
+
+def test_steps_to_a_coverage_ratio_is_the_first_scan_at_or_above_it():
+    from experiments.table2_exploration import steps_to
+    ep = dict(coverage=dict(steps=[12, 50, 90, 140], ratio=[0.3, 0.85, 0.9, 0.95]))
+    assert steps_to(ep) == 90 and steps_to(ep, 0.86) == 90 and steps_to(ep, 0.3) == 12
+    assert steps_to(ep, 0.99) is None and steps_to({}) is None
 
 
 def test_fig4_plot_writes_a_png(tmp_path):
