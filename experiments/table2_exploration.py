@@ -66,13 +66,17 @@ def summarise(scene: str, method: str, episodes: list[dict]) -> dict:
 
 def overall(rows: list[dict], methods) -> dict:
     """Per method: the mean over scenes of each column."""
+    # steps to 90 %: over the scenes where every episode of every method reached it, the same scenes
+    # for each row (a mean over a method's own successes would favour the one that fails on hard starts)
+    common = {r["scene"] for r in rows}
+    for r in rows:
+        if r["method"] in methods and r["reached_90"] < r["episodes"]:
+            common.discard(r["scene"])
     out = {}
     for m in methods:
         mine = [r for r in rows if r["method"] == m]
         out[m] = {k: mean_std(r[k] for r in mine)[0] for k in ("coverage_ratio", "coverage_m2", "steps", "wall_s")}
-        # steps to 90 %: over the scenes where every episode reached it (a mean over fewer episodes
-        # would favour the method that fails on the hard starts)
-        full = [r["steps_to_90"] for r in mine if r["reached_90"] == r["episodes"]]
+        full = [r["steps_to_90"] for r in mine if r["scene"] in common]
         out[m]["steps_to_90"] = mean_std(full)[0] if full else float("nan")
         out[m]["scenes_90"] = len(full)
     return out
@@ -94,7 +98,7 @@ def markdown(rows: list[dict], methods, command: str, seed: int, starts: int, gu
                      f"({100 * r['coverage_ratio_std']:.1f}) | {r['coverage_m2']:.2f} | {r['steps']:.0f} "
                      f"| {_steps(r['steps_to_90'])} ({r['reached_90']}) | {r['wall_s']:.1f} |")
     tot = overall(rows, methods)
-    lines += ["", "Mean over scenes (steps to 90 %: over the scenes where every episode of the method reached it):",
+    lines += ["", "Mean over scenes (steps to 90 %: over the scenes where every episode of every method reached it):",
               "", "| method | coverage ratio % | coverage m2 | steps | steps to 90 % (scenes) | wall s |",
               "|---|---|---|---|---|---|"]
     for m in methods:
