@@ -2,6 +2,7 @@
 
 - navigation stand-ins for the planner kernels (``bfs_distance``, ``stg``, ``steer``);
 - the topology / policy plans (``parse`` a text plan into free cells and doors, ``scan`` one update);
+- box maps for the passage tests (``rooms``, ``OPEN_PLAN``);
 - the runner's toy world (``ToyEnv``: perfect ray sensing over a text plan; ``make_runner``), which
   stands in for ``roomseg_jax.sim.env`` where a test checks the runner's logic, not the renderer.
 """
@@ -25,6 +26,17 @@ from roomseg_jax.explore.types import (
     MapFrame,
     SceneInfo,
 )
+
+
+def rooms(*boxes, shape=(140, 260)):
+    """bool[H, W] free cells: the union of (r0, r1, c0, c1) boxes (cells, 5 cm), walls elsewhere."""
+    free = np.zeros(shape, bool)
+    for r0, r1, c0, c1 in boxes:
+        free[r0:r1, c0:c1] = True
+    return free
+
+
+OPEN_PLAN = rooms((10, 110, 10, 110), (10, 110, 116, 216), (40, 80, 108, 118))   # 2 m wide opening, no door
 
 
 def door_from(ends, waypoints) -> Door:

@@ -3,21 +3,13 @@
 
 import numpy as np
 import pytest
+from helpers import OPEN_PLAN, rooms
 
 from roomseg_jax.explore import passages as ps
 from roomseg_jax.explore import room_split
 from roomseg_jax.explore.topology import EXPLORED, TopologyMap
 
 
-def rooms(*boxes, shape=(140, 260)):
-    """bool[H, W] free cells: the union of (r0, r1, c0, c1) boxes (cells, 5 cm), walls elsewhere."""
-    free = np.zeros(shape, bool)
-    for r0, r1, c0, c1 in boxes:
-        free[r0:r1, c0:c1] = True
-    return free
-
-
-OPEN_PLAN = rooms((10, 110, 10, 110), (10, 110, 116, 216), (40, 80, 108, 118))   # 2 m wide opening, no door
 L_ROOM = rooms((10, 130, 10, 70), (70, 130, 10, 200))                           # an L, 3 m arms
 T_JUNCTION = rooms((60, 90, 10, 250), (60, 135, 115, 145))                      # 1.5 m corridors meeting
 ROOM_ON_CORRIDOR = rooms((10, 40, 10, 250), (40, 130, 60, 160))                 # a 5 m open front on a corridor

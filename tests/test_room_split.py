@@ -3,7 +3,7 @@ a region that turns out to be two rooms is explored as two, and on the final map
 the part they lie in; an online cut the final map does not make is merged back."""
 
 import numpy as np
-from helpers import region_from, with_distances
+from helpers import OPEN_PLAN, region_from, rooms, with_distances
 from scipy import ndimage
 
 from roomseg_jax.explore import policy as pol
@@ -14,15 +14,6 @@ from roomseg_jax.explore.topology import EXPLORED, EXPLORING, UNEXPLORED, Topolo
 from roomseg_jax.explore.types import Door, GoalKind, ScanContext
 
 
-def rooms(*boxes, shape=(140, 260)):
-    """bool[H, W] free cells: the union of (r0, r1, c0, c1) boxes (cells, 5 cm), walls elsewhere."""
-    free = np.zeros(shape, bool)
-    for r0, r1, c0, c1 in boxes:
-        free[r0:r1, c0:c1] = True
-    return free
-
-
-OPEN_PLAN = rooms((10, 110, 10, 110), (10, 110, 116, 216), (40, 80, 108, 118))   # 2 m wide opening, no door
 LEFT, RIGHT = np.array([60.5, 60.5]), np.array([60.5, 170.5])
 
 
