@@ -12,7 +12,9 @@ two phases, so that the grid work of all episodes runs batched on the device in 
 :class:`RoomPolicy` is the paper's method; its four rules are in :func:`decide`:
 escape (go back to the nearest waypoint of the room being explored), keep exploring (best frontier
 cluster in the room), head for the next room (least metric route along waypoints), done (every room
-explored). Before it says done, :meth:`RoomPolicy.select` checks what "every room explored" claims
+explored). Beyond the paper, after each scan's topology update it cuts the room being explored at
+its passages (``room_split.split_current``: open-plan boundaries with no door), so that a region
+that turns out to be two rooms is explored as two. Before it says done, :meth:`RoomPolicy.select` checks what "every room explored" claims
 (``PolicyParams.stop_check``): a room with unobserved space behind its doors is reopened (at most
 ``max_reopen`` times), and the rooms still left are reported (:meth:`RoomPolicy.rooms_left`), so an
 episode that ends while the robot could not reach a room says so. Baselines (WFD / FFD in
