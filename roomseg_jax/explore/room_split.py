@@ -216,13 +216,17 @@ def split_current(topo: TopologyMap, open_: np.ndarray, wall: np.ndarray, explor
     min_cells = params.min_area_m2 / CELL_M ** 2
     if region is None or region.sum() < 2 * min_cells:
         return []
-    room_open = open_ & ~topo.door_walls(open_.shape, door_thickness)
-    for n, d in g.nodes(data=True):
-        if n != node and d["status"] == "explored" and d["region"] is not None:
-            room_open &= ~d["region"]
+    # on the region's box and a ring wider than the reach (a big building's map is never copied whole)
     (r0, r1), (c0, c1) = box(region, FURNITURE_REACH + 2)
     win = (slice(r0, r1), slice(c0, c1))
-    reg, cand = region[win], room_open[win]
+    doors = np.zeros((r1 - r0, c1 - c0), bool)
+    for d in topo.doors.values():
+        draw_segment(doors, d.ends[0], d.ends[1], door_thickness, origin=(r0, c0))
+    cand = open_[win] & ~doors
+    for n, d in g.nodes(data=True):
+        if n != node and d["status"] == "explored" and d["region"] is not None:
+            cand &= ~d["region"][win]
+    reg = region[win]
     comps, _ = ndimage.label(cand, structure=_EIGHT)
     touching = np.unique(comps[reg & (comps > 0)])
     room = np.isin(comps, touching[touching > 0]) & (ndimage.distance_transform_edt(~reg) <= FURNITURE_REACH)
