@@ -103,11 +103,11 @@ def divide_node(topo: TopologyMap, node: int, parts: np.ndarray, cuts: Sequence[
     sides becomes a passage edge between them. Returns the passages added (a cut with one part on
     both sides adds none)."""
     g = topo.graph
+    cells = {j: (parts == j) & free for j in range(1, int(parts.max()) + 1)}   # each part's free cells, once
     part_node = {keep: node}
-    for j in range(1, int(parts.max()) + 1):
-        cells = (parts == j) & free
-        if j != keep and cells.any():
-            part_node[j] = topo.add_node(_deepest(cells), status)
+    for j, c in cells.items():
+        if j != keep and c.any():
+            part_node[j] = topo.add_node(_deepest(c), status)
     for u, _, k, d in list(g.in_edges(node, keys=True, data=True)):
         n = part_node.get(part_at(parts, d["waypoint"]), node)
         if n == node or u == n:
@@ -119,7 +119,7 @@ def divide_node(topo: TopologyMap, node: int, parts: np.ndarray, cuts: Sequence[
         g.add_edge(n, u, key=k, **back)
     data = g.nodes[node]
     if part_at(parts, data["seed"]) not in (keep, 0):
-        data["seed"] = _deepest((parts == keep) & free) if ((parts == keep) & free).any() else data["seed"]
+        data["seed"] = _deepest(cells[keep]) if cells[keep].any() else data["seed"]
     if data["region"] is not None:
         data["region"] = data["region"] & (parts == keep)
     added = []
@@ -131,7 +131,7 @@ def divide_node(topo: TopologyMap, node: int, parts: np.ndarray, cuts: Sequence[
         sides = []
         for sgn in (1.0, -1.0):
             for j, n in part_node.items():
-                wp = _waypoint(mid, sgn * normal, reach, (parts == j) & free)
+                wp = _waypoint(mid, sgn * normal, reach, cells[j])
                 if wp is not None:
                     sides.append((n, wp))
                     break
