@@ -303,3 +303,37 @@ def test_a_map_no_bigger_than_the_window_is_planned_whole_and_padding_changes_no
     big[:40, :44] = obs
     padded, _ = _windowed(big, goal, pose, extent=(40, 44))
     np.testing.assert_array_equal(padded[:40, :44], win)
+
+
+def test_plan_into_writes_only_its_agents_field():
+    """``plan_into`` (the rollout's in-place replanning) puts ``plan_field_windowed``'s field into
+    ``dist[b]`` bit for bit, windowed or whole, and leaves the other agents' fields as they were."""
+    d, _, _ = kernels_or_toy()
+    obs = _rooms(seed=4)
+    rng = np.random.default_rng()
+    free = np.argwhere(~obs)
+    for goal_off in ((10.0, 12.0), (60.0, 100.0)):   # one window, then the whole map
+        pose = np.r_[free[rng.integers(len(free))] + 0.5, 0.0]
+        goal = np.clip(pose[:2] + goal_off, 4, np.array(obs.shape) - 5)
+        others = rng.random((3,) + obs.shape).astype(np.float32)
+        args = (jnp.asarray(np.zeros(obs.shape, bool)), jnp.asarray(goal, jnp.float32),
+                jnp.asarray(pose, jnp.float32), WIN, d, None, None)
+        got = np.asarray(nv.plan_into(jnp.asarray(others), 1, lambda: jnp.asarray(obs), *args))
+        want = np.asarray(nv.plan_field_windowed(jnp.asarray(obs), *args))
+        np.testing.assert_array_equal(got[1], want)
+        np.testing.assert_array_equal(got[[0, 2]], others[[0, 2]])
+
+
+def test_donatable_gives_every_leaf_its_own_buffer():
+    """A tree whose leaves share buffers (one zeros array in two fields, jit forwarding an input to
+    two outputs) comes back with distinct buffers and the same values; a buffer of ``keep`` is
+    copied too; a leaf with a buffer of its own is passed through as it is."""
+    z, a, k = jnp.zeros(3), jnp.arange(4.0), jnp.ones(2)
+    p, q = jax.jit(lambda x: (x, x))(a)
+    tree = dict(u=z, v=z, p=p, q=q, k=k, own=jnp.full(2, 7.0))
+    out = nv.donatable(tree, keep=(k,))
+    ptrs = [x.unsafe_buffer_pointer() for x in jax.tree.leaves(out)]
+    assert len(set(ptrs)) == len(ptrs) and k.unsafe_buffer_pointer() not in ptrs
+    for name in tree:
+        np.testing.assert_array_equal(out[name], tree[name])
+    assert out["own"] is tree["own"]

@@ -265,3 +265,62 @@ def test_window_primitives_equal_the_whole_map():
         assert part.sum() == full.sum()   # the window holds the whole line
         mask = rng.random(shape) < 0.02
         np.testing.assert_array_equal(ps._dilated_in(mask, win, 3), dilate_square(mask, 3)[win])
+
+
+def _beside_whole_array(shape, a, b, thickness):
+    """The old ``_beside``: the same formula over every cell of the array."""
+    rr, cc = np.mgrid[:shape[0], :shape[1]]
+    x = np.stack([rr + 0.5, cc + 0.5], -1) - a
+    v = b - a
+    t = (x @ v) / max(v @ v, 1e-9)
+    d = np.hypot(*np.moveaxis(x - t[..., None] * v, -1, 0))
+    return (t > 0.05) & (t < 0.95) & (d <= thickness / 2 + 2)
+
+
+def test_beside_on_the_segments_box_equals_the_whole_array():
+    """``_beside`` computes on the segment's box: the same cells as the formula over the whole array,
+    on fresh random segments (ends off the array and degenerate ones included)."""
+    rng = np.random.default_rng()
+    for _ in range(60):
+        shape = tuple(rng.integers(20, 90, 2))
+        a = rng.uniform(-4, np.array(shape) + 4)
+        b = a if rng.random() < 0.1 else rng.uniform(-4, np.array(shape) + 4)
+        t = int(rng.integers(1, 5))
+        np.testing.assert_array_equal(ps._beside(shape, a, b, t), _beside_whole_array(shape, a, b, t))
+
+
+def test_a_memo_kept_across_a_growing_region_gives_the_same_split(monkeypatch):
+    """The online split keeps one memo per episode while a room's region grows: ``split_region`` with
+    it gives the same parts and cuts as without, on fresh random rooms seen in three growing parts,
+    and the later tries measure fewer candidate windows with it than without."""
+    calls = {"n": 0}
+    radii_in = ps._radii_in
+
+    def counted(*args):
+        calls["n"] += 1
+        return radii_in(*args)
+    monkeypatch.setattr(ps, "_radii_in", counted)
+    rng = np.random.default_rng()
+    saved = 0
+    for _ in range(3):
+        room = np.ones((90, 140), bool)
+        room[[0, -1]], room[:, [0, -1]] = False, False
+        for _ in range(5):
+            r, c = rng.integers(2, 80), rng.integers(2, 130)
+            room[r:r + rng.integers(2, 5), c:c + rng.integers(15, 60)] = False
+            room[r:r + rng.integers(15, 60), c:c + rng.integers(2, 5)] = False
+        memo = {}
+        for k, frac in enumerate((0.5, 0.75, 1.0)):
+            part = room.copy()
+            part[:, int(frac * room.shape[1]):] = False
+            calls["n"] = 0
+            got = ps.split_region(part, memo=memo)
+            with_memo = calls["n"]
+            calls["n"] = 0
+            want = ps.split_region(part)
+            np.testing.assert_array_equal(got[0], want[0])
+            assert [(c.p.tolist(), c.q.tolist(), c.width_m) for c in got[1]] == \
+                [(c.p.tolist(), c.q.tolist(), c.width_m) for c in want[1]]
+            assert with_memo <= calls["n"]
+            saved += (calls["n"] - with_memo) if k else 0
+    assert saved > 0

@@ -215,15 +215,30 @@ def plan_field_windowed(obstacle, collision, goal, pose, params: NavParams, dist
     inside it, so padding changes nothing). Why: a field costs time in proportion to the area it
     covers, while most goals (the room's frontiers) lie a few metres away and the routes between
     rooms of a large building span a part of it. A map no bigger than the first window is planned
-    whole (figures: docs/DECISIONS.md 7.9, 7.10)."""
-    shape = obstacle.shape
+    whole (figures: docs/DECISIONS.md 7.9, 7.10). The rollout writes the same field into its batch
+    of plans in place (:func:`plan_into`)."""
+    dist = jnp.full((1,) + tuple(obstacle.shape), jnp.inf, jnp.float32)
+    return plan_into(dist, 0, lambda: obstacle, collision, goal, pose, params, distance_fn, avoid, extent)[0]
+
+
+def plan_into(dist, b, obstacle_fn: Callable, collision, goal, pose, params: NavParams, distance_fn,
+              avoid=None, extent=None):
+    """``dist`` float32[B, H, W] with ``dist[b]`` replaced by :func:`plan_field_windowed`'s field.
+
+    ``obstacle_fn() -> bool[H, W]`` is called inside each branch, so that a windowed plan reads only
+    its window of the map. The window's field is pasted into ``dist`` in place, and the whole map is
+    planned only when no window holds a path. Why: a branch that returns a whole-map field is copied
+    out of the ``switch`` and again out of the ``cond`` that checks it, and the obstacle map was built
+    for the whole map before either: on a 2560 x 2304 grid those passes cost more than the window's
+    field itself (docs/DECISIONS.md 8.12)."""
+    shape = dist.shape[1:]
     sizes = window_ladder(params.window_cells, shape[0], shape[1], params.window_levels)
 
-    def whole():
-        return plan_field(obstacle, collision, goal, pose, params, distance_fn, avoid)
+    def whole(d):
+        return d.at[b].set(plan_field(obstacle_fn(), collision, goal, pose, params, distance_fn, avoid))
 
     if not sizes:
-        return whole()
+        return whole(dist)
     extent = jnp.asarray(shape if extent is None else extent, jnp.int32)
     m = float(params.window_margin_cells)
     lo = jnp.minimum(pose[:2], goal) - m
@@ -239,21 +254,25 @@ def plan_field_windowed(obstacle, collision, goal, pose, params: NavParams, dist
         start = jnp.clip(jnp.floor(0.5 * (lo + hi - win)).astype(jnp.int32), 0, limit)
         off = start.astype(jnp.float32)
 
-        def field():
+        def plan(d):
             cut = lambda x: jax.lax.dynamic_slice(x, (start[0], start[1]), size)  # noqa: E731
-            d = _field(cut(obstacle), cut(collision), goal - off, pose.at[:2].add(-off), params.inflate_cells,
-                       params, distance_fn, None if avoid is None else cut(avoid))
-            return jax.lax.dynamic_update_slice(jnp.full(shape, jnp.inf, jnp.float32), d.astype(jnp.float32),
-                                                (start[0], start[1]))
-        return fits, field
+            f = _field(cut(obstacle_fn()), cut(collision), goal - off, pose.at[:2].add(-off), params.inflate_cells,
+                       params, distance_fn, None if avoid is None else cut(avoid)).astype(jnp.float32)
+            # the robot's cell inside the window and finite there: the window's field stands; else
+            # (no path inside the window at the full inflation) the whole map decides (detours, fallbacks)
+            wr, wc = r - start[0], c - start[1]
+            inside = (wr >= 0) & (wr < size[0]) & (wc >= 0) & (wc < size[1])
+            ok = inside & jnp.isfinite(f[jnp.clip(wr, 0, size[0] - 1), jnp.clip(wc, 0, size[1] - 1)])
+            paste = lambda d: jax.lax.dynamic_update_slice(d.at[b].set(jnp.inf), f[None], (b, start[0], start[1]))  # noqa: E731
+            return jax.lax.cond(ok, paste, whole, d)
+        return fits, plan
 
     levels = [windowed(size) for size in sizes]
     fits = jnp.stack([f for f, _ in levels])
-    # the smallest window that fits; none: an all-inf field, so the whole map decides below
+    # the smallest window that fits; none: the whole map. Each branch takes and returns ``dist`` alone
+    # (the whole-map fallback nested inside it): a conditional fed by another's output copies it
     pick = jnp.where(jnp.any(fits), jnp.argmax(fits), len(levels))
-    full = jax.lax.switch(pick, [f for _, f in levels] + [lambda: jnp.full(shape, jnp.inf, jnp.float32)])
-    # no path inside the window at the full inflation: the whole map decides (detours, fallbacks)
-    return jax.lax.cond(jnp.isfinite(full[r, c]), lambda: full, whole)
+    return jax.lax.switch(pick, [p for _, p in levels] + [whole], dist)
 
 
 def _mark_collisions(collision, pose, bumped):
@@ -271,10 +290,36 @@ def _mark_collisions(collision, pose, bumped):
     return collision
 
 
+def donatable(tree, keep=()):
+    """``tree`` with every array leaf that shares its buffer with an earlier leaf (or with a leaf of
+    ``keep``, which is not donated) replaced by a copy, so that the whole tree can be donated
+    (``make_rollout(..., donate=True)``). Why: jit forwards an input it returns unchanged (a reset's
+    ``pose`` and ``odom`` are one start array) and one zeros array may fill several fields; XLA
+    refuses to take over one buffer twice."""
+    seen = set()
+
+    def key(x):
+        try:
+            return tuple(s.data.unsafe_buffer_pointer() for s in x.addressable_shards)
+        except (AttributeError, RuntimeError):   # not a committed jax array: never shared
+            return ("id", id(x))
+
+    for leaf in jax.tree.leaves(keep):
+        seen.add(key(leaf))
+
+    def distinct(x):
+        k = key(x)
+        if k in seen:
+            return jnp.copy(x)
+        seen.add(k)
+        return x
+    return jax.tree.map(distinct, tree)
+
+
 def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable, params: NavParams,
                  max_steps: int, *, forward_cells: float, scan_turns: int, distance_fn: Callable | None = None,
                  stg_fn: Callable | None = None, steer_fn: Callable | None = None,
-                 view_shape: tuple | None = None, axis_name: str | None = None) -> Callable:
+                 view_shape: tuple | None = None, axis_name: str | None = None, donate: bool = False) -> Callable:
     """Builds the jitted ``rollout(env_state, nav, scenes, min_waiting) -> (env_state, nav, trace)``.
 
     ``env_step(scenes, env_state, actions int32[B]) -> (env_state, extras)`` advances the batch
@@ -291,22 +336,25 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
     rollouts arrives whole: the NavState must come from ``init_nav(..., view_shape)``). The kernels
     default to ``roomseg_jax.kernels``. ``axis_name``: the batch is split over this ``shard_map`` axis
     (``explore.sharding``); the loop's condition then counts the whole batch (``lax.psum``).
+    ``donate``: the call takes over ``env_state`` and ``nav`` (their buffers become the outputs', so the
+    loop updates the maps and plans in place instead of copying every map of the batch at each call;
+    the caller must not use the arrays it passed in again).
     """
     if distance_fn is None or stg_fn is None or steer_fn is None:
         from roomseg_jax import kernels
         distance_fn = distance_fn or kernels.geodesic_distance
         stg_fn = stg_fn or kernels.short_term_goal
         steer_fn = steer_fn or kernels.steer_action
-    def replan_b(need, obstacle, nav, pose, dist):
+    def replan_b(need, obstacle_fn, nav, pose, dist):
         """float32[B, H, W]: new fields for the agents flagged ``need`` (bool[B]), the old ones
         elsewhere. A loop over the agents with a ``cond`` each skips the others for real (under vmap
         a cond runs both branches) and writes the new fields into ``dist`` in place (a ``lax.map``
         would build a new [B, H, W] array, then copy it: three whole batches of maps per planning
         step); a field costs ~2.5 ms per agent on a 190 x 250 map, most of a step's planning."""
         def one(b, d):
-            field = lambda: plan_field_windowed(obstacle[b], nav.collision[b], nav.goal[b], pose[b],  # noqa: E731
-                                                params, distance_fn, nav.avoid[b], nav.extent[b])
-            return jax.lax.cond(need[b], lambda d: d.at[b].set(field()), lambda d: d, d)
+            plan = lambda d: plan_into(d, b, lambda: obstacle_fn()[b], nav.collision[b], nav.goal[b],  # noqa: E731
+                                       pose[b], params, distance_fn, nav.avoid[b], nav.extent[b])
+            return jax.lax.cond(need[b], plan, lambda d: d, d)
         return jax.lax.fori_loop(0, need.shape[0], one, dist)
     stg_b = jax.vmap(lambda d, p: stg_fn(d, p, params.stg_radius_cells))
     steer_b = jax.vmap(lambda p, t: steer_fn(p, t, params.turn_threshold_rad))
@@ -352,7 +400,7 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
             # each agent on its own clock (its plan's age), not the rollout's step count
             need = nav.active & ((nav.plan_age >= params.replan_every) | lost)
             # the obstacle maps (a pass over every map) only on the steps where some agent plans
-            dist = jax.lax.cond(jnp.any(need), lambda: replan_b(need, get_obstacle(env_state), nav, pose, dist),
+            dist = jax.lax.cond(jnp.any(need), lambda: replan_b(need, lambda: get_obstacle(env_state), nav, pose, dist),
                                 lambda: dist)
             here = dist[jnp.arange(b), r, c]
             near = jnp.linalg.norm(pose[:, :2] - nav.goal, axis=-1) <= nav.radius
@@ -410,4 +458,4 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
         t, env_state, nav, trace = jax.lax.while_loop(cond, body, carry)
         return env_state, nav, dict(trace, **nav.views, n_steps=t)
 
-    return jax.jit(rollout)
+    return jax.jit(rollout, donate_argnums=(0, 1) if donate else ())

@@ -114,6 +114,7 @@ class RoomPolicy:
         self.passages = passages if passages is not None and passages.enabled and passages.online else None
         self.refused_passages: list[np.ndarray] = []   # midpoints of passages a loop undid: not cut again
         self._split_tried: dict[int, int] = {}          # node -> its region's cells at the last split try
+        self._split_memo: dict = {}   # candidate cuts' side radii by window (``passages._local_radii``)
         self.blacklist = np.zeros(shape, bool)   # cells around frontier goals already tried
         self.max_escapes = rules.max_escapes
         self.min_progress_cells = rules.min_progress_cells
@@ -225,7 +226,8 @@ class RoomPolicy:
             return False
         self._split_tried[node] = size
         added = room_split.split_current(self.topo, ctx.explored & ~ctx.wall, ctx.wall, ctx.explored, ctx.free,
-                                         ctx.robot_rc, p, self.params.door_thickness, self.refused_passages)
+                                         ctx.robot_rc, p, self.params.door_thickness, self.refused_passages,
+                                         memo=self._split_memo)
         if added:   # its region is the robot's part now: the next try counts from that
             self._split_tried[node] = int(self.topo.graph.nodes[node]["region"].sum())
         return bool(added)

@@ -200,7 +200,7 @@ def _observed_wall_end(end: np.ndarray, wall: np.ndarray) -> bool:
 
 def split_current(topo: TopologyMap, open_: np.ndarray, wall: np.ndarray, explored: np.ndarray,
                   free: np.ndarray, robot_rc: np.ndarray, params: PassageParams, door_thickness: int,
-                  refused: Sequence[np.ndarray] = ()) -> list[Door]:
+                  refused: Sequence[np.ndarray] = (), memo: dict | None = None) -> list[Door]:
     """The online split of the exploring room ``topo.current`` (module docstring); returns the
     passages added (none: the topology is untouched).
 
@@ -209,7 +209,8 @@ def split_current(topo: TopologyMap, open_: np.ndarray, wall: np.ndarray, explor
     the regions of explored rooms left out. A cut counts where both its ends are observed walls, every
     cell of its line off the walls is ``explored``, it keeps ``_ROBOT_CLEARANCE`` cells from the robot,
     and its midpoint is more than its width from every midpoint in ``refused`` (float[2] cells). The
-    robot's part keeps the node; the other parts are new ``UNEXPLORED`` nodes."""
+    robot's part keeps the node; the other parts are new ``UNEXPLORED`` nodes. ``memo``: kept by the
+    caller across the tries of one episode (``passages.split_region``)."""
     node = topo.current
     g = topo.graph
     region = g.nodes[node]["region"]
@@ -248,7 +249,7 @@ def split_current(topo: TopologyMap, open_: np.ndarray, wall: np.ndarray, explor
         mid = (pas.p + pas.q) / 2 + off
         return all(np.hypot(*(mid - np.asarray(m))) > pas.width_m / CELL_M for m in refused)
 
-    parts, cuts = split_region(room, params, accept=accept)
+    parts, cuts = split_region(room, params, accept=accept, memo=memo)
     if parts.max() <= 1 or not cuts:
         return []
     full = np.zeros(open_.shape, np.int32)

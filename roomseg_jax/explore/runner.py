@@ -103,7 +103,8 @@ class BatchRunner:
                                              forward_cells=config.forward_cells, distance_fn=k.get("distance"),
                                              stg_fn=k.get("stg"), steer_fn=k.get("steer"),
                                              scan_turns=config.scan_views, view_shape=env.view_shape,
-                                             axis_name=sharding.AXIS if self._mesh is not None else None),
+                                             axis_name=sharding.AXIS if self._mesh is not None else None,
+                                             donate=True),
                              jax.jit(env.maps))
         self._rollout, self._maps = _COMPILED[ck]
         if self._mesh is not None:  # each device runs the rollout on its slice of the batch (shard_map)
@@ -165,7 +166,8 @@ class BatchRunner:
         sizes = slots.batch_sizes(int(nav.live.shape[0]), run.compact, run.compact_min)
         for nb in sharding.device_sizes(sizes, self._ndev)[1:]:
             st, na, sc = slots.take_slots(self.env, eps[:1], nb, state, nav, scenes)
-            jax.block_until_ready(self._rollout(st, na, sc, np.int32(1)))
+            st, na = nv.donatable((st, na), keep=sc)
+            st, na, _ = jax.block_until_ready(self._rollout(st, na, sc, np.int32(1)))  # takes over st, na
             jax.block_until_ready(self._maps(st))
             no = np.zeros(nb, bool)
             jax.block_until_ready(self._navigate_setup(na, [], None, no, no))
@@ -198,6 +200,7 @@ class BatchRunner:
                 b = nb
                 self.counts["compactions"] += 1
             min_wait = max(1, int(math.ceil(run.wake_fraction * len(live))))
+            state, nav = nv.donatable((state, nav), keep=scenes)   # the rollout takes both over
             state, nav, trace = self._rollout(state, nav, scenes, np.int32(min_wait))
             n = int(trace["n_steps"])
             self.timers["rollout"] += time.perf_counter() - t

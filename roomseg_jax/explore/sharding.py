@@ -102,7 +102,8 @@ def shard_rollout(rollout: Callable, mesh: Mesh) -> Callable:
 
     Every leaf of the state, navigation state and scenes has the batch as its leading axis (its size
     a multiple of the device count); the trace's ``poses`` / ``actions`` [T, B, ...] are split on
-    their second axis, its views on the first, and ``n_steps`` is the same on every device."""
+    their second axis, its views on the first, and ``n_steps`` is the same on every device. The call
+    takes over ``env_state`` and ``nav`` (donated)."""
 
     def out_specs(nav):
         trace = dict(poses=P(None, AXIS), actions=P(None, AXIS), n_steps=P(), **{k: P(AXIS) for k in nav.views})
@@ -118,7 +119,8 @@ def shard_rollout(rollout: Callable, mesh: Mesh) -> Callable:
             # check_vma=False: the loop's carry starts unvarying (zeros) and becomes per-device;
             # n_steps is the same everywhere because the loop condition is psum'd
             compiled[key] = jax.jit(jax.shard_map(rollout, mesh=mesh, in_specs=(P(AXIS), P(AXIS), P(AXIS), P()),
-                                                  out_specs=out_specs(nav), check_vma=False))
+                                                  out_specs=out_specs(nav), check_vma=False),
+                                    donate_argnums=(0, 1))   # as the runner's rollout: maps updated in place
         env_state, nav, scenes = place((env_state, nav, scenes), mesh)
         return compiled[key](env_state, nav, scenes, min_waiting)
 
