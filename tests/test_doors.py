@@ -269,3 +269,56 @@ def test_vision_scores_on_scan_windows_equal_the_whole_map():
     assert (whole > 0).sum() > 100
     np.testing.assert_array_equal(pasted, whole)
     assert de.scan_windows(poses, (150, 400), cam, 3.0)[1] == (150, 400)
+
+
+def test_pairing_on_the_nearby_wall_cells_equals_pairing_on_all_of_them(monkeypatch):
+    """``pair_candidate`` looks only at the wall cells its snap and pairing can reach (a row band of
+    ``np.argwhere``'s order) and takes the scan's ``wall | obstacle`` once, and ``extract_doors``
+    finds the wall cells on its candidates' box: the same (p, q) and the same doors as over every
+    wall cell of the map, on fresh random walls with door-wide gaps, candidates near the gaps and
+    anywhere."""
+    rng = np.random.default_rng()
+    params = dx.DoorParams()
+    cases = paired = found_doors = 0
+    for _ in range(40):
+        h, w = (int(x) for x in rng.integers(80, 160, 2))
+        wall = np.zeros((h, w), bool)
+        gaps = []
+        for _ in range(int(rng.integers(3, 7))):
+            r, c = int(rng.integers(5, h - 5)), int(rng.integers(5, w - 5))
+            gap = int(rng.integers(13, 24))
+            if rng.random() < 0.5:
+                wall[r:r + 2, :] = True
+                wall[r:r + 2, c:c + gap] = False
+                gaps.append((r + 1.0, c + gap / 2))
+            else:
+                wall[:, c:c + 2] = True
+                wall[r:r + gap, c:c + 2] = False
+                gaps.append((r + gap / 2, c + 1.0))
+        obstacle = wall | (rng.random((h, w)) < 0.003)
+        wall_rc = np.argwhere(wall)
+        points = [np.asarray(g) + rng.normal(0, 3, 2) for g in gaps] + list(rng.uniform(0, [h, w], (10, 2)))
+        # all the candidates of a scan at once, and each alone (its own small box)
+        for pts in [np.asarray(points, np.float32)] + [np.asarray([p], np.float32) for p in points[:len(gaps)]]:
+            args = dict(wall=wall, obstacle=obstacle, free=~obstacle, robot_rc=pts[0].astype(np.float64),
+                        ray_points=pts, ray_valid=np.ones(len(pts), bool),
+                        vision_score=np.zeros((h, w), np.float32), mode="rays")
+            got_doors = dx.extract_doors(**args)
+            with monkeypatch.context() as m:   # every wall cell of the map
+                m.setattr(dx, "_wall_cells_near", lambda wall, cands, params: np.argwhere(wall))
+                want_doors = dx.extract_doors(**args)
+            assert [(d.p.tolist(), d.q.tolist()) for d in got_doors] == \
+                [(d.p.tolist(), d.q.tolist()) for d in want_doors]
+            found_doors += len(want_doors)
+        for pt in points:
+            got = dx.pair_candidate(pt, wall, wall_rc, obstacle, params, wall | obstacle)
+            with monkeypatch.context() as m:
+                m.setattr(dx, "_within", lambda cells, point, reach: cells)
+                want = dx.pair_candidate(pt, wall, wall_rc, obstacle, params)
+            cases += 1
+            assert (got is None) == (want is None)
+            if got is not None:
+                paired += 1
+                np.testing.assert_array_equal(got[0], want[0])
+                np.testing.assert_array_equal(got[1], want[1])
+    assert paired >= 10 and found_doors >= 2   # the comparisons above saw pairs and doors

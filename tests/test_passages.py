@@ -291,8 +291,9 @@ def test_beside_on_the_segments_box_equals_the_whole_array():
 
 def test_a_memo_kept_across_a_growing_region_gives_the_same_split(monkeypatch):
     """The online split keeps one memo per episode while a room's region grows: ``split_region`` with
-    it gives the same parts and cuts as without, on fresh random rooms seen in three growing parts,
-    and the later tries measure fewer candidate windows with it than without."""
+    it gives the same parts and cuts as without, on fresh random rooms seen in three growing parts;
+    it never measures more candidate windows than without, and a try on a region it has seen
+    measures none."""
     calls = {"n": 0}
     radii_in = ps._radii_in
 
@@ -301,7 +302,7 @@ def test_a_memo_kept_across_a_growing_region_gives_the_same_split(monkeypatch):
         return radii_in(*args)
     monkeypatch.setattr(ps, "_radii_in", counted)
     rng = np.random.default_rng()
-    saved = 0
+    measured = 0
     for _ in range(3):
         room = np.ones((90, 140), bool)
         room[[0, -1]], room[:, [0, -1]] = False, False
@@ -310,7 +311,7 @@ def test_a_memo_kept_across_a_growing_region_gives_the_same_split(monkeypatch):
             room[r:r + rng.integers(2, 5), c:c + rng.integers(15, 60)] = False
             room[r:r + rng.integers(15, 60), c:c + rng.integers(2, 5)] = False
         memo = {}
-        for k, frac in enumerate((0.5, 0.75, 1.0)):
+        for frac in (0.5, 0.75, 1.0):
             part = room.copy()
             part[:, int(frac * room.shape[1]):] = False
             calls["n"] = 0
@@ -322,5 +323,9 @@ def test_a_memo_kept_across_a_growing_region_gives_the_same_split(monkeypatch):
             assert [(c.p.tolist(), c.q.tolist(), c.width_m) for c in got[1]] == \
                 [(c.p.tolist(), c.q.tolist(), c.width_m) for c in want[1]]
             assert with_memo <= calls["n"]
-            saved += (calls["n"] - with_memo) if k else 0
-    assert saved > 0
+            measured += calls["n"]
+        calls["n"] = 0
+        again = ps.split_region(room, memo=memo)
+        assert calls["n"] == 0
+        np.testing.assert_array_equal(again[0], want[0])
+    assert measured > 0   # the rooms had candidates to measure

@@ -2,7 +2,9 @@
 
 ``python -m roomseg_jax.benchmarks.table --only runner``. Procedural apartments (the demo's generator),
 ``door_source="gt"`` unless ROOMSEG_BENCH_DOORS=detector; batch compaction on unless
-ROOMSEG_BENCH_COMPACT=0. Each configuration first runs a short warm-up (same shapes, 30-step budget,
+ROOMSEG_BENCH_COMPACT=0; batch sizes ROOMSEG_BENCH_BATCHES (default ``16``; e.g. ``16,64``: one row
+each, 4 apartments x B / 4 starts); the B = 1 reference runs the first batch's episodes one at a
+time (ROOMSEG_BENCH_REF_EPISODES=k: its first k). Each configuration first runs a short warm-up (same shapes, 30-step budget,
 and ``BatchRunner.precompile``: the wavefront at every ready-batch size and the smaller batch sizes
 compaction shrinks to, which the warm-up's episodes, all ending together, would not reach) so that
 compile time is measured apart; then the measured run goes to completion. "waste" = the share of
@@ -51,21 +53,34 @@ def run(quick: bool) -> list[Row]:
     from roomseg_jax.explore.scenes import apartment_suite as build
     doors = os.environ.get("ROOMSEG_BENCH_DOORS", "gt")
     compact = os.environ.get("ROOMSEG_BENCH_COMPACT", "1") != "0"
-    n_scenes, n_starts, b = (2, 2, 4) if quick else (4, 4, 16)
-    scenes, infos, specs = build(n_scenes, n_starts, seed0=500)  # not the demo's scenes
-    ours = _measure(scenes, infos, specs, doors, b, compact=compact)
-    n_ref = 1 if quick else 2
+    n_scenes = 2 if quick else 4
+    # ROOMSEG_BENCH_BATCHES=16,64: one run per batch size, n_scenes x (B / n_scenes) starts each
+    batches = [4] if quick else [int(x) for x in os.environ.get("ROOMSEG_BENCH_BATCHES", "16").split(",")]
+    # the reference runs the first batch's own episodes one at a time (the same work, per agent-step);
+    # ROOMSEG_BENCH_REF_EPISODES=k: only its first k (quicker, but other scenes cost other per-step times)
+    scenes, infos, specs = build(n_scenes, batches[0] // n_scenes, seed0=500)  # not the demo's scenes
+    n_ref = 1 if quick else int(os.environ.get("ROOMSEG_BENCH_REF_EPISODES", len(specs)))
     ref = _measure(scenes, infos, specs[:n_ref], doors, 1)
-    per_step = lambda m: 1e3 * m["wall_s"] / max(m["steps"], 1)
-    share = {k: f"{100 * v / ours['wall_s']:.0f}%" for k, v in ours["timers"].items()}
-    print(f"[runner] B={b}: {ours['steps']} agent-steps in {ours['wall_s']:.1f} s = "
-          f"{ours['steps'] / ours['wall_s']:.0f} agent-steps/s (target >= 200); compact={compact}, "
-          f"waste {100 * ours['waste']:.0f}% of slot-steps; compile+warm-up {ours['compile_s']:.1f} s; "
-          f"split {share}; amortised {ours['wall_s'] / max(ours['episodes'], 1):.1f} s per episode "
-          f"(paper: 363 s); P {100 * ours['precision']:.1f}% R {100 * ours['recall']:.1f}%", file=sys.stderr)
+    per_step = lambda m: 1e3 * m["wall_s"] / max(m["steps"], 1)  # noqa: E731
     print(f"[runner] B=1: {ref['steps']} agent-steps in {ref['wall_s']:.1f} s = "
           f"{ref['steps'] / ref['wall_s']:.0f} agent-steps/s; {ref['wall_s'] / max(ref['episodes'], 1):.1f} s per episode",
           file=sys.stderr)
-    return [Row(name=f"runner whole run, {n_scenes} apartments x {n_starts} starts, doors={doors} (ms / agent-step)",
-                batch=b, ours_ms=per_step(ours), ref_ms=per_step(ref), reference="same runner, B=1",
-                compile_s=ours["compile_s"], target=">= 200 agent-steps/s (<= 5 ms)")]
+    rows = []
+    for b in batches:
+        if b < n_scenes or b % n_scenes:
+            raise ValueError(f"ROOMSEG_BENCH_BATCHES: each batch must be a multiple of {n_scenes} (the scenes), got {b}")
+        n_starts = b // n_scenes
+        scenes, infos, specs = build(n_scenes, n_starts, seed0=500)
+        ours = _measure(scenes, infos, specs, doors, b, compact=compact)
+        share = {k: f"{100 * v / ours['wall_s']:.0f}%" for k, v in ours["timers"].items()}
+        print(f"[runner] B={b}: {ours['steps']} agent-steps in {ours['wall_s']:.1f} s = "
+              f"{ours['steps'] / ours['wall_s']:.0f} agent-steps/s (target >= 200); compact={compact}, "
+              f"waste {100 * ours['waste']:.0f}% of slot-steps; compile+warm-up {ours['compile_s']:.1f} s; "
+              f"split {share}; amortised {ours['wall_s'] / max(ours['episodes'], 1):.1f} s per episode "
+              f"(paper: 363 s); P {100 * ours['precision']:.1f}% R {100 * ours['recall']:.1f}%", file=sys.stderr)
+        rows.append(Row(name=f"runner whole run, {n_scenes} apartments x {n_starts} starts, doors={doors} "
+                             "(ms / agent-step)",
+                        batch=b, ours_ms=per_step(ours), ref_ms=per_step(ref),
+                        reference=f"same runner, B=1, {ref['episodes']} episodes",
+                        compile_s=ours["compile_s"], target=">= 200 agent-steps/s (<= 5 ms)"))
+    return rows

@@ -174,9 +174,37 @@ def _edge(blocked: np.ndarray, a: np.ndarray, u: np.ndarray, s_blocked: np.ndarr
     return 0.5 * (s_blocked + s_clear)
 
 
+def _within(cells: np.ndarray, point: np.ndarray, reach: float) -> np.ndarray:
+    """The cells int[N, 2] (row-major order, as ``np.argwhere`` gives them) whose centres lie within
+    ``reach`` cells of ``point`` along both axes, in their order: a row band found by bisection."""
+    if len(cells) == 0:
+        return cells
+    rows = cells[:, 0]
+    i0 = np.searchsorted(rows, point[0] - reach - 1.0, "left")
+    i1 = np.searchsorted(rows, point[0] + reach + 1.0, "right")
+    band = cells[i0:i1]
+    return band[np.abs(band[:, 1] + 0.5 - point[1]) <= reach + 1.0]
+
+
+def _wall_cells_near(wall: np.ndarray, cands: np.ndarray, params: "DoorParams") -> np.ndarray:
+    """int[N, 2]: the wall cells that ``pair_candidate`` can reach from the candidates float[K, 2], in
+    ``np.argwhere(wall)``'s order (row-major), found on the candidates' box instead of the whole map."""
+    if len(cands) == 0:
+        return np.zeros((0, 2), np.int64)
+    reach = params.snap_radius + params.max_width_m / CELL_M + 2 * params.jamb_run_cells + 2
+    lo = np.maximum(np.floor(cands.min(0) - reach - 1).astype(np.int64), 0)
+    hi = np.minimum(np.ceil(cands.max(0) + reach + 2).astype(np.int64), wall.shape)
+    if not (hi > lo).all():
+        return np.zeros((0, 2), np.int64)
+    return np.argwhere(wall[lo[0]:hi[0], lo[1]:hi[1]]) + lo
+
+
 def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obstacle: np.ndarray,
-                   params: "DoorParams") -> tuple[np.ndarray, np.ndarray] | None:
+                   params: "DoorParams", blocked: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray] | None:
     """Candidate -> (p, q), the two edges of the clear opening nearest to it in a wall line.
+
+    ``wall_rc`` int[N, 2]: ``np.argwhere(wall)`` (row-major); ``blocked``: ``wall | obstacle`` if the
+    caller has it (one per scan, not one per candidate).
 
     The candidate snaps to the nearest wall cell a; every wall cell b whose segment a->b reads
     *wall, one clear run, wall* (no obstacle in the run; up to ``jamb_run_cells`` of wall at each
@@ -187,11 +215,16 @@ def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obs
     (``_wall_behind``, ``_wall_end``); returned: the narrowest (then the shortest a->b), as the points
     where the segment leaves the wall (the jamb faces), so that |p - q| is the clear width.
     """
-    a = snap_to_wall(wall_rc, np.asarray(point, np.float64), params.snap_radius)
-    if a is None:
-        return None
     lo, hi = params.min_width_m / CELL_M, params.max_width_m / CELL_M
     run = params.jamb_run_cells
+    point = np.asarray(point, np.float64)
+    # only the wall cells the snap and the pairing can reach (the same cells in the same order)
+    wall_rc = _within(wall_rc, point, params.snap_radius + hi + 2 * run + 2)
+    a = snap_to_wall(wall_rc, point, params.snap_radius)
+    if a is None:
+        return None
+    if blocked is None:
+        blocked = wall | obstacle
     b = wall_rc + 0.5
     dist = np.hypot(*(b - a).T)
     sel = (dist - 1.0 >= lo) & (dist - 1.0 <= hi + 2 * run)
@@ -215,8 +248,8 @@ def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obs
     ok &= ((first - 1) * step <= run + 0.5) & (dist - (last + 1) * step <= run + 0.5)
     k = np.flatnonzero(ok)
     s0, s1 = np.zeros(len(b)), np.zeros(len(b))
-    s0[k] = _edge(wall | obstacle, a, u[k], (first[k] - 1) * step[k], first[k] * step[k])
-    s1[k] = _edge(wall | obstacle, a, u[k], (last[k] + 1) * step[k], last[k] * step[k])
+    s0[k] = _edge(blocked, a, u[k], (first[k] - 1) * step[k], first[k] * step[k])
+    s1[k] = _edge(blocked, a, u[k], (last[k] + 1) * step[k], last[k] * step[k])
     width = s1 - s0
     ok &= (width >= lo) & (width <= hi) & (s0 <= run + 0.5) & (dist - s1 <= run + 0.5)
     p_edge = a[None, :] + s0[:, None] * u
@@ -388,10 +421,11 @@ def extract_doors(*, wall: np.ndarray, obstacle: np.ndarray, free: np.ndarray, r
     else:
         raise ValueError(f"extract_doors: mode must be 'rays', 'vision' or 'fused', got {mode!r}")
     robot = np.asarray(robot_rc, np.float64)
-    wall_rc = np.argwhere(wall)
+    wall_rc = _wall_cells_near(wall, cands, params)
+    blocked = wall | obstacle
     pairs = []
     for pt, s in zip(cands, scores):
-        pq = pair_candidate(pt, wall, wall_rc, obstacle, params)
+        pq = pair_candidate(pt, wall, wall_rc, obstacle, params, blocked)
         if pq is None:
             drop("no pair")
         else:
