@@ -222,3 +222,31 @@ def test_goal_distance_is_rim_distances_at_the_goal_on_fresh_random_maps():
         for r, c in np.argwhere(rim | np.isfinite(dist)):
             assert fr.goal_distance(dist, region, (r + 0.5, c + 0.5)) == pytest.approx(want[r, c])
         assert fr.goal_distance(dist, None, (0, 0)) == dist[0, 0]
+
+
+def test_a_long_corridor_gets_a_window_of_the_whole_width_and_the_same_fields():
+    """A region long along one axis and narrow along the other (a corridor) is cut to the smallest
+    ladder length across it and the map's own along it: a rectangle, not the whole map. The robot's
+    distances and the wavefront there equal the whole map's bit for bit, on fresh random corridors
+    along either axis."""
+    rng = np.random.default_rng()
+    h, w, win = 72, 90, 24
+    for axis in (0, 1):
+        trav = np.zeros((2, h, w), bool)
+        seeds = np.zeros((2, 2), np.int32)
+        for i in range(2):
+            length, width = (int(rng.integers(60, 70)), int(rng.integers(6, 20))) if axis == 0 else \
+                (int(rng.integers(6, 20)), int(rng.integers(75, 88)))
+            r0, c0 = rng.integers(0, h - length + 1), rng.integers(0, w - width + 1)
+            trav[i, r0:r0 + length, c0:c0 + width] = rng.random((length, width)) > 0.2
+            seeds[i] = np.argwhere(trav[i])[rng.integers(trav[i].sum())]
+        size, _ = fr._windows(trav, win)
+        assert size == ((h, win) if axis == 0 else (win, w))
+        np.testing.assert_array_equal(fr.robot_distances(trav, seeds, window=win),
+                                      fr.robot_distances(trav, seeds, window=0))
+        blocked = ~trav & (rng.random((2, h, w)) > 0.5)
+        unknown = ~trav & ~blocked
+        got = fr.room_regions(trav, blocked, unknown, seeds, window=win)
+        want = fr.room_regions(trav, blocked, unknown, seeds, window=0)
+        np.testing.assert_array_equal(got[0], want[0])
+        np.testing.assert_array_equal(got[1], want[1])

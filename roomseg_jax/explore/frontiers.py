@@ -81,8 +81,8 @@ def room_regions(free: np.ndarray, blocked: np.ndarray, unknown: np.ndarray, see
     """Batched bounded wavefront: bool[B, H, W] x 3, seeds int32[B, 2] -> (region, frontier) bool[B, H, W].
 
     One device call for the whole batch (``jax.vmap`` of the kernel, compiled once per shape). The
-    maps are cut to the smallest window of ``morphology.window_ladder`` that holds each map's wave cells (free and
-    not blocked, and the seed) one cell inside: the same region and frontier bit for bit (the wave
+    maps are cut to the smallest window (each side a ``morphology.window_ladder`` length or the map's,
+    ``_windows``) that holds each map's wave cells (free and not blocked, and the seed) one cell inside: the same region and frontier bit for bit (the wave
     moves only through those cells, and the frontier lies within one cell of it), at the cost of the
     window instead of the whole map. ``window``: the first size (default ``DISTANCE_WINDOW_CELLS``;
     0: always the whole map)."""
@@ -127,13 +127,25 @@ def distance_windows(traversable: np.ndarray, size: tuple[int, int], margin: int
 
 
 def _windows(mask: np.ndarray, window: int, margin: int = 0):
-    """(size, starts) of the smallest ``morphology.window_ladder`` window holding each map's cells, or None."""
-    _, h, w = mask.shape
-    for size in window_ladder(window, h, w, WINDOW_LEVELS):
-        starts = distance_windows(mask, size, margin)
-        if starts is not None:
-            return size, starts
-    return None
+    """(size, starts) of the smallest window holding each map's cells, or None (the whole map): each
+    side the smallest of the ``morphology.window_ladder`` lengths or the map's own that holds every
+    map's cells along it (a corridor 150 cells high and 1,500 long is cut to 320 rows of the whole
+    width, not planned on the whole map)."""
+    b, h, w = mask.shape
+    ladder = window_ladder(window, h, w, WINDOW_LEVELS)
+    if not ladder:
+        return None
+    need = [0, 0]
+    for i in range(b):
+        if mask[i].any():
+            for axis, (lo, hi) in enumerate(box(mask[i], margin)):
+                need[axis] = max(need[axis], hi - lo)
+    size = tuple(next((n for n in [s[axis] for s in ladder] + [full] if n >= need[axis]), full)
+                 for axis, full in enumerate((h, w)))
+    if size == (h, w):
+        return None
+    starts = distance_windows(mask, size, margin)
+    return None if starts is None else (size, starts)
 
 
 def _cutter(starts: np.ndarray, size: tuple[int, int]) -> Callable:
@@ -154,8 +166,8 @@ def robot_distances(traversable: np.ndarray, seeds: np.ndarray, distance: Callab
     """Geodesic distance (cells) from each robot cell: traversable bool[B, H, W], seeds int[B, 2] -> float32[B, H, W].
 
     When every map's traversable cells (the room's region and frontier, a few metres across) fit in
-    a window of ``morphology.window_ladder`` (``window`` x 1, 2, 4), the field is solved on the smallest such
-    window and ``inf`` written elsewhere: the same values bit for bit (cells outside are blocked
+    a window whose sides are ``morphology.window_ladder`` lengths (``window`` x 1, 2, 4) or the map's own
+    (not both), the field is solved on the smallest such window (``_windows``) and ``inf`` written elsewhere: the same values bit for bit (cells outside are blocked
     either way, and the solver treats the grid's edge as it treats a blocked cell), at a fraction
     of a big map's cost."""
     import jax
