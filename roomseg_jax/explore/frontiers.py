@@ -105,8 +105,8 @@ def room_regions(free: np.ndarray, blocked: np.ndarray, unknown: np.ndarray, see
     return _paste(np.asarray(region), starts, (h, w)), _paste(np.asarray(frontier), starts, (h, w))
 
 
-DISTANCE_WINDOW_CELLS = 320   # robot_distances / room_regions run on a square this big (16 m), or 2 or 4
-WINDOW_LEVELS = 3             # times as big, the smallest that holds every map's cells; 0: the whole map
+DISTANCE_WINDOW_CELLS = 320   # robot_distances / room_regions: each window side this long (16 m), 2 or 4
+WINDOW_LEVELS = 3             # times as long, or the map's: the smallest that holds every map's cells (0: whole map)
 
 
 def distance_windows(traversable: np.ndarray, size: tuple[int, int], margin: int = 0) -> np.ndarray | None:
