@@ -56,9 +56,13 @@ def run(quick: bool) -> list[Row]:
     n_scenes = 2 if quick else 4
     # ROOMSEG_BENCH_BATCHES=16,64: one run per batch size, n_scenes x (B / n_scenes) starts each
     batches = [4] if quick else [int(x) for x in os.environ.get("ROOMSEG_BENCH_BATCHES", "16").split(",")]
+    for b in batches:
+        if b < n_scenes or b % n_scenes:
+            raise ValueError(f"ROOMSEG_BENCH_BATCHES: each batch must be a multiple of {n_scenes} (the scenes), got {b}")
+    suites = {b: build(n_scenes, b // n_scenes, seed0=500) for b in batches}   # not the demo's scenes
     # the reference runs the first batch's own episodes one at a time (the same work, per agent-step);
     # ROOMSEG_BENCH_REF_EPISODES=k: only its first k (quicker, but other scenes cost other per-step times)
-    scenes, infos, specs = build(n_scenes, batches[0] // n_scenes, seed0=500)  # not the demo's scenes
+    scenes, infos, specs = suites[batches[0]]
     n_ref = 1 if quick else int(os.environ.get("ROOMSEG_BENCH_REF_EPISODES", len(specs)))
     ref = _measure(scenes, infos, specs[:n_ref], doors, 1)
     per_step = lambda m: 1e3 * m["wall_s"] / max(m["steps"], 1)  # noqa: E731
@@ -67,10 +71,8 @@ def run(quick: bool) -> list[Row]:
           file=sys.stderr)
     rows = []
     for b in batches:
-        if b < n_scenes or b % n_scenes:
-            raise ValueError(f"ROOMSEG_BENCH_BATCHES: each batch must be a multiple of {n_scenes} (the scenes), got {b}")
         n_starts = b // n_scenes
-        scenes, infos, specs = build(n_scenes, n_starts, seed0=500)
+        scenes, infos, specs = suites[b]
         ours = _measure(scenes, infos, specs, doors, b, compact=compact)
         share = {k: f"{100 * v / ours['wall_s']:.0f}%" for k, v in ours["timers"].items()}
         print(f"[runner] B={b}: {ours['steps']} agent-steps in {ours['wall_s']:.1f} s = "

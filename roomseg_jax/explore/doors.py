@@ -186,12 +186,18 @@ def _within(cells: np.ndarray, point: np.ndarray, reach: float) -> np.ndarray:
     return band[np.abs(band[:, 1] + 0.5 - point[1]) <= reach + 1.0]
 
 
+def _pair_reach(params: "DoorParams") -> float:
+    """Cells from a candidate to the farthest wall cell ``pair_candidate`` can use: the snap, then the
+    widest opening with a jamb run at each end, and a cell to spare."""
+    return params.snap_radius + params.max_width_m / CELL_M + 2 * params.jamb_run_cells + 2
+
+
 def _wall_cells_near(wall: np.ndarray, cands: np.ndarray, params: "DoorParams") -> np.ndarray:
     """int[N, 2]: the wall cells that ``pair_candidate`` can reach from the candidates float[K, 2], in
     ``np.argwhere(wall)``'s order (row-major), found on the candidates' box instead of the whole map."""
     if len(cands) == 0:
         return np.zeros((0, 2), np.int64)
-    reach = params.snap_radius + params.max_width_m / CELL_M + 2 * params.jamb_run_cells + 2
+    reach = _pair_reach(params)
     lo = np.maximum(np.floor(cands.min(0) - reach - 1).astype(np.int64), 0)
     hi = np.minimum(np.ceil(cands.max(0) + reach + 2).astype(np.int64), wall.shape)
     if not (hi > lo).all():
@@ -219,7 +225,7 @@ def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obs
     run = params.jamb_run_cells
     point = np.asarray(point, np.float64)
     # only the wall cells the snap and the pairing can reach (the same cells in the same order)
-    wall_rc = _within(wall_rc, point, params.snap_radius + hi + 2 * run + 2)
+    wall_rc = _within(wall_rc, point, _pair_reach(params))
     a = snap_to_wall(wall_rc, point, params.snap_radius)
     if a is None:
         return None

@@ -82,9 +82,9 @@ def room_regions(free: np.ndarray, blocked: np.ndarray, unknown: np.ndarray, see
 
     One device call for the whole batch (``jax.vmap`` of the kernel, compiled once per shape). The
     maps are cut to the smallest window (each side a ``morphology.window_ladder`` length or the map's,
-    ``_windows``) that holds each map's wave cells (free and not blocked, and the seed) one cell inside: the same region and frontier bit for bit (the wave
-    moves only through those cells, and the frontier lies within one cell of it), at the cost of the
-    window instead of the whole map. ``window``: the first size (default ``DISTANCE_WINDOW_CELLS``;
+    ``_windows``) that holds each map's wave cells (free and not blocked, and the seed) one cell
+    inside: the same region and frontier bit for bit (the wave moves only through those cells, and
+    the frontier lies within one cell of it), at the cost of the window instead of the whole map. ``window``: the first size (default ``DISTANCE_WINDOW_CELLS``;
     0: always the whole map)."""
     import jax
     fn = wavefront or _default_wavefront()
@@ -113,12 +113,22 @@ def distance_windows(traversable: np.ndarray, size: tuple[int, int], margin: int
     """int[B, 2] top-left corners of windows of ``size`` that hold every traversable cell of each
     map (bool[B, H, W]) ``margin`` cells inside (or at the map's edge), or None when some map's cells
     span more than that."""
-    b, h, w = traversable.shape
-    starts = np.zeros((b, 2), np.int64)
-    for i in range(b):
-        if not traversable[i].any():
+    return _starts(_boxes(traversable, margin), size, traversable.shape[1:])
+
+
+def _boxes(mask: np.ndarray, margin: int) -> list:
+    """Each map's ``morphology.box`` of its cells grown by ``margin`` (None for a map without any)."""
+    return [box(m, margin) if m.any() else None for m in mask]
+
+
+def _starts(boxes: list, size: tuple[int, int], shape: tuple[int, int]) -> np.ndarray | None:
+    """int[B, 2] corners of windows of ``size`` centred on each of ``boxes`` inside a map of ``shape``,
+    or None when a box is bigger than the window."""
+    starts = np.zeros((len(boxes), 2), np.int64)
+    for i, bx in enumerate(boxes):
+        if bx is None:
             continue
-        for axis, (lo, hi), n in zip((0, 1), box(traversable[i], margin), (h, w)):
+        for axis, (lo, hi), n in zip((0, 1), bx, shape):
             if hi - lo > size[axis]:
                 return None
             # centred on the cells, inside the map
@@ -131,21 +141,15 @@ def _windows(mask: np.ndarray, window: int, margin: int = 0):
     side the smallest of the ``morphology.window_ladder`` lengths or the map's own that holds every
     map's cells along it (a corridor 150 cells high and 1,500 long is cut to 320 rows of the whole
     width, not planned on the whole map)."""
-    b, h, w = mask.shape
+    _, h, w = mask.shape
     ladder = window_ladder(window, h, w, WINDOW_LEVELS)
     if not ladder:
         return None
-    need = [0, 0]
-    for i in range(b):
-        if mask[i].any():
-            for axis, (lo, hi) in enumerate(box(mask[i], margin)):
-                need[axis] = max(need[axis], hi - lo)
+    boxes = _boxes(mask, margin)
+    need = [max([hi - lo for lo, hi in (bx[axis] for bx in boxes if bx is not None)], default=0) for axis in (0, 1)]
     size = tuple(next((n for n in [s[axis] for s in ladder] + [full] if n >= need[axis]), full)
                  for axis, full in enumerate((h, w)))
-    if size == (h, w):
-        return None
-    starts = distance_windows(mask, size, margin)
-    return None if starts is None else (size, starts)
+    return None if size == (h, w) else (size, _starts(boxes, size, (h, w)))
 
 
 def _cutter(starts: np.ndarray, size: tuple[int, int]) -> Callable:
@@ -166,10 +170,10 @@ def robot_distances(traversable: np.ndarray, seeds: np.ndarray, distance: Callab
     """Geodesic distance (cells) from each robot cell: traversable bool[B, H, W], seeds int[B, 2] -> float32[B, H, W].
 
     When every map's traversable cells (the room's region and frontier, a few metres across) fit in
-    a window whose sides are ``morphology.window_ladder`` lengths (``window`` x 1, 2, 4) or the map's own
-    (not both), the field is solved on the smallest such window (``_windows``) and ``inf`` written elsewhere: the same values bit for bit (cells outside are blocked
-    either way, and the solver treats the grid's edge as it treats a blocked cell), at a fraction
-    of a big map's cost."""
+    a window whose sides are ``morphology.window_ladder`` lengths (``window`` x 1, 2, 4) or the map's
+    own (not both), the field is solved on the smallest such window (``_windows``) and ``inf``
+    written elsewhere: the same values bit for bit (cells outside are blocked either way, and the
+    solver treats the grid's edge as it treats a blocked cell), at a fraction of a big map's cost."""
     import jax
     if distance is None:
         from roomseg_jax.kernels import geodesic_distance as distance

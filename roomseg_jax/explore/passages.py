@@ -121,9 +121,9 @@ def _local_radii(free: np.ndarray, dt: np.ndarray, pas: "Passage", reach: float,
     r0, r1 = max(int(mid[0]) - rad, 0), min(int(mid[0]) + rad + 1, h)
     c0, c1 = max(int(mid[1]) - rad, 0), min(int(mid[1]) + rad + 1, w)
     off = np.array([r0, c0], np.float64)
-    if memo is None:
-        return _radii_in(free[r0:r1, c0:c1], dt[r0:r1, c0:c1], pas, off, reach, thickness)
     win, dtw = free[r0:r1, c0:c1], dt[r0:r1, c0:c1]
+    if memo is None:
+        return _radii_in(win, dtw, pas, off, reach, thickness)
     digest = hashlib.blake2b(np.ascontiguousarray(win).tobytes(), digest_size=16)
     digest.update(np.ascontiguousarray(dtw).tobytes())
     key = (win.shape, digest.digest(), (pas.p - off).tobytes(), (pas.q - off).tobytes(), pas.width_m,
