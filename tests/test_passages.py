@@ -208,7 +208,12 @@ def _final_labels_whole_map(topo, free, wall, explored, thickness, fill="free", 
             next_id += 1
     target = walls & free
     if fill == "rooms":
-        target = target | (explored & ~wall & ~free) | (ndimage.binary_fill_holes(labels > 0) & ~wall)
+        holes = ndimage.binary_fill_holes(labels > 0) & (labels == 0)
+        parts_h, n = ndimage.label(holes, structure=np.ones((3, 3), bool))
+        for k in range(1, n + 1):   # a hole that meets a wall is a wall block, not furniture
+            if (ndimage.binary_dilation(parts_h == k, structure=np.ones((3, 3), bool)) & wall).any():
+                holes[parts_h == k] = False
+        target = target | (explored & ~wall & ~free) | holes
     if labels.any():
         dist, (ri, ci) = ndimage.distance_transform_edt(labels == 0, return_indices=True)
         take = ((target & (dist <= fill_radius)) | (explored & ~free & (dist <= grow_cells))) & (labels == 0)
@@ -234,6 +239,7 @@ def test_final_labels_on_the_rooms_box_equal_the_whole_map():
         furniture[r0 + 29:r0 + 32, c0 + 89:c0 + 92] = False
         furniture[r0 + 10:r0 + 40, c0 + 122:c0 + 135] = True   # seen, unwalled, off every room: near ones join
         wall[r0 + 10:r0 + 40, c0 + 122:c0 + 135] = False
+        wall[r0 + 36:r0 + 46, c0 + 20:c0 + 30] = True    # a free-standing wall block in the first room
         free = ~wall & ~furniture
         explored = ~wall | (rng.random((h, w)) < 0.3)
         topo = TopologyMap(np.array([r0 + 10.5, c0 + 10.5]))
@@ -243,6 +249,28 @@ def test_final_labels_on_the_rooms_box_equal_the_whole_map():
             got = final_labels(topo, free, wall, explored, 3, fill)
             np.testing.assert_array_equal(got, want)
             assert (got > 0).sum() > 1000
+
+
+def test_a_wall_block_standing_in_the_rooms_is_no_room_a_furniture_hole_is():
+    """``fill="rooms"``: the unseen inside of a free-standing wall block (an office's inner ring of
+    walls, a pillar: hatched or gray in a plan) stays unlabelled; the unseen inside of a table, which
+    meets no wall, takes the room's label."""
+    from roomseg_jax.explore.outputs import final_labels
+    wall = np.ones((80, 120), bool)
+    wall[5:75, 5:115] = False
+    wall[30:50, 40:80] = True                        # the block: walls 2 cells thick, an unseen inside
+    explored = ~wall
+    explored[30:50, 40:80] = False
+    explored[30:32, 40:80] = explored[48:50, 40:80] = True
+    explored[30:50, 40:42] = explored[30:50, 78:80] = True
+    table = np.zeros_like(wall)
+    table[10:20, 90:105] = True                      # seen only at its rim: an unseen inside
+    explored[11:19, 91:104] = False
+    free = ~wall & ~table
+    topo = TopologyMap(np.array([20.5, 20.5]))
+    labels = final_labels(topo, free, wall, explored, 3, "rooms")
+    assert (labels[34:46, 44:76] == 0).all()        # the block's inside
+    assert (labels[10:20, 90:105] == labels[20, 20]).all() and labels[20, 20] > 0
 
 
 def test_window_primitives_equal_the_whole_map():
@@ -329,3 +357,25 @@ def test_a_memo_kept_across_a_growing_region_gives_the_same_split(monkeypatch):
         assert calls["n"] == 0
         np.testing.assert_array_equal(again[0], want[0])
     assert measured > 0   # the rooms had candidates to measure
+
+
+def test_a_node_that_claims_no_cell_does_not_join_the_parts_of_a_cut_room():
+    """Three rooms in a row behind 1 m openings, all one door-bounded room of node 0 (seeded in
+    the last). Node 1 claims no cell: its seed and entry lie in node 0's room (a door between them
+    separated nothing). Cut at both openings, the room is three rooms; node 1's anchors, in the
+    first two, must not claim both of them as one room (``merge_claimless``)."""
+    from roomseg_jax.explore.outputs import final_labels
+    from roomseg_jax.explore.types import Door
+    free = rooms((10, 70, 10, 70), (10, 70, 81, 139), (10, 70, 150, 210), (30, 50, 69, 82), (30, 50, 138, 151))
+    wall, explored = ~free, np.ones_like(free)
+    topo = TopologyMap(np.array([40.5, 180.5]))
+    topo.set_explored(0)
+    ghost = topo.add_node(np.array([40.5, 40.5]), EXPLORED)
+    door = Door(np.array([15.0, 100.0]), np.array([15.0, 103.0]), np.array([[20.5, 180.5], [40.5, 110.5]]),
+                width_m=0.15, score=1.0)
+    topo.connect(door, 0, 0, ghost)   # ghost's entry waypoint in the middle room
+    labels = final_labels(topo, free, wall, explored, 3)
+    assert len(np.unique(labels[labels > 0])) == 1 and "label" not in topo.graph.nodes[ghost]
+    assert len(room_split.split_rooms(topo, labels, explored & ~wall, free)) == 2
+    labels = final_labels(topo, free, wall, explored, 3)
+    assert len({labels[40, 40], labels[40, 110], labels[40, 180]} - {0}) == 3

@@ -34,6 +34,8 @@ from roomseg_jax.explore.topology import TopologyMap
 from roomseg_jax.explore.types import MapFrame
 from roomseg_jax.morphology import box
 
+_EIGHT = np.ones((3, 3), bool)
+
 
 def final_labels(topo: TopologyMap, free: np.ndarray, wall: np.ndarray, explored: np.ndarray,
                  thickness: int, fill: str = "free", fill_radius: int = 20, grow_cells: int = 1,
@@ -69,8 +71,7 @@ def final_labels(topo: TopologyMap, free: np.ndarray, wall: np.ndarray, explored
     sub, free_b, wall_b, explored_b = labels[win], free[win], wall[win], explored[win]
     target = walls[win] & free_b
     if fill == "rooms":
-        holes = ndimage.binary_fill_holes(sub > 0) & ~wall_b
-        target = target | (explored_b & ~wall_b & ~free_b) | holes
+        target = target | (explored_b & ~wall_b & ~free_b) | _furniture_holes(sub, wall_b)
     dist, (ri, ci) = ndimage.distance_transform_edt(sub == 0, return_indices=True)
     # depth points of a wall face spill into the free cell before it: the obstacle map is about a
     # cell fatter than the wall, so the ring of ``grow_cells`` cells around a room is its own
@@ -78,6 +79,21 @@ def final_labels(topo: TopologyMap, free: np.ndarray, wall: np.ndarray, explored
     take &= sub == 0
     sub[take] = sub[ri[take], ci[take]]   # a view: writes into labels
     return labels
+
+
+def _furniture_holes(labels: np.ndarray, wall: np.ndarray) -> np.ndarray:
+    """bool[H, W]: the unlabelled cells enclosed by rooms whose 8-connected hole touches no wall cell.
+
+    A hole bounded by furniture alone is a footprint the views never reached (room, in a ground
+    truth drawn on the unfurnished plan); one that meets the wall band is a wall block or pillar
+    standing free in the rooms (a building's inner ring of walls), which is no room's."""
+    holes = ndimage.binary_fill_holes(labels > 0) & (labels == 0)
+    parts, n = ndimage.label(holes, structure=_EIGHT)
+    if n == 0:
+        return holes
+    walled = np.zeros(n + 1, bool)
+    walled[parts[ndimage.binary_dilation(wall, structure=_EIGHT) & holes]] = True
+    return holes & ~walled[parts]
 
 
 def _polygon(mask: np.ndarray, frame: MapFrame) -> list:

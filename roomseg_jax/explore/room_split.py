@@ -144,6 +144,26 @@ def divide_node(topo: TopologyMap, node: int, parts: np.ndarray, cuts: Sequence[
     return added
 
 
+def merge_claimless(topo: TopologyMap, labels: np.ndarray, node_of: dict[int, int]) -> list[int]:
+    """Merges every node that claims no room of ``labels`` int32[H, W] (``outputs.final_labels``: each
+    part its anchors lie in went to an earlier node) and whose anchors all lie in one room into that
+    room's node ``node_of[label]``; returns the merged ids. Such a node holds no cell of its own (a
+    door between it and the room separated nothing), but once the room is cut its anchors would
+    claim parts of it first and join what the cut divides."""
+    h, w = labels.shape
+    merged = []
+    for n in sorted(topo.graph.nodes):
+        if topo.graph.nodes[n].get("label"):
+            continue
+        ks = {int(labels[int(a[0]), int(a[1])]) for a in topo.anchors(n)
+              if 0 <= int(a[0]) < h and 0 <= int(a[1]) < w}
+        ks.discard(0)
+        if len(ks) == 1 and (k := ks.pop()) in node_of and node_of[k] != n:
+            topo.merge(node_of[k], n)
+            merged.append(n)
+    return merged
+
+
 def split_rooms(topo: TopologyMap, labels: np.ndarray, open_: np.ndarray, free: np.ndarray,
                 params: PassageParams = PassageParams()) -> list[Door]:
     """Splits the rooms of an episode's ``labels`` int32[H, W] (``outputs.final_labels`` of ``topo``)
@@ -152,6 +172,7 @@ def split_rooms(topo: TopologyMap, labels: np.ndarray, open_: np.ndarray, free: 
     parts take the room's status; the part holding the room's anchors keeps its node). Returns the
     passages added; relabel with ``final_labels`` afterwards (the passages are door walls now)."""
     node_of = {d.get("label"): n for n, d in topo.graph.nodes(data=True) if d.get("label")}
+    merge_claimless(topo, labels, node_of)
     added = []
     # the open cells the labels leave out (furniture, unseen floor under it) go to the nearest room
     near = near_rooms(labels, open_)
