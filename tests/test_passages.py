@@ -379,3 +379,90 @@ def test_a_node_that_claims_no_cell_does_not_join_the_parts_of_a_cut_room():
     assert len(room_split.split_rooms(topo, labels, explored & ~wall, free)) == 2
     labels = final_labels(topo, free, wall, explored, 3)
     assert len({labels[40, 40], labels[40, 110], labels[40, 180]} - {0}) == 3
+
+
+def _wall_gaps_by_column(free, params=ps.PassageParams()):
+    """``passages.wall_gaps`` as it was, one column at a time (the reference)."""
+    from roomseg_jax.explore.passages import Passage, _partition_tip
+    from roomseg_jax.sim.scene import CELL_M
+    lo, hi = params.min_width_m / CELL_M, params.max_width_m / CELL_M
+    stub, side = params.stub_cells, params.stub_side_cells
+    out = []
+    for flip in (False, True):
+        f = free.T if flip else free
+        n_rows, n_cols = f.shape
+
+        def stub_end(rows, c):
+            if rows.start < 0 or rows.stop > n_rows or f[rows, c].any():
+                return False
+            left, right = f[rows, c - side:c], f[rows, c + 1:c + 1 + side]
+            return bool(left.any(1).all() and right.any(1).all())
+
+        found = []
+        for c in range(side, n_cols - side):
+            wall = ~f[:, c]
+            d = np.diff(np.concatenate([[1], wall.astype(np.int8), [1]]))
+            for a, b in zip(np.flatnonzero(d == -1), np.flatnonzero(d == 1)):
+                if not lo <= b - a <= hi or a < 1 or b >= n_rows:
+                    continue
+                top, bottom = stub_end(slice(a - stub, a), c), stub_end(slice(b, b + stub), c)
+                if (top and bottom) or (params.wall_tips and (
+                        (top and _partition_tip(f, b, c, side)) or (bottom and _partition_tip(f, a - 1, c, side)))):
+                    found.append((c, a, b))
+        found.sort()
+        groups = []
+        for c, a, b in found:
+            g = groups[-1] if groups else None
+            if g and c - g[-1][0] <= 1 and abs(a - g[-1][1]) <= 2 and abs(b - g[-1][2]) <= 2:
+                g.append((c, a, b))
+            else:
+                groups.append([(c, a, b)])
+        for g in groups:
+            c, a, b = g[len(g) // 2]
+            p, q = np.array([a - 0.5, c + 0.5]), np.array([b + 0.5, c + 0.5])
+            if flip:
+                p, q = p[::-1].copy(), q[::-1].copy()
+            out.append(Passage(p, q, float(b - a) * CELL_M))
+    return out
+
+
+def test_wall_gaps_equal_the_column_by_column_reference():
+    """``wall_gaps`` (every column's runs and stubs at once) gives the same cuts in the same order as
+    the column-by-column reference, on fresh random rooms with partitions, stubs, tips and clutter
+    (map edges included) and with both tip settings."""
+    rng = np.random.default_rng()
+    n_cuts = 0
+    for trial in range(30):
+        h, w = rng.integers(40, 120), rng.integers(40, 160)
+        free = np.zeros((h, w), bool)
+        free[rng.integers(0, 3):h - rng.integers(0, 3), rng.integers(0, 3):w - rng.integers(0, 3)] = True
+        for _ in range(rng.integers(2, 8)):   # partitions and stubs, thin or thick, both directions
+            r, c, n, t = rng.integers(0, h), rng.integers(0, w), rng.integers(3, 60), rng.integers(1, 4)
+            if rng.random() < 0.5:
+                free[r:r + n, c:c + t] = False
+            else:
+                free[r:r + t, c:c + n] = False
+        for _ in range(rng.integers(1, 4)):   # wall lines across the room with gaps in them
+            t = rng.integers(1, 4)
+            line = np.zeros((h, w), bool)
+            if rng.random() < 0.5:
+                c = rng.integers(0, w - t)
+                line[:, c:c + t] = True
+                for _ in range(rng.integers(1, 4)):
+                    r = rng.integers(0, h)
+                    line[r:r + rng.integers(8, 75), :] = False
+            else:
+                r = rng.integers(0, h - t)
+                line[r:r + t, :] = True
+                for _ in range(rng.integers(1, 4)):
+                    c = rng.integers(0, w)
+                    line[:, c:c + rng.integers(8, 75)] = False
+            free &= ~line
+        free &= rng.random((h, w)) > 0.01 * (trial % 3)
+        for tips in (True, False):
+            params = ps.PassageParams(wall_tips=tips)
+            got, want = ps.wall_gaps(free, params), _wall_gaps_by_column(free, params)
+            assert [(g.p.tolist(), g.q.tolist(), g.width_m) for g in got] == \
+                [(g.p.tolist(), g.q.tolist(), g.width_m) for g in want]
+            n_cuts += len(want)
+    assert n_cuts > 10

@@ -254,6 +254,30 @@ def _partition_tip(f: np.ndarray, r: int, c: int, side: int) -> bool:
     return False
 
 
+def _gap_runs(f: np.ndarray, lo: float, hi: float, stub: int, side: int):
+    """The free runs [a, b) of ``lo``..``hi`` cells in the columns ``side`` .. W - side - 1 of ``f``
+    bool[H, W] with a wall cell before and after them, and whether a thin wall stub ends each:
+    (col, a, b, top, bottom) int / bool arrays in column-then-row order. A stub is ``stub`` wall
+    cells of the column beyond the run, each with free space within ``side`` cells on both sides
+    along its row (a partition's end, not the side of a corridor)."""
+    n_rows, n_cols = f.shape
+    wall = np.concatenate([np.ones((1, n_cols), np.int8), (~f).astype(np.int8), np.ones((1, n_cols), np.int8)])
+    d = np.diff(wall, axis=0).T                     # [W, H + 1]: column-major order below
+    cs, a = np.nonzero(d == -1)                     # free runs start (a wall above) ...
+    _, b = np.nonzero(d == 1)                       # ... and end, paired in the same order
+    keep = (cs >= side) & (cs < n_cols - side) & (b - a >= lo) & (b - a <= hi) & (a >= 1) & (b < n_rows)
+    cs, a, b = cs[keep], a[keep], b[keep]
+    run = np.concatenate([np.zeros((n_rows, 1), np.int64), np.cumsum(f, axis=1)], axis=1)
+    col = np.arange(side, n_cols - side)
+    sided = np.zeros(f.shape, bool)
+    sided[:, col] = ((run[:, col] - run[:, col - side] > 0) & (run[:, col + 1 + side] - run[:, col + 1] > 0)
+                     & ~f[:, col])
+    g = np.concatenate([np.zeros((1, n_cols), np.int64), np.cumsum(sided, axis=0)])
+    top = (a - stub >= 0) & (g[a, cs] - g[np.maximum(a - stub, 0), cs] == stub)
+    bottom = (b + stub <= n_rows) & (g[np.minimum(b + stub, n_rows), cs] - g[b, cs] == stub)
+    return cs, a, b, top, bottom
+
+
 def wall_gaps(free: np.ndarray, params: PassageParams = PassageParams()) -> list[Passage]:
     """Cuts along a wall line across its gap: 0.5-3.5 m of free space on one line (rows or columns)
     between two wall ends, each a thin wall stub on the line (a partition's end, free on both sides,
@@ -267,29 +291,13 @@ def wall_gaps(free: np.ndarray, params: PassageParams = PassageParams()) -> list
     out = []
     for flip in (False, True):
         f = free.T if flip else free
-        n_rows, n_cols = f.shape
-
-        def stub_end(rows: slice, c: int) -> bool:
-            """A thin wall stub on the line: wall cells ``rows`` of column c, free on both sides."""
-            if rows.start < 0 or rows.stop > n_rows or f[rows, c].any():
-                return False
-            left, right = f[rows, c - side:c], f[rows, c + 1:c + 1 + side]
-            return bool(left.any(1).all() and right.any(1).all())
-
         found = []   # (col, a, b): free run [a, b) in column col between two wall ends
-        for c in range(side, n_cols - side):
-            wall = ~f[:, c]
-            d = np.diff(np.concatenate([[1], wall.astype(np.int8), [1]]))
-            starts, ends = np.flatnonzero(d == -1), np.flatnonzero(d == 1)   # free runs [s, e)
-            for a, b in zip(starts, ends):
-                if not lo <= b - a <= hi or a < 1 or b >= n_rows:
-                    continue
-                top, bottom = stub_end(slice(a - stub, a), c), stub_end(slice(b, b + stub), c)
-                # or a stub at one end and a partition's tip at the other, never two tips: facing
-                # door jambs across a corridor are tips
-                if (top and bottom) or (params.wall_tips and (
-                        (top and _partition_tip(f, b, c, side)) or (bottom and _partition_tip(f, a - 1, c, side)))):
-                    found.append((c, a, b))
+        for c, a, b, top, bottom in zip(*(x.tolist() for x in _gap_runs(f, lo, hi, stub, side))):
+            # or a stub at one end and a partition's tip at the other, never two tips: facing
+            # door jambs across a corridor are tips
+            if (top and bottom) or (params.wall_tips and (
+                    (top and _partition_tip(f, b, c, side)) or (bottom and _partition_tip(f, a - 1, c, side)))):
+                found.append((c, a, b))
         # a wall a few cells thick gives the same gap in neighbouring columns: keep the middle one
         found.sort()
         groups: list[list] = []
