@@ -382,8 +382,9 @@ def test_a_node_that_claims_no_cell_does_not_join_the_parts_of_a_cut_room():
 
 
 def _wall_gaps_by_column(free, params=ps.PassageParams()):
-    """``passages.wall_gaps`` as it was, one column at a time (the reference)."""
-    from roomseg_jax.explore.passages import Passage, _partition_tip
+    """``passages.wall_gaps`` as it was, one column at a time (the reference; the grouping of the
+    found runs into cuts, ``_gap_cuts``, is shared: this change left it as it was)."""
+    from roomseg_jax.explore.passages import _gap_cuts, _partition_tip
     from roomseg_jax.sim.scene import CELL_M
     lo, hi = params.min_width_m / CELL_M, params.max_width_m / CELL_M
     stub, side = params.stub_cells, params.stub_side_cells
@@ -409,20 +410,7 @@ def _wall_gaps_by_column(free, params=ps.PassageParams()):
                 if (top and bottom) or (params.wall_tips and (
                         (top and _partition_tip(f, b, c, side)) or (bottom and _partition_tip(f, a - 1, c, side)))):
                     found.append((c, a, b))
-        found.sort()
-        groups = []
-        for c, a, b in found:
-            g = groups[-1] if groups else None
-            if g and c - g[-1][0] <= 1 and abs(a - g[-1][1]) <= 2 and abs(b - g[-1][2]) <= 2:
-                g.append((c, a, b))
-            else:
-                groups.append([(c, a, b)])
-        for g in groups:
-            c, a, b = g[len(g) // 2]
-            p, q = np.array([a - 0.5, c + 0.5]), np.array([b + 0.5, c + 0.5])
-            if flip:
-                p, q = p[::-1].copy(), q[::-1].copy()
-            out.append(Passage(p, q, float(b - a) * CELL_M))
+        out += _gap_cuts(found, flip)
     return out
 
 

@@ -278,6 +278,27 @@ def _gap_runs(f: np.ndarray, lo: float, hi: float, stub: int, side: int):
     return cs, a, b, top, bottom
 
 
+def _gap_cuts(found: list[tuple[int, int, int]], flip: bool) -> list[Passage]:
+    """One cut per gap from ``found`` (col, a, b) free runs [a, b) of ``wall_gaps``' columns (rows of
+    the map when ``flip``): a wall a few cells thick gives the same gap in neighbouring columns, and
+    the middle one is kept."""
+    groups: list[list] = []
+    for c, a, b in sorted(found):
+        g = groups[-1] if groups else None
+        if g and c - g[-1][0] <= 1 and abs(a - g[-1][1]) <= 2 and abs(b - g[-1][2]) <= 2:
+            g.append((c, a, b))
+        else:
+            groups.append([(c, a, b)])
+    out = []
+    for g in groups:
+        c, a, b = g[len(g) // 2]
+        p, q = np.array([a - 0.5, c + 0.5]), np.array([b + 0.5, c + 0.5])
+        if flip:
+            p, q = p[::-1].copy(), q[::-1].copy()
+        out.append(Passage(p, q, float(b - a) * CELL_M))
+    return out
+
+
 def wall_gaps(free: np.ndarray, params: PassageParams = PassageParams()) -> list[Passage]:
     """Cuts along a wall line across its gap: 0.5-3.5 m of free space on one line (rows or columns)
     between two wall ends, each a thin wall stub on the line (a partition's end, free on both sides,
@@ -298,21 +319,7 @@ def wall_gaps(free: np.ndarray, params: PassageParams = PassageParams()) -> list
             if (top and bottom) or (params.wall_tips and (
                     (top and _partition_tip(f, b, c, side)) or (bottom and _partition_tip(f, a - 1, c, side)))):
                 found.append((c, a, b))
-        # a wall a few cells thick gives the same gap in neighbouring columns: keep the middle one
-        found.sort()
-        groups: list[list] = []
-        for c, a, b in found:
-            g = groups[-1] if groups else None
-            if g and c - g[-1][0] <= 1 and abs(a - g[-1][1]) <= 2 and abs(b - g[-1][2]) <= 2:
-                g.append((c, a, b))
-            else:
-                groups.append([(c, a, b)])
-        for g in groups:
-            c, a, b = g[len(g) // 2]
-            p, q = np.array([a - 0.5, c + 0.5]), np.array([b + 0.5, c + 0.5])
-            if flip:
-                p, q = p[::-1].copy(), q[::-1].copy()
-            out.append(Passage(p, q, float(b - a) * CELL_M))
+        out += _gap_cuts(found, flip)
     return out
 
 
