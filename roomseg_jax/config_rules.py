@@ -71,6 +71,9 @@ def _env(v: _Fields) -> None:
     _at_least(v, 1, "stride")
     _at_least(v, 0.0, "motion_noise_m", "turn_noise_deg", "depth_noise")
     _fraction(v, "wall_fraction")
+    band = tuple(v.tall_band_m)
+    _require(len(band) == 2 and 1.5 <= band[0] < band[1],
+             f"tall_band_m must be (lo, hi) metres with 1.5 <= lo < hi (the top height band), got {list(band)}")
 
 
 def _nav(v: _Fields) -> None:

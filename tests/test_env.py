@@ -90,6 +90,12 @@ def test_maps_from_depth_and_wall_map(world):
     explored = np.asarray(st.amap.seen_free)
     obstacle = np.asarray(obstacle_2d(batch))
     assert (explored & ~obstacle).sum() > 0.9 * explored.sum()   # carved cells are really free
+    # the wall map's top band holds only ceiling-high points (tall_band_m): on structure that reaches
+    # the ceiling (walls, lintels), never on furniture, which stops at 2.3 m
+    tall = wall_hits[..., 2] > 0
+    top, ceiling = np.asarray(batch.top_m), np.asarray(batch.ceiling_m)
+    reaches = ndimage.maximum_filter(top >= ceiling[:, None, None] - 0.05, size=(1, 3, 3))  # a cell's scatter
+    assert tall.sum() > 50 and (tall <= reaches).all()
     st, obs = env.step(PARAMS, batch, st, jnp.array([Action.FORWARD, Action.FORWARD]))
     assert bool((obs.coverage > world[4].coverage).all())     # the scan explored more than the first view
     # the windowed running count equals a full recount

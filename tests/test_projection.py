@@ -113,14 +113,14 @@ def _within_one_cell(a: np.ndarray, b: np.ndarray) -> bool:
     return bool(np.all(a <= grow(b)) and np.all(b <= grow(a)))
 
 
-@pytest.mark.parametrize("stride", [1, 2])
-def test_parity_with_numpy_reference(rng, stride):
-    fn = jax.jit(functools.partial(P.project_depth, camera=CAM, stride=stride))
+@pytest.mark.parametrize("stride,tall", [(1, None), (2, None), (2, (2.0, 2.6))])
+def test_parity_with_numpy_reference(rng, stride, tall):
+    fn = jax.jit(functools.partial(P.project_depth, camera=CAM, stride=stride, tall_band_m=tall))
     hits, seen = np.zeros((H, W, 3), np.float32), np.zeros((H, W), bool)
     amap = _empty()
     for _ in range(6):
         depth, pose = random_depth(rng), random_pose(rng)
-        hits, seen = R.project_depth(hits, seen, depth, pose, CAM, stride=stride)
+        hits, seen = R.project_depth(hits, seen, depth, pose, CAM, stride=stride, tall_band_m=tall)
         amap = fn(amap, jnp.asarray(depth), jnp.asarray(pose))
     got_hits, got_seen = np.asarray(amap.hits), np.asarray(amap.seen_free)
     assert got_hits.sum() == hits.sum() > 0
@@ -129,6 +129,22 @@ def test_parity_with_numpy_reference(rng, stride):
         assert _within_one_cell(got_hits[..., b], hits[..., b])
     assert (got_seen != seen).sum() <= 0.01 * seen.sum()
     assert _within_one_cell(got_seen, seen)
+
+
+def test_tall_band_keeps_only_the_top_points_of_that_height(project):
+    """A wall 2 m ahead seen by a camera at 1.25 m (90 degrees): its points reach 3.25 m. With a
+    tall band of 2.35-2.45 m the top band holds the points of that slice only, at the wall; the
+    other bands are unchanged."""
+    pose = jnp.array([48.5, 20.5, 0.0])
+    d = jnp.asarray(wall_depth(CAM, 2.0))
+    every = project(_empty(), d, pose)
+    tall = jax.jit(functools.partial(P.project_depth, camera=CAM, stride=1, tall_band_m=(2.35, 2.45)))(_empty(), d, pose)
+    np.testing.assert_array_equal(np.asarray(tall.hits[..., :2]), np.asarray(every.hits[..., :2]))
+    top, all_top = np.asarray(tall.hits[..., 2]), np.asarray(every.hits[..., 2])
+    assert 0 < top.sum() < 0.2 * all_top.sum() and (top <= all_top).all()
+    assert not top[:, :60].any() and top[:, 60].sum() == top.sum()
+    with pytest.raises(ValueError, match="tall_band_m"):
+        P.project_depth(_empty(), d, pose, CAM, tall_band_m=(1.0, 2.0))
 
 
 def test_masked_depth_parity_and_masked_out_is_invalid(rng):

@@ -153,3 +153,38 @@ def test_part_at_finds_the_nearest_part_within_its_radius():
     assert rs.part_at(parts, np.array([7.5, 7.5])) == 1
     assert rs.part_at(parts, np.array([7.5, 11.5])) == 1 and rs.part_at(parts, np.array([7.5, 12.2])) == 2
     assert rs.part_at(parts, np.array([16.5, 1.5])) == 0 and rs.part_at(parts, np.array([7.5, 11.5]), 0) == 0
+
+
+def test_a_narrowing_between_tall_shelves_is_no_passage_where_the_map_knows_what_reaches_the_ceiling():
+    """One 5 m room narrowed to 1.5 m by two tall shelves (the wall-only map sees them: they rise
+    above its band's foot) and the open-plan pair with its 2 m opening between walls. Given the
+    ceiling-high points (walls only), the shelves' narrowing is cut neither online nor on the final
+    map, the pair's opening still is; without them the shelves cut the room."""
+    one_room = rooms((10, 110, 10, 210))
+    shelves = np.zeros_like(one_room)
+    shelves[10:45, 105:114] = True
+    shelves[75:110, 105:114] = True
+    free, explored = one_room & ~shelves, np.ones_like(one_room)
+    wall = ~free
+    walls_only = ndimage.binary_dilation(~one_room) & ~shelves   # the points land on the walls' faces
+
+    def final(tall):
+        topo = TopologyMap(np.array([60.5, 40.5]))
+        topo.set_explored(0)
+        labels = final_labels(topo, free, wall, explored, 3)
+        return rs.split_rooms(topo, labels, explored & ~wall, free, tall=tall)
+
+    assert len(final(None)) == 1 and final(walls_only) == []
+    topo = _exploring(region_from(free, np.zeros_like(free), np.array([60.5, 40.5])))
+    assert rs.split_current(topo, free, wall, explored, free, np.array([60.5, 40.5]), PassageParams(), 3,
+                            tall=walls_only) == []
+    pair_tall = ndimage.binary_dilation(~OPEN_PLAN)
+    topo = TopologyMap(LEFT)
+    topo.set_explored(0)
+    labels = final_labels(topo, OPEN_PLAN, ~OPEN_PLAN, np.ones_like(OPEN_PLAN), 3)
+    assert len(rs.split_rooms(topo, labels, OPEN_PLAN, OPEN_PLAN, tall=pair_tall)) == 1
+    off = PassageParams(tall_ends=False)
+    topo = TopologyMap(np.array([60.5, 40.5]))
+    topo.set_explored(0)
+    labels = final_labels(topo, free, wall, explored, 3)
+    assert len(rs.split_rooms(topo, labels, explored & ~wall, free, off, tall=walls_only)) == 1

@@ -144,7 +144,7 @@ def finish(ep: Episode, m: dict, reason: str, info: SceneInfo, config, out: Path
             # door-bounded room cut with the whole of it in view
             if room_split.merge_online(topo):
                 labels = out_io.final_labels(*args, grow_cells=grow)
-            room_split.split_rooms(topo, labels, open_, m["free"], config.passages)
+            room_split.split_rooms(topo, labels, open_, m["free"], config.passages, tall=m.get("tall"))
         if any(d.kind == "passage" for d in topo.doors.values()):
             door_rooms = out_io.final_labels(*args, grow_cells=grow, kinds=("door",))
             labels = out_io.final_labels(*args, grow_cells=grow)

@@ -60,6 +60,8 @@ class PassageParams:
     stub_side_cells: int = 6     # ... with free space this near on both sides (a partition's end)
     wall_tips: bool = True       # a gap may also end at a partition meeting the line across it
     gap_score: float = 1.0       # wall-gap cuts rank with clearance cuts of this narrowness
+    tall_ends: bool = True       # on a robot's map: both ends of a cut on structure that reaches the
+                                 # ceiling (a tall shelf or wardrobe narrows a room, bounds none)
     thickness: int = 3           # cut line thickness (cells), as a door's virtual wall
 
     def __post_init__(self):

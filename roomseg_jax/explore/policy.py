@@ -227,7 +227,7 @@ class RoomPolicy:
         self._split_tried[node] = size
         added = room_split.split_current(self.topo, ctx.explored & ~ctx.wall, ctx.wall, ctx.explored, ctx.free,
                                          ctx.robot_rc, p, self.params.door_thickness, self.refused_passages,
-                                         memo=self._split_memo)
+                                         memo=self._split_memo, tall=ctx.tall)
         if added:   # its region is the robot's part now: the next try counts from that
             self._split_tried[node] = int(self.topo.graph.nodes[node]["region"].sum())
         return bool(added)

@@ -37,6 +37,8 @@ _EIGHT = np.ones((3, 3), bool)
 FURNITURE_REACH = 40   # cells: furniture up to 4 m across is part of the room around it
 _PART_RADIUS = 3       # cells: a waypoint or seed this near a part lies in it (door lines, furniture)
 _ROBOT_CLEARANCE = 4   # cells: no cut is drawn this near the robot (it would stand in the wall)
+_TALL_RADIUS = 2       # cells: a cut's end this near a ceiling-high point stands on such structure
+                       # (the points of a thin height band scatter a cell about the wall's face)
 
 
 def near_rooms(labels: np.ndarray, open_: np.ndarray, reach: float = FURNITURE_REACH) -> np.ndarray:
@@ -164,13 +166,30 @@ def merge_claimless(topo: TopologyMap, labels: np.ndarray, node_of: dict[int, in
     return merged
 
 
+def _near(mask: np.ndarray, end: np.ndarray, radius: int) -> bool:
+    """Whether ``mask`` bool[H, W] holds a cell within ``radius`` cells (Chebyshev) of ``end``'s cell."""
+    h, w = mask.shape
+    r, c = int(np.floor(end[0])), int(np.floor(end[1]))
+    return bool(mask[max(r - radius, 0):min(r + radius + 1, h), max(c - radius, 0):min(c + radius + 1, w)].any())
+
+
+def _tall_ends(tall: np.ndarray | None, params: PassageParams):
+    """``accept(passage)`` for cuts in ``tall``'s frame: both ends near ceiling-high structure (None
+    where there is no such map or ``params.tall_ends`` is off: every cut)."""
+    if tall is None or not params.tall_ends:
+        return None
+    return lambda pas: _near(tall, pas.p, _TALL_RADIUS) and _near(tall, pas.q, _TALL_RADIUS)
+
+
 def split_rooms(topo: TopologyMap, labels: np.ndarray, open_: np.ndarray, free: np.ndarray,
-                params: PassageParams = PassageParams()) -> list[Door]:
+                params: PassageParams = PassageParams(), tall: np.ndarray | None = None) -> list[Door]:
     """Splits the rooms of an episode's ``labels`` int32[H, W] (``outputs.final_labels`` of ``topo``)
     at their passages, found on ``open_`` bool[H, W] (observed and not a wall of the wall-only map:
     furniture does not narrow a room); each room's parts as :func:`divide_node` makes them (new
     parts take the room's status; the part holding the room's anchors keeps its node). Returns the
-    passages added; relabel with ``final_labels`` afterwards (the passages are door walls now)."""
+    passages added; relabel with ``final_labels`` afterwards (the passages are door walls now).
+    ``tall`` bool[H, W] (the agent's ceiling-high points, ``sim.adapter``), if given: a cut counts
+    only with both ends on such structure (``params.tall_ends``)."""
     node_of = {d.get("label"): n for n, d in topo.graph.nodes(data=True) if d.get("label")}
     merge_claimless(topo, labels, node_of)
     added = []
@@ -181,7 +200,8 @@ def split_rooms(topo: TopologyMap, labels: np.ndarray, open_: np.ndarray, free: 
         if room.sum() < 2 * params.min_area_m2 / CELL_M ** 2:
             continue
         (r0, r1), (c0, c1) = box(room, 2)
-        parts, cuts = split_region(room[r0:r1, c0:c1], params)
+        parts, cuts = split_region(room[r0:r1, c0:c1], params,
+                                   accept=_tall_ends(None if tall is None else tall[r0:r1, c0:c1], params))
         if parts.max() <= 1 or not cuts:
             continue
         full = np.zeros(labels.shape, np.int32)
@@ -214,14 +234,13 @@ def merge_online(topo: TopologyMap) -> list[int]:
 
 def _observed_wall_end(end: np.ndarray, wall: np.ndarray) -> bool:
     """Whether a cut's end cell lies on (within a cell of) an observed wall of the wall-only map."""
-    h, w = wall.shape
-    r, c = int(np.floor(end[0])), int(np.floor(end[1]))
-    return bool(wall[max(r - 1, 0):min(r + 2, h), max(c - 1, 0):min(c + 2, w)].any())
+    return _near(wall, end, 1)
 
 
 def split_current(topo: TopologyMap, open_: np.ndarray, wall: np.ndarray, explored: np.ndarray,
                   free: np.ndarray, robot_rc: np.ndarray, params: PassageParams, door_thickness: int,
-                  refused: Sequence[np.ndarray] = (), memo: dict | None = None) -> list[Door]:
+                  refused: Sequence[np.ndarray] = (), memo: dict | None = None,
+                  tall: np.ndarray | None = None) -> list[Door]:
     """The online split of the exploring room ``topo.current`` (module docstring); returns the
     passages added (none: the topology is untouched).
 
@@ -231,7 +250,8 @@ def split_current(topo: TopologyMap, open_: np.ndarray, wall: np.ndarray, explor
     cell of its line off the walls is ``explored``, it keeps ``_ROBOT_CLEARANCE`` cells from the robot,
     and its midpoint is more than its width from every midpoint in ``refused`` (float[2] cells). The
     robot's part keeps the node; the other parts are new ``UNEXPLORED`` nodes. ``memo``: kept by the
-    caller across the tries of one episode (``passages.split_region``)."""
+    caller across the tries of one episode (``passages.split_region``); ``tall``: as in
+    :func:`split_rooms`."""
     node = topo.current
     g = topo.graph
     region = g.nodes[node]["region"]
@@ -257,9 +277,12 @@ def split_current(topo: TopologyMap, open_: np.ndarray, wall: np.ndarray, explor
     off = np.array([r0, c0], np.float64)
     robot = np.asarray(robot_rc, np.float64) - off
     wall_w, explored_w = wall[win], explored[win]
+    on_tall = _tall_ends(None if tall is None else tall[win], params)
 
     def accept(pas: Passage) -> bool:
         if not (_observed_wall_end(pas.p, wall_w) and _observed_wall_end(pas.q, wall_w)):
+            return False
+        if on_tall is not None and not on_tall(pas):
             return False
         line = np.zeros(room.shape, bool)
         draw_segment(line, pas.p, pas.q, 1)

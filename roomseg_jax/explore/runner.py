@@ -282,7 +282,7 @@ class BatchRunner:
             s = e.slot
             ctx = ScanContext(free=m_all["free"][s], obstacle=m_all["obstacle"][s], explored=m_all["explored"][s],
                               robot_rc=poses[s, :2].astype(np.float64), new_doors=door_lists[s], step=e.steps,
-                              wall=m_all["wall"][s])
+                              wall=m_all["wall"][s], tall=m_all["tall"][s] if "tall" in m_all else None)
             ctxs[j] = ctx
             walls[j] = e.selector.walls(ctx)
             free_in[j], blocked[j], unknown[j] = fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored,

@@ -100,6 +100,7 @@ class ScanContext:
     new_doors: Sequence[Door] = ()   # doors extracted from this scan (cells)
     step: int = 0                     # agent steps so far
     wall: np.ndarray | None = None    # bool[H, W] wall-only map (upper band, no furniture); None: not given
+    tall: np.ndarray | None = None    # bool[H, W] what reaches the ceiling (walls, no furniture); None: not given
 
 
 class GoalSelector(Protocol):

@@ -214,9 +214,11 @@ def frame_geometry(depth_m, pose, camera: CameraIntrinsics, cell_m: float = 0.05
     return (depth,) + _world_points(depth, pose, camera, cell_m)
 
 
-def _add_points(hits, origin, map_shape: tuple[int, int], geometry, valid, *, sensor_range_m: float, stride: int):
+def _add_points(hits, origin, map_shape: tuple[int, int], geometry, valid, *, sensor_range_m: float, stride: int,
+                tall_band_m=None):
     """float32[rows, cols, 3]: ``hits`` (the map, or its window whose top-left is map cell ``origin``)
-    plus the frame's points in range (every ``stride``-th pixel row and column)."""
+    plus the frame's points in range (every ``stride``-th pixel row and column). ``tall_band_m``
+    (lo, hi) metres, both >= the top band's edge: the top band counts only points of that height."""
     H, W = map_shape
     Sr, Sc, n_bands = hits.shape
     depth, row, col, height = geometry
@@ -227,27 +229,32 @@ def _add_points(hits, origin, map_shape: tuple[int, int], geometry, valid, *, se
     lr, lc = r - origin[0], c - origin[1]          # integer offsets: the same cells as on the full map
     inside = (keep & (r >= 0) & (r < H) & (c >= 0) & (c < W) & jnp.isfinite(row[sub]) & jnp.isfinite(col[sub])
               & (lr >= 0) & (lr < Sr) & (lc >= 0) & (lc < Sc))
-    idx = jnp.where(inside, (lr * Sc + lc) * n_bands + _band(height[sub]), Sr * Sc * n_bands).ravel()
+    band = _band(height[sub])
+    if tall_band_m is not None:
+        h = height[sub]
+        inside &= (band < 2) | ((h >= tall_band_m[0]) & (h < tall_band_m[1]))
+    idx = jnp.where(inside, (lr * Sc + lc) * n_bands + band, Sr * Sc * n_bands).ravel()
     return hits.reshape(-1).at[idx].add(1.0, mode="drop").reshape(Sr, Sc, n_bands)
 
 
 def project_into_window(window: AgentMap, origin, map_shape: tuple[int, int], geometry, pose,
                         camera: CameraIntrinsics, *, sensor_range_m: float, cell_m: float, stride: int,
-                        pixel_mask=None) -> AgentMap:
+                        pixel_mask=None, tall_band_m=None) -> AgentMap:
     """``project_depth`` on the window of a map at ``map_window``: the same points and carving.
 
     window: ``AgentMap`` of the window (hits float32[rows, cols, 3], seen_free bool[rows, cols]) whose
     top-left cell is map cell ``origin`` (int32 row, col) of a map of static ``map_shape``;
     geometry: ``frame_geometry`` of the frame (shared by several maps of one frame)."""
     valid = _valid_depth(geometry[0], pixel_mask)
-    hits = _add_points(window.hits, origin, map_shape, geometry, valid, sensor_range_m=sensor_range_m, stride=stride)
+    hits = _add_points(window.hits, origin, map_shape, geometry, valid, sensor_range_m=sensor_range_m, stride=stride,
+                       tall_band_m=tall_band_m)
     limits = _column_limits(geometry[0], valid, geometry[3], sensor_range_m)
     return AgentMap(hits=hits, seen_free=_carve(window.seen_free, origin, pose, limits, camera, cell_m))
 
 
 def project_into_windows(windows: AgentMap, origins, map_shape: tuple[int, int], geometry, poses,
                          camera: CameraIntrinsics, *, sensor_range_m: float, cell_m: float, stride: int,
-                         pixel_mask=None) -> AgentMap:
+                         pixel_mask=None, tall_band_m=None) -> AgentMap:
     """``project_into_window`` over a batch of B windows (leading axis B on ``windows``, ``origins``
     (int32[B] rows, int32[B] cols), ``geometry`` and ``poses``); the same result as vmapping it.
 
@@ -257,7 +264,8 @@ def project_into_windows(windows: AgentMap, origins, map_shape: tuple[int, int],
     reduction into that lookup."""
     valid = jax.vmap(lambda g: _valid_depth(g[0], pixel_mask))(geometry)
     hits = jax.vmap(lambda h, r0, c0, g, v: _add_points(h, (r0, c0), map_shape, g, v, sensor_range_m=sensor_range_m,
-                                                        stride=stride))(windows.hits, *origins, geometry, valid)
+                                                        stride=stride, tall_band_m=tall_band_m))(
+        windows.hits, *origins, geometry, valid)
     limits = jax.vmap(lambda g, v: _column_limits(g[0], v, g[3], sensor_range_m))(geometry, valid)
     seen_free = jax.lax.map(lambda a: _carve(a[0], (a[1], a[2]), a[3], a[4], camera, cell_m),
                             (windows.seen_free, *origins, poses, limits))
@@ -285,7 +293,7 @@ def update_window(amap: AgentMap, window: AgentMap, origin) -> AgentMap:
 # ----------------------------------------------------------------------------- public kernels
 
 def project_depth(amap: AgentMap, depth_m, pose, camera: CameraIntrinsics, *, sensor_range_m: float = 3.0,
-                  cell_m: float = 0.05, stride: int = 2, pixel_mask=None) -> AgentMap:
+                  cell_m: float = 0.05, stride: int = 2, pixel_mask=None, tall_band_m=None) -> AgentMap:
     """Adds one depth frame to an agent's map (paper Sec. III-A map building; module docstring).
 
     Args:
@@ -297,6 +305,9 @@ def project_depth(amap: AgentMap, depth_m, pose, camera: CameraIntrinsics, *, se
       cell_m: map cell size in metres.
       stride: every ``stride``-th pixel row and column becomes a point (carving uses all pixels).
       pixel_mask: optional bool[h, w]; pixels outside it are invalid (for points and carving).
+      tall_band_m: optional static (lo, hi) metres, ``BAND_EDGES_M[1] <= lo < hi``: the top band
+        counts only points of that height (above any furniture, under any ceiling: what reaches the
+        ceiling, ``sim.env``'s wall map).
 
     Returns:
       The updated ``AgentMap`` (points added to ``hits``; carved cells OR-ed into ``seen_free``).
@@ -307,6 +318,9 @@ def project_depth(amap: AgentMap, depth_m, pose, camera: CameraIntrinsics, *, se
     """
     _check_inputs("project_depth", depth_m, pose, camera, pixel_mask)
     _check_params("project_depth", sensor_range_m, cell_m, stride)
+    if tall_band_m is not None and not (len(tall_band_m) == 2 and BAND_EDGES_M[1] <= tall_band_m[0] < tall_band_m[1]):
+        raise ValueError(f"project_depth: tall_band_m must be (lo, hi) with {BAND_EDGES_M[1]} <= lo < hi metres, "
+                         f"got {tall_band_m}")
     if amap.hits.ndim != 3 or amap.hits.shape[-1] != 3 or amap.seen_free.shape != amap.hits.shape[:2]:
         raise ValueError(f"project_depth: amap must hold hits[H, W, 3] and seen_free[H, W], got "
                          f"{amap.hits.shape} and {amap.seen_free.shape} (vmap over a batch of maps)")
@@ -316,7 +330,8 @@ def project_depth(amap: AgentMap, depth_m, pose, camera: CameraIntrinsics, *, se
     valid = _valid_depth(geometry[0], pixel_mask)
     # points go straight into the full map (a scatter of the points only, cheap under vmap too);
     # carving is evaluated on the window of the map the frame can reach (map_window), written back
-    hits = _add_points(amap.hits, (0, 0), shape, geometry, valid, sensor_range_m=sensor_range_m, stride=stride)
+    hits = _add_points(amap.hits, (0, 0), shape, geometry, valid, sensor_range_m=sensor_range_m, stride=stride,
+                       tall_band_m=tall_band_m)
     origin, size = map_window(pose, shape, camera, sensor_range_m, cell_m)
     limits = _column_limits(geometry[0], valid, geometry[3], sensor_range_m)
     carved = _carve(jax.lax.dynamic_slice(amap.seen_free, origin, size), origin, pose, limits, camera, cell_m)

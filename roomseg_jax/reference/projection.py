@@ -77,8 +77,10 @@ def carve(H: int, W: int, pose, limits, camera: CameraIntrinsics, cell_m: float)
 
 
 def project_depth(hits: np.ndarray, seen_free: np.ndarray, depth_m, pose, camera: CameraIntrinsics, *,
-                  sensor_range_m: float = 3.0, cell_m: float = 0.05, stride: int = 2, pixel_mask=None):
-    """Returns new ``(hits float32[H,W,3], seen_free bool[H,W])``; inputs are not modified."""
+                  sensor_range_m: float = 3.0, cell_m: float = 0.05, stride: int = 2, pixel_mask=None,
+                  tall_band_m=None):
+    """Returns new ``(hits float32[H,W,3], seen_free bool[H,W])``; inputs are not modified.
+    ``tall_band_m`` (lo, hi): top-band points count only at those heights."""
     H, W = seen_free.shape
     depth = np.asarray(depth_m, np.float32)
     pose = np.asarray(pose, np.float32)
@@ -86,6 +88,9 @@ def project_depth(hits: np.ndarray, seen_free: np.ndarray, depth_m, pose, camera
     row, col, height = world_points(depth, pose, camera, cell_m)
     s = (slice(None, None, stride), slice(None, None, stride))
     keep = valid[s] & (depth[s] <= sensor_range_m)
+    if tall_band_m is not None:
+        h = height[s]
+        keep &= (band(h) < 2) | ((h >= tall_band_m[0]) & (h < tall_band_m[1]))
     r, c, ok = bin_points(row[s], col[s], keep, H, W)
     hits = hits.copy()
     np.add.at(hits, (r, c, band(height[s])[ok]), 1.0)

@@ -53,8 +53,10 @@ class SimEnv:
     def maps(self, state):
         """Free = carved free or holding floor points (< 25 cm), and no obstacle-band point: floor seen
         past low furniture is free although no column carved it; cells with only high points (the
-        unseen top of a wardrobe) are not."""
+        unseen top of a wardrobe) are not. ``tall``: cells of the wall-only map holding points of
+        ``EnvParams.tall_band_m`` (structure that reaches the ceiling: walls, partitions, lintels;
+        no furniture)."""
         explored, obstacle = explored_map(state.amap), obstacle_map(state.amap)
         floor = state.amap.seen_free | (state.amap.hits[..., 0] > 0)
         return dict(free=floor & ~obstacle, obstacle=obstacle, explored=explored,
-                    wall=obstacle_map(state.wall_map))
+                    wall=obstacle_map(state.wall_map), tall=state.wall_map.hits[..., 2] > 0)

@@ -51,6 +51,8 @@ class EnvParams:
     turn_noise_deg: float = 0.0     # std of the true heading error per action, degrees
     depth_noise: float = 0.0        # relative std of Gaussian depth noise
     wall_fraction: float = 0.6      # the wall-only map uses the top 3/5 of each frame
+    tall_band_m: tuple = (2.35, 2.45)  # ... and its top band only points this high: over any furniture
+                                    # (<= 2.3 m), under any ceiling (>= 2.5 m): what reaches the ceiling
     slide: bool = True              # a blocked forward move slides along the wall it meets (Habitat's allow_sliding), else stays
 
     @property
@@ -194,7 +196,8 @@ def _sense(params: EnvParams, scenes: Scene, state: EnvState, key, views=None):
 
     geometry = jax.vmap(lambda d, p: P.frame_geometry(d, p, cam, CELL_M))(seen, state.odom)   # shared by both maps
     new = P.project_into_windows(win, origins, shape, geometry, state.odom, cam, **kw)
-    new_wall = P.project_into_windows(wall_win, origins, shape, geometry, state.odom, cam, pixel_mask=wall_mask, **kw)
+    new_wall = P.project_into_windows(wall_win, origins, shape, geometry, state.odom, cam, pixel_mask=wall_mask,
+                                      tall_band_m=tuple(params.tall_band_m), **kw)
     before = jax.vmap(_explored_count)(win, near)
     # the pastes wait for every read of the old windows (``+ 0 * before``): a read XLA fused into a
     # later op would reach into the whole old map after the paste wrote it, and XLA would then copy
