@@ -137,7 +137,7 @@ def _local_radii(free: np.ndarray, dt: np.ndarray, pas: "Passage", reach: float,
     return memo[key]
 
 
-_MEMO_CAP = 20_000   # answers kept per memo (one episode's: ~3,000 on office_g); ~300 bytes each
+_MEMO_CAP = 20_000   # answers kept per memo (one episode's), a few hundred bytes each
 
 
 def _radii_in(win: np.ndarray, dtw: np.ndarray, pas: "Passage", off: np.ndarray, reach: float,

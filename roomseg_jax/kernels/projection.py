@@ -46,6 +46,7 @@ from roomseg_jax.kernels.camera import CameraIntrinsics
 
 BAND_EDGES_M = (0.25, 1.5)   # height-band edges above the floor, metres: [<0.25 | 0.25-1.5 | >=1.5]
 OBSTACLE_BAND = 1            # the band that makes a cell an obstacle (original: 25-150 cm)
+TOP_BAND = 2                 # the band above it (``tall_band_m`` narrows it to what reaches the ceiling)
 
 
 @chex.dataclass
@@ -232,7 +233,7 @@ def _add_points(hits, origin, map_shape: tuple[int, int], geometry, valid, *, se
     band = _band(height[sub])
     if tall_band_m is not None:
         h = height[sub]
-        inside &= (band < 2) | ((h >= tall_band_m[0]) & (h < tall_band_m[1]))
+        inside &= (band < TOP_BAND) | ((h >= tall_band_m[0]) & (h < tall_band_m[1]))
     idx = jnp.where(inside, (lr * Sc + lc) * n_bands + band, Sr * Sc * n_bands).ravel()
     return hits.reshape(-1).at[idx].add(1.0, mode="drop").reshape(Sr, Sc, n_bands)
 

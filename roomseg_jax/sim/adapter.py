@@ -13,7 +13,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from roomseg_jax.kernels.projection import explored_map, obstacle_map
+from roomseg_jax.kernels.projection import TOP_BAND, explored_map, obstacle_map
 from roomseg_jax.sim import env as sim_env
 from roomseg_jax.sim.scene import stack_scenes
 
@@ -59,4 +59,4 @@ class SimEnv:
         explored, obstacle = explored_map(state.amap), obstacle_map(state.amap)
         floor = state.amap.seen_free | (state.amap.hits[..., 0] > 0)
         return dict(free=floor & ~obstacle, obstacle=obstacle, explored=explored,
-                    wall=obstacle_map(state.wall_map), tall=state.wall_map.hits[..., 2] > 0)
+                    wall=obstacle_map(state.wall_map), tall=state.wall_map.hits[..., TOP_BAND] > 0)
