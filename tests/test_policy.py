@@ -1,5 +1,7 @@
 """The four rules of the exploration policy (paper Sec. III-D) and the RoomPolicy selector."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 from scipy import ndimage
@@ -110,7 +112,10 @@ def test_room_policy_drops_a_missed_goal_only_without_progress():
         again = policy.select(ctx, region, frontier, np.where(region | frontier, d, np.inf), recompute=None)
         np.testing.assert_allclose(again.target_rc, first.target_rc)
     policy.report(again, reached=False)
-    other = policy.select(ctx, region, frontier, np.where(region | frontier, 20.0, np.inf), recompute=None)
+    # the robot drove (a cell sideways) but got no nearer; a goal it never moved for is approached
+    # instead (test_a_frontier_goal_the_planner_cannot_reach_is_approached_once)
+    moved = dataclasses.replace(ctx, robot_rc=np.asarray(ctx.robot_rc, float) + [0.0, 1.0])
+    other = policy.select(moved, region, frontier, np.where(region | frontier, 20.0, np.inf), recompute=None)
     assert other.kind == pol.GoalKind.FRONTIER and other.target_rc[0] == 2.5
 
 
@@ -388,3 +393,48 @@ def test_a_door_the_map_rejects_hides_nothing_behind_it():
     goal = policy.select(ctx, region, frontier, np.where(region | frontier, 1.0, np.inf), recompute)
     assert policy.last_kept == []
     assert goal.kind == pol.GoalKind.FRONTIER and goal.target_rc[0] >= 3 * S
+
+
+def _gap_room():
+    """A room whose east wall (col 40) has a 4-cell gap: wide enough for the wavefront (obstacles grown
+    by one cell), too narrow for the planner (two); a strip behind it seen through the gap."""
+    shape = (24, 64)
+    obstacle = np.zeros(shape, bool)
+    obstacle[[0, -1], :] = obstacle[:, [0, -1]] = True
+    obstacle[:, 40] = True
+    obstacle[10:14, 40] = False
+    explored = np.zeros(shape, bool)
+    explored[:, :41] = True
+    explored[8:16, 41:45] = True
+    free = explored & ~obstacle
+    region = free.copy()
+    frontier = ~explored & ndimage.binary_dilation(region, np.ones((3, 3), bool))
+    return obstacle, explored, free, region, frontier
+
+
+@pytest.mark.parametrize("approach", [True, False])
+def test_a_frontier_goal_the_planner_cannot_reach_is_approached_once(approach):
+    """The robot did not move for a frontier goal behind a gap it does not fit through: the next goal
+    is the cell nearest it that the robot can drive to (``RoomPolicy._approach``), in front of the gap;
+    when that one gets no move either, no second approach follows. Off: the goal is only dropped."""
+    obstacle, explored, free, region, frontier = _gap_room()
+    rc = np.array([5.5, 5.5])
+    policy = pol.RoomPolicy(rc, free.shape, rules=pol.PolicyParams(approach_unreachable=approach))
+    ctx = pol.ScanContext(free=free, obstacle=obstacle, explored=explored, robot_rc=rc)
+    dist = np.where(region | frontier, 30.0, np.inf)
+    first = policy.select(ctx, region, frontier, dist, recompute=None)
+    assert first.kind == pol.GoalKind.FRONTIER and first.target_rc[1] > 40
+    policy.report(first, reached=False)
+    second = policy.select(ctx, region, frontier, dist, recompute=None)
+    if not approach:
+        assert second.kind == pol.GoalKind.DONE   # the only cluster was dropped untried
+        return
+    assert second.kind == pol.GoalKind.FRONTIER
+    r, c = int(second.target_rc[0]), int(second.target_rc[1])
+    grown = ndimage.binary_dilation(obstacle, np.ones((5, 5), bool))
+    lab, _ = ndimage.label(~grown, structure=np.ones((3, 3), bool))
+    assert lab[r, c] == lab[5, 5] > 0          # the planner can drive there ...
+    assert c == 37 and 9 <= r <= 14             # ... and it is the reachable cell nearest the goal
+    policy.report(second, reached=False)
+    third = policy.select(ctx, region, frontier, dist, recompute=None)
+    assert third.kind == pol.GoalKind.DONE      # one approach per unreachable goal, not a chain

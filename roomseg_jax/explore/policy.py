@@ -28,6 +28,7 @@ import functools
 from typing import Callable, Sequence
 
 import numpy as np
+from scipy import ndimage
 
 from roomseg_jax import config_rules
 from roomseg_jax.explore import frontiers as fr
@@ -36,6 +37,7 @@ from roomseg_jax.explore.passages import PassageParams
 from roomseg_jax.explore.topology import (EXPLORING, UNEXPLORED, TopologyMap, UpdateResult,
                                           draw_segment, in_region)
 from roomseg_jax.explore.types import Goal, GoalKind, ScanContext
+from roomseg_jax.morphology import dilate_square
 
 
 @dataclasses.dataclass(frozen=True)
@@ -55,6 +57,9 @@ class PolicyParams:
                                      # a room is reopened and visited again; False: the paper's stop (every
                                      # node explored), what is left only reported
     max_reopen: int = 1              # times the stop check reopens one room before leaving it (reported)
+    approach_unreachable: bool = True  # a frontier goal the planner cannot reach (the robot did not move):
+                                     # drive to the reachable cell nearest it and scan there, once
+                                     # (:meth:`RoomPolicy._approach`); False: only blacklisted
 
     def __post_init__(self):
         config_rules.check("policy", self)
@@ -106,8 +111,10 @@ class RoomPolicy:
 
     def __init__(self, start_rc: Sequence[float], shape: tuple[int, int],
                  params: fr.FrontierParams = fr.FrontierParams(), rules: PolicyParams = PolicyParams(),
-                 passages: PassageParams | None = None):
+                 passages: PassageParams | None = None, reach_inflate_cells: int = 2):
         self.topo = TopologyMap(start_rc)
+        # the planner's tightest obstacle inflation (``NavParams``): the cells it can drive to
+        self.reach_inflate_cells = int(reach_inflate_cells)
         self.params = params
         self.rules = rules
         # the online passage split (``room_split.split_current``): with ``passages.enabled`` and ``.online``
@@ -121,6 +128,8 @@ class RoomPolicy:
         self.min_room_cells = rules.min_room_cells
         self._missed: np.ndarray | None = None   # float[2] last frontier goal, not reached: judged at the next select
         self._goal_dist = np.inf                  # its geodesic distance (cells) when it was chosen
+        self._issued_rc: np.ndarray | None = None  # the robot's cell when the last goal was issued
+        self._approaching = False                 # the last goal is an approach (:meth:`_approach`)
         self._escapes = 0
         # last NEXT_ROOM / ESCAPE goal and its distance when set; kept only while it was missed (report)
         self._route: tuple[Goal, float] | None = None
@@ -195,10 +204,17 @@ class RoomPolicy:
         else:
             self._escapes = 0
         goal_rc = None
+        approaching, self._approaching = self._approaching, False
         if not res.escaped:
-            self._judge_missed(dist, region)
             robot = np.asarray(ctx.robot_rc, np.float64)
-            goal_rc = self._frontier_goal(frontier, dist, robot)
+            missed = self._missed
+            unmoved = self._issued_rc is not None and np.hypot(*(robot - self._issued_rc)) < 0.5
+            if self._judge_missed(dist, region) and unmoved and not approaching and self.rules.approach_unreachable:
+                # dropped without a single move: the planner found no path to it
+                goal_rc = self._approach(ctx, missed, robot)
+                self._approaching = goal_rc is not None
+            if goal_rc is None:
+                goal_rc = self._frontier_goal(frontier, dist, robot)
             if goal_rc is None:
                 # the rim must not run out through a door: this scan's new doors block too
                 blocked = grids()[1] | self.walls(ctx)
@@ -234,6 +250,8 @@ class RoomPolicy:
 
     def _issue(self, goal: Goal, robot_rc) -> Goal:
         self._route = None
+        self._issued_rc = np.asarray(robot_rc, np.float64)
+        self._approaching &= goal.kind == GoalKind.FRONTIER
         if goal.kind in (GoalKind.NEXT_ROOM, GoalKind.ESCAPE):
             self._route = (goal, float(np.hypot(*(np.asarray(goal.target_rc) - robot_rc))))
         self.history.append(goal)
@@ -388,18 +406,50 @@ class RoomPolicy:
             out.append(dict(node=int(n), reason=reason, doors=doors))
         return out
 
-    def _judge_missed(self, dist, region) -> None:
+    def _judge_missed(self, dist, region) -> bool:
         """A frontier goal missed in its step budget is dropped (blacklisted) unless the robot got at
         least ``min_progress_cells`` closer to it (geodesically, ``frontiers.goal_distance`` on this
         scan's ``dist`` and ``region``, so a rim goal counts too): a far goal takes several budgets, but
         one the robot cannot approach (blocked on its map, or a frontier no path reaches) would
-        otherwise be chosen again and again, the cluster's goal cell moving a little each time."""
+        otherwise be chosen again and again, the cluster's goal cell moving a little each time. Whether it
+        dropped one."""
         if self._missed is None:
-            return
+            return False
         g, self._missed = self._missed, None
         progress = self._goal_dist - fr.goal_distance(dist, region, g)
         if not progress >= self.min_progress_cells:   # inf - inf is nan: no progress either
             fr.blacklist_disk(self.blacklist, g, self.params.blacklist_radius)
+            return True
+        return False
+
+    def _approach(self, ctx: ScanContext, target: np.ndarray, robot: np.ndarray,
+                  margin: int = 40) -> np.ndarray | None:
+        """float[2] the cell nearest ``target`` (a frontier goal the planner found no path to: the robot
+        did not move) among those the robot can drive to in its room, or None when none is at least
+        ``blacklist_radius`` cells nearer ``target`` than the robot. Why: the host's wavefront inflates
+        obstacles by ``frontier.inflate_cells`` (one cell), the planner by the robot's radius, so a
+        frontier seen through a gap the robot does not fit through is chosen and then dropped
+        untried; seen from the gap, the space behind it often is observed whole (the episode said
+        "all rooms explored" with it unseen). Reachable: 8-connected to the robot's cell on a window
+        around both (``margin`` cells beyond their box), obstacles grown by the planner's tightest
+        inflation, the known doors walls (a frontier goal's path stays in its room)."""
+        shape = ctx.obstacle.shape
+        lo = np.maximum(np.floor(np.minimum(robot, target)).astype(int) - margin, 0)
+        hi = np.minimum(np.ceil(np.maximum(robot, target)).astype(int) + margin + 1, shape)
+        win = (slice(lo[0], hi[0]), slice(lo[1], hi[1]))
+        walls = self.topo.door_walls(shape, self.params.door_thickness)[win]
+        trav = ~dilate_square(ctx.obstacle[win], self.reach_inflate_cells) & ~walls
+        r, c = (np.asarray(robot, int) - lo).tolist()
+        trav[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2] |= ~walls[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2]
+        lab, _ = ndimage.label(trav, structure=np.ones((3, 3), bool))
+        if lab[r, c] == 0:
+            return None
+        cells = np.argwhere(lab == lab[r, c])
+        d = np.hypot(*(cells + lo - target).T)
+        i = int(np.argmin(d))
+        if d[i] > np.hypot(*(robot - target)) - self.params.blacklist_radius:
+            return None
+        return (cells[i] + lo).astype(np.float64) + 0.5
 
     def _frontier_goal(self, frontier, dist, robot_rc, tries: int = 4):
         """The best frontier goal not already within ``blacklist_radius`` of the robot: the robot has

@@ -82,7 +82,9 @@ class BatchRunner:
         self.specs = list(specs)
         self.seed = seed
         self.selector_factory = selector_factory or (
-            lambda spec, shape: RoomPolicy(spec.start[:2], shape, config.frontier, config.policy, config.passages))
+            lambda spec, shape: RoomPolicy(spec.start[:2], shape, config.frontier, config.policy, config.passages,
+                                          reach_inflate_cells=min(config.nav.inflate_cells,
+                                                                  config.nav.tight_inflate_cells)))
         self.doors = make_door_source(config, self.infos, detector)
         self.timers = dict(rollout=0.0, wavefront=0.0, detector=0.0, host=0.0, write=0.0)
         # slot_steps: rollout steps x device batch (agent_steps of it did work; the rest is waste)
