@@ -17,7 +17,9 @@ its passages (``room_split.split_current``: open-plan boundaries with no door), 
 that turns out to be two rooms is explored as two. Before it says done, :meth:`RoomPolicy.select` checks what "every room explored" claims
 (``PolicyParams.stop_check``): a room with unobserved space behind its doors is reopened (at most
 ``max_reopen`` times), and the rooms still left are reported (:meth:`RoomPolicy.rooms_left`), so an
-episode that ends while the robot could not reach a room says so. Baselines (WFD / FFD in
+episode that ends while the robot could not reach a room says so. A frontier goal the planner
+finds no path to (seen through a gap the robot does not fit) is followed by a trip to the reachable
+cell nearest it and a scan there (``PolicyParams.approach_unreachable``). Baselines (WFD / FFD in
 ``roomseg_jax.baselines``) implement the same protocol.
 """
 
