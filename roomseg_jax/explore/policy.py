@@ -213,7 +213,7 @@ class RoomPolicy:
             unmoved = self._issued_rc is not None and np.hypot(*(robot - self._issued_rc)) < 0.5
             if self._judge_missed(dist, region) and unmoved and not approaching and self.rules.approach_unreachable:
                 # dropped without a single move: the planner found no path to it
-                goal_rc = self._approach(ctx, missed, robot)
+                goal_rc = self._approach(ctx.obstacle, grids()[0], missed, robot)
                 self._approaching = goal_rc is not None
             if goal_rc is None:
                 goal_rc = self._frontier_goal(frontier, dist, robot)
@@ -424,23 +424,23 @@ class RoomPolicy:
             return True
         return False
 
-    def _approach(self, ctx: ScanContext, target: np.ndarray, robot: np.ndarray,
+    def _approach(self, obstacle: np.ndarray, walls: np.ndarray, target: np.ndarray, robot: np.ndarray,
                   margin: int = 40) -> np.ndarray | None:
         """float[2] the cell nearest ``target`` (a frontier goal the planner found no path to: the robot
         did not move) among those the robot can drive to in its room, or None when none is at least
         ``blacklist_radius`` cells nearer ``target`` than the robot. Why: the host's wavefront inflates
         obstacles by ``frontier.inflate_cells`` (one cell), the planner by the robot's radius, so a
         frontier seen through a gap the robot does not fit through is chosen and then dropped
-        untried; seen from the gap, the space behind it often is observed whole (the episode said
-        "all rooms explored" with it unseen). Reachable: 8-connected to the robot's cell on a window
-        around both (``margin`` cells beyond their box), obstacles grown by the planner's tightest
-        inflation, the known doors walls (a frontier goal's path stays in its room)."""
-        shape = ctx.obstacle.shape
+        untried; seen from the gap, the space behind it often is observed whole. Reachable:
+        8-connected to the robot's cell on a window around both (``margin`` cells beyond their box),
+        ``obstacle`` bool[H, W] grown by the planner's tightest inflation, ``walls`` bool[H, W] (the
+        known doors) blocked: a frontier goal's path stays in its room."""
+        shape = obstacle.shape
         lo = np.maximum(np.floor(np.minimum(robot, target)).astype(int) - margin, 0)
         hi = np.minimum(np.ceil(np.maximum(robot, target)).astype(int) + margin + 1, shape)
         win = (slice(lo[0], hi[0]), slice(lo[1], hi[1]))
-        walls = self.topo.door_walls(shape, self.params.door_thickness)[win]
-        trav = ~dilate_square(ctx.obstacle[win], self.reach_inflate_cells) & ~walls
+        walls = walls[win]
+        trav = ~dilate_square(obstacle[win], self.reach_inflate_cells) & ~walls
         r, c = (np.asarray(robot, int) - lo).tolist()
         trav[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2] |= ~walls[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2]
         lab, _ = ndimage.label(trav, structure=np.ones((3, 3), bool))
