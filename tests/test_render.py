@@ -203,6 +203,24 @@ def test_render_batch_over_scenes_and_views(scenes):
             np.testing.assert_array_equal(np.asarray(surface[i, v]), np.asarray(one[2]))
 
 
+def test_render_batch_cuts_each_scene_out_when_int32_cannot_index_the_batch(scenes, monkeypatch):
+    """A batch of scenes too big for int32 cell indices (``_INDEX_LIMIT``; here lowered to one cell)
+    renders each scene from its own grids: the same frames as the batch-indexed path."""
+    from roomseg_jax.kernels import render
+    from roomseg_jax.sim.scene import stack_scenes
+    batch = stack_scenes(scenes).render_arrays()
+    poses = []
+    for s in scenes:
+        r, c = np.unravel_index(np.argmax(ndimage.distance_transform_edt(np.asarray(passable(s)))), s.shape)
+        poses.append([[r + 0.5, c + 0.5, v * np.pi / 4] for v in range(2)])
+    poses = jnp.asarray(poses, jnp.float32)
+    indexed = render_batch(batch, poses, CAM)
+    monkeypatch.setattr(render, "_INDEX_LIMIT", 1)
+    cut = render_batch(batch, poses, CAM)
+    for a, b in zip(indexed, cut):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+
+
 def test_render_command_writes_a_panel(tmp_path, capsys):
     import argparse
 

@@ -52,6 +52,7 @@ class RenderArrays(NamedTuple):
 
 
 _CHUNK = 4           # major-axis steps per while_loop iteration (the fastest of 4, 8, 16 on CPU)
+_INDEX_LIMIT = 2 ** 31   # cells of a scene batch that int32 flat indices can address (render_batch)
 
 
 def n_major_steps(camera: CameraIntrinsics, cell_m: float) -> int:
@@ -121,40 +122,57 @@ def _step_cells(rays: _Rays, k: chex.Array):
     return (*rc(a_v), t_enter, t_cross), (*rc(b_v), t_cross, jnp.where(crosses, t_exit, t_cross)), side_a
 
 
-def _cell_index(arrays: RenderArrays, row: chex.Array, col: chex.Array) -> chex.Array:
-    """int32 flat index ``row * W + col`` of cells; ``H * W`` for cells off the grid."""
-    H, W = arrays.top_m.shape
+def _cell_index(shape: tuple[int, int], row: chex.Array, col: chex.Array) -> chex.Array:
+    """int32 flat index ``row * W + col`` of cells of a grid ``shape = (H, W)``; ``H * W`` for cells off it."""
+    H, W = shape
     inside = (row >= 0) & (row < H) & (col >= 0) & (col < W)
     return jnp.where(inside, row * W + col, H * W)
 
 
 class _CellTables(NamedTuple):
     """Per-cell lookups of one scene by flat index ``row * W + col``; the index ``H * W`` (cells off
-    the grid) reads as a floor-to-ceiling wall of surface NO_SURFACE. They gather from the scene's
-    own arrays (flattened views): nothing is built over the whole grid per frame, whose cost grew
-    with the building."""
+    the grid) reads as a floor-to-ceiling wall of surface NO_SURFACE. They gather from the scenes'
+    own arrays (flattened views of all scenes of a batch, the scene's cells from ``offset`` on):
+    nothing is built over the whole grid per frame, whose cost grew with the building, and no
+    scene is sliced out of a batch (a copy of its grids per frame: docs/DECISIONS.md 8.16)."""
 
-    top: chex.Array       # float32[H * W]
-    bottom: chex.Array    # float32[H * W]
-    cells: chex.Array     # int32[H * W] surface rows
+    top: chex.Array       # float32[N * H * W] (N scenes)
+    bottom: chex.Array    # float32[N * H * W]
+    cells: chex.Array     # int32[N * H * W] surface rows
+    floor: chex.Array     # int32[N * H * W] floor surface rows
+    offset: chex.Array    # int32[] the scene's first cell: scene index * H * W
     ceiling: chex.Array   # float32[]
+    shape: tuple          # (H, W), static
+
+    def _at(self, flat):
+        """(inside, index): the cell is on the grid; its index in the flattened batch."""
+        n = self.shape[0] * self.shape[1]
+        return flat < n, self.offset + jnp.minimum(flat, n - 1)
 
     def height(self, flat: chex.Array) -> chex.Array:
         """One number per cell: ``top`` of standing cells (0: empty), ``-bottom`` of hanging cells
         (their top is the ceiling, by the scene rule); the ceiling off the grid."""
-        n = self.top.shape[0]
-        i = jnp.minimum(flat, n - 1)
+        inside, i = self._at(flat)
         bottom = self.bottom[i]
-        return jnp.where(flat < n, jnp.where(bottom > 0, -bottom, self.top[i]), self.ceiling)
+        return jnp.where(inside, jnp.where(bottom > 0, -bottom, self.top[i]), self.ceiling)
 
     def surface(self, flat: chex.Array) -> chex.Array:
-        n = self.cells.shape[0]
-        return jnp.where(flat < n, self.cells[jnp.minimum(flat, n - 1)], NO_SURFACE)
+        inside, i = self._at(flat)
+        return jnp.where(inside, self.cells[i], NO_SURFACE)
+
+    def floor_surface(self, flat: chex.Array) -> chex.Array:
+        """The floor's surface row under on-grid cells ``flat``."""
+        return self.floor[self.offset + flat]
 
 
-def _cell_tables(arrays: RenderArrays) -> _CellTables:
+def _cell_tables(arrays: RenderArrays, scene: chex.Array | None = None, ceiling: chex.Array | None = None) -> _CellTables:
+    """The lookups of one scene (``arrays`` [H, W]), or of scene ``scene`` (int32[]) of a batch
+    (``arrays`` [N, H, W], its ``ceiling``)."""
+    H, W = arrays.top_m.shape[-2:]
+    offset = jnp.int32(0) if scene is None else scene.astype(jnp.int32) * (H * W)
     return _CellTables(arrays.top_m.reshape(-1), arrays.bottom_m.reshape(-1), arrays.surface.reshape(-1),
-                       arrays.ceiling_m)
+                       arrays.floor_surface.reshape(-1), offset,
+                       arrays.ceiling_m if ceiling is None else ceiling, (H, W))
 
 
 def _blocking(tables: _CellTables, ceiling, z_per_cell, h_cam: float, flat, t_in, t_out):
@@ -205,7 +223,7 @@ def _running_bounds(arrays: RenderArrays, tables: _CellTables, rays: _Rays, z_pe
         i, buf, cur_hi, cur_lo, _ = c
         (ra, ca, ta, ua), (rb, cb, tb, ub), side_a = _step_cells(rays, step + (i * _CHUNK).astype(jnp.float32))
         pair = lambda a, b: jnp.stack([a, b], axis=1).reshape(n_ev, w)  # noqa: E731  ray order: a, b
-        flat = pair(_cell_index(arrays, ra, ca), _cell_index(arrays, rb, cb))
+        flat = pair(_cell_index(tables.shape, ra, ca), _cell_index(tables.shape, rb, cb))
         hi, lo, z_in = _blocking(tables, arrays.ceiling_m, z_per_cell, camera.height_m, flat, pair(ta, tb), pair(ua, ub))
         hi, lo = _running(hi, cur_hi, jnp.maximum), _running(lo, cur_lo, jnp.minimum)
         code = 2 * flat + pair(jnp.broadcast_to(side_a, ra.shape), jnp.broadcast_to(1 - side_a, rb.shape))
@@ -347,8 +365,8 @@ def _frame_hits(arrays: RenderArrays, tables: _CellTables, pose, camera: CameraI
     cc = _camera_constants(camera, cell_m)
     up, low = slice(0, n_up), slice(n_up, camera.height)
     ev = _EventTables(tables, z_in_ev, code_ev)
-    upper = _surfaces(arrays, camera, cc.y[up], _upper_hits(arrays, camera, ev, cc.inv_y[up], k_std[up], k_hang))
-    lower = _surfaces(arrays, camera, cc.y[low], _lower_hits(camera, ev, cc.inv_y[low], cc.z_floor[low], k_std[low]),
+    upper = _surfaces(arrays, tables, camera, cc.y[up], _upper_hits(arrays, camera, ev, cc.inv_y[up], k_std[up], k_hang))
+    lower = _surfaces(arrays, tables, camera, cc.y[low], _lower_hits(camera, ev, cc.inv_y[low], cc.z_floor[low], k_std[low]),
                       floor_rays=(pose, d_row, d_col, cc.cells_per_z, cc.z_floor[low]))
     return upper, lower
 
@@ -405,10 +423,10 @@ def _upper_hits(arrays: RenderArrays, camera: CameraIntrinsics, ev: _EventTables
                  jnp.where(is_std, side_s, side_h))
 
 
-def _surfaces(arrays: RenderArrays, camera: CameraIntrinsics, y, hits: _Hits, floor_rays=None):
+def _surfaces(arrays: RenderArrays, tables: _CellTables, camera: CameraIntrinsics, y, hits: _Hits, floor_rays=None):
     """z float32[n, w], face shading float32[n, w] and surface row int32[n, w] of a band of rows
     (tangents y [n, 1]); ``floor_rays`` (pose and column rays) for rows that can see the floor."""
-    H, W = arrays.top_m.shape
+    H, W = tables.shape
     z, which = hits.z, hits.which
     obj = which <= 1
     hgt = camera.height_m + y * z
@@ -419,7 +437,7 @@ def _surfaces(arrays: RenderArrays, camera: CameraIntrinsics, y, hits: _Hits, fl
         t_floor = z_floor * cells_per_z[None, :]
         cell_r = jnp.clip(jnp.floor(pose[0] + t_floor * d_row[None, :]), 0, H - 1).astype(jnp.int32)
         cell_c = jnp.clip(jnp.floor(pose[1] + t_floor * d_col[None, :]), 0, W - 1).astype(jnp.int32)
-        other, other_shade = arrays.floor_surface.reshape(-1)[cell_r * W + cell_c], 0.9
+        other, other_shade = tables.floor_surface(cell_r * W + cell_c), 0.9
     else:
         other, other_shade = CEILING_SURFACE, 0.97
     sid = jnp.where(obj, s_obj, other)
@@ -498,10 +516,18 @@ def render_batch(arrays: RenderArrays, poses: chex.Array, camera: CameraIntrinsi
         z, shade, sid = _stack_halves(*hits(arrays, _cell_tables(arrays), flat, vs), axis=1)   # cell tables once
         rgb = _when_any(vs, lambda: jax.vmap(functools.partial(colour, arrays))(flat, z, shade, sid), z.shape)
     else:
-        grouped = poses.reshape(arrays.top_m.shape[0], -1, 3)   # [scenes, poses per scene, 3]
+        n_scenes = arrays.top_m.shape[0]
+        grouped = poses.reshape(n_scenes, -1, 3)   # [scenes, poses per scene, 3]
         vs = None if want is None else want.reshape(grouped.shape[:2])   # None: no leaves to map over
-        z, shade, sid = _stack_halves(*jax.lax.map(lambda item: hits(item[0], _cell_tables(item[0]), item[1], item[2]),
-                                                   (arrays, grouped, vs)), axis=2)
+        if arrays.top_m.size < _INDEX_LIMIT:   # int32 cell indices into the whole batch: the grids stay in place
+            small = arrays._replace(top_m=None, bottom_m=None, surface=None, floor_surface=None)
+            per_scene = lambda item: hits(item[0], _cell_tables(arrays, item[1], item[0].ceiling_m),  # noqa: E731
+                                          item[2], item[3])
+            items = (small, jnp.arange(n_scenes), grouped, vs)
+        else:   # each scene's grids cut out of the batch for its frames
+            per_scene = lambda item: hits(item[0], _cell_tables(item[0]), item[2], item[3])  # noqa: E731
+            items = (arrays, jnp.arange(n_scenes), grouped, vs)
+        z, shade, sid = _stack_halves(*jax.lax.map(per_scene, items), axis=2)
         rgb = _when_any(want, lambda: jax.vmap(lambda a, *frames: jax.vmap(functools.partial(colour, a))(*frames))(
             arrays, grouped, z, shade, sid), z.shape)
     rgb, depth, sid = (o.reshape(lead + o.shape[(1 if arrays.top_m.ndim == 2 else 2):])
