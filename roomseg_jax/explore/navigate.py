@@ -221,16 +221,25 @@ def plan_field_windowed(obstacle, collision, goal, pose, params: NavParams, dist
     return plan_into(dist, 0, lambda: obstacle, collision, goal, pose, params, distance_fn, avoid, extent)[0]
 
 
+def run_if(pred, fn: Callable, x):
+    """``fn(x)`` where ``pred`` (bool[]), else ``x``: a ``while_loop`` of at most one trip.
+
+    Why not ``lax.cond``: when one branch updates a large operand in place and the other returns it,
+    XLA's copy insertion copies the operand, and nested conditionals copy it at every level (the
+    rollout's replanning copied its whole batch of plans, ``[B, H, W]``, several times for every agent,
+    planning or not: docs/DECISIONS.md 8.16); a while loop updates its carry in place."""
+    return jax.lax.while_loop(lambda s: s[0], lambda s: (jnp.zeros((), bool), fn(s[1])),
+                              (jnp.asarray(pred, bool), x))[1]
+
+
 def plan_into(dist, b, obstacle_fn: Callable, collision, goal, pose, params: NavParams, distance_fn,
               avoid=None, extent=None):
     """``dist`` float32[B, H, W] with ``dist[b]`` replaced by :func:`plan_field_windowed`'s field.
 
     ``obstacle_fn() -> bool[H, W]`` is called inside each branch, so that a windowed plan reads only
     its window of the map. The window's field is pasted into ``dist`` in place, and the whole map is
-    planned only when no window holds a path. Why: a branch that returns a whole-map field is copied
-    out of the ``switch`` and again out of the ``cond`` that checks it, and the obstacle map was built
-    for the whole map before either: on a 2560 x 2304 grid those passes cost more than the window's
-    field itself (docs/DECISIONS.md 8.12)."""
+    planned only when no window holds a path. Every branch is a :func:`run_if` on ``dist``, so that
+    no conditional copies the batch (docs/DECISIONS.md 8.12, 8.16)."""
     shape = dist.shape[1:]
     sizes = window_ladder(params.window_cells, shape[0], shape[1], params.window_levels)
 
@@ -246,33 +255,39 @@ def plan_into(dist, b, obstacle_fn: Callable, collision, goal, pose, params: Nav
     r = jnp.clip(pose[0].astype(jnp.int32), 0, shape[0] - 1)
     c = jnp.clip(pose[1].astype(jnp.int32), 0, shape[1] - 1)
 
-    def windowed(size):
+    def placed(size):
+        """(fits, start): the window holds robot and goal with their margin; its corner."""
         win = jnp.asarray(size, jnp.float32)
         # the agent's map no bigger than the window along an axis: the window covers it from 0
         fits = jnp.all((hi - lo <= win) | (extent <= jnp.asarray(size, jnp.int32)))
         limit = jnp.maximum(extent - jnp.asarray(size, jnp.int32), 0)
-        start = jnp.clip(jnp.floor(0.5 * (lo + hi - win)).astype(jnp.int32), 0, limit)
-        off = start.astype(jnp.float32)
+        return fits, jnp.clip(jnp.floor(0.5 * (lo + hi - win)).astype(jnp.int32), 0, limit)
 
-        def plan(d):
+    def attempt(size, start):
+        """(dist, planned): the window's field pasted when the robot's cell is inside and finite
+        there; else ``dist`` unchanged (no path inside the window at the full inflation: the whole
+        map decides, with its detours and fallbacks)."""
+        def plan(state):
+            d, _ = state
+            off = start.astype(jnp.float32)
             cut = lambda x: jax.lax.dynamic_slice(x, (start[0], start[1]), size)  # noqa: E731
             f = _field(cut(obstacle_fn()), cut(collision), goal - off, pose.at[:2].add(-off), params.inflate_cells,
                        params, distance_fn, None if avoid is None else cut(avoid)).astype(jnp.float32)
-            # the robot's cell inside the window and finite there: the window's field stands; else
-            # (no path inside the window at the full inflation) the whole map decides (detours, fallbacks)
             wr, wc = r - start[0], c - start[1]
             inside = (wr >= 0) & (wr < size[0]) & (wc >= 0) & (wc < size[1])
             ok = inside & jnp.isfinite(f[jnp.clip(wr, 0, size[0] - 1), jnp.clip(wc, 0, size[1] - 1)])
             paste = lambda d: jax.lax.dynamic_update_slice(d.at[b].set(jnp.inf), f[None], (b, start[0], start[1]))  # noqa: E731
-            return jax.lax.cond(ok, paste, whole, d)
-        return fits, plan
+            return run_if(ok, paste, d), ok
+        return plan
 
-    levels = [windowed(size) for size in sizes]
-    fits = jnp.stack([f for f, _ in levels])
-    # the smallest window that fits; none: the whole map. Each branch takes and returns ``dist`` alone
-    # (the whole-map fallback nested inside it): a conditional fed by another's output copies it
+    levels = [(size,) + placed(size) for size in sizes]
+    fits = jnp.stack([f for _, f, _ in levels])
+    # the smallest window that fits is tried; none fits, or it holds no path: the whole map
     pick = jnp.where(jnp.any(fits), jnp.argmax(fits), len(levels))
-    return jax.lax.switch(pick, [p for _, p in levels] + [whole], dist)
+    planned = jnp.zeros((), bool)
+    for level, (size, _, start) in enumerate(levels):
+        dist, planned = run_if(pick == level, attempt(size, start), (dist, planned))
+    return run_if(~planned, whole, dist)
 
 
 def _mark_collisions(collision, pose, bumped):
@@ -347,14 +362,14 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
         steer_fn = steer_fn or kernels.steer_action
     def replan_b(need, obstacle_fn, nav, pose, dist):
         """float32[B, H, W]: new fields for the agents flagged ``need`` (bool[B]), the old ones
-        elsewhere. A loop over the agents with a ``cond`` each skips the others for real (under vmap
-        a cond runs both branches) and writes the new fields into ``dist`` in place (a ``lax.map``
+        elsewhere. A loop over the agents with a :func:`run_if` each skips the others for real (under
+        vmap a cond runs both branches) and writes the new fields into ``dist`` in place (a ``lax.map``
         would build a new [B, H, W] array, then copy it: three whole batches of maps per planning
         step); a field costs ~2.5 ms per agent on a 190 x 250 map, most of a step's planning."""
         def one(b, d):
             plan = lambda d: plan_into(d, b, lambda: obstacle_fn()[b], nav.collision[b], nav.goal[b],  # noqa: E731
                                        pose[b], params, distance_fn, nav.avoid[b], nav.extent[b])
-            return jax.lax.cond(need[b], plan, lambda d: d, d)
+            return run_if(need[b], plan, d)
         return jax.lax.fori_loop(0, need.shape[0], one, dist)
     stg_b = jax.vmap(lambda d, p: stg_fn(d, p, params.stg_radius_cells))
     steer_b = jax.vmap(lambda p, t: steer_fn(p, t, params.turn_threshold_rad))
@@ -400,8 +415,7 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
             # each agent on its own clock (its plan's age), not the rollout's step count
             need = nav.active & ((nav.plan_age >= params.replan_every) | lost)
             # the obstacle maps (a pass over every map) only on the steps where some agent plans
-            dist = jax.lax.cond(jnp.any(need), lambda: replan_b(need, lambda: get_obstacle(env_state), nav, pose, dist),
-                                lambda: dist)
+            dist = run_if(jnp.any(need), lambda d: replan_b(need, lambda: get_obstacle(env_state), nav, pose, d), dist)
             here = dist[jnp.arange(b), r, c]
             near = jnp.linalg.norm(pose[:, :2] - nav.goal, axis=-1) <= nav.radius
             active = nav.active & ~near & (nav.budget > 0) & jnp.isfinite(here)
