@@ -337,3 +337,18 @@ def test_donatable_gives_every_leaf_its_own_buffer():
     for name in tree:
         np.testing.assert_array_equal(out[name], tree[name])
     assert out["own"] is tree["own"]
+
+
+def test_run_if_applies_its_branch_only_where_asked():
+    """``run_if(pred, fn, x)`` is ``fn(x)`` or ``x``, jitted and vmapped alike (the per-agent and
+    per-window branches of the rollout's replanning)."""
+    rng = np.random.default_rng()
+    x = jnp.asarray(rng.normal(size=(3, 5)), jnp.float32)
+    fn = lambda v: v.at[1].set(v[1] * 2.0 + 1.0)  # noqa: E731
+    run = jax.jit(nv.run_if, static_argnums=1)
+    np.testing.assert_array_equal(np.asarray(run(True, fn, x)), np.asarray(fn(x)))
+    np.testing.assert_array_equal(np.asarray(run(False, fn, x)), np.asarray(x))
+    preds = jnp.asarray([True, False, True])
+    got = jax.vmap(lambda p, v: nv.run_if(p, fn, v))(preds, jnp.stack([x, x, x]))
+    for k, p in enumerate(np.asarray(preds)):
+        np.testing.assert_array_equal(np.asarray(got[k]), np.asarray(fn(x) if p else x))

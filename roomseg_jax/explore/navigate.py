@@ -225,9 +225,8 @@ def run_if(pred, fn: Callable, x):
     """``fn(x)`` where ``pred`` (bool[]), else ``x``: a ``while_loop`` of at most one trip.
 
     Why not ``lax.cond``: when one branch updates a large operand in place and the other returns it,
-    XLA's copy insertion copies the operand, and nested conditionals copy it at every level (the
-    rollout's replanning copied its whole batch of plans, ``[B, H, W]``, several times for every agent,
-    planning or not: docs/DECISIONS.md 8.16); a while loop updates its carry in place."""
+    XLA's copy insertion copies the operand, at every level of nested conditionals; a while loop
+    updates its carry in place (docs/DECISIONS.md 8.16)."""
     return jax.lax.while_loop(lambda s: s[0], lambda s: (jnp.zeros((), bool), fn(s[1])),
                               (jnp.asarray(pred, bool), x))[1]
 
@@ -362,10 +361,9 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
         steer_fn = steer_fn or kernels.steer_action
     def replan_b(need, obstacle_fn, nav, pose, dist):
         """float32[B, H, W]: new fields for the agents flagged ``need`` (bool[B]), the old ones
-        elsewhere. A loop over the agents with a :func:`run_if` each skips the others for real (under
-        vmap a cond runs both branches) and writes the new fields into ``dist`` in place (a ``lax.map``
-        would build a new [B, H, W] array, then copy it: three whole batches of maps per planning
-        step); a field costs ~2.5 ms per agent on a 190 x 250 map, most of a step's planning."""
+        elsewhere. A loop over the agents with a :func:`run_if` each skips the others for real (vmapped,
+        every agent would plan) and writes the new fields into ``dist`` in place (a ``lax.map`` would
+        build a new [B, H, W] array, then copy it: docs/DECISIONS.md 8.8)."""
         def one(b, d):
             plan = lambda d: plan_into(d, b, lambda: obstacle_fn()[b], nav.collision[b], nav.goal[b],  # noqa: E731
                                        pose[b], params, distance_fn, nav.avoid[b], nav.extent[b])

@@ -165,14 +165,16 @@ class _CellTables(NamedTuple):
         return self.floor[self.offset + flat]
 
 
-def _cell_tables(arrays: RenderArrays, scene: chex.Array | None = None, ceiling: chex.Array | None = None) -> _CellTables:
+def _cell_tables(arrays: RenderArrays, scene: chex.Array | None = None) -> _CellTables:
     """The lookups of one scene (``arrays`` [H, W]), or of scene ``scene`` (int32[]) of a batch
-    (``arrays`` [N, H, W], its ``ceiling``)."""
+    (``arrays`` [N, H, W])."""
     H, W = arrays.top_m.shape[-2:]
-    offset = jnp.int32(0) if scene is None else scene.astype(jnp.int32) * (H * W)
+    if scene is None:
+        offset, ceiling = jnp.int32(0), arrays.ceiling_m
+    else:
+        offset, ceiling = scene.astype(jnp.int32) * (H * W), arrays.ceiling_m[scene]
     return _CellTables(arrays.top_m.reshape(-1), arrays.bottom_m.reshape(-1), arrays.surface.reshape(-1),
-                       arrays.floor_surface.reshape(-1), offset,
-                       arrays.ceiling_m if ceiling is None else ceiling, (H, W))
+                       arrays.floor_surface.reshape(-1), offset, ceiling, (H, W))
 
 
 def _blocking(tables: _CellTables, ceiling, z_per_cell, h_cam: float, flat, t_in, t_out):
@@ -519,15 +521,15 @@ def render_batch(arrays: RenderArrays, poses: chex.Array, camera: CameraIntrinsi
         n_scenes = arrays.top_m.shape[0]
         grouped = poses.reshape(n_scenes, -1, 3)   # [scenes, poses per scene, 3]
         vs = None if want is None else want.reshape(grouped.shape[:2])   # None: no leaves to map over
-        if arrays.top_m.size < _INDEX_LIMIT:   # int32 cell indices into the whole batch: the grids stay in place
-            small = arrays._replace(top_m=None, bottom_m=None, surface=None, floor_surface=None)
-            per_scene = lambda item: hits(item[0], _cell_tables(arrays, item[1], item[0].ceiling_m),  # noqa: E731
-                                          item[2], item[3])
-            items = (small, jnp.arange(n_scenes), grouped, vs)
-        else:   # each scene's grids cut out of the batch for its frames
-            per_scene = lambda item: hits(item[0], _cell_tables(item[0]), item[2], item[3])  # noqa: E731
-            items = (arrays, jnp.arange(n_scenes), grouped, vs)
-        z, shade, sid = _stack_halves(*jax.lax.map(per_scene, items), axis=2)
+        # int32 cell indices into the whole batch: its grids stay in place, only the small tables are
+        # mapped; else each scene's grids are cut out of the batch for its frames
+        indexed = arrays.top_m.size < _INDEX_LIMIT
+        mapped = arrays._replace(top_m=None, bottom_m=None, surface=None, floor_surface=None) if indexed else arrays
+
+        def per_scene(item):
+            a, scene, ps, v = item
+            return hits(a, _cell_tables(arrays, scene) if indexed else _cell_tables(a), ps, v)
+        z, shade, sid = _stack_halves(*jax.lax.map(per_scene, (mapped, jnp.arange(n_scenes), grouped, vs)), axis=2)
         rgb = _when_any(want, lambda: jax.vmap(lambda a, *frames: jax.vmap(functools.partial(colour, a))(*frames))(
             arrays, grouped, z, shade, sid), z.shape)
     rgb, depth, sid = (o.reshape(lead + o.shape[(1 if arrays.top_m.ndim == 2 else 2):])
