@@ -322,3 +322,84 @@ def test_pairing_on_the_nearby_wall_cells_equals_pairing_on_all_of_them(monkeypa
                 np.testing.assert_array_equal(got[0], want[0])
                 np.testing.assert_array_equal(got[1], want[1])
     assert paired >= 10 and found_doors >= 2   # the comparisons above saw pairs and doors
+
+
+def test_lookup_equals_a_per_point_reference():
+    """``_lookup`` / ``_lookup_all``: the grid's value at each float point's cell (floor), False off
+    the grid, on fresh random grids and points in and around them (negative fractions included)."""
+    rng = np.random.default_rng()
+    for _ in range(5):
+        h, w = (int(x) for x in rng.integers(3, 40, 2))
+        grids = (rng.random((h, w)) < 0.5, rng.random((h, w)) < 0.3)
+        pts = rng.uniform(-3, [h + 3, w + 3], (7, 11, 2))
+        want = [np.array([[bool(0 <= np.floor(r) < h and 0 <= np.floor(c) < w and g[int(np.floor(r)), int(np.floor(c))])
+                           for r, c in row] for row in pts]) for g in grids]
+        for g, got, ref in zip(grids, dx._lookup_all(grids, pts), want):
+            np.testing.assert_array_equal(got, ref)
+            np.testing.assert_array_equal(dx._lookup(g, pts), ref)
+
+
+class _BoxesPerImage:
+    """Open-door boxes for chosen flattened view indices (agent * V + view), none elsewhere."""
+
+    def __init__(self, boxes: dict):
+        from detector.boxes import Detections
+        self.boxes, self.Detections = boxes, Detections
+
+    def detect(self, images, min_score=None):
+        out = []
+        for i in range(len(images)):
+            b = self.boxes.get(i, [])
+            out.append(self.Detections(np.asarray(b, np.float32).reshape(-1, 4), np.full(len(b), 0.7, np.float32),
+                                       np.zeros(len(b), np.int64)))
+        return out
+
+
+def test_scan_evidence_of_a_batch_equals_each_agent_alone():
+    """The device calls see the agents padded to a power of two and the boxes to a bucket times a
+    power of two: every agent's evidence (ray candidates, vision scores, detections) equals that of
+    a batch of that agent alone, bit for bit (3 agents: one pad agent; 0 to 20 boxes per agent)."""
+    rng = np.random.default_rng()
+    cam = CameraIntrinsics(width=32, height=32)
+    B, V, Hm, Wm = 3, 2, 120, 140
+    depth = rng.uniform(0.5, 2.5, (B, V, cam.height, cam.width)).astype(np.float32)
+    rgb = np.zeros((B, V, cam.height, cam.width, 3), np.uint8)
+    robot = rng.uniform(30, 90, (B, 2)).astype(np.float32)
+    poses = np.zeros((B, V, 3), np.float32)
+    poses[..., :2] = robot[:, None]
+    poses[..., 2] = rng.uniform(-np.pi, np.pi, (B, V))
+    free = rng.random((B, Hm, Wm)) < 0.9
+    n_boxes = [0, int(rng.integers(1, 4)), 20]   # 20: past the first bucket of 16
+    boxes = {}
+    for b, n in enumerate(n_boxes):
+        for _ in range(n):
+            x0, y0 = rng.uniform(0, 20, 2)
+            boxes.setdefault(b * V + int(rng.integers(V)), []).append([x0, y0, x0 + rng.uniform(4, 12), y0 + 10])
+    together = scan_evidence(_BoxesPerImage(boxes), rgb, depth, poses, free, robot, cam, 3.0)
+    assert together[2].vision_score.any() and not together[0].vision_score.any()
+    for b in range(B):
+        own = {i - b * V: v for i, v in boxes.items() if b * V <= i < (b + 1) * V}
+        alone = scan_evidence(_BoxesPerImage(own), rgb[b:b + 1], depth[b:b + 1], poses[b:b + 1], free[b:b + 1],
+                              robot[b:b + 1], cam, 3.0)[0]
+        np.testing.assert_array_equal(together[b].ray_points, alone.ray_points)
+        np.testing.assert_array_equal(together[b].ray_valid, alone.ray_valid)
+        np.testing.assert_array_equal(together[b].vision_score, alone.vision_score)
+        assert [len(d) for d in together[b].detections] == [len(d) for d in alone.detections]
+
+
+def test_warm_up_compiles_what_a_scan_of_that_many_agents_runs():
+    """``door_evidence.warm_up(nb, ...)`` compiles both device calls of a scan of 3 or 4 agents (padded
+    to 4) with up to one bucket of boxes: the scans after it compile nothing."""
+    from roomseg_jax.explore import door_evidence as de
+    cam = CameraIntrinsics(width=32, height=32)
+    V, Hm, Wm = 2, 96, 104
+    de.warm_up(4, (Hm, Wm), (cam.height, cam.width), V, cam, 3.0)
+    before = de._vision_scores._cache_size(), de._ray_candidates._cache_size()
+    for B in (3, 4):
+        depth = np.full((B, V, cam.height, cam.width), 1.5, np.float32)
+        poses = np.zeros((B, V, 3), np.float32)
+        poses[..., :2] = (48.0, 52.0)
+        ev = scan_evidence(_BoxesPerImage({1: [[4.0, 4.0, 14.0, 20.0]]}), np.zeros((B, V, 32, 32, 3), np.uint8), depth,
+                           poses, np.ones((B, Hm, Wm), bool), poses[:, 0, :2].copy(), cam, 3.0)
+        assert ev[0].vision_score.any()
+    assert (de._vision_scores._cache_size(), de._ray_candidates._cache_size()) == before

@@ -12,7 +12,8 @@ For B agents with V views each (one 360-degree scan):
 4. device, one jit call: stage-1 ray-gap candidates for every agent (``kernels.door_candidates``).
 
 ``roomseg_jax.explore.doors.extract_doors`` then works per episode on the host with these arrays.
-Box counts are padded to multiples of ``box_bucket`` so the jitted kernels compile a few times only.
+Box counts are padded to ``box_bucket`` times a power of two, agent counts to a power of two, so the
+jitted kernels compile a few times only (:func:`warm_up` compiles the common ones ahead).
 """
 
 from __future__ import annotations
@@ -150,24 +151,58 @@ def scan_evidence(detector, rgb: np.ndarray, depth_m: np.ndarray, view_poses: np
                 if m.any():
                     masks.append(m), views.append(i), scores.append(s)
     vision = np.zeros((B, H, W), np.float32)
+    nb = padded_agents(B)
     if masks:
         k = len(masks)
-        kb = -(-k // params.box_bucket) * params.box_bucket
-        pad = kb - k
+        pad = padded_boxes(k, params.box_bucket) - k
         m = np.concatenate([np.stack(masks), np.zeros((pad, *masks[0].shape), bool)])
         v = np.asarray(views + [0] * pad)
         flat_depth = depth_m.reshape(B * V, *depth_m.shape[2:])
         # each agent's masks are projected into its scan's window only (same scores, a fraction of
         # the cost on a big map), then written into the whole map
         origins, size = scan_windows(view_poses, (H, W), camera, sensor_range_m)
+        origins = np.concatenate([origins, np.zeros((nb - B, 2), np.int32)])  # pad agents: no masks
         win = np.asarray(_vision_scores(
             m, flat_depth[v], view_poses.reshape(B * V, 3)[v], np.asarray(scores + [0.0] * pad, np.float32),
-            (v // V).astype(np.int32), origins, camera=camera, map_shape=size, n_agents=B,
+            (v // V).astype(np.int32), origins, camera=camera, map_shape=size, n_agents=nb,
             sensor_range_m=sensor_range_m))
-        for b, (r0, c0) in enumerate(origins):
+        for b, (r0, c0) in enumerate(origins[:B]):
             vision[b, r0:r0 + size[0], c0:c0 + size[1]] = win[b]
-    pts, valid = _ray_candidates(np.asarray(free, bool), np.asarray(robot_rc, np.float32),
-                                 n_rays=params.n_rays, max_range=params.max_range, gap=params.gap,
+    free_in = np.zeros((nb, H, W), bool)       # pad agents: no free cell, no candidate
+    free_in[:B] = free
+    rc = np.zeros((nb, 2), np.float32)
+    rc[:B] = robot_rc
+    pts, valid = _ray_candidates(free_in, rc, n_rays=params.n_rays, max_range=params.max_range, gap=params.gap,
                                  free_radius=params.free_radius)
     pts, valid = np.asarray(pts), np.asarray(valid)
     return [ScanEvidence(pts[b], valid[b], vision[b], dets[b * V:(b + 1) * V]) for b in range(B)]
+
+
+def padded_agents(n: int) -> int:
+    """The agent count the device calls see for ``n`` scans: the next power of two (few compiled
+    shapes however many agents finish a scan together; the pad agents have no masks, no free cells)."""
+    return 1 << (int(n) - 1).bit_length()
+
+
+def padded_boxes(k: int, bucket: int) -> int:
+    """The mask count the projection sees for ``k`` accepted boxes: ``bucket`` times the next power of
+    two of ``k / bucket`` (zero masks with score 0 as padding: they project nowhere)."""
+    return bucket * padded_agents(-(-int(k) // bucket))
+
+
+def warm_up(nb: int, map_shape: tuple[int, int], view_shape: tuple[int, int], views: int, camera: CameraIntrinsics,
+            sensor_range_m: float, params: EvidenceParams = EvidenceParams()) -> None:
+    """Compiles the two device calls of :func:`scan_evidence` for ``nb`` agents (a power of two) on
+    ``map_shape`` maps, the projection at the first box bucket (``BatchRunner.precompile``)."""
+    h, w = map_shape
+    poses = np.zeros((nb, views, 3), np.float32)
+    poses[..., :2] = (h / 2, w / 2)
+    origins, size = scan_windows(poses, map_shape, camera, sensor_range_m)
+    k = params.box_bucket
+    jax.block_until_ready(_vision_scores(
+        np.zeros((k, *view_shape), bool), np.zeros((k, *view_shape), np.float32), np.zeros((k, 3), np.float32),
+        np.zeros(k, np.float32), np.zeros(k, np.int32), origins, camera=camera, map_shape=size, n_agents=nb,
+        sensor_range_m=sensor_range_m))
+    jax.block_until_ready(_ray_candidates(np.zeros((nb, h, w), bool), np.zeros((nb, 2), np.float32),
+                                          n_rays=params.n_rays, max_range=params.max_range, gap=params.gap,
+                                          free_radius=params.free_radius))

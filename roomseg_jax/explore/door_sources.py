@@ -6,6 +6,8 @@ projection run once per round), and hears back ``keep(k, indices)``: which of ep
 offered doors its topology map kept; a kept door is not offered again, a rejected one may return
 from a later scan. Each source owns that per-episode memory. Offered doors are float64 copies
 (``types.Door.as_float64``); the source keeps the extraction's own records to compare against.
+``warm_up(nb, map_shape, views)`` compiles the source's device calls for ``nb`` agents ahead
+(``BatchRunner.precompile``; nothing for the sources without any).
 
 - ``"detector"`` (the paper, Sec. III-A): ray-gap candidates + the torch detector on all views +
   Eq. 2, fused and paired on the wall-only map (``door_evidence``, then ``doors.extract_doors``);
@@ -33,6 +35,9 @@ class NoDoors:
         return {e.slot: [] for e in ready}
 
     def keep(self, k: int, kept: Sequence[int]) -> None:
+        pass
+
+    def warm_up(self, nb: int, map_shape: tuple[int, int], views: int) -> None:
         pass
 
 
@@ -86,6 +91,11 @@ class SceneDoors:
         offered = self.offered.get(k, [])
         self.known.setdefault(k, []).extend(offered[i] for i in kept)
 
+    def warm_up(self, nb: int, map_shape: tuple[int, int], views: int) -> None:
+        from roomseg_jax.explore import door_evidence
+        door_evidence.warm_up(nb, map_shape, (self.camera.height, self.camera.width), views, self.camera,
+                              self.sensor_range_m, self.evidence_params)
+
 
 class GroundTruthDoors:
     """``"gt"``: the scene's ground-truth room boundaries (``SceneInfo.doors``, :func:`gt_separators`)."""
@@ -108,6 +118,9 @@ class GroundTruthDoors:
     def keep(self, k: int, kept: Sequence[int]) -> None:
         pending = self.pending.get(k, [])
         self.known.setdefault(k, set()).update(pending[i] for i in kept)
+
+    def warm_up(self, nb: int, map_shape: tuple[int, int], views: int) -> None:
+        pass
 
 
 def make_door_source(config, infos, detector=None):

@@ -95,9 +95,17 @@ def snap_to_wall(wall_rc: np.ndarray, point: np.ndarray, radius: float) -> np.nd
 
 def _lookup(grid: np.ndarray, pts: np.ndarray) -> np.ndarray:
     """bool[...]: grid value at the cells of float points [..., 2]; False outside the map."""
+    return _lookup_all((grid,), pts)[0]
+
+
+def _lookup_all(grids: tuple[np.ndarray, ...], pts: np.ndarray) -> list[np.ndarray]:
+    """:func:`_lookup` of several grids of one shape at the same points (the cells found once)."""
+    h, w = grids[0].shape
     r, c = np.floor(pts[..., 0]).astype(np.int64), np.floor(pts[..., 1]).astype(np.int64)
-    ok = (r >= 0) & (r < grid.shape[0]) & (c >= 0) & (c < grid.shape[1])
-    return ok & grid[np.clip(r, 0, grid.shape[0] - 1), np.clip(c, 0, grid.shape[1] - 1)]
+    ok = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+    # np.where, not np.clip: the same cells where ok, a third of the cost on the small arrays here
+    r, c = np.where(ok, r, 0), np.where(ok, c, 0)
+    return [ok & g[r, c] for g in grids]
 
 
 def _wall_behind(wall: np.ndarray, ends: np.ndarray, u: np.ndarray, params: "DoorParams"
@@ -240,8 +248,8 @@ def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obs
     u = (b - a) / dist[:, None]
     t = np.linspace(0.0, 1.0, _SAMPLES)[None, :]
     seg = a[None, None, :] + t[..., None] * (b - a)[:, None, :]               # [Q, S, 2]
-    on_wall = _lookup(wall, seg)
-    clear = ~(on_wall | _lookup(obstacle, seg))
+    on_wall, on_obstacle = _lookup_all((wall, obstacle), seg)
+    clear = ~(on_wall | on_obstacle)
     # one clear run: its first / last sample, and no blocked sample between them
     first = np.argmax(clear, axis=1)
     last = _SAMPLES - 1 - np.argmax(clear[:, ::-1], axis=1)
@@ -254,8 +262,11 @@ def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obs
     ok &= ((first - 1) * step <= run + 0.5) & (dist - (last + 1) * step <= run + 0.5)
     k = np.flatnonzero(ok)
     s0, s1 = np.zeros(len(b)), np.zeros(len(b))
-    s0[k] = _edge(blocked, a, u[k], (first[k] - 1) * step[k], first[k] * step[k])
-    s1[k] = _edge(blocked, a, u[k], (last[k] + 1) * step[k], last[k] * step[k])
+    # both edges in one bisection (each ray on its own: the same values as two calls)
+    edges = _edge(blocked, a, np.concatenate([u[k], u[k]]),
+                  np.concatenate([(first[k] - 1) * step[k], (last[k] + 1) * step[k]]),
+                  np.concatenate([first[k] * step[k], last[k] * step[k]]))
+    s0[k], s1[k] = edges[:len(k)], edges[len(k):]
     width = s1 - s0
     ok &= (width >= lo) & (width <= hi) & (s0 <= run + 0.5) & (dist - s1 <= run + 0.5)
     p_edge = a[None, :] + s0[:, None] * u

@@ -151,8 +151,8 @@ class BatchRunner:
     def precompile(self) -> float:
         """Compiles ahead what a run otherwise compiles the first time it needs it (warm-ups): the
         wavefront and distance at every ready-batch size (powers of two up to B) and window size
-        (``frontiers.warm_up``) and, with compaction, the rollout, maps and goal set-up at every
-        smaller batch size; returns the seconds spent."""
+        (``frontiers.warm_up``), the door source's device calls at those sizes and, with compaction,
+        the rollout, maps and goal set-up at every smaller batch size; returns the seconds spent."""
         t = time.perf_counter()
         todo = self._todo()
         if not todo:
@@ -161,6 +161,8 @@ class BatchRunner:
         _, h, w = nav.collision.shape
         for nb in (1 << i for i in range((len(eps) - 1).bit_length() + 1)):
             fr.warm_up(nb, (h, w), self.kernels.get("wavefront"), self.kernels.get("distance"))
+            if hasattr(self.doors, "warm_up"):   # a source of a test or a caller's own may have none
+                self.doors.warm_up(nb, (h, w), self.config.scan_views)
         if not self._compacting:
             return time.perf_counter() - t
         nav = nav.replace(live=jnp.zeros_like(nav.live))  # nobody moves: each rollout returns at once
