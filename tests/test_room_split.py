@@ -188,3 +188,47 @@ def test_a_narrowing_between_tall_shelves_is_no_passage_where_the_map_knows_what
     topo.set_explored(0)
     labels = final_labels(topo, free, wall, explored, 3)
     assert len(rs.split_rooms(topo, labels, explored & ~wall, free, off, tall=walls_only)) == 1
+
+
+def _divided(parts, free, seed, doors, cuts, keep):
+    """(nodes, edges, passages) of ``divide_node`` on a one-room topology with ``doors`` out of it."""
+    topo = TopologyMap(np.asarray(seed, np.float64))
+    topo.graph.nodes[0]["region"] = parts > 0
+    for d in doors:
+        topo.connect(d, 0, 0, topo.add_node(d.waypoints[1].astype(np.float64), EXPLORED))
+    added = rs.divide_node(topo, 0, parts, cuts, free, keep, EXPLORING)
+    nodes = {n: (d["seed"].tolist(), None if d["region"] is None else d["region"].tobytes())
+             for n, d in topo.graph.nodes(data=True)}
+    edges = sorted((u, v, k, d["waypoint"].tolist()) for u, v, k, d in topo.graph.edges(keys=True, data=True))
+    return nodes, edges, [(a.p.tolist(), a.q.tolist(), a.waypoints.tolist()) for a in added]
+
+
+def test_divide_node_on_the_parts_box_equals_the_whole_map(monkeypatch):
+    """``divide_node`` finds each part's cells on the parts' box: the same nodes, seeds, door edges,
+    regions and passages as on the whole map (``box`` widened to the map, the computation before),
+    on fresh random partitions, some touching the map's edge, with doors and cuts between parts."""
+    from roomseg_jax.explore.passages import Passage
+    rng = np.random.default_rng()
+    for trial in range(6):
+        h, w = (int(x) for x in rng.integers(60, 120, 2))
+        parts = np.zeros((h, w), np.int32)
+        r0, c0 = (0, 0) if trial % 2 else (int(rng.integers(2, 10)), int(rng.integers(2, 10)))
+        r1, c1 = int(rng.integers(h - 10, h + 1)), int(rng.integers(w - 10, w + 1))
+        mid = int(rng.integers(c0 + 15, c1 - 15))
+        parts[r0:r1, c0:mid] = 1
+        parts[r0:r1, mid:c1] = 2
+        if trial % 3 == 0:
+            parts[r0:(r0 + r1) // 2, mid:c1] = 3
+        free = rng.random((h, w)) < 0.95
+        seed = [r0 + 3.5, c1 - 3.5]   # in part 2: moves to part 1's deepest cell
+        doors = [Door(np.array([r0 + 5.0, c0]), np.array([r0 + 15.0, c0]),
+                      np.array([[r0 + 10.5, c0 + 4.5], [r0 + 10.5, max(c0 - 4.5, 0.5)]])),
+                 Door(np.array([r1 - 15.0, c1 - 1]), np.array([r1 - 5.0, c1 - 1]),
+                      np.array([[r1 - 10.5, c1 - 5.5], [r1 - 10.5, min(c1 + 3.0, w - 1)]]))]
+        cuts = [Passage(np.array([r0, mid], np.float64), np.array([r1 - 1, mid], np.float64), 1.0)]
+        got = _divided(parts, free, seed, doors, cuts, keep=1)
+        with monkeypatch.context() as m:
+            m.setattr(rs, "box", lambda mask, margin: ((0, mask.shape[0]), (0, mask.shape[1])))
+            want = _divided(parts, free, seed, doors, cuts, keep=1)
+        assert got == want
+        assert len(got[0]) >= 4 and got[2]   # new part nodes and a passage were made

@@ -105,11 +105,20 @@ def divide_node(topo: TopologyMap, node: int, parts: np.ndarray, cuts: Sequence[
     sides becomes a passage edge between them. Returns the passages added (a cut with one part on
     both sides adds none)."""
     g = topo.graph
-    cells = {j: (parts == j) & free for j in range(1, int(parts.max()) + 1)}   # each part's free cells, once
+    # each part's free cells, once, found on the parts' box (a ring of background kept, so that
+    # _deepest sees what it sees on the whole map) instead of the building's whole map per part
+    (r0, r1), (c0, c1) = box(parts > 0, 1) if parts.any() else ((0, parts.shape[0]), (0, parts.shape[1]))
+    sub_parts, sub_free = parts[r0:r1, c0:c1], free[r0:r1, c0:c1]
+    in_box = {j: (sub_parts == j) & sub_free for j in range(1, int(sub_parts.max(initial=0)) + 1)}
+    deepest = {j: _deepest(c) + [r0, c0] for j, c in in_box.items() if c.any()}
+    cells = {}
+    for j, c in in_box.items():
+        cells[j] = np.zeros(parts.shape, bool)
+        cells[j][r0:r1, c0:c1] = c
     part_node = {keep: node}
-    for j, c in cells.items():
-        if j != keep and c.any():
-            part_node[j] = topo.add_node(_deepest(c), status)
+    for j in cells:
+        if j != keep and j in deepest:
+            part_node[j] = topo.add_node(deepest[j], status)
     for u, _, k, d in list(g.in_edges(node, keys=True, data=True)):
         n = part_node.get(part_at(parts, d["waypoint"]), node)
         if n == node or u == n:
@@ -121,7 +130,7 @@ def divide_node(topo: TopologyMap, node: int, parts: np.ndarray, cuts: Sequence[
         g.add_edge(n, u, key=k, **back)
     data = g.nodes[node]
     if part_at(parts, data["seed"]) not in (keep, 0):
-        data["seed"] = _deepest(cells[keep]) if cells[keep].any() else data["seed"]
+        data["seed"] = deepest.get(keep, data["seed"])
     if data["region"] is not None:
         data["region"] = data["region"] & (parts == keep)
     added = []
