@@ -30,6 +30,7 @@ import numpy as np
 
 from experiments._episodes import (EXPLORATION_METHODS, add_backend_arguments, check_overrides, load_episodes,
                                   mean_std, run_argv, run_many, write_csv)
+from roomseg_jax import host_devices
 from roomseg_jax.baselines.offline import SEGMENTER_NAMES
 
 
@@ -139,6 +140,7 @@ def main(argv=None) -> int:
     ap.add_argument("--run-arg", action="append", default=[], help="extra argument for roomseg run (repeatable)")
     add_backend_arguments(ap)
     args = ap.parse_args(argv)
+    host_devices.configure()   # before jax starts: a CPU's batch over two host devices
     from tqdm import tqdm
 
     from roomseg_jax import shared_data

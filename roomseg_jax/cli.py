@@ -94,6 +94,9 @@ def main(argv: list[str] | None = None) -> int:
     from roomseg_jax.commands._validate import UsageError, report
     command = args.command
     try:
+        if command in CACHED or command == "bench":   # before jax starts (and --devices is checked)
+            from roomseg_jax import host_devices
+            host_devices.configure()                     # a CPU's batch over two host devices
         mod = _load(command)
         if hasattr(mod, "validate"):   # before anything imports jax or torch
             args._checked = mod.validate(args)

@@ -14,6 +14,10 @@ from roomseg_jax import shared_data
 # the user's own cache folder: a test that wants the cache sets ROOMSEG_NO_CACHE=0 and its own
 # ROOMSEG_CACHE_DIR (tests/test_compile_cache.py)
 os.environ["ROOMSEG_NO_CACHE"] = "1"
+# one CPU device in every process the tests start (the command line would split a CPU in two,
+# roomseg_jax.host_devices): the sharded runner has its own tests (test_sharding, test_host_devices)
+# and the suite's compile times stay those of one device
+os.environ.setdefault("ROOMSEG_HOST_DEVICES", "1")
 
 
 @pytest.fixture(scope="session", autouse=True)

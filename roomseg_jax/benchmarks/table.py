@@ -11,6 +11,7 @@ import datetime
 import importlib
 import sys
 
+from roomseg_jax import host_devices
 from roomseg_jax.benchmarks.harness import format_table, machine
 
 CASES = ["geodesic", "wavefront", "raycast", "projection", "render", "env", "detector", "runner"]
@@ -21,6 +22,7 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true", help="small sizes, for a smoke test")
     ap.add_argument("--only", action="append", choices=CASES, help="run only these case modules")
     args = ap.parse_args(argv)
+    host_devices.configure()   # before jax starts: a CPU's batch over two host devices
     rows = []
     for name in args.only or CASES:
         try:

@@ -95,7 +95,7 @@ class BatchRunner:
         self.kernels = dict(kernels or {})
         k, run = self.kernels, config.runner
         # None: one device; else the batch split over a mesh (exact only for a batch-invariant env)
-        self._mesh = sharding.runner_mesh(run.devices) if env.batch_invariant else None
+        self._mesh = sharding.runner_mesh(run.devices, len(self.specs)) if env.batch_invariant else None
         self._ndev = self._mesh.size if self._mesh is not None else 1
         ck = (env.cache_key, config.nav, config.forward_cells, config.scan_views, run.rollout_cap,
               tuple(sorted(k.items())), self._ndev)

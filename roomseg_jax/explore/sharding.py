@@ -1,7 +1,8 @@
 """The batch axis over the local JAX devices: a 1-D mesh, placement, and the rollout run per device.
 
-``runner.devices`` (0: every local device, 1: none of this) picks the device count. With more than
-one device the batch runner
+``runner.devices`` (0: every local device, at most one per episode; 1: none of this) picks the device
+count (``roomseg_jax.host_devices`` splits a CPU into two host devices for the command line). With
+more than one device the batch runner
 
 - pads its device batch up to a multiple of the device count with held-still copies (the padding
   ``slots.take_slots`` already uses when it compacts: not live, no steps, no noise drawn), so that
@@ -62,9 +63,13 @@ def batch_mesh(devices: int | Sequence[Any] | None = None) -> Mesh:
     return Mesh(np.asarray(list(devices)), (AXIS,))
 
 
-def runner_mesh(requested: int) -> Mesh | None:
-    """The runner's mesh for ``runner.devices = requested``; None where only one device is used."""
+def runner_mesh(requested: int, episodes: int | None = None) -> Mesh | None:
+    """The runner's mesh for ``runner.devices = requested``; None where only one device is used.
+    With ``requested = 0`` (all devices) a batch of ``episodes`` uses at most that many: one episode
+    runs unpadded on one device (a count asked for is used as asked)."""
     n = device_count(requested)
+    if requested == 0 and episodes is not None:
+        n = max(1, min(n, int(episodes)))
     return batch_mesh(n) if n > 1 else None
 
 
