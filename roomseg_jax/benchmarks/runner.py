@@ -10,7 +10,9 @@ compaction shrinks to, which the warm-up's episodes, all ending together, would 
 compile time is measured apart; then the measured run goes to completion. "waste" = the share of
 slot-steps (rollout steps x device batch) that moved no agent (finished or waiting ones, rendered all
 the same under vmap). "ours" = wall
-milliseconds per agent-step over the whole run (host work, detector and writing included) at batch
+milliseconds per agent-step over the whole run (host work, detector and writing included; the compile
+seconds of programs first met inside the run, e.g. a planning window the warm-up did not reach,
+printed apart and left out: whichever configuration runs first in the process would pay them) at batch
 B; "reference" = the same pipeline one episode at a time (B = 1) in the same process. Prints the time
 split (scan / rollout = render + map + plan, wavefront, detector, host, write) and the amortised wall
 time per episode next to the paper's 363 s (Table II, 1000 steps, i9-12900K + Habitat).
@@ -27,26 +29,41 @@ from roomseg_jax.benchmarks.harness import Row
 
 
 def _measure(scenes, infos, specs, door_source: str, batch: int, max_steps=None, compact: bool = True):
+    from roomseg_jax import compile_cache
     from roomseg_jax.explore.config import Config
     from roomseg_jax.explore.outputs import split_totals
     from roomseg_jax.methods import run_batches
     config = Config().replace({"runner.door_source": door_source, "runner.compact": compact})
+    # one episode at a time meets each scene's own grid shape (a batch pads them to its largest):
+    # the warm-up takes an episode of every scene then
+    warm_specs = specs[:batch] if batch > 1 else list({s.scene: s for s in reversed(specs)}.values())
     with tempfile.TemporaryDirectory() as warm:
         t0 = time.perf_counter()
-        run_batches(scenes, infos, specs[:batch], config.replace({"runner.step_budget": 30}),
+        run_batches(scenes, infos, warm_specs, config.replace({"runner.step_budget": 30}),
                     warm, batch, seed=0, precompile=True)
         compile_s = time.perf_counter() - t0
+    meter = compile_cache.meter()
     with tempfile.TemporaryDirectory() as out:
+        snap = meter.snapshot()
         t0 = time.perf_counter()
         res, splits = run_batches(scenes, infos, specs, config.replace({"runner.step_budget": max_steps}),
                                   out, batch, seed=0)
         wall = time.perf_counter() - t0
+    # programs first met inside the run (e.g. a window shape the warm-up did not reach): compiled in
+    # whichever configuration runs first in this process, so they are counted apart, not in the rate
+    in_run = meter.since(snap)
     total = split_totals(splits)
     steps = total["counts"]["agent_steps"]
     waste = 1 - steps / max(total["counts"]["slot_steps"], 1)
-    return dict(wall_s=wall, steps=steps, compile_s=compile_s, timers=total["timers"], episodes=len(res), waste=waste,
+    return dict(wall_s=wall - in_run["seconds"], run_compile_s=in_run["seconds"], run_programs=in_run["programs"],
+                steps=steps, compile_s=compile_s, timers=total["timers"], episodes=len(res), waste=waste,
                 precision=sum(r.get("precision", 0) for r in res) / max(len(res), 1),
                 recall=sum(r.get("recall", 0) for r in res) / max(len(res), 1))
+
+
+def _in_run(m: dict) -> str:
+    return (f"{m['run_compile_s']:.1f} s compiling {m['run_programs']} programs inside the run "
+            "(not in the figures above)")
 
 
 def run(quick: bool) -> list[Row]:
@@ -67,19 +84,21 @@ def run(quick: bool) -> list[Row]:
     ref = _measure(scenes, infos, specs[:n_ref], doors, 1)
     per_step = lambda m: 1e3 * m["wall_s"] / max(m["steps"], 1)  # noqa: E731
     print(f"[runner] B=1: {ref['steps']} agent-steps in {ref['wall_s']:.1f} s = "
-          f"{ref['steps'] / ref['wall_s']:.0f} agent-steps/s; {ref['wall_s'] / max(ref['episodes'], 1):.1f} s per episode",
-          file=sys.stderr)
+          f"{ref['steps'] / ref['wall_s']:.0f} agent-steps/s; {ref['wall_s'] / max(ref['episodes'], 1):.1f} s per episode; "
+          f"{_in_run(ref)}", file=sys.stderr)
     rows = []
     for b in batches:
         n_starts = b // n_scenes
         scenes, infos, specs = suites[b]
         ours = _measure(scenes, infos, specs, doors, b, compact=compact)
-        share = {k: f"{100 * v / ours['wall_s']:.0f}%" for k, v in ours["timers"].items()}
+        gross = ours["wall_s"] + ours["run_compile_s"]   # the stage timers hold the in-run compiles
+        share = {k: f"{100 * v / gross:.0f}%" for k, v in ours["timers"].items()}
         print(f"[runner] B={b}: {ours['steps']} agent-steps in {ours['wall_s']:.1f} s = "
               f"{ours['steps'] / ours['wall_s']:.0f} agent-steps/s (target >= 200); compact={compact}, "
               f"waste {100 * ours['waste']:.0f}% of slot-steps; compile+warm-up {ours['compile_s']:.1f} s; "
               f"split {share}; amortised {ours['wall_s'] / max(ours['episodes'], 1):.1f} s per episode "
-              f"(paper: 363 s); P {100 * ours['precision']:.1f}% R {100 * ours['recall']:.1f}%", file=sys.stderr)
+              f"(paper: 363 s); P {100 * ours['precision']:.1f}% R {100 * ours['recall']:.1f}%; {_in_run(ours)}",
+              file=sys.stderr)
         rows.append(Row(name=f"runner whole run, {n_scenes} apartments x {n_starts} starts, doors={doors} "
                              "(ms / agent-step)",
                         batch=b, ours_ms=per_step(ours), ref_ms=per_step(ref),
