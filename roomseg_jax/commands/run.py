@@ -157,7 +157,8 @@ def add_arguments(p):
                         f"or ${V.MAX_PIXELS_ENV})")
     p.add_argument("--quiet", action="store_true", help="no progress bar (there is none when stderr is not a terminal)")
     p.add_argument("--devices", type=int, default=None, metavar="N",
-                   help="local JAX devices the batch is sharded over (default: all; 1: none); "
+                   help="local JAX devices the batch is sharded over (default: all, at most one per "
+                        "episode; 1: none; a CPU shows two unless ROOMSEG_HOST_DEVICES says otherwise); "
                         "= --set runner.devices=N, same episodes")
     p.add_argument("--video", action="store_true",
                    help="a replay per episode (episode_<k>/replay.mp4: map, pose, doors and rooms as they grow); "

@@ -57,7 +57,7 @@ class RunnerParams:
     compact: bool = True               # shrink the device batch as its episodes end (same results, less waste)
     compact_min: int = 8               # never below this many slots: each new batch size compiles the rollout once
     size_buckets: int = 8              # grids padded to a size ladder of this many steps per doubling (0: off), so maps of many sizes share compiled programs; outputs identical
-    devices: int = 0                   # local JAX devices the batch is sharded over (0: all, 1: no sharding; explore/sharding.py); outputs identical
+    devices: int = 0                   # local JAX devices the batch is sharded over (0: all, at most one per episode; 1: no sharding; explore/sharding.py); outputs identical
 
     def __post_init__(self):
         config_rules.check("runner", self)
