@@ -255,3 +255,28 @@ def test_depth_only_frames_keep_their_depth_bit_for_bit(scenes, rng):
         for k in (0, 2):
             np.testing.assert_array_equal(np.asarray(part[k])[keep], np.asarray(full[k])[keep])
             assert not np.asarray(part[k])[~keep].any()
+
+
+def test_skipped_frames_are_zeros_and_the_others_unchanged(scenes, rng):
+    """``skip``: the frames not skipped are bit for bit those of a render without it (with and without
+    ``views``), the skipped ones zeros in rgb, depth and surface (one scene shared, and a batch of
+    scenes, fresh random poses)."""
+    from roomseg_jax.sim.scene import stack_scenes
+    batch = stack_scenes(scenes)
+    poses = []
+    for s in scenes:
+        free = np.argwhere(np.asarray(passable(s)))
+        pick = free[rng.choice(len(free), 4)] + rng.random((4, 2))
+        poses.append(np.concatenate([pick, rng.uniform(-np.pi, np.pi, (4, 1))], 1))
+    poses = jnp.asarray(poses, jnp.float32)                         # [2 scenes, 4 poses, 3]
+    views = jnp.asarray(rng.random((2, 4)) < 0.5).at[0, 0].set(True).at[1, 0].set(False)
+    skip = jnp.asarray(rng.random((2, 4)) < 0.5).at[0, 0].set(True).at[0, 1].set(False).at[1, 0].set(False)
+    for arrays, p, v, s in ((batch.render_arrays(), poses, views, skip),
+                            (_arrays(scenes[0]), poses[0], views[0], skip[0])):
+        for vs in (None, v):
+            want = render_batch(arrays, p, CAM, views=vs)
+            got = render_batch(arrays, p, CAM, views=vs, skip=s)
+            keep = ~np.asarray(s)
+            for k in range(3):
+                np.testing.assert_array_equal(np.asarray(got[k])[keep], np.asarray(want[k])[keep])
+                assert not np.asarray(got[k])[~keep].any()

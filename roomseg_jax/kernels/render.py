@@ -492,7 +492,7 @@ def _when_any(views, colour: Callable, shape) -> chex.Array:
 
 @functools.partial(jax.jit, static_argnames=("camera", "cell_m"))
 def render_batch(arrays: RenderArrays, poses: chex.Array, camera: CameraIntrinsics = CameraIntrinsics(),
-                 cell_m: float = 0.05, views: chex.Array | None = None):
+                 cell_m: float = 0.05, views: chex.Array | None = None, skip: chex.Array | None = None):
     """``render_rgbd`` over poses float32[B, ..., 3]. The geometry runs one frame at a time
     (``lax.map``): each frame's traversal loop stops on its own (under vmap the loop would run for
     the slowest frame, and its buffer updates at per-frame offsets would become scatters), and its
@@ -501,26 +501,37 @@ def render_batch(arrays: RenderArrays, poses: chex.Array, camera: CameraIntrinsi
     ``views`` bool[B, ...] (optional): the frames whose colour and surfaces are wanted; the others
     get depth only (their rgb and surface are zeros; depth bit for bit the same), a ``cond`` per
     frame, so a navigation step that keeps no view skips the surface lookups for real.
+    ``skip`` bool[B, ...] (optional): frames not rendered at all (depth, rgb and surface zeros; the
+    environment's agents that hold still, whose frames it discards), also a ``cond`` per frame.
     Returns rgb [B, ..., h, w, 3], depth [B, ..., h, w], surface [B, ..., h, w]."""
     lead = poses.shape[:-1]
     want = None if views is None else jnp.broadcast_to(jnp.asarray(views, bool), lead)
+    if skip is not None:
+        skip = jnp.broadcast_to(jnp.asarray(skip, bool), lead)
+        want = ~skip if want is None else want & ~skip
 
     def hits(a, tables, ps, vs):
+        full = lambda p: _frame_hits(a, tables, p, camera, cell_m)  # noqa: E731
         if vs is None:
-            return jax.lax.map(lambda p: _frame_hits(a, tables, p, camera, cell_m), ps)
-        return jax.lax.map(lambda pv: jax.lax.cond(pv[1], lambda p: _frame_hits(a, tables, p, camera, cell_m),
-                                                   lambda p: _frame_depth(a, tables, p, camera, cell_m), pv[0]),
-                           (ps, vs))
+            return jax.lax.map(full, ps)
+        depth_only = lambda p: _frame_depth(a, tables, p, camera, cell_m)  # noqa: E731
+        if skip is None:
+            return jax.lax.map(lambda pv: jax.lax.cond(pv[1], full, depth_only, pv[0]), (ps, vs))
+        nothing = lambda p: jax.tree.map(lambda o: jnp.zeros(o.shape, o.dtype), jax.eval_shape(full, p))  # noqa: E731
+        return jax.lax.map(lambda pv: jax.lax.switch(pv[1], (nothing, depth_only, full), pv[0]), (ps, vs))
+
+    # the per-frame branch: None (every frame whole), a bool (views), or with skip an int32 0 / 1 / 2
+    which = want if skip is None else jnp.where(skip, 0, jnp.where(want, 2, 1)).astype(jnp.int32)
     colour = lambda a, p, z, shade, sid: _colour(a, p, z, shade, sid, camera, cell_m)  # noqa: E731
     if arrays.top_m.ndim == 2:
         flat = poses.reshape(-1, 3)
-        vs = None if want is None else want.reshape(-1)
+        vs = None if which is None else which.reshape(-1)
         z, shade, sid = _stack_halves(*hits(arrays, _cell_tables(arrays), flat, vs), axis=1)   # cell tables once
-        rgb = _when_any(vs, lambda: jax.vmap(functools.partial(colour, arrays))(flat, z, shade, sid), z.shape)
+        rgb = _when_any(want, lambda: jax.vmap(functools.partial(colour, arrays))(flat, z, shade, sid), z.shape)
     else:
         n_scenes = arrays.top_m.shape[0]
         grouped = poses.reshape(n_scenes, -1, 3)   # [scenes, poses per scene, 3]
-        vs = None if want is None else want.reshape(grouped.shape[:2])   # None: no leaves to map over
+        vs = None if which is None else which.reshape(grouped.shape[:2])   # None: no leaves to map over
         # int32 cell indices into the whole batch: its grids stay in place, only the small tables are
         # mapped; else each scene's grids are cut out of the batch for its frames
         indexed = arrays.top_m.size < _INDEX_LIMIT

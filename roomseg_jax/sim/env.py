@@ -167,9 +167,11 @@ def _move(params: EnvParams, scene: Scene, pose, odom, action, done, key):
 def _sense(params: EnvParams, scenes: Scene, state: EnvState, key, views=None):
     """Renders every agent, adds noise, updates both maps and the explored count. ``views`` bool[B]
     (optional): the agents whose rgb and surface frames are wanted (the others: zeros, depth only;
-    ``render_batch``). Returns (state, rgb, depth, surface)."""
+    ``render_batch``). Done agents (``state.done``) sense nothing: their frames are zeros, not
+    rendered. Returns (state, rgb, depth, surface)."""
     cam = params.camera
-    rgb, depth, surface = render_batch(scenes.render_arrays(), state.pose, cam, CELL_M, views)
+    # a done agent's frame would be discarded below: it is not rendered (zeros)
+    rgb, depth, surface = render_batch(scenes.render_arrays(), state.pose, cam, CELL_M, views, skip=state.done)
     if params.depth_noise > 0:   # static: no random draws at all in the exact default
         # one key per agent: an agent's noise never depends on its slot or on the batch's size
         depth = depth * (1.0 + params.depth_noise * jax.vmap(lambda k: jax.random.normal(k, depth.shape[1:]))(key))
