@@ -235,17 +235,22 @@ def test_render_command_writes_a_panel(tmp_path, capsys):
     assert command.main(bad) == 2 and "kind must be one of" in capsys.readouterr().err
 
 
+def _random_poses(scenes, rng, n: int = 4):
+    """float32[scenes, n, 3]: fresh random poses on each scene's passable cells, any heading."""
+    poses = []
+    for s in scenes:
+        free = np.argwhere(np.asarray(passable(s)))
+        pick = free[rng.choice(len(free), n)] + rng.random((n, 2))
+        poses.append(np.concatenate([pick, rng.uniform(-np.pi, np.pi, (n, 1))], 1))
+    return jnp.asarray(poses, jnp.float32)
+
+
 def test_depth_only_frames_keep_their_depth_bit_for_bit(scenes, rng):
     """``views``: the frames asked for are the full render; the others have the same depth, bit for
     bit, and zero rgb / surface (one scene shared, and a batch of scenes, fresh random poses)."""
     from roomseg_jax.sim.scene import stack_scenes
     batch = stack_scenes(scenes)
-    poses = []
-    for s in scenes:
-        free = np.argwhere(np.asarray(passable(s)))
-        pick = free[rng.choice(len(free), 4)] + rng.random((4, 2))
-        poses.append(np.concatenate([pick, rng.uniform(-np.pi, np.pi, (4, 1))], 1))
-    poses = jnp.asarray(poses, jnp.float32)                         # [2 scenes, 4 poses, 3]
+    poses = _random_poses(scenes, rng)                              # [2 scenes, 4 poses, 3]
     views = jnp.asarray(rng.random((2, 4)) < 0.5).at[0, 0].set(True).at[0, 1].set(False)
     for arrays, p, v in ((batch.render_arrays(), poses, views), (_arrays(scenes[0]), poses[0], views[0])):
         full = render_batch(arrays, p, CAM)
@@ -263,12 +268,7 @@ def test_skipped_frames_are_zeros_and_the_others_unchanged(scenes, rng):
     scenes, fresh random poses)."""
     from roomseg_jax.sim.scene import stack_scenes
     batch = stack_scenes(scenes)
-    poses = []
-    for s in scenes:
-        free = np.argwhere(np.asarray(passable(s)))
-        pick = free[rng.choice(len(free), 4)] + rng.random((4, 2))
-        poses.append(np.concatenate([pick, rng.uniform(-np.pi, np.pi, (4, 1))], 1))
-    poses = jnp.asarray(poses, jnp.float32)                         # [2 scenes, 4 poses, 3]
+    poses = _random_poses(scenes, rng)                              # [2 scenes, 4 poses, 3]
     views = jnp.asarray(rng.random((2, 4)) < 0.5).at[0, 0].set(True).at[1, 0].set(False)
     skip = jnp.asarray(rng.random((2, 4)) < 0.5).at[0, 0].set(True).at[0, 1].set(False).at[1, 0].set(False)
     for arrays, p, v, s in ((batch.render_arrays(), poses, views, skip),
