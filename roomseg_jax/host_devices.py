@@ -8,7 +8,7 @@ bit for bit. The command line (``roomseg``) and the experiment scripts call :fun
 jax starts its backend; a library user importing the kernels gets jax's default.
 
 ``ROOMSEG_HOST_DEVICES``: N devices, 1 (or 0) to leave jax's single CPU device alone; unset:
-:data:`DEFAULT` (two, the count measured: BENCHMARKS.md, DECISIONS 8.17), at most the usable cores.
+:data:`DEFAULT` (two, the count measured: BENCHMARKS.md, DECISIONS 8.18), at most the usable cores.
 A count the user's ``XLA_FLAGS`` already sets, an accelerator install and ``JAX_PLATFORMS`` other than
 ``cpu`` are left as they are. Batches of one episode use one device (``BatchRunner``).
 """

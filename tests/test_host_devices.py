@@ -9,7 +9,6 @@ import sys
 import pytest
 
 from roomseg_jax import host_devices
-from roomseg_jax.explore import sharding
 
 PROBE = ("import os, jax; from roomseg_jax import host_devices; n = host_devices.configure(); "
          "print(n, jax.local_device_count(), os.environ.get('XLA_FLAGS', ''))")
@@ -52,10 +51,13 @@ def test_configure_after_jax_started_changes_nothing(monkeypatch):
 
 
 def test_one_episode_runs_on_one_device():
-    """runner.devices = 0 uses at most one device per episode: a single episode is not padded."""
-    import jax
-    assert sharding.runner_mesh(0, 1) is None
-    assert sharding.runner_mesh(1, 8) is None
-    n = jax.local_device_count()
-    mesh = sharding.runner_mesh(0, 8)
-    assert (mesh is None) == (n == 1) and (mesh is None or mesh.size == n)
+    """runner.devices = 0 uses at most one device per episode (two host devices here): a single
+    episode is not padded, a batch of several is split over both; a count asked for is kept."""
+    probe = ("from roomseg_jax.explore import sharding as s; "
+             "m = [s.runner_mesh(0, 1), s.runner_mesh(0, 8), s.runner_mesh(2, 1), s.runner_mesh(1, 8)]; "
+             "print([None if x is None else x.size for x in m])")
+    env = {k: v for k, v in os.environ.items() if k not in ("ROOMSEG_HOST_DEVICES", "JAX_PLATFORMS")}
+    env["XLA_FLAGS"] = f"{host_devices.FLAG}=2"
+    out = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True,
+                         timeout=120).stdout.strip()
+    assert out == "[None, 2, 2, None]"

@@ -37,9 +37,6 @@ class NoDoors:
     def keep(self, k: int, kept: Sequence[int]) -> None:
         pass
 
-    def warm_up(self, nb: int, map_shape: tuple[int, int], views: int) -> None:
-        pass
-
 
 class SceneDoors:
     """``"detector"`` / ``"rays"``: doors extracted from the agent's own scan (paper Sec. III-A).
@@ -118,9 +115,6 @@ class GroundTruthDoors:
     def keep(self, k: int, kept: Sequence[int]) -> None:
         pending = self.pending.get(k, [])
         self.known.setdefault(k, set()).update(pending[i] for i in kept)
-
-    def warm_up(self, nb: int, map_shape: tuple[int, int], views: int) -> None:
-        pass
 
 
 def make_door_source(config, infos, detector=None):

@@ -502,7 +502,7 @@ def render_batch(arrays: RenderArrays, poses: chex.Array, camera: CameraIntrinsi
     get depth only (their rgb and surface are zeros; depth bit for bit the same), a ``cond`` per
     frame, so a navigation step that keeps no view skips the surface lookups for real.
     ``skip`` bool[B, ...] (optional): frames not rendered at all (depth, rgb and surface zeros; the
-    environment's agents that hold still, whose frames it discards), also a ``cond`` per frame.
+    environment's agents that hold still), the same per-frame branch.
     Returns rgb [B, ..., h, w, 3], depth [B, ..., h, w], surface [B, ..., h, w]."""
     lead = poses.shape[:-1]
     want = None if views is None else jnp.broadcast_to(jnp.asarray(views, bool), lead)
@@ -515,13 +515,13 @@ def render_batch(arrays: RenderArrays, poses: chex.Array, camera: CameraIntrinsi
         if vs is None:
             return jax.lax.map(full, ps)
         depth_only = lambda p: _frame_depth(a, tables, p, camera, cell_m)  # noqa: E731
-        if skip is None:
-            return jax.lax.map(lambda pv: jax.lax.cond(pv[1], full, depth_only, pv[0]), (ps, vs))
         nothing = lambda p: jax.tree.map(lambda o: jnp.zeros(o.shape, o.dtype), jax.eval_shape(full, p))  # noqa: E731
         return jax.lax.map(lambda pv: jax.lax.switch(pv[1], (nothing, depth_only, full), pv[0]), (ps, vs))
 
-    # the per-frame branch: None (every frame whole), a bool (views), or with skip an int32 0 / 1 / 2
-    which = want if skip is None else jnp.where(skip, 0, jnp.where(want, 2, 1)).astype(jnp.int32)
+    # the per-frame branch (``hits``): None, every frame whole; else 0 skip, 1 depth only, 2 whole
+    which = None if want is None else jnp.where(want, 2, 1)
+    if skip is not None:
+        which = jnp.where(skip, 0, which)
     colour = lambda a, p, z, shade, sid: _colour(a, p, z, shade, sid, camera, cell_m)  # noqa: E731
     if arrays.top_m.ndim == 2:
         flat = poses.reshape(-1, 3)

@@ -170,15 +170,15 @@ def _sense(params: EnvParams, scenes: Scene, state: EnvState, key, views=None):
     ``render_batch``). Done agents (``state.done``) sense nothing: their frames are zeros, not
     rendered. Returns (state, rgb, depth, surface)."""
     cam = params.camera
-    # a done agent's frame would be discarded below: it is not rendered (zeros)
+    # done agents are not rendered: their all-zero frame (depth 0 is ignored, noise keeps it 0)
+    # projects nothing, so their maps stay as they are
     rgb, depth, surface = render_batch(scenes.render_arrays(), state.pose, cam, CELL_M, views, skip=state.done)
     if params.depth_noise > 0:   # static: no random draws at all in the exact default
         # one key per agent: an agent's noise never depends on its slot or on the batch's size
         depth = depth * (1.0 + params.depth_noise * jax.vmap(lambda k: jax.random.normal(k, depth.shape[1:]))(key))
     rows = jnp.arange(cam.height) < int(round(params.wall_fraction * cam.height))
     wall_mask = jnp.broadcast_to(rows[:, None], (cam.height, cam.width))
-    # done agents project an all-invalid frame (depth 0 is ignored): their maps stay as they are
-    seen = jnp.where(state.done[:, None, None], 0.0, depth)
+    seen = depth
 
     shape = state.explorable.shape[1:]
     kw = dict(sensor_range_m=params.sensor_range_m, cell_m=CELL_M, stride=params.stride)
