@@ -324,6 +324,46 @@ def test_pairing_on_the_nearby_wall_cells_equals_pairing_on_all_of_them(monkeypa
     assert paired >= 10 and found_doors >= 2   # the comparisons above saw pairs and doors
 
 
+def test_pairing_all_candidates_at_once_equals_pairing_each_alone():
+    """``pair_candidates`` tests the openings of all of a scan's candidates together: each result is
+    the same, bit for bit, as the candidate's own call, on fresh random walls with door-wide gaps and
+    crossing walls (corner jambs), with candidates near the gaps, far from any wall, and repeated."""
+    rng = np.random.default_rng()
+    params = dx.DoorParams()
+    paired = 0
+    for _ in range(30):
+        h, w = (int(x) for x in rng.integers(80, 160, 2))
+        wall = np.zeros((h, w), bool)
+        gaps = []
+        for _ in range(int(rng.integers(3, 7))):
+            r, c = int(rng.integers(5, h - 5)), int(rng.integers(5, w - 5))
+            gap = int(rng.integers(13, 24))
+            if rng.random() < 0.5:
+                wall[r:r + 2, :] = True
+                wall[r:r + 2, c:c + gap] = False
+                gaps.append((r + 1.0, c + gap / 2))
+            else:
+                wall[:, c:c + 2] = True
+                wall[r:r + gap, c:c + 2] = False
+                gaps.append((r + gap / 2, c + 1.0))
+        obstacle = wall | (rng.random((h, w)) < 0.003)
+        wall_rc = np.argwhere(wall)
+        points = np.asarray([np.asarray(g) + rng.normal(0, 3, 2) for g in gaps]
+                            + list(rng.uniform(0, [h, w], (10, 2))), np.float32)
+        points = np.concatenate([points, points[:2]])   # a candidate twice
+        got = dx.pair_candidates(points, wall, wall_rc, obstacle, params, wall | obstacle)
+        assert len(got) == len(points)
+        for pt, g in zip(points, got):
+            want = dx.pair_candidates(pt[None], wall, wall_rc, obstacle, params)[0]
+            assert (g is None) == (want is None)
+            if g is not None:
+                paired += 1
+                np.testing.assert_array_equal(g[0], want[0])
+                np.testing.assert_array_equal(g[1], want[1])
+    assert paired >= 10
+    assert dx.pair_candidates(np.zeros((0, 2)), wall, wall_rc, obstacle, params) == []
+
+
 def test_lookup_equals_a_per_point_reference():
     """``_lookup`` / ``_lookup_all``: the grid's value at each float point's cell (floor), False off
     the grid, on fresh random grids and points in and around them (negative fractions included)."""

@@ -171,12 +171,13 @@ _SAMPLES = 128   # samples along a candidate opening: < 0.3 cells apart at the l
 
 def _edge(blocked: np.ndarray, a: np.ndarray, u: np.ndarray, s_blocked: np.ndarray, s_clear: np.ndarray,
           iters: int = 16) -> np.ndarray:
-    """float[Q]: where the rays a + s u cross from a blocked into a clear cell, by bisection
-    between the known blocked and clear distances (exact to 2**-iters of a sample step)."""
+    """float[Q]: where the rays a + s u (``a`` float[2] or float[Q, 2], ``u`` float[Q, 2]) cross from a
+    blocked into a clear cell, by bisection between the known blocked and clear distances (exact to
+    2**-iters of a sample step)."""
     s_blocked, s_clear = s_blocked.astype(np.float64), s_clear.astype(np.float64)
     for _ in range(iters):
         mid = 0.5 * (s_blocked + s_clear)
-        hit = _lookup(blocked, a[None, :] + mid[:, None] * u)
+        hit = _lookup(blocked, a + mid[:, None] * u)
         s_blocked = np.where(hit, mid, s_blocked)
         s_clear = np.where(hit, s_clear, mid)
     return 0.5 * (s_blocked + s_clear)
@@ -229,25 +230,68 @@ def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obs
     (``_wall_behind``, ``_wall_end``); returned: the narrowest (then the shortest a->b), as the points
     where the segment leaves the wall (the jamb faces), so that |p - q| is the clear width.
     """
+    return pair_candidates(np.asarray(point, np.float64)[None], wall, wall_rc, obstacle, params, blocked)[0]
+
+
+_COARSE = 8   # every 8th sample first (:func:`_may_pair`)
+
+
+def _may_pair(a: np.ndarray, b: np.ndarray, wall: np.ndarray, obstacle: np.ndarray, lo: float) -> np.ndarray:
+    """bool[Q]: the segments a->b (float[Q, 2] each) that every 8th of :func:`pair_candidates`'
+    samples does not already rule out. Exact: a segment is rejected only where the whole set of
+    samples would reject it too, because the coarse samples are some of the same samples: one on an
+    obstacle that is no wall (the run or a jamb would hold it), a blocked one between two clear ones
+    (two runs), or none clear where the spacing is finer than the narrowest opening (a run of ``lo``
+    cells holds a coarse sample). Why: most segments from a snap point run along its wall or across
+    the room, and the full test of 128 samples each was most of the pairing's time."""
+    t = np.linspace(0.0, 1.0, _SAMPLES)[::_COARSE][None, :]
+    seg = a[:, None, :] + t[..., None] * (b - a)[:, None, :]
+    on_wall, on_obstacle = _lookup_all((wall, obstacle), seg)
+    clear = ~(on_wall | on_obstacle)
+    first = np.argmax(clear, axis=1)
+    last = clear.shape[1] - 1 - np.argmax(clear[:, ::-1], axis=1)
+    idx = np.arange(clear.shape[1])[None, :]
+    two_runs = ((idx > first[:, None]) & (idx < last[:, None]) & ~clear).any(1)
+    step = np.hypot(*(b - a).T) / (_SAMPLES - 1)
+    none_clear = ~clear.any(1) & ((_COARSE + 2) * step < lo)
+    return ~(on_obstacle & ~on_wall).any(1) & ~two_runs & ~none_clear
+
+
+def pair_candidates(points: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obstacle: np.ndarray,
+                    params: "DoorParams", blocked: np.ndarray | None = None
+                    ) -> list[tuple[np.ndarray, np.ndarray] | None]:
+    """:func:`pair_candidate` of every candidate of ``points`` float[K, 2], in one pass: the openings
+    (a->b segments) of all candidates are tested together, so that the NumPy calls are made once per
+    scan instead of once per candidate. Each candidate's result is the same as its own call's, bit for
+    bit: every test is elementwise over the segments."""
     lo, hi = params.min_width_m / CELL_M, params.max_width_m / CELL_M
     run = params.jamb_run_cells
-    point = np.asarray(point, np.float64)
-    # only the wall cells the snap and the pairing can reach (the same cells in the same order)
-    wall_rc = _within(wall_rc, point, _pair_reach(params))
-    a = snap_to_wall(wall_rc, point, params.snap_radius)
-    if a is None:
-        return None
     if blocked is None:
         blocked = wall | obstacle
-    b = wall_rc + 0.5
+    reach = _pair_reach(params)
+    owner, a_rows, b_rows = [], [], []
+    for i, point in enumerate(np.asarray(points, np.float64).reshape(-1, 2)):
+        # only the wall cells the snap and the pairing can reach (the same cells in the same order)
+        near = _within(wall_rc, point, reach)
+        a = snap_to_wall(near, point, params.snap_radius)
+        if a is None:
+            continue
+        b = near + 0.5
+        dist = np.hypot(*(b - a).T)
+        b = b[(dist - 1.0 >= lo) & (dist - 1.0 <= hi + 2 * run)]
+        owner.append(np.full(len(b), i))
+        a_rows.append(np.broadcast_to(a.astype(np.float64), b.shape))
+        b_rows.append(b)
+    out: list = [None] * len(np.asarray(points).reshape(-1, 2))
+    if not owner or sum(len(o) for o in owner) == 0:
+        return out
+    owner, a, b = np.concatenate(owner), np.concatenate(a_rows), np.concatenate(b_rows)
+    keep = _may_pair(a, b, wall, obstacle, lo)
+    owner, a, b = owner[keep], a[keep], b[keep]
     dist = np.hypot(*(b - a).T)
-    sel = (dist - 1.0 >= lo) & (dist - 1.0 <= hi + 2 * run)
-    b, dist = b[sel], dist[sel]
-    if len(b) == 0:
-        return None
     u = (b - a) / dist[:, None]
     t = np.linspace(0.0, 1.0, _SAMPLES)[None, :]
-    seg = a[None, None, :] + t[..., None] * (b - a)[:, None, :]               # [Q, S, 2]
+    seg = a[:, None, :] + t[..., None] * (b - a)[:, None, :]                  # [Q, S, 2]
     on_wall, on_obstacle = _lookup_all((wall, obstacle), seg)
     clear = ~(on_wall | on_obstacle)
     # one clear run: its first / last sample, and no blocked sample between them
@@ -263,14 +307,14 @@ def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obs
     k = np.flatnonzero(ok)
     s0, s1 = np.zeros(len(b)), np.zeros(len(b))
     # both edges in one bisection (each ray on its own: the same values as two calls)
-    edges = _edge(blocked, a, np.concatenate([u[k], u[k]]),
+    edges = _edge(blocked, np.concatenate([a[k], a[k]]), np.concatenate([u[k], u[k]]),
                   np.concatenate([(first[k] - 1) * step[k], (last[k] + 1) * step[k]]),
                   np.concatenate([first[k] * step[k], last[k] * step[k]]))
     s0[k], s1[k] = edges[:len(k)], edges[len(k):]
     width = s1 - s0
     ok &= (width >= lo) & (width <= hi) & (s0 <= run + 0.5) & (dist - s1 <= run + 0.5)
-    p_edge = a[None, :] + s0[:, None] * u
-    q_edge = a[None, :] + s1[:, None] * u
+    p_edge = a + s0[:, None] * u
+    q_edge = a + s1[:, None] * u
     p_end, q_end = p_edge - 0.5 * u, q_edge + 0.5 * u      # the jambs' last wall cells
     line_p, line_q = np.zeros_like(ok), np.zeros_like(ok)
     for end, line, sgn in ((p_end, line_p, 1.0), (q_end, line_q, -1.0)):
@@ -283,11 +327,13 @@ def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obs
         k = np.flatnonzero(corner)
         ends = np.where(line_p[k, None], p_end[k], q_end[k])
         ok[k] = _wall_end(wall, ends, u[k]) & (line_p[k] | line_q[k])
-    if not ok.any():
-        return None
     cand = np.flatnonzero(ok)
-    k = int(cand[np.lexsort((dist[cand], np.round(width[cand], 3)))[0]])
-    return p_edge[k].astype(np.float32), q_edge[k].astype(np.float32)
+    # per candidate: the narrowest opening, then the shortest a->b
+    for j in cand[np.lexsort((dist[cand], np.round(width[cand], 3), owner[cand]))]:
+        i = int(owner[j])
+        if out[i] is None:
+            out[i] = (p_edge[j].astype(np.float32), q_edge[j].astype(np.float32))
+    return out
 
 
 # ---------------------------------------------------------------------------------------- filters
@@ -441,8 +487,7 @@ def extract_doors(*, wall: np.ndarray, obstacle: np.ndarray, free: np.ndarray, r
     wall_rc = _wall_cells_near(wall, cands, params)
     blocked = wall | obstacle
     pairs = []
-    for pt, s in zip(cands, scores):
-        pq = pair_candidate(pt, wall, wall_rc, obstacle, params, blocked)
+    for pt, s, pq in zip(cands, scores, pair_candidates(cands, wall, wall_rc, obstacle, params, blocked)):
         if pq is None:
             drop("no pair")
         else:
