@@ -324,10 +324,11 @@ def test_pairing_on_the_nearby_wall_cells_equals_pairing_on_all_of_them(monkeypa
     assert paired >= 10 and found_doors >= 2   # the comparisons above saw pairs and doors
 
 
-def test_pairing_all_candidates_at_once_equals_pairing_each_alone():
+def test_pairing_all_candidates_at_once_equals_pairing_each_alone(monkeypatch):
     """``pair_candidates`` tests the openings of all of a scan's candidates together: each result is
-    the same, bit for bit, as the candidate's own call, on fresh random walls with door-wide gaps and
-    crossing walls (corner jambs), with candidates near the gaps, far from any wall, and repeated."""
+    the same, bit for bit, as the candidate's own call, and as without the coarse pass
+    (``_may_pair``), on fresh random walls with door-wide gaps and crossing walls (corner jambs), with
+    candidates near the gaps, far from any wall, and repeated."""
     rng = np.random.default_rng()
     params = dx.DoorParams()
     paired = 0
@@ -353,6 +354,11 @@ def test_pairing_all_candidates_at_once_equals_pairing_each_alone():
         points = np.concatenate([points, points[:2]])   # a candidate twice
         got = dx.pair_candidates(points, wall, wall_rc, obstacle, params, wall | obstacle)
         assert len(got) == len(points)
+        with monkeypatch.context() as m:   # without the coarse pass: it rules out nothing the full test keeps
+            m.setattr(dx, "_may_pair", lambda a, b, *args: np.ones(len(a), bool))
+            full = dx.pair_candidates(points, wall, wall_rc, obstacle, params, wall | obstacle)
+        assert [None if g is None else (g[0].tolist(), g[1].tolist()) for g in got] == \
+            [None if g is None else (g[0].tolist(), g[1].tolist()) for g in full]
         for pt, g in zip(points, got):
             want = dx.pair_candidates(pt[None], wall, wall_rc, obstacle, params)[0]
             assert (g is None) == (want is None)
