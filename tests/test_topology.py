@@ -218,3 +218,70 @@ def test_an_escape_takes_the_new_room_out_of_the_old_rooms_region():
     assert res.rejected == [] and len(res.added) == 1
     (_, c), = {(u, v) for u, v, k in topo.graph.edges(keys=True) if k == res.added[0] and u == topo.current}
     assert topo.status(c) == UNEXPLORED and in_region(np.asarray(free), doors["2"].waypoints[1])
+
+
+def _draw_reference(mask, a, b, thickness, origin=(0, 0)):
+    """``draw_segment`` one cell at a time: the square brush of ``thickness`` at each of the segment's
+    half-cell samples (the loop the vectorised drawing replaced)."""
+    h, w = mask.shape
+    n = int(np.ceil(np.abs(b - a).max() * 2)) + 1
+    half = (thickness - 1) // 2
+    for t in np.linspace(0.0, 1.0, n):
+        p = a * (1 - t) + b * t
+        for dr in range(-half, half + 1):
+            for dc in range(-half, half + 1):
+                r, c = int(np.floor(p[0])) + dr - origin[0], int(np.floor(p[1])) + dc - origin[1]
+                if 0 <= r < h and 0 <= c < w:
+                    mask[r, c] = True
+
+
+def test_draw_segment_equals_a_cell_by_cell_reference_on_fresh_random_segments():
+    """Fresh random segments (off the map in part, degenerate, thicknesses 1-5, windows with an
+    origin): the same cells as the reference."""
+    from roomseg_jax.explore.topology import draw_segment
+    rng = np.random.default_rng()
+    for _ in range(200):
+        h, w = (int(x) for x in rng.integers(5, 60, 2))
+        a, b = rng.uniform(-10, 70, 2), rng.uniform(-10, 70, 2)
+        if rng.random() < 0.1:
+            b = a.copy()
+        thickness = int(rng.integers(1, 6))
+        origin = (int(rng.integers(-5, 10)), int(rng.integers(-5, 10))) if rng.random() < 0.5 else (0, 0)
+        got, want = np.zeros((h, w), bool), np.zeros((h, w), bool)
+        draw_segment(got, a, b, thickness, origin)
+        _draw_reference(want, a, b, thickness, origin)
+        np.testing.assert_array_equal(got, want)
+
+
+def test_door_walls_follow_the_doors_after_each_change():
+    """``door_walls`` keeps its last drawing: it must still change with every added, moved or
+    removed door, per shape, thickness and kinds, and callers may draw on what it returns."""
+    import dataclasses
+
+    from roomseg_jax.explore.topology import draw_segment
+
+    def fresh(topo, shape, thickness, kinds=("door", "passage")):
+        m = np.zeros(shape, bool)
+        for d in topo.doors.values():
+            if d.kind in kinds:
+                draw_segment(m, d.ends[0], d.ends[1], thickness)
+        return m
+
+    topo = TopologyMap((5.0, 5.0))
+    shape = (40, 50)
+    np.testing.assert_array_equal(topo.door_walls(shape, 3), np.zeros(shape, bool))
+    topo.doors[0] = door_from([[10, 10], [10, 20]], [[8, 15], [12, 15]])
+    first = topo.door_walls(shape, 3)
+    np.testing.assert_array_equal(first, fresh(topo, shape, 3))
+    first[:] = True                                        # a caller draws on its copy
+    np.testing.assert_array_equal(topo.door_walls(shape, 3), fresh(topo, shape, 3))
+    topo.doors[1] = dataclasses.replace(door_from([[20, 30], [30, 30]], [[25, 28], [25, 32]]), kind="passage")
+    np.testing.assert_array_equal(topo.door_walls(shape, 3), fresh(topo, shape, 3))
+    np.testing.assert_array_equal(topo.door_walls(shape, 3, ("door",)), fresh(topo, shape, 3, ("door",)))
+    np.testing.assert_array_equal(topo.door_walls(shape, 5), fresh(topo, shape, 5))
+    np.testing.assert_array_equal(topo.door_walls((60, 60), 3), fresh(topo, (60, 60), 3))
+    np.testing.assert_array_equal(topo.door_walls(shape, 3), fresh(topo, shape, 3))
+    topo.doors[0] = door_from([[12, 10], [12, 22]], [[10, 15], [14, 15]])   # moved, same id
+    np.testing.assert_array_equal(topo.door_walls(shape, 3), fresh(topo, shape, 3))
+    del topo.doors[1]
+    np.testing.assert_array_equal(topo.door_walls(shape, 3), fresh(topo, shape, 3))

@@ -58,12 +58,14 @@ def draw_segment(mask: np.ndarray, a: np.ndarray, b: np.ndarray, thickness: int,
     t = np.linspace(0.0, 1.0, n)[:, None]
     pts = a[None] * (1 - t) + b[None] * t
     half = (thickness - 1) // 2
-    for dr in range(-half, half + 1):
-        for dc in range(-half, half + 1):
-            rr = np.floor(pts[:, 0]).astype(int) + (dr - origin[0])
-            cc = np.floor(pts[:, 1]).astype(int) + (dc - origin[1])
-            ok = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
-            mask[rr[ok], cc[ok]] = True
+    off = np.arange(-half, half + 1)
+    # every (point, row offset, column offset) at once: the cells of the square brush at each point
+    rr = np.broadcast_to(np.floor(pts[:, 0]).astype(int)[:, None, None] + (off - origin[0])[None, :, None],
+                         (n, len(off), len(off)))
+    cc = np.broadcast_to(np.floor(pts[:, 1]).astype(int)[:, None, None] + (off - origin[1])[None, None, :],
+                         (n, len(off), len(off)))
+    ok = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
+    mask[rr[ok], cc[ok]] = True
 
 
 TOUR_EXACT = 9   # Held-Karp over 2^n subsets: a few ms in NumPy for 9 rooms
@@ -98,6 +100,7 @@ class TopologyMap:
         self.doors: dict[int, Door] = {}
         self._next_node = 0
         self._next_door = 0
+        self._walls: tuple | None = None   # (key, mask) of the last ``door_walls`` drawing
         self.current = self.add_node(np.asarray(start_rc, np.float64), EXPLORING)
 
     # ----------------------------------------------------------------------------- queries
@@ -122,11 +125,17 @@ class TopologyMap:
                    kinds: Sequence[str] = ("door", "passage")) -> np.ndarray:
         """bool[H, W]: every known door (of ``kinds``: a door frame, a passage) drawn as a virtual
         wall ``thickness`` cells thick (Sec. III-B)."""
-        mask = np.zeros(shape, bool)
-        for d in self.doors.values():
-            if d.kind in kinds:
-                draw_segment(mask, d.ends[0], d.ends[1], thickness)
-        return mask
+        # one select asks for the same walls several times, and doors change only on some scans:
+        # the last drawing is kept, keyed by what it was drawn from, and a copy returned (callers draw on it)
+        key = (tuple(shape), thickness, tuple(kinds),
+               tuple((k, d.kind, np.asarray(d.ends).tobytes()) for k, d in self.doors.items()))
+        if self._walls is None or self._walls[0] != key:
+            mask = np.zeros(shape, bool)
+            for d in self.doors.values():
+                if d.kind in kinds:
+                    draw_segment(mask, d.ends[0], d.ends[1], thickness)
+            self._walls = (key, mask)
+        return self._walls[1].copy()
 
     # ----------------------------------------------------------------------------- updates
     def add_node(self, seed: np.ndarray, status: str) -> int:
