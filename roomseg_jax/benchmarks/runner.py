@@ -14,8 +14,9 @@ milliseconds per agent-step over the whole run (host work, detector and writing 
 seconds of programs first met inside the run, e.g. a planning window the warm-up did not reach,
 printed apart and left out: whichever configuration runs first in the process would pay them) at batch
 B; "reference" = the same pipeline one episode at a time (B = 1) in the same process. Prints the time
-split (scan / rollout = render + map + plan, wavefront, detector, host, write) and the amortised wall
-time per episode next to the paper's 363 s (Table II, 1000 steps, i9-12900K + Habitat).
+split (scan / rollout = render + map + plan, wavefront, detector, host, write), the amortised wall
+time per episode next to the paper's 363 s (Table II, 1000 steps, i9-12900K + Habitat) and a hash of
+the episodes' outputs (``outputs_hash``).
 """
 
 from __future__ import annotations
@@ -49,16 +50,30 @@ def _measure(scenes, infos, specs, door_source: str, batch: int, max_steps=None,
         res, splits = run_batches(scenes, infos, specs, config.replace({"runner.step_budget": max_steps}),
                                   out, batch, seed=0)
         wall = time.perf_counter() - t0
+        outputs = outputs_hash(out)
     # programs first met inside the run (e.g. a window shape the warm-up did not reach): compiled in
     # whichever configuration runs first in this process, so they are counted apart, not in the rate
     in_run = meter.since(snap)
     total = split_totals(splits)
     steps = total["counts"]["agent_steps"]
     waste = 1 - steps / max(total["counts"]["slot_steps"], 1)
-    return dict(wall_s=wall - in_run["seconds"], run_compile_s=in_run["seconds"], run_programs=in_run["programs"],
+    return dict(outputs=outputs, wall_s=wall - in_run["seconds"], run_compile_s=in_run["seconds"], run_programs=in_run["programs"],
                 steps=steps, compile_s=compile_s, timers=total["timers"], episodes=len(res), waste=waste,
                 precision=sum(r.get("precision", 0) for r in res) / max(len(res), 1),
                 recall=sum(r.get("recall", 0) for r in res) / max(len(res), 1))
+
+
+def outputs_hash(folder) -> str:
+    """The first 10 hex digits of one sha256 over every episode's ``labels.npy`` and
+    ``trajectory.json`` in ``folder``, in episode order: a code change that claims the same episodes
+    (a speed-up) prints the same hash in its run and in the old code's (docs/DECISIONS.md 8.20)."""
+    import hashlib
+    from pathlib import Path
+    h = hashlib.sha256()
+    for ep in sorted(Path(folder).glob("episode_*"), key=lambda p: int(p.name.split("_")[1])):
+        for name in ("labels.npy", "trajectory.json"):
+            h.update((ep / name).read_bytes())
+    return h.hexdigest()[:10]
 
 
 def _in_run(m: dict) -> str:
@@ -85,7 +100,7 @@ def run(quick: bool) -> list[Row]:
     per_step = lambda m: 1e3 * m["wall_s"] / max(m["steps"], 1)  # noqa: E731
     print(f"[runner] B=1: {ref['steps']} agent-steps in {ref['wall_s']:.1f} s = "
           f"{ref['steps'] / ref['wall_s']:.0f} agent-steps/s; {ref['wall_s'] / max(ref['episodes'], 1):.1f} s per episode; "
-          f"{_in_run(ref)}", file=sys.stderr)
+          f"{_in_run(ref)}; outputs {ref['outputs']}", file=sys.stderr)
     rows = []
     for b in batches:
         n_starts = b // n_scenes
@@ -97,7 +112,8 @@ def run(quick: bool) -> list[Row]:
               f"{ours['steps'] / ours['wall_s']:.0f} agent-steps/s (target >= 200); compact={compact}, "
               f"waste {100 * ours['waste']:.0f}% of slot-steps; compile+warm-up {ours['compile_s']:.1f} s; "
               f"split {share}; amortised {ours['wall_s'] / max(ours['episodes'], 1):.1f} s per episode "
-              f"(paper: 363 s); P {100 * ours['precision']:.1f}% R {100 * ours['recall']:.1f}%; {_in_run(ours)}",
+              f"(paper: 363 s); P {100 * ours['precision']:.1f}% R {100 * ours['recall']:.1f}%; {_in_run(ours)}; "
+              f"outputs {ours['outputs']}",
               file=sys.stderr)
         rows.append(Row(name=f"runner whole run, {n_scenes} apartments x {n_starts} starts, doors={doors} "
                              "(ms / agent-step)",
