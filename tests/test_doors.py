@@ -271,6 +271,27 @@ def test_vision_scores_on_scan_windows_equal_the_whole_map():
     assert de.scan_windows(poses, (150, 400), cam, 3.0)[1] == (150, 400)
 
 
+def _walls_with_gaps(rng):
+    """(wall, obstacle, gaps): a random map of 80-160 cells a side crossed by 3-6 two-cell walls (rows
+    or columns, crossing each other) with one 13-23-cell gap each; obstacle = the walls and 0.3 % noise
+    cells; gaps: each gap's centre (row, col)."""
+    h, w = (int(x) for x in rng.integers(80, 160, 2))
+    wall = np.zeros((h, w), bool)
+    gaps = []
+    for _ in range(int(rng.integers(3, 7))):
+        r, c = int(rng.integers(5, h - 5)), int(rng.integers(5, w - 5))
+        gap = int(rng.integers(13, 24))
+        if rng.random() < 0.5:
+            wall[r:r + 2, :] = True
+            wall[r:r + 2, c:c + gap] = False
+            gaps.append((r + 1.0, c + gap / 2))
+        else:
+            wall[:, c:c + 2] = True
+            wall[r:r + gap, c:c + 2] = False
+            gaps.append((r + gap / 2, c + 1.0))
+    return wall, wall | (rng.random((h, w)) < 0.003), gaps
+
+
 def test_pairing_on_the_nearby_wall_cells_equals_pairing_on_all_of_them(monkeypatch):
     """``pair_candidate`` looks only at the wall cells its snap and pairing can reach (a row band of
     ``np.argwhere``'s order) and takes the scan's ``wall | obstacle`` once, and ``extract_doors``
@@ -281,21 +302,8 @@ def test_pairing_on_the_nearby_wall_cells_equals_pairing_on_all_of_them(monkeypa
     params = dx.DoorParams()
     cases = paired = found_doors = 0
     for _ in range(40):
-        h, w = (int(x) for x in rng.integers(80, 160, 2))
-        wall = np.zeros((h, w), bool)
-        gaps = []
-        for _ in range(int(rng.integers(3, 7))):
-            r, c = int(rng.integers(5, h - 5)), int(rng.integers(5, w - 5))
-            gap = int(rng.integers(13, 24))
-            if rng.random() < 0.5:
-                wall[r:r + 2, :] = True
-                wall[r:r + 2, c:c + gap] = False
-                gaps.append((r + 1.0, c + gap / 2))
-            else:
-                wall[:, c:c + 2] = True
-                wall[r:r + gap, c:c + 2] = False
-                gaps.append((r + gap / 2, c + 1.0))
-        obstacle = wall | (rng.random((h, w)) < 0.003)
+        wall, obstacle, gaps = _walls_with_gaps(rng)
+        h, w = wall.shape
         wall_rc = np.argwhere(wall)
         points = [np.asarray(g) + rng.normal(0, 3, 2) for g in gaps] + list(rng.uniform(0, [h, w], (10, 2)))
         # all the candidates of a scan at once, and each alone (its own small box)
@@ -333,21 +341,8 @@ def test_pairing_all_candidates_at_once_equals_pairing_each_alone(monkeypatch):
     params = dx.DoorParams()
     paired = 0
     for _ in range(30):
-        h, w = (int(x) for x in rng.integers(80, 160, 2))
-        wall = np.zeros((h, w), bool)
-        gaps = []
-        for _ in range(int(rng.integers(3, 7))):
-            r, c = int(rng.integers(5, h - 5)), int(rng.integers(5, w - 5))
-            gap = int(rng.integers(13, 24))
-            if rng.random() < 0.5:
-                wall[r:r + 2, :] = True
-                wall[r:r + 2, c:c + gap] = False
-                gaps.append((r + 1.0, c + gap / 2))
-            else:
-                wall[:, c:c + 2] = True
-                wall[r:r + gap, c:c + 2] = False
-                gaps.append((r + gap / 2, c + 1.0))
-        obstacle = wall | (rng.random((h, w)) < 0.003)
+        wall, obstacle, gaps = _walls_with_gaps(rng)
+        h, w = wall.shape
         wall_rc = np.argwhere(wall)
         points = np.asarray([np.asarray(g) + rng.normal(0, 3, 2) for g in gaps]
                             + list(rng.uniform(0, [h, w], (10, 2))), np.float32)
