@@ -30,8 +30,24 @@ def test_min_filter3_equals_scipy_with_inf_outside(dtype):
     assert got.dtype == dtype and not np.isnan(got).any()
 
 
+def test_cells_equal_numpy_argwhere_on_fresh_random_masks():
+    """Sparse, dense, empty and full masks, and windows cut out of a larger map (non-contiguous views,
+    as the callers pass them): the same cells in the same row-major order, int64."""
+    rng = np.random.default_rng()
+    big = rng.random((90, 130)) < 0.1
+    masks = [rng.random(shape) < p for shape, p in (((37, 53), 0.02), ((64, 41), 0.5), ((1, 9), 0.3), ((9, 1), 0.3))]
+    masks += [np.zeros((5, 7), bool), np.ones((4, 6), bool), big[10:50, 33:101], big[::2, 5:]]
+    for mask in masks:
+        got = M.cells(mask)
+        want = np.argwhere(mask)
+        assert got.dtype == np.int64 and got.shape == want.shape
+        np.testing.assert_array_equal(got, want)
+
+
 def test_bad_shapes_are_refused():
     with pytest.raises(ValueError, match="2-D"):
         M.dilate_square(np.zeros((2, 3, 4), bool), 1)
+    with pytest.raises(ValueError, match="2-D"):
+        M.cells(np.zeros((2, 3, 4), bool))
     with pytest.raises(ValueError, match="float32 / float64"):
         M.min_filter3(np.zeros((3, 3), np.int32))

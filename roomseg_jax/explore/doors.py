@@ -31,6 +31,7 @@ from scipy import ndimage
 
 from roomseg_jax import config_rules
 from roomseg_jax.explore.types import Door
+from roomseg_jax.morphology import cells as grid_cells
 from roomseg_jax.sim.scene import CELL_M
 
 
@@ -211,7 +212,7 @@ def _wall_cells_near(wall: np.ndarray, cands: np.ndarray, params: "DoorParams") 
     hi = np.minimum(np.ceil(cands.max(0) + reach + 2).astype(np.int64), wall.shape)
     if not (hi > lo).all():
         return np.zeros((0, 2), np.int64)
-    return np.argwhere(wall[lo[0]:hi[0], lo[1]:hi[1]]) + lo
+    return grid_cells(wall[lo[0]:hi[0], lo[1]:hi[1]]) + lo
 
 
 def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obstacle: np.ndarray,

@@ -23,7 +23,7 @@ from typing import Callable
 import numpy as np
 
 from roomseg_jax import config_rules
-from roomseg_jax.morphology import box, dilate_square, min_filter3, window_ladder
+from roomseg_jax.morphology import box, cells as grid_cells, dilate_square, min_filter3, window_ladder
 from scipy import ndimage
 from sklearn.cluster import DBSCAN
 
@@ -214,7 +214,7 @@ def cluster_frontiers(frontier: np.ndarray, params: FrontierParams = FrontierPar
     """
     if ignore is not None:
         frontier = frontier & ~ignore
-    cells = np.argwhere(frontier)
+    cells = grid_cells(frontier)
     if len(cells) < params.min_samples:
         return []
     labels = DBSCAN(eps=params.eps_cells, min_samples=params.min_samples).fit_predict(cells.astype(np.float64))
@@ -254,7 +254,7 @@ def leftover_groups(frontier: np.ndarray, clusters: list[Cluster], params: Front
     rest = frontier.copy() if ignore is None else frontier & ~ignore
     for cl in clusters:
         rest[cl.cells[:, 0], cl.cells[:, 1]] = False
-    cells = np.argwhere(rest)
+    cells = grid_cells(rest)
     if len(cells) < params.min_group_cells:
         return []
     labels = DBSCAN(eps=params.eps_cells, min_samples=1).fit_predict(cells.astype(np.float64))
@@ -368,7 +368,7 @@ def wave_seed(free_in: np.ndarray, robot_rc: np.ndarray, search: int = 8) -> np.
         return np.array([r, c], np.int32)
     r0, c0 = max(r - search, 0), max(c - search, 0)
     win = free_in[r0:r + search + 1, c0:c + search + 1]
-    cand = np.argwhere(win)
+    cand = grid_cells(win)
     if len(cand) == 0:
         return np.array([r, c], np.int32)
     i = int(np.argmin(((cand + [r0, c0] - [r, c]) ** 2).sum(1)))

@@ -30,7 +30,7 @@ import numpy as np
 from scipy import ndimage
 
 from roomseg_jax import config_rules
-from roomseg_jax.morphology import dilate_square
+from roomseg_jax.morphology import cells as grid_cells, dilate_square
 from roomseg_jax.sim.scene import CELL_M
 
 _EIGHT = np.ones((3, 3), bool)
@@ -97,7 +97,7 @@ def _cut_through(free: np.ndarray, s: np.ndarray, d: float, nearest: np.ndarray)
     r, c = int(s[0]), int(s[1])
     rad = int(np.ceil(d + 2))
     r0, r1, c0, c1 = max(r - rad, 0), min(r + rad + 1, h), max(c - rad, 0), min(c + rad + 1, w)
-    walls = np.argwhere(~free[r0:r1, c0:c1]) + [r0, c0]
+    walls = grid_cells(~free[r0:r1, c0:c1]) + [r0, c0]
     if len(walls) == 0:
         return None
     v = walls - s
@@ -171,7 +171,7 @@ def candidates(free: np.ndarray, params: PassageParams = PassageParams(),
         return []
     big = np.where(skel, dt, np.inf)
     low = ndimage.minimum_filter(big, size=2 * params.window_cells + 1, mode="constant", cval=np.inf)
-    pts = np.argwhere(skel & (dt <= low + 0.5))
+    pts = grid_cells(skel & (dt <= low + 0.5))
     pts = pts[np.argsort(dt[pts[:, 0], pts[:, 1]], kind="stable")]
     taken = np.zeros(free.shape, bool)   # non-maximum suppression along the axis
     out = []

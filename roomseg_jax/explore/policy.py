@@ -39,7 +39,7 @@ from roomseg_jax.explore.passages import PassageParams
 from roomseg_jax.explore.topology import (EXPLORING, UNEXPLORED, TopologyMap, UpdateResult,
                                           draw_segment, in_region)
 from roomseg_jax.explore.types import Goal, GoalKind, ScanContext
-from roomseg_jax.morphology import dilate_square
+from roomseg_jax.morphology import cells as grid_cells, dilate_square
 
 
 @dataclasses.dataclass(frozen=True)
@@ -446,7 +446,7 @@ class RoomPolicy:
         lab, _ = ndimage.label(trav, structure=np.ones((3, 3), bool))
         if lab[r, c] == 0:
             return None
-        cells = np.argwhere(lab == lab[r, c])
+        cells = grid_cells(lab == lab[r, c])
         d = np.hypot(*(cells + lo - target).T)
         i = int(np.argmin(d))
         if d[i] > np.hypot(*(robot - target)) - self.params.blacklist_radius:

@@ -30,7 +30,7 @@ from scipy import ndimage
 from roomseg_jax.explore.passages import Passage, PassageParams, segment_distance, split_region
 from roomseg_jax.explore.topology import UNEXPLORED, TopologyMap, draw_segment
 from roomseg_jax.explore.types import Door
-from roomseg_jax.morphology import box
+from roomseg_jax.morphology import box, cells as grid_cells
 from roomseg_jax.sim.scene import CELL_M
 
 _EIGHT = np.ones((3, 3), bool)
@@ -67,7 +67,7 @@ def part_at(parts: np.ndarray, rc: np.ndarray, radius: int = _PART_RADIUS) -> in
     if r0 >= r1 or c0 >= c1:
         return 0
     win = parts[r0:r1, c0:c1]
-    cells = np.argwhere(win > 0)
+    cells = grid_cells(win > 0)
     if len(cells) == 0:
         return 0
     d = ((cells + [r0, c0] - [r, c]) ** 2).sum(1)
