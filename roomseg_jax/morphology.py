@@ -37,9 +37,8 @@ def min_filter3(values: np.ndarray) -> np.ndarray:
 
 def cells(mask: np.ndarray) -> np.ndarray:
     """int64[N, 2]: the (row, col) of every True cell of ``mask`` bool[H, W], in row-major order.
-    Equals ``np.argwhere(mask)``, from the flat indices (``np.argwhere`` of a 2-D array builds both
-    coordinate arrays of ``nonzero``: 20x slower on a building-sized map, where the host calls it
-    after every scan)."""
+    Equals ``np.argwhere(mask)``, from the flat indices: ``np.argwhere`` builds both coordinate arrays
+    of a 2-D ``nonzero``, slow on a building-sized map (figures: docs/DECISIONS.md 8.20)."""
     if np.ndim(mask) != 2:
         raise ValueError(f"cells: mask must be 2-D [H, W], got shape {np.shape(mask)}")
     flat = np.flatnonzero(mask)

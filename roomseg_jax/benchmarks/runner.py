@@ -21,10 +21,12 @@ the episodes' outputs (``outputs_hash``).
 
 from __future__ import annotations
 
+import hashlib
 import os
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 from roomseg_jax.benchmarks.harness import Row
 
@@ -57,8 +59,9 @@ def _measure(scenes, infos, specs, door_source: str, batch: int, max_steps=None,
     total = split_totals(splits)
     steps = total["counts"]["agent_steps"]
     waste = 1 - steps / max(total["counts"]["slot_steps"], 1)
-    return dict(outputs=outputs, wall_s=wall - in_run["seconds"], run_compile_s=in_run["seconds"], run_programs=in_run["programs"],
-                steps=steps, compile_s=compile_s, timers=total["timers"], episodes=len(res), waste=waste,
+    return dict(outputs=outputs, wall_s=wall - in_run["seconds"], run_compile_s=in_run["seconds"],
+                run_programs=in_run["programs"], steps=steps, compile_s=compile_s, timers=total["timers"],
+                episodes=len(res), waste=waste,
                 precision=sum(r.get("precision", 0) for r in res) / max(len(res), 1),
                 recall=sum(r.get("recall", 0) for r in res) / max(len(res), 1))
 
@@ -67,8 +70,6 @@ def outputs_hash(folder) -> str:
     """The first 10 hex digits of one sha256 over every episode's ``labels.npy`` and
     ``trajectory.json`` in ``folder``, in episode order: a code change that claims the same episodes
     (a speed-up) prints the same hash in its run and in the old code's (docs/DECISIONS.md 8.20)."""
-    import hashlib
-    from pathlib import Path
     h = hashlib.sha256()
     for ep in sorted(Path(folder).glob("episode_*"), key=lambda p: int(p.name.split("_")[1])):
         for name in ("labels.npy", "trajectory.json"):

@@ -237,9 +237,10 @@ def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obs
 _COARSE = 8   # every 8th sample first (:func:`_may_pair`)
 
 
-def _may_pair(a: np.ndarray, b: np.ndarray, wall: np.ndarray, obstacle: np.ndarray, lo: float) -> np.ndarray:
-    """bool[Q]: the segments a->b (float[Q, 2] each) that every 8th of :func:`pair_candidates`'
-    samples does not already rule out. Exact: a segment is rejected only where the whole set of
+def _may_pair(a: np.ndarray, b: np.ndarray, dist: np.ndarray, wall: np.ndarray, obstacle: np.ndarray,
+              lo: float) -> np.ndarray:
+    """bool[Q]: the segments a->b (float[Q, 2] each, ``dist`` float[Q] their lengths) that every 8th
+    of :func:`pair_candidates`' samples does not already rule out. Exact: a segment is rejected only where the whole set of
     samples would reject it too, because the coarse samples are some of the same samples: one on an
     obstacle that is no wall (the run or a jamb would hold it), a blocked one between two clear ones
     (two runs), or none clear where the spacing is finer than the narrowest opening (a run of ``lo``
@@ -253,8 +254,7 @@ def _may_pair(a: np.ndarray, b: np.ndarray, wall: np.ndarray, obstacle: np.ndarr
     last = clear.shape[1] - 1 - np.argmax(clear[:, ::-1], axis=1)
     idx = np.arange(clear.shape[1])[None, :]
     two_runs = ((idx > first[:, None]) & (idx < last[:, None]) & ~clear).any(1)
-    step = np.hypot(*(b - a).T) / (_SAMPLES - 1)
-    none_clear = ~clear.any(1) & ((_COARSE + 2) * step < lo)
+    none_clear = ~clear.any(1) & ((_COARSE + 2) * dist / (_SAMPLES - 1) < lo)
     return ~(on_obstacle & ~on_wall).any(1) & ~two_runs & ~none_clear
 
 
@@ -269,9 +269,11 @@ def pair_candidates(points: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, o
     run = params.jamb_run_cells
     if blocked is None:
         blocked = wall | obstacle
+    points = np.asarray(points, np.float64).reshape(-1, 2)
+    out: list = [None] * len(points)
     reach = _pair_reach(params)
-    owner, a_rows, b_rows = [], [], []
-    for i, point in enumerate(np.asarray(points, np.float64).reshape(-1, 2)):
+    rows = []   # (owner, a, b, |b - a|) of each candidate's segments
+    for i, point in enumerate(points):
         # only the wall cells the snap and the pairing can reach (the same cells in the same order)
         near = _within(wall_rc, point, reach)
         a = snap_to_wall(near, point, params.snap_radius)
@@ -279,17 +281,14 @@ def pair_candidates(points: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, o
             continue
         b = near + 0.5
         dist = np.hypot(*(b - a).T)
-        b = b[(dist - 1.0 >= lo) & (dist - 1.0 <= hi + 2 * run)]
-        owner.append(np.full(len(b), i))
-        a_rows.append(np.broadcast_to(a.astype(np.float64), b.shape))
-        b_rows.append(b)
-    out: list = [None] * len(np.asarray(points).reshape(-1, 2))
-    if not owner or sum(len(o) for o in owner) == 0:
+        sel = (dist - 1.0 >= lo) & (dist - 1.0 <= hi + 2 * run)
+        b, dist = b[sel], dist[sel]
+        rows.append((np.full(len(b), i), np.broadcast_to(a.astype(np.float64), b.shape), b, dist))
+    if not rows:
         return out
-    owner, a, b = np.concatenate(owner), np.concatenate(a_rows), np.concatenate(b_rows)
-    keep = _may_pair(a, b, wall, obstacle, lo)
-    owner, a, b = owner[keep], a[keep], b[keep]
-    dist = np.hypot(*(b - a).T)
+    owner, a, b, dist = (np.concatenate(col) for col in zip(*rows))
+    keep = _may_pair(a, b, dist, wall, obstacle, lo)
+    owner, a, b, dist = owner[keep], a[keep], b[keep], dist[keep]
     u = (b - a) / dist[:, None]
     t = np.linspace(0.0, 1.0, _SAMPLES)[None, :]
     seg = a[:, None, :] + t[..., None] * (b - a)[:, None, :]                  # [Q, S, 2]

@@ -178,7 +178,6 @@ def _sense(params: EnvParams, scenes: Scene, state: EnvState, key, views=None):
         depth = depth * (1.0 + params.depth_noise * jax.vmap(lambda k: jax.random.normal(k, depth.shape[1:]))(key))
     rows = jnp.arange(cam.height) < int(round(params.wall_fraction * cam.height))
     wall_mask = jnp.broadcast_to(rows[:, None], (cam.height, cam.width))
-    seen = depth
 
     shape = state.explorable.shape[1:]
     kw = dict(sensor_range_m=params.sensor_range_m, cell_m=CELL_M, stride=params.stride)
@@ -194,9 +193,9 @@ def _sense(params: EnvParams, scenes: Scene, state: EnvState, key, views=None):
         near = jax.lax.dynamic_slice(state.explorable, at, (1,) + size)[0]
         return P.slice_window(state.amap, at, size), P.slice_window(state.wall_map, at, size), near
 
-    win, wall_win, near = jax.lax.map(cut, jnp.arange(seen.shape[0]))
+    win, wall_win, near = jax.lax.map(cut, jnp.arange(depth.shape[0]))
 
-    geometry = jax.vmap(lambda d, p: P.frame_geometry(d, p, cam, CELL_M))(seen, state.odom)   # shared by both maps
+    geometry = jax.vmap(lambda d, p: P.frame_geometry(d, p, cam, CELL_M))(depth, state.odom)   # shared by both maps
     new = P.project_into_windows(win, origins, shape, geometry, state.odom, cam, **kw)
     new_wall = P.project_into_windows(wall_win, origins, shape, geometry, state.odom, cam, pixel_mask=wall_mask,
                                       tall_band_m=tuple(params.tall_band_m), **kw)
@@ -212,9 +211,9 @@ def _sense(params: EnvParams, scenes: Scene, state: EnvState, key, views=None):
         pick = lambda w: jax.tree.map(lambda x: x[b], w)  # noqa: E731
         return P.update_window(maps[0], pick(new), at), P.update_window(maps[1], pick(new_wall), at)
 
-    amap, wall_map = jax.lax.fori_loop(0, seen.shape[0], paste, (state.amap, state.wall_map))
+    amap, wall_map = jax.lax.fori_loop(0, depth.shape[0], paste, (state.amap, state.wall_map))
     after = jax.lax.map(lambda b: _explored_count(P.slice_window(amap, (b, origins[0][b], origins[1][b]), size), near[b]),
-                        jnp.arange(seen.shape[0]))
+                        jnp.arange(depth.shape[0]))
     return state.replace(amap=amap, wall_map=wall_map, n_explored=state.n_explored + after - before), rgb, depth, surface
 
 
