@@ -94,7 +94,11 @@ def _frontier(v: _Fields) -> None:
 def _policy(v: _Fields) -> None:
     _require(v.next_room_order in NEXT_ROOM_ORDERS,
              f"next_room_order must be one of {NEXT_ROOM_ORDERS}, got {v.next_room_order!r}")
-    _at_least(v, 0, "max_escapes", "min_room_cells", "max_reopen", "min_progress_cells")
+    _at_least(v, 0, "max_escapes", "min_room_cells", "max_reopen", "min_progress_cells", "view_min_cells",
+              "view_max_per_room", "view_max_pocket_cells")
+    _at_least(v, 1, "view_rays", "view_spacing_cells")
+    _fraction(v, "view_near_share")
+    _positive(v, "view_radius_cells")
 
 
 def _doors(v: _Fields) -> None:

@@ -419,7 +419,9 @@ def test_a_frontier_goal_the_planner_cannot_reach_is_approached_once(approach):
     when that one gets no move either, no second approach follows. Off: the goal is only dropped."""
     obstacle, explored, free, region, frontier = _gap_room()
     rc = np.array([5.5, 5.5])
-    policy = pol.RoomPolicy(rc, free.shape, rules=pol.PolicyParams(approach_unreachable=approach))
+    # the strip behind the gap would make a view goal (``explore/views.py``; tested below): off here
+    rules = pol.PolicyParams(approach_unreachable=approach, view_goals=False)
+    policy = pol.RoomPolicy(rc, free.shape, rules=rules)
     ctx = pol.ScanContext(free=free, obstacle=obstacle, explored=explored, robot_rc=rc)
     dist = np.where(region | frontier, 30.0, np.inf)
     first = policy.select(ctx, region, frontier, dist, recompute=None)
@@ -438,3 +440,38 @@ def test_a_frontier_goal_the_planner_cannot_reach_is_approached_once(approach):
     policy.report(second, reached=False)
     third = policy.select(ctx, region, frontier, dist, recompute=None)
     assert third.kind == pol.GoalKind.DONE      # one approach per unreachable goal, not a chain
+
+
+def test_a_pocket_seen_only_through_a_gap_too_narrow_for_the_robot_gets_a_view_goal():
+    """Issue 19: the gap room's strip behind the gap (a frontier the planner cannot reach, dropped
+    untried) holds unseen floor: before the room closes, the policy drives to a cell of its region that
+    sees into it (``views.view_goal``), with the view's tight success radius. Reached and scanned, the
+    strip seen, the room closes; a pocket still unseen gets at most ``view_max_per_room`` views."""
+    obstacle, explored, free, region, frontier = _gap_room()
+    obstacle[1:23, 60] = True        # the space behind the gap: a pocket of 22 x 19 cells, mostly unseen
+    rc = np.array([5.5, 5.5])
+    rules = pol.PolicyParams(approach_unreachable=False, view_min_cells=50)
+    policy = pol.RoomPolicy(rc, free.shape, rules=rules, view_range_cells=40.0)
+    ctx = pol.ScanContext(free=free, obstacle=obstacle, explored=explored, robot_rc=rc)
+    dist = np.where(region | frontier, 30.0, np.inf)
+    first = policy.select(ctx, region, frontier, dist, recompute=None)
+    assert first.kind == pol.GoalKind.FRONTIER and first.radius_cells is None
+    policy.report(first, reached=False)
+    view = policy.select(ctx, region, frontier, dist, recompute=None)
+    assert view.kind == pol.GoalKind.FRONTIER and view.radius_cells == rules.view_radius_cells
+    r, c = int(view.target_rc[0]), int(view.target_rc[1])
+    assert region[r, c] and c < 40 and 5 <= r <= 18     # in the room, facing the gap
+    policy.report(view, reached=True)
+    seen = explored.copy()
+    seen[1:23, 41:60] = True
+    ctx = pol.ScanContext(free=seen & ~obstacle, obstacle=obstacle, explored=seen, robot_rc=view.target_rc)
+    assert policy.select(ctx, region, np.zeros_like(frontier), dist, recompute=None).kind == pol.GoalKind.DONE
+    # the pocket stays unseen (what hid it is no obstacle on the map): two views, then the room closes
+    policy = pol.RoomPolicy(rc, free.shape, rules=rules, view_range_cells=40.0)
+    ctx = pol.ScanContext(free=free, obstacle=obstacle, explored=explored, robot_rc=rc)
+    goals = []
+    for _ in range(6):   # the rim goal into the gap first (``frontiers.rim_goal``), then the views
+        goals.append(policy.select(ctx, region, np.zeros_like(frontier), dist, recompute=None))
+        policy.report(goals[-1], reached=True)
+    assert sum(g.radius_cells is not None for g in goals) == 2
+    assert goals[-1].kind == pol.GoalKind.DONE

@@ -83,6 +83,11 @@ class Config:
         return self.env.forward_m / CELL_M
 
     @property
+    def sensor_range_cells(self) -> float:
+        """The depth sensor's range in cells (``env.sensor_range_m`` / ``CELL_M``)."""
+        return self.env.sensor_range_m / CELL_M
+
+    @property
     def scan_views(self) -> int:
         """Turns (and views) of a 360-degree scan (``env.turn_deg``)."""
         return self.env.scan_views

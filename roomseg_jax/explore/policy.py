@@ -34,7 +34,7 @@ from scipy import ndimage
 
 from roomseg_jax import config_rules
 from roomseg_jax.explore import frontiers as fr
-from roomseg_jax.explore import room_split
+from roomseg_jax.explore import room_split, views
 from roomseg_jax.explore.passages import PassageParams
 from roomseg_jax.explore.topology import (EXPLORING, UNEXPLORED, TopologyMap, UpdateResult,
                                           draw_segment, in_region)
@@ -62,6 +62,16 @@ class PolicyParams:
     approach_unreachable: bool = True  # a frontier goal the planner cannot reach (the robot did not move):
                                      # drive to the reachable cell nearest it and scan there, once
                                      # (:meth:`RoomPolicy._approach`); False: only blacklisted
+    view_goals: bool = True          # before a room closes, drive to the reachable cell that sees the most
+                                     # never-observed floor of it and scan there (``explore/views.py``)
+    view_min_cells: int = 200        # ... when that view reveals at least this many cells (0.5 m2)
+    view_max_per_room: int = 2       # ... at most this many times per room
+    view_max_pocket_cells: int = 2000  # ... into a pocket of unseen floor of at most this many cells (5 m2):
+                                     # a larger one is the unexplored rest of the building
+    view_rays: int = 180             # rays of a candidate view's 360-degree scan (2 degrees apart)
+    view_spacing_cells: int = 3      # candidate views: every this-many-th reachable cell
+    view_near_share: float = 0.8     # the nearest candidate whose gain is at least this share of the best
+    view_radius_cells: float = 3.0   # success radius of a view goal (a frontier goal's is 0.5 m)
 
     def __post_init__(self):
         config_rules.check("policy", self)
@@ -113,10 +123,14 @@ class RoomPolicy:
 
     def __init__(self, start_rc: Sequence[float], shape: tuple[int, int],
                  params: fr.FrontierParams = fr.FrontierParams(), rules: PolicyParams = PolicyParams(),
-                 passages: PassageParams | None = None, reach_inflate_cells: int = 2):
+                 passages: PassageParams | None = None, reach_inflate_cells: int = 2,
+                 view_range_cells: float = 60.0):
         self.topo = TopologyMap(start_rc)
         # the planner's tightest obstacle inflation (``NavParams``): the cells it can drive to
         self.reach_inflate_cells = int(reach_inflate_cells)
+        self.view_range_cells = float(view_range_cells)   # the depth sensor's range (``Config.sensor_range_cells``)
+        self._views: dict[int, int] = {}          # node -> view goals issued in it (:meth:`_view_goal`)
+        self._viewing = False                     # the last goal is a view goal
         self.params = params
         self.rules = rules
         # the online passage split (``room_split.split_current``): with ``passages.enabled`` and ``.online``
@@ -222,7 +236,12 @@ class RoomPolicy:
                 blocked = grids()[1] | self.walls(ctx)
                 goal_rc, dist = fr.rim_goal(region, blocked, ctx.explored, dist,
                                             lambda m, d: self._frontier_goal(m, d, robot), self.params)
+            if goal_rc is None and self.rules.view_goals:
+                goal_rc = self._view_goal(ctx.obstacle, grids()[0] | self.walls(ctx), ctx.explored, region, robot)
+        viewing, self._viewing = goal_rc is not None and self._viewing, False
         goal = decide(topo, res, goal_rc, np.asarray(ctx.robot_rc, np.float64), seen, self.rules.next_room_order)
+        if viewing and goal.kind == GoalKind.FRONTIER:
+            goal = dataclasses.replace(goal, radius_cells=self.rules.view_radius_cells)
         if goal.kind == GoalKind.DONE and recompute is not None:
             goal = self._stop_check(ctx, *grids(), recompute)
         if goal.kind == GoalKind.FRONTIER:
@@ -424,6 +443,51 @@ class RoomPolicy:
             return True
         return False
 
+    def _reachable(self, obstacle: np.ndarray, walls: np.ndarray, robot: np.ndarray, lo: np.ndarray,
+                   hi: np.ndarray) -> np.ndarray | None:
+        """bool[h, w] on the window ``[lo, hi)``: the cells 8-connected to the robot's cell there, with
+        ``obstacle`` bool[H, W] grown by the planner's tightest inflation and ``walls`` bool[H, W] (the
+        known doors) blocked (a frontier goal's path stays in its room); None when the robot's cell is
+        blocked all round."""
+        win = (slice(lo[0], hi[0]), slice(lo[1], hi[1]))
+        walls = walls[win]
+        trav = ~dilate_square(obstacle[win], self.reach_inflate_cells) & ~walls
+        r, c = (np.asarray(robot, int) - lo).tolist()
+        trav[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2] |= ~walls[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2]
+        lab, _ = ndimage.label(trav, structure=np.ones((3, 3), bool))
+        return None if lab[r, c] == 0 else lab == lab[r, c]
+
+    def _view_goal(self, obstacle: np.ndarray, walls: np.ndarray, explored: np.ndarray, region: np.ndarray,
+                   robot: np.ndarray) -> np.ndarray | None:
+        """float[2] the room's last look (``views.view_goal``): the reachable cell, off the blacklist,
+        from which a scan would see at least ``view_min_cells`` never-observed cells of the room, at
+        most ``view_max_per_room`` times a room; None otherwise. Why: a pocket behind furniture open
+        only through a gap narrower than the robot has no frontier the wavefront reaches, yet a scan
+        from the right cell sees through the gap. ``walls``: the known doors and this scan's."""
+        node, r = self.topo.current, self.rules
+        if self._views.get(node, 0) >= r.view_max_per_room or not region.any():
+            return None
+        rc = grid_cells(region)
+        reach_pad = int(np.ceil(self.view_range_cells)) + r.view_spacing_cells
+        lo = np.maximum(np.minimum(rc.min(0), np.asarray(robot, int)) - reach_pad, 0)
+        hi = np.minimum(np.maximum(rc.max(0), np.asarray(robot, int)) + reach_pad + 1, region.shape)
+        part = self._reachable(obstacle, walls, robot, lo, hi)
+        if part is None:
+            return None
+        reach = np.zeros(region.shape, bool)
+        reach[lo[0]:hi[0], lo[1]:hi[1]] = part
+        # the view stands in the room's region (seen free): the reach alone runs on through unknown cells
+        reach &= region & ~self.blacklist
+        got = views.view_goal(region, obstacle | walls, explored, reach, robot, min_cells=r.view_min_cells,
+                              range_cells=self.view_range_cells, n_rays=r.view_rays,
+                              spacing=r.view_spacing_cells, pad=reach_pad,
+                              near_share=r.view_near_share, max_cells=r.view_max_pocket_cells)
+        if got is None:
+            return None
+        self._views[node] = self._views.get(node, 0) + 1
+        self._viewing = True
+        return got[0]
+
     def _approach(self, obstacle: np.ndarray, walls: np.ndarray, target: np.ndarray, robot: np.ndarray,
                   margin: int = 40) -> np.ndarray | None:
         """float[2] the cell nearest ``target`` (a frontier goal the planner found no path to: the robot
@@ -438,15 +502,10 @@ class RoomPolicy:
         shape = obstacle.shape
         lo = np.maximum(np.floor(np.minimum(robot, target)).astype(int) - margin, 0)
         hi = np.minimum(np.ceil(np.maximum(robot, target)).astype(int) + margin + 1, shape)
-        win = (slice(lo[0], hi[0]), slice(lo[1], hi[1]))
-        walls = walls[win]
-        trav = ~dilate_square(obstacle[win], self.reach_inflate_cells) & ~walls
-        r, c = (np.asarray(robot, int) - lo).tolist()
-        trav[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2] |= ~walls[max(r - 1, 0):r + 2, max(c - 1, 0):c + 2]
-        lab, _ = ndimage.label(trav, structure=np.ones((3, 3), bool))
-        if lab[r, c] == 0:
+        reach = self._reachable(obstacle, walls, robot, lo, hi)
+        if reach is None:
             return None
-        cells = grid_cells(lab == lab[r, c])
+        cells = grid_cells(reach)
         d = np.hypot(*(cells + lo - target).T)
         i = int(np.argmin(d))
         if d[i] > np.hypot(*(robot - target)) - self.params.blacklist_radius:

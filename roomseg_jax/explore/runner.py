@@ -84,7 +84,8 @@ class BatchRunner:
         self.selector_factory = selector_factory or (
             lambda spec, shape: RoomPolicy(spec.start[:2], shape, config.frontier, config.policy, config.passages,
                                           reach_inflate_cells=min(config.nav.inflate_cells,
-                                                                  config.nav.tight_inflate_cells)))
+                                                                  config.nav.tight_inflate_cells),
+                                          view_range_cells=config.sensor_range_cells))
         self.doors = make_door_source(config, self.infos, detector)
         self.timers = dict(rollout=0.0, wavefront=0.0, detector=0.0, host=0.0, write=0.0)
         # slot_steps: rollout steps x device batch (agent_steps of it did work; the rest is waste)
@@ -336,7 +337,7 @@ class BatchRunner:
             goals[s] = e.goal.target_rc
             if e.goal.kind == GoalKind.FRONTIER:
                 n = run.frontier_goal_steps
-                radius[s] = navp.success_radius_cells
+                radius[s] = navp.success_radius_cells if e.goal.radius_cells is None else e.goal.radius_cells
                 topo = e.selector.topo
                 if topo is not None:  # the goal is in the room: the path must not leave it through a door
                     avoid[s] = topo.door_walls(avoid.shape[1:], self.config.frontier.door_thickness)

@@ -87,6 +87,7 @@ class Goal:
     target_rc: np.ndarray | None = None   # float[2] (row, col) cells; None for DONE
     waypoints: tuple = ()                 # float[2] each: the route's door waypoints (NEXT_ROOM)
     node: int = -1                        # topology node the goal belongs to (-1: none)
+    radius_cells: float | None = None     # success radius (cells); None: the kind's (``NavParams``)
 
 
 @dataclasses.dataclass
