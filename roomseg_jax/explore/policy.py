@@ -19,7 +19,9 @@ that turns out to be two rooms is explored as two. Before it says done, :meth:`R
 ``max_reopen`` times), and the rooms still left are reported (:meth:`RoomPolicy.rooms_left`), so an
 episode that ends while the robot could not reach a room says so. A frontier goal the planner
 finds no path to (seen through a gap the robot does not fit) is followed by a trip to the reachable
-cell nearest it and a scan there (``PolicyParams.approach_unreachable``). Baselines (WFD / FFD in
+cell nearest it and a scan there (``PolicyParams.approach_unreachable``). Last, before a room closes,
+a pocket of unseen floor that only a gap narrower than the robot opens onto gets a view goal: the cell
+of the room from which a scan sees the most of it (``PolicyParams.view_goals``, ``explore/views.py``). Baselines (WFD / FFD in
 ``roomseg_jax.baselines``) implement the same protocol.
 """
 
