@@ -10,12 +10,13 @@ scan from the right spot looks through the opening (issue 19; docs/DECISIONS.md 
 The model is the map builder's free-space carving (``kernels/projection.py``): a 360-degree scan
 carves every cell along a ray up to the first obstacle within the sensor's range. Here rays are cast
 on the robot's map with its obstacles and the known doors' walls blocking and never-observed cells
-transparent (the optimistic guess), from every candidate cell on a lattice (every ``spacing``-th cell) of the
-cells the robot can drive to in its room; a candidate's gain is the number of distinct *target*
-cells its rays pass. Targets: never-observed cells that are no obstacle, 8-connected (doors' walls
-and obstacles blocking) to a pocket of at least ``min_cells`` such cells that borders cells seen free,
-inside the room's box (``pad`` cells around its region), so neither the unseen insides of a
-furniture block nor the unknown beyond an outer wall counts.
+transparent (the optimistic guess), from the cells of the room the robot can drive to, on a lattice
+(every ``spacing``-th row and column); a candidate's gain is the number of distinct *target* cells
+its rays pass. Targets: never-observed cells that are no obstacle, within ``pad`` cells of the
+room's box (the policy passes the sensor's range), in an 8-connected pocket of such cells (doors'
+walls and obstacles blocking) that borders floor seen free and holds ``min_cells`` to ``max_cells``
+cells: the unseen inside of a furniture block borders no seen floor, and the unexplored rest of the
+building, reached through a gap or round an outer wall, is no pocket (the frontier rules explore it).
 """
 
 from __future__ import annotations
