@@ -135,3 +135,31 @@ def test_a_large_room_is_searched_coarse_then_fine_around_the_best_cell():
     assert few is not None and 100 <= few[1] <= full[1] / 0.8
     r, c = (few[0] - 0.5).astype(int)
     assert region[r, c] and 15 <= r <= 24
+
+
+def _edge_room():
+    """The slit room with 4 unseen rows below its south wall, at the map's edge, and a 3-cell gap in
+    that wall at cols 30-32: the unseen strip (280 cells) borders floor seen through the gap."""
+    blocked, explored, region = _slit_room(slit=3)
+    pad = lambda a, v: np.pad(a, ((0, 4), (0, 0)), constant_values=v)   # noqa: E731
+    blocked, explored, region = pad(blocked, False), pad(explored, False), pad(region, False)
+    blocked[39, 30:33] = False                      # the gap
+    return blocked, explored, region
+
+
+def test_the_view_goal_does_not_depend_on_unknown_cells_padded_beyond_the_map():
+    """The runner pads a batch's maps to one shape with never-observed cells (bottom and right): a
+    pocket that reaches the map's edge is no pocket either way, so the goal is the same padded or not."""
+    blocked, explored, region = _edge_room()
+    got = _goal(blocked, explored, region, robot=(30.5, 30.5), min_cells=50)
+    pad = lambda a: np.pad(a, ((0, 37), (0, 29)), constant_values=False)   # noqa: E731
+    padded = _goal(pad(blocked), pad(explored), pad(region), robot=(30.5, 30.5), min_cells=50)
+    assert (got is None) == (padded is None)
+    if got is not None:
+        np.testing.assert_array_equal(got[0], padded[0])
+        assert got[1] == padded[1]
+    target, win = views.unseen_targets(region, blocked, explored, min_cells=50, pad=40)
+    full = np.zeros(blocked.shape, bool)
+    full[win] = target
+    assert not full[40:].any()                     # the strip at the edge is no target
+    assert full[10:31, 52:69].all()                # the pocket still is
