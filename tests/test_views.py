@@ -137,29 +137,43 @@ def test_a_large_room_is_searched_coarse_then_fine_around_the_best_cell():
     assert region[r, c] and 15 <= r <= 24
 
 
-def _edge_room():
+def _edge_room(slit: int = 3):
     """The slit room with 4 unseen rows below its south wall, at the map's edge, and a 3-cell gap in
-    that wall at cols 30-32: the unseen strip (280 cells) borders floor seen through the gap."""
-    blocked, explored, region = _slit_room(slit=3)
+    that wall at cols 27-34: the unseen strip (280 cells) borders floor seen through the gap."""
+    blocked, explored, region = _slit_room(slit=slit)
     pad = lambda a, v: np.pad(a, ((0, 4), (0, 0)), constant_values=v)   # noqa: E731
     blocked, explored, region = pad(blocked, False), pad(explored, False), pad(region, False)
-    blocked[39, 30:33] = False                      # the gap
+    blocked[39, 27:35] = False                      # the gap
     return blocked, explored, region
 
 
-def test_the_view_goal_does_not_depend_on_unknown_cells_padded_beyond_the_map():
-    """The runner pads a batch's maps to one shape with never-observed cells (bottom and right): a
-    pocket that reaches the map's edge is no pocket either way, so the goal is the same padded or not."""
+def test_an_unseen_strip_at_the_maps_edge_is_a_pocket_unless_padded_beyond_it():
+    """Unknown beyond the map's edge is not known to be open: a strip there, seen through a gap,
+    counts like any pocket of its size; padded with unknown cells (as a batch pads its maps) it
+    would join them and be too large, so the policy crops to its map (next test)."""
     blocked, explored, region = _edge_room()
-    got = _goal(blocked, explored, region, robot=(30.5, 30.5), min_cells=50)
     pad = lambda a: np.pad(a, ((0, 37), (0, 29)), constant_values=False)   # noqa: E731
-    padded = _goal(pad(blocked), pad(explored), pad(region), robot=(30.5, 30.5), min_cells=50)
-    assert (got is None) == (padded is None)
-    if got is not None:
-        np.testing.assert_array_equal(got[0], padded[0])
-        assert got[1] == padded[1]
-    target, win = views.unseen_targets(region, blocked, explored, min_cells=50, pad=40)
-    full = np.zeros(blocked.shape, bool)
-    full[win] = target
-    assert not full[40:].any()                     # the strip at the edge is no target
-    assert full[10:31, 52:69].all()                # the pocket still is
+    for arrays, strip in (((blocked, explored, region), True), ((pad(blocked), pad(explored), pad(region)), False)):
+        target, win = views.unseen_targets(arrays[2], arrays[0], arrays[1], min_cells=50, pad=40, max_cells=2000)
+        full = np.zeros(arrays[0].shape, bool)
+        full[win] = target
+        assert full[40:44, :70].all() if strip else not full[40:44, :70].any()
+        assert full[10:31, 52:69].all()            # the pocket behind the slit either way
+
+
+def test_the_policys_view_goal_is_the_same_on_its_map_padded_with_unknown_cells():
+    """The strip at the map's edge is the only pocket in view (the slit closed): the policy that
+    crops to its map (``extent``) finds the same view on the padded grid; one that does not, none."""
+    from roomseg_jax.explore import policy as pol
+    blocked, explored, region = _edge_room(slit=0)
+    pad = lambda a: np.pad(a, ((0, 37), (0, 29)), constant_values=False)   # noqa: E731
+    rules = pol.PolicyParams(view_min_cells=50)
+    robot = np.array([30.5, 30.5])
+    walls = np.zeros_like(blocked)
+    plain = pol.RoomPolicy(robot, blocked.shape, rules=rules, view_range_cells=40.0)
+    padded = pol.RoomPolicy(robot, pad(blocked).shape, rules=rules, view_range_cells=40.0, extent=blocked.shape)
+    got = plain._view_goal(blocked, walls, explored, region, robot)
+    assert got is not None
+    np.testing.assert_array_equal(got, padded._view_goal(pad(blocked), pad(walls), pad(explored), pad(region), robot))
+    blind = pol.RoomPolicy(robot, pad(blocked).shape, rules=rules, view_range_cells=40.0)
+    assert blind._view_goal(pad(blocked), pad(walls), pad(explored), pad(region), robot) is None

@@ -126,12 +126,15 @@ class RoomPolicy:
     def __init__(self, start_rc: Sequence[float], shape: tuple[int, int],
                  params: fr.FrontierParams = fr.FrontierParams(), rules: PolicyParams = PolicyParams(),
                  passages: PassageParams | None = None, reach_inflate_cells: int = 2,
-                 view_range_cells: float = 60.0):
+                 view_range_cells: float = 60.0, extent: tuple[int, int] | None = None):
         self.topo = TopologyMap(start_rc)
         # the planner's tightest obstacle inflation (``NavParams``): the cells it can drive to
         self.reach_inflate_cells = int(reach_inflate_cells)
         self.view_range_cells = float(view_range_cells)   # the depth sensor's range (``Config.sensor_range_cells``)
         self._views: dict[int, int] = {}          # node -> view goals issued in it (:meth:`_view_goal`)
+        # (rows, cols) of the map inside the grid, which a batch pads with unknown cells: a view goal
+        # looks no further, so that it is the same whatever the batch (None: the whole grid)
+        self.extent = tuple(shape) if extent is None else (int(extent[0]), int(extent[1]))
         self._viewing = False                     # the last goal is a view goal
         self.params = params
         self.rules = rules
@@ -469,6 +472,8 @@ class RoomPolicy:
         node, r = self.topo.current, self.rules
         if self._views.get(node, 0) >= r.view_max_per_room or not region.any():
             return None
+        on_map = (slice(0, self.extent[0]), slice(0, self.extent[1]))
+        obstacle, walls, explored, region = obstacle[on_map], walls[on_map], explored[on_map], region[on_map]
         rc = grid_cells(region)
         reach_pad = int(np.ceil(self.view_range_cells)) + r.view_spacing_cells
         lo = np.maximum(np.minimum(rc.min(0), np.asarray(robot, int)) - reach_pad, 0)
@@ -479,7 +484,7 @@ class RoomPolicy:
         reach = np.zeros(region.shape, bool)
         reach[lo[0]:hi[0], lo[1]:hi[1]] = part
         # the view stands in the room's region (seen free): the reach alone runs on through unknown cells
-        reach &= region & ~self.blacklist
+        reach &= region & ~self.blacklist[on_map]
         got = views.view_goal(region, obstacle | walls, explored, reach, robot, min_cells=r.view_min_cells,
                               range_cells=self.view_range_cells, n_rays=r.view_rays,
                               spacing=r.view_spacing_cells, pad=reach_pad,

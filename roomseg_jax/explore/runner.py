@@ -85,7 +85,8 @@ class BatchRunner:
             lambda spec, shape: RoomPolicy(spec.start[:2], shape, config.frontier, config.policy, config.passages,
                                           reach_inflate_cells=min(config.nav.inflate_cells,
                                                                   config.nav.tight_inflate_cells),
-                                          view_range_cells=config.sensor_range_cells))
+                                          view_range_cells=config.sensor_range_cells,
+                                          extent=self.infos[spec.scene].passable.shape))
         self.doors = make_door_source(config, self.infos, detector)
         self.timers = dict(rollout=0.0, wavefront=0.0, detector=0.0, host=0.0, write=0.0)
         # slot_steps: rollout steps x device batch (agent_steps of it did work; the rest is waste)

@@ -14,8 +14,8 @@ transparent (the optimistic guess), from the cells of the room the robot can dri
 (every ``spacing``-th row and column); a candidate's gain is the number of distinct *target* cells
 its rays pass. Targets: never-observed cells that are no obstacle, within ``pad`` cells of the
 room's box (the policy passes the sensor's range), in an 8-connected pocket of such cells (doors'
-walls and obstacles blocking) that borders floor seen free, stays inside that window and holds
-``min_cells`` to ``max_cells`` cells: the unseen inside of a furniture block borders no seen floor, and the unexplored rest of the
+walls and obstacles blocking) that borders floor seen free and holds ``min_cells`` to ``max_cells``
+cells: the unseen inside of a furniture block borders no seen floor, and the unexplored rest of the
 building, reached through a gap or round an outer wall, is no pocket (the frontier rules explore it).
 """
 
@@ -37,10 +37,10 @@ def unseen_targets(region: np.ndarray, blocked: np.ndarray, explored: np.ndarray
     room's box (``region`` bool[H, W] grown by ``pad`` cells). ``blocked`` bool[H, W]: obstacles and
     the known doors' walls; ``explored`` bool[H, W]: cells observed at all. A target belongs to an
     8-connected pocket of unseen, unblocked cells of at least ``min_cells`` cells that touches a cell
-    seen free (a pocket no seen floor borders is the inside of furniture, not a room's floor), does not
-    reach the window's edge and, with ``max_cells``, holds at most that many cells (more, or reaching
-    the edge, is the unexplored rest of the building, reached through a gap or round an outer wall,
-    which the frontier rules explore)."""
+    seen free (a pocket no seen floor borders is the inside of furniture, not a room's floor) and, with
+    ``max_cells``, holds at most that many cells within the window (more is the unexplored rest of the
+    building, reached through a gap or round an outer wall, which the frontier rules explore). The
+    arrays must end at the map's edge: unknown cells padded beyond it would join a pocket there."""
     rc = cells(region)
     if len(rc) == 0:
         return np.zeros((0, 0), bool), (slice(0, 0), slice(0, 0))
@@ -58,9 +58,6 @@ def unseen_targets(region: np.ndarray, blocked: np.ndarray, explored: np.ndarray
     keep = (size >= min_cells) & borders
     if max_cells is not None:
         keep &= size <= max_cells
-    # one that reaches the window's edge runs on beyond it (past the range, or the map's edge, where
-    # a batch's maps are padded with unknown cells): no pocket, and the same answer padded or not
-    keep[lab[0]] = keep[lab[-1]] = keep[lab[:, 0]] = keep[lab[:, -1]] = False
     keep[0] = False
     return keep[lab], win
 
