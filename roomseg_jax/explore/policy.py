@@ -135,7 +135,6 @@ class RoomPolicy:
         # (rows, cols) of the map inside the grid, which a batch pads with unknown cells: a view goal
         # looks no further, so that it is the same whatever the batch (None: the whole grid)
         self.extent = tuple(shape) if extent is None else (int(extent[0]), int(extent[1]))
-        self._viewing = False                     # the last goal is a view goal
         self.params = params
         self.rules = rules
         # the online passage split (``room_split.split_current``): with ``passages.enabled`` and ``.online``
@@ -205,6 +204,10 @@ class RoomPolicy:
             return walls, fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored, walls,
                                               self.params.inflate_cells)[1]
 
+        @functools.cache
+        def scan_walls():  # the known doors' walls and this scan's new doors', once per select
+            return self.walls(ctx)
+
         seen = None
         if self.rules.skip_seen_rooms and recompute is not None:
             seen = lambda node: self._seen_from_outside(node, *grids(), ctx.explored, recompute)  # noqa: E731
@@ -224,7 +227,7 @@ class RoomPolicy:
                 self._escapes = 0
         else:
             self._escapes = 0
-        goal_rc = None
+        goal_rc, viewing = None, False
         approaching, self._approaching = self._approaching, False
         if not res.escaped:
             robot = np.asarray(ctx.robot_rc, np.float64)
@@ -238,12 +241,12 @@ class RoomPolicy:
                 goal_rc = self._frontier_goal(frontier, dist, robot)
             if goal_rc is None:
                 # the rim must not run out through a door: this scan's new doors block too
-                blocked = grids()[1] | self.walls(ctx)
+                blocked = grids()[1] | scan_walls()
                 goal_rc, dist = fr.rim_goal(region, blocked, ctx.explored, dist,
                                             lambda m, d: self._frontier_goal(m, d, robot), self.params)
             if goal_rc is None and self.rules.view_goals:
-                goal_rc = self._view_goal(ctx.obstacle, grids()[0] | self.walls(ctx), ctx.explored, region, robot)
-        viewing, self._viewing = goal_rc is not None and self._viewing, False
+                goal_rc = self._view_goal(ctx.obstacle, scan_walls(), ctx.explored, region, robot)
+                viewing = goal_rc is not None
         goal = decide(topo, res, goal_rc, np.asarray(ctx.robot_rc, np.float64), seen, self.rules.next_room_order)
         if viewing and goal.kind == GoalKind.FRONTIER:
             goal = dataclasses.replace(goal, radius_cells=self.rules.view_radius_cells)
@@ -492,7 +495,6 @@ class RoomPolicy:
         if got is None:
             return None
         self._views[node] = self._views.get(node, 0) + 1
-        self._viewing = True
         return got[0]
 
     def _approach(self, obstacle: np.ndarray, walls: np.ndarray, target: np.ndarray, robot: np.ndarray,

@@ -127,7 +127,7 @@ def view_goal(region: np.ndarray, blocked: np.ndarray, explored: np.ndarray, rea
     lo = np.array([win[0].start, win[1].start])
     # a candidate farther than the range from every target cell sees none: no rays for it
     able = reach[win] & (ndimage.distance_transform_edt(~target) <= range_cells)
-    cand = _lattice(able, spacing)
+    cand = cells(able & _lattice(able.shape, spacing))
     if len(cand) == 0:
         return None
     # a furniture top seen in patches blocks the carving whole, not only at the cells its points hit
@@ -136,15 +136,16 @@ def view_goal(region: np.ndarray, blocked: np.ndarray, explored: np.ndarray, rea
     b = ndimage.binary_closing(np.pad(b, 2), _EIGHT)[2:-2, 2:-2] | b
     coarse = int(np.ceil(np.sqrt(len(cand) / max_views)))
     if coarse > 1:   # a large room: a coarser lattice first, then the fine one around its best cell
-        cand = _lattice(able, spacing * coarse)
+        m = spacing * coarse
+        sparse = _lattice(able.shape, m)             # a sub-lattice of the fine one
+        cand = cells(able & sparse)
         gain = visible_counts(b, target, cand, range_cells, n_rays)
         r, c = cand[int(np.argmax(gain))]
-        m = spacing * coarse
         box = np.zeros(able.shape, bool)
         box[max(r - m, 0):r + m + 1, max(c - m, 0):c + m + 1] = True
-        fine = _lattice(able & box, spacing)
-        cand = np.concatenate([cand, fine[~_member(fine, cand)]])
-        gain = np.concatenate([gain, visible_counts(b, target, cand[len(gain):], range_cells, n_rays)])
+        fine = cells(able & box & _lattice(able.shape, spacing) & ~sparse)
+        cand = np.concatenate([cand, fine])
+        gain = np.concatenate([gain, visible_counts(b, target, fine, range_cells, n_rays)])
     else:
         gain = visible_counts(b, target, cand, range_cells, n_rays)
     best = int(gain.max())
@@ -155,16 +156,9 @@ def view_goal(region: np.ndarray, blocked: np.ndarray, explored: np.ndarray, rea
     return (cand[i] + lo).astype(np.float64) + 0.5, int(gain[i])
 
 
-def _lattice(mask: np.ndarray, spacing: int) -> np.ndarray:
-    """int64[K, 2]: the cells of ``mask`` on the lattice of every ``spacing``-th row and column."""
-    lattice = np.zeros(mask.shape, bool)
-    lattice[::spacing, ::spacing] = True   # aligned to the window: the same map, the same lattice
-    return cells(mask & lattice)
-
-
-def _member(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """bool[len(a)]: which rows of ``a`` int[N, 2] are rows of ``b`` int[M, 2]."""
-    if len(b) == 0:
-        return np.zeros(len(a), bool)
-    key = lambda x: x[:, 0] * (1 << 32) + x[:, 1]   # noqa: E731
-    return np.isin(key(a), key(b))
+def _lattice(shape: tuple[int, int], spacing: int) -> np.ndarray:
+    """bool[shape]: every ``spacing``-th row and column from the window's corner (the same map, the
+    same lattice)."""
+    lattice = np.zeros(shape, bool)
+    lattice[::spacing, ::spacing] = True
+    return lattice
