@@ -15,7 +15,7 @@ each side, its width and a score. Three candidate sources share one pairing / fi
   candidate of every mode must then pair across a door-wide gap in a mapped wall line. In the
   fused mode no door comes from a ray gap alone: vision proposes or confirms, geometry pairs.
 
-Rules after the authors' code (``shared/notes/original_implementation.md``) with its defects fixed:
+Rules after the authors' released code (paper Sec. III-A; docs/DECISIONS.md 4.1-4.4) with its defects fixed:
 the accepted width range is a parameter (default 0.6-1.3 m instead of (0.5, 1.0]); a candidate is
 paired only across a clear opening that continues its own wall line (or ends at a crossing wall:
 a door beside a corner), measured at the opening's edges wherever along the jamb the candidate

@@ -8,7 +8,7 @@ entry waypoints of room ``v`` are the waypoints of the edges into ``v``.
 
 Geometry is in cells, ``(row, col)`` float; metres only in :meth:`TopologyMap.to_json`.
 
-Differences from the authors' code (see shared/notes/original_implementation.md): any node, node 0
+Differences from the authors' released code (hop counts, node 0 never chosen; docs/DECISIONS.md 6.1): any node, node 0
 included, can be the next room; the next room is the one with the least metric path length along
 the doors' waypoints (Dijkstra over the edges), not the fewest hops; doors whose two waypoints fall
 in the same region are rejected instead of creating a phantom room.

@@ -10,8 +10,8 @@ row runs (a forward and a backward ``lax.scan`` over the columns) and then down 
 (``lax.scan`` over rows; a row takes the minimum of its 4- or 8-neighbours in the row before),
 until nothing changes (``lax.while_loop``). As in the wavefront, a round follows whole runs, so
 the number of rounds grows with the turns of the paths from each component's first cell, not with
-the component's size. Sequential scans, not associative ones: faster on XLA:CPU (see
-``shared/notes/jax_and_performance.md``).
+the component's size. Sequential scans, not associative ones: faster on XLA:CPU (a sequential scan over 480
+rows took ~0.15 ms against ~4 ms associative; docs/DECISIONS.md 2.3).
 """
 
 from __future__ import annotations

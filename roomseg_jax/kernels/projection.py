@@ -1,7 +1,7 @@
 """Depth image + pose -> per-agent 2-D map (height-band point counts and free-space carving).
 
-The map builder of Active Neural SLAM as the paper uses it (Sec. III-A; constants in
-``shared/notes/original_implementation.md``), with two defects of the released code fixed:
+The map builder of Active Neural SLAM as the paper uses it (Sec. III-A; the authors' released code uses 5 cm cells,
+a 3 m sensor range and the height bands below), with two defects of the released code fixed:
 
 * invalid depth (``<= 0``, NaN, inf, or masked out) is *ignored*; it never projects onto the robot's
   own cell;

@@ -8,7 +8,7 @@ map with the projection kernel at the odometry pose, and to the wall-only map fr
 the frame (low furniture dropped, for door pairing; paper Sec. III-A-2). Odometry is exact unless
 ``motion_noise_m`` / ``turn_noise_deg`` are set (then the true motion is noisy and the odometry
 is the commanded one); ``depth_noise`` adds relative Gaussian noise to depth. Paper constants:
-forward 0.25 m, turns 30 deg, 1000 steps, sensor range 3 m (shared/notes/original_implementation.md).
+forward 0.25 m, turns 30 deg, sensor range 3 m (Sec. IV-A); 1000 steps (the cap of the authors' released code).
 """
 
 from __future__ import annotations
