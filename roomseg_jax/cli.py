@@ -94,6 +94,8 @@ def main(argv: list[str] | None = None) -> int:
     from roomseg_jax.commands._validate import UsageError, report
     command = args.command
     try:
+        from roomseg_jax import env_vars          # every variable the project reads, before any use
+        env_vars.check(jax=command in CACHED or command == "bench")
         if command in CACHED or command == "bench":   # before jax starts (and --devices is checked)
             from roomseg_jax import host_devices
             host_devices.configure()                     # a CPU's batch over two host devices

@@ -23,6 +23,7 @@ import numpy as np
 import pytest
 
 from roomseg_jax import cli
+from roomseg_jax import run_folder as RF
 from roomseg_jax.commands import _validate as V
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -116,7 +117,7 @@ def existing(tmp_path):
     (out / "episode_0" / "metrics.json").write_text(json.dumps({"precision": 0.5}))
     np.save(out / "episode_0" / "labels.npy", np.arange(12, dtype=np.int32).reshape(3, 4))
     (out / "summary.json").write_text("{}\n")
-    (out / V.FINGERPRINT).write_text(json.dumps({"parts": {"seed": 99}}))
+    (out / RF.FINGERPRINT).write_text(json.dumps({"parts": {"seed": 99}}))
     (out / "panel.png").write_bytes(b"an earlier panel")
     (out / "figures.json").write_text("{}\n")
     return out
@@ -257,7 +258,7 @@ def _start_run(out: Path, argv) -> None:
     """What ``roomseg run`` writes before its first episode: the fingerprint (and, here, an episode)."""
     from roomseg_jax.commands import run
     args = _args(argv + ["--out", str(out)])
-    V.write_fingerprint(out, run.fingerprint(run.validate(args), run.config_of(args)))
+    RF.write_fingerprint(out, run.fingerprint(run.validate(args), run.config_of(args)), entries=run.entries(args))
     (out / "episode_0").mkdir()
     (out / "episode_0" / "metrics.json").write_text("{}")
 
@@ -295,13 +296,13 @@ def test_a_folder_holding_the_same_run_resumes_whatever_the_batch(tmp_path):
     _start_run(out, ["--map", str(d / "a.png"), "--starts", "2", "--door-source", "rays"])
     args = _args(["--map", str(d / "b.png"), "--starts", "2", "--door-source", "rays", "--batch", "1",
                   "--out", str(out)])
-    V.check_run_folder(out, run.fingerprint(run.validate(args), run.config_of(args)), fresh=False)
+    RF.check_run_folder(out, run.fingerprint(run.validate(args), run.config_of(args)), fresh=False)
     other = _args(["--map", str(d / "a.png"), "--starts", "2", "--door-source", "rays", "--seed", "5",
                    "--out", str(out)])
     with pytest.raises(V.UsageError, match="seed differ"):
         run.validate(other)
     (out / "notes.txt").write_text("mine")
-    assert sorted(V.clear_run(out)) == ["episode_0", V.FINGERPRINT]
+    assert sorted(RF.clear_run(out)) == ["episode_0", RF.FINGERPRINT, RF.MANIFEST]
     assert sorted(p.name for p in out.iterdir()) == ["notes.txt"]   # not a run's: kept
     (out / "notes.txt").unlink()
     run.validate(other)                            # nothing of a run is left to differ from
@@ -314,7 +315,7 @@ def test_folders_that_are_not_a_resumable_run_are_refused(files, tmp_path, capfd
     rejected(capfd, ["run", "--map", files["good"], "--out", str(legacy)], "without run_fingerprint.json", legacy)
     damaged = tmp_path / "damaged"
     damaged.mkdir()
-    (damaged / V.FINGERPRINT).write_text("{not json")
+    (damaged / RF.FINGERPRINT).write_text("{not json")
     rejected(capfd, ["run", "--map", files["good"], "--out", str(damaged)], "run_fingerprint.json is damaged", damaged)
     other = tmp_path / "other"                     # somebody's files, no run
     other.mkdir()
@@ -334,8 +335,8 @@ SEGMENT_CASES = [
     ("gt_no_rooms", ["--map", "{good}", "--gt", "{black}"], "holds no room"),
     ("gt_size", ["--map", "{good}", "--gt", "{small}"], "must be the same size"),
     ("gt_missing", ["--map", "{good}", "--gt", "{dir}/nope.png"], "--gt {dir}/nope.png: no such file"),
-    ("resolution_zero", ["--map", "{good}", "--resolution", "0"], "--resolution 0.0: expected a positive number"),
-    ("resolution_nan", ["--map", "{good}", "--resolution", "nan"], "expected a positive number"),
+    ("resolution_zero", ["--map", "{good}", "--resolution", "0"], "--resolution 0.0: expected metres per pixel in [0.005, 1.0]"),
+    ("resolution_nan", ["--map", "{good}", "--resolution", "nan"], "--resolution nan: expected metres per pixel"),
     ("param_form", ["--map", "{good}", "--param", "x"], "NAME=VALUE"),
     ("param_value", ["--map", "{good}", "--param", "upper_m2=big"], "expected a number, got 'big'"),
     ("param_unknown", ["--map", "{good}", "--param", "upper=5"], "--param upper: not a parameter of voronoi"),

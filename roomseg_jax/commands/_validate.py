@@ -11,11 +11,12 @@ is refused from its header, before it is decoded (``--max-pixels N`` or ``ROOMSE
 raise the cap; the largest real ipa map, office_g, is 4.7 M px); ``--starts`` is at most
 :data:`MAX_STARTS`.
 
-Run folders: ``roomseg run`` writes :data:`FINGERPRINT` into ``--out`` before the first episode (the
-map's content hash, the starts, seed, method, door source and the sha256 of the resolved
-configuration tree; not the batch size, which does not change the episodes). A later run into the
-same folder resumes when its fingerprint is the same and is refused when it differs (``--fresh``
-clears the folder's run, or choose another folder).
+Run folders (``--out``: where a run may go, its fingerprint and manifest, ``--fresh``, damaged
+episodes) follow ``roomseg_jax.run_folder``; :func:`run_parts` and :func:`config_parts` make the
+fingerprint's parts.
+
+YAML input (``--config``, a map_server YAML) is bounded before it is built (:func:`yaml_file`: size,
+nesting, aliases), and every error line is at most :data:`MAX_LINE` characters (:func:`one_line`).
 """
 
 from __future__ import annotations
@@ -42,9 +43,10 @@ MAX_STARTS = 10_000
 FREE_GRAY = 250                      # ipa maps: free space is gray >= 250 (baselines._maps.FREE_MIN_GRAY)
 CELL_M = 0.05                        # sim.scene.CELL_M (tests/test_cli.py checks they agree)
 WEIGHTS_ENV = "ROOMSEG_DETECTOR_WEIGHTS"    # detector.WEIGHTS_ENV
-FINGERPRINT = "run_fingerprint.json"
-# what a run writes into its folder (cleared by --fresh); anything else there is left alone
-RUN_FILES = ("summary.json", "config.json", "episodes.csv", FINGERPRINT)
+MAX_LINE = 1000                      # characters of one error line
+YAML_MAX_BYTES = 1 << 20             # a config or map_server YAML is a few hundred bytes
+YAML_MAX_DEPTH = 32                  # nesting levels (the configuration tree has two)
+YAML_MAX_NODES = 100_000             # nodes after aliases are expanded (an alias bomb: billions)
 RENDER_EXTS = (".png", ".jpg", ".jpeg", ".pdf", ".svg", ".tif", ".tiff", ".webp")
 
 
@@ -56,15 +58,26 @@ def fail(option: str, value, expected: str) -> NoReturn:
     raise UsageError(f"{option} {value}: {expected}")
 
 
-def one_line(text) -> str:
-    """``text`` with its line breaks folded, so a message is always one line."""
-    return re.sub(r"\s*\n\s*", " ", str(text)).strip()
+def one_line(text, limit: int = MAX_LINE) -> str:
+    """``text`` with its line breaks folded, so a message is always one line, and cut in the middle
+    to at most ``limit`` characters (a value quoted in a message may be megabytes long)."""
+    text = re.sub(r"\s*\n\s*", " ", str(text)).strip()
+    if len(text) > limit:
+        half = (limit - 5) // 2
+        text = f"{text[:half]} ... {text[-half:]}"
+    return text
 
 
 def report(command: str, err) -> int:
     """Prints ``roomseg <command>: error: <err>`` on one line of stderr; returns the exit code 2."""
     print(f"roomseg {command}: error: {one_line(err)}", file=sys.stderr)
     return 2
+
+
+def warn(command: str, text) -> None:
+    """``roomseg <command>: warning: <text>`` on one line of stderr: an input that works but may not
+    mean what the user thinks (a ground truth of one room)."""
+    print(f"roomseg {command}: warning: {one_line(text)}", file=sys.stderr)
 
 
 # ----------------------------------------------------------------------------- numbers
@@ -140,6 +153,28 @@ def has_free(option: str, path, gray) -> None:
                            f"is {int(gray.max())})")
 
 
+def furniture_leaves_floor(option: str, path, furn, plain) -> None:
+    """A furnished map must leave free floor: a cell free in both maps (else no robot can stand)."""
+    if not ((plain >= FREE_GRAY) & (furn >= FREE_GRAY)).any():
+        fail(option, path, f"covers every free pixel of the map: no floor is left for the robot (a pixel free "
+                           f"in both maps, gray >= {FREE_GRAY}, is needed)")
+
+
+def room_count(rooms, free=None) -> int:
+    """How many rooms of ``rooms`` int32[H, W] lie on ``free`` (everywhere when None)."""
+    import numpy as np
+    on = rooms > 0 if free is None else (rooms > 0) & free
+    return int(np.unique(rooms[on]).size)
+
+
+def few_rooms(option: str, path, n: int) -> str | None:
+    """The warning for a ground truth of fewer than two rooms (its scores say little), else None."""
+    if n >= 2:
+        return None
+    return (f"{option} {path}: the ground truth holds {n} room on the map's free space, so precision / recall "
+            "only say whether the robot kept it in one piece (expected rooms separated by dark lines)")
+
+
 def ipa_rooms(option: str, path, gt_gray, free=None, map_path=None):
     """int32[H, W] rooms of an ipa ground truth (``metrics.ipa_gt_labels``); refused when it holds
     none, or none on the map's free space (the scores would be 0 % and the scene has no room)."""
@@ -162,12 +197,50 @@ def yaml_file(option: str, path):
     except (OSError, UnicodeDecodeError) as e:
         fail(option, p, f"not readable as text ({type(e).__name__})")
     try:
+        _yaml_bounds(option, p, text)
         return yaml.safe_load(text)
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else "syntax"
         problem = getattr(e, "problem", None) or type(e).__name__
         fail(option, p, f"not valid YAML ({where}: {one_line(problem)})")
+
+
+def _yaml_bounds(option: str, path, text: str) -> None:
+    """Refuses a YAML text over :data:`YAML_MAX_BYTES`, nested deeper than :data:`YAML_MAX_DEPTH` or
+    expanding (aliases followed) to more than :data:`YAML_MAX_NODES` nodes, before it is built:
+    the event stream is read without recursion, so a deep nesting cannot exhaust the stack."""
+    import yaml
+    if len(text.encode()) > YAML_MAX_BYTES:
+        fail(option, path, f"{len(text.encode()):,} bytes, over the limit of {YAML_MAX_BYTES:,} for a YAML file")
+    depth = 0
+    for event in yaml.parse(text, Loader=yaml.SafeLoader):
+        if isinstance(event, (yaml.MappingStartEvent, yaml.SequenceStartEvent)):
+            depth += 1
+            if depth > YAML_MAX_DEPTH:
+                mark = event.start_mark
+                fail(option, path, f"nested deeper than {YAML_MAX_DEPTH} levels (line {mark.line + 1}, "
+                                   f"column {mark.column + 1})")
+        elif isinstance(event, (yaml.MappingEndEvent, yaml.SequenceEndEvent)):
+            depth -= 1
+    sizes: dict[int, int] = {}
+
+    def size(node) -> int:        # depth <= YAML_MAX_DEPTH: the recursion is bounded
+        key = id(node)
+        if key in sizes:
+            if sizes[key] < 0:
+                fail(option, path, "holds a recursive alias (an anchor used inside itself)")
+            return sizes[key]
+        sizes[key] = -1
+        children = node.value if isinstance(node, yaml.SequenceNode) else (
+            [n for pair in node.value for n in pair] if isinstance(node, yaml.MappingNode) else [])
+        sizes[key] = min(1 + sum(size(c) for c in children), YAML_MAX_NODES + 1)
+        return sizes[key]
+
+    for doc in yaml.compose_all(text, Loader=yaml.SafeLoader):
+        if doc is not None and size(doc) > YAML_MAX_NODES:
+            fail(option, path, f"expands to more than {YAML_MAX_NODES:,} values once its aliases are "
+                               "followed (an alias bomb?)")
 
 
 def _number(option, path, meta, key, default=None, lo=None, hi=None, positive=False):
@@ -194,6 +267,12 @@ class MapInput:
     gray: object = None                           # uint8[H, W] of an ipa / rose2 map
     gt_rooms: object = None                       # int32[H, W] rooms of an ipa --gt
     shape: tuple | None = None                    # (H, W) cells of the scene, where known
+    n_gt_rooms: int | None = None                 # rooms of --gt on the map's free space
+
+    def warnings(self) -> list[str]:
+        """What works but may mislead: a ground truth of fewer than two rooms."""
+        w = few_rooms("--gt", self.files.get("gt"), self.n_gt_rooms) if self.n_gt_rooms is not None else None
+        return [w] if w else []
 
 
 def procedural(option: str, spec: str, default_seed: int) -> dict:
@@ -237,14 +316,16 @@ def ros_map(option: str, path, cap: int, gt=None) -> MapInput:
     if not ros_free(img, meta).any():
         fail(option, p, f"no free cell in its image {img_path} (occupancy below free_thresh={free_thresh})")
     files = {"map": p, "image": img_path}
+    n_rooms = None
     if gt is not None:
-        colour_gt("--gt", gt, img, p)
+        n_rooms = colour_gt("--gt", gt, img, p)
         files["gt"] = Path(gt)
-    return MapInput(spec=str(path), kind="yaml", files=files, shape=shape)
+    return MapInput(spec=str(path), kind="yaml", files=files, shape=shape, n_gt_rooms=n_rooms)
 
 
 def colour_gt(option: str, path, ref, map_path):
-    """A colour-per-room ground truth (ROS / ROSE2): readable, the map's size, at least one room."""
+    """A colour-per-room ground truth (ROS / ROSE2): readable, the map's size, at least one room;
+    returns how many room colours it holds."""
     import numpy as np
 
     from roomseg_jax.sim.image_io import read_colour
@@ -255,9 +336,10 @@ def colour_gt(option: str, path, ref, map_path):
         raise UsageError(one_line(e)) from None
     same_size(option, p, img, "--map", map_path, ref)
     code = img[..., 0].astype(np.int64) << 16 | img[..., 1].astype(np.int64) << 8 | img[..., 2]
-    if np.isin(code, [0, 0xFFFFFF, 0xCDCDCD, 0xFEFEFE]).all():
+    rooms = ~np.isin(code, [0, 0xFFFFFF, 0xCDCDCD, 0xFEFEFE])
+    if not rooms.any():
         fail(option, p, "holds no room (expected one colour per room; black, white and gray are no room)")
-    return img
+    return int(np.unique(code[rooms]).size)
 
 
 def map_input(args, cap: int, allow_extras: bool = True) -> MapInput:
@@ -279,13 +361,17 @@ def map_input(args, cap: int, allow_extras: bool = True) -> MapInput:
         same_size("--furniture", furniture, furn, "--map", spec, plain)
         files["furniture"] = Path(furniture)
     has_free("--map", spec, plain)
+    if furniture:
+        furniture_leaves_floor("--furniture", furniture, furn, plain)
     rooms = None
     if gt:
         gt_gray = image("--gt", gt, cap)
         same_size("--gt", gt, gt_gray, "--map", spec, plain)
         rooms = ipa_rooms("--gt", gt, gt_gray, plain >= FREE_GRAY, spec)
         files["gt"] = Path(gt)
-    return MapInput(spec=spec, kind="ipa", files=files, gray=plain, gt_rooms=rooms, shape=plain.shape)
+    n_rooms = None if rooms is None else room_count(rooms, plain >= FREE_GRAY)
+    return MapInput(spec=spec, kind="ipa", files=files, gray=plain, gt_rooms=rooms, shape=plain.shape,
+                    n_gt_rooms=n_rooms)
 
 
 def scene_spec(option: str, spec: str, seed: int, cap: int) -> MapInput:
@@ -313,6 +399,8 @@ def scene_spec(option: str, spec: str, seed: int, cap: int) -> MapInput:
             same_size(f"{option} {spec}: its {what}", beside, other, option, spec, plain)
             if suffix.startswith("_gt"):
                 ipa_rooms(f"{option} {spec}: its {what}", beside, other, plain >= FREE_GRAY, spec)
+            else:
+                furniture_leaves_floor(f"{option} {spec}: its {what}", beside, other, plain)
     return MapInput(spec=spec, kind="ipa", gray=plain, shape=plain.shape)
 
 
@@ -325,7 +413,11 @@ def _nearest_existing(p: Path) -> Path:
 
 
 def out_dir(option: str, path) -> Path:
-    """A folder that exists and is writable, or that can be created (nothing is created here)."""
+    """A folder that exists and is writable, or that can be created (nothing is created here), and
+    a place a run may go (``run_folder.check_place``: not empty, not the current / home folder
+    holding other files)."""
+    from roomseg_jax.run_folder import check_place
+    check_place(option, path)
     p = Path(path)
     if p.is_symlink() and not p.exists():
         fail(option, p, "is a broken symbolic link, expected a folder")
@@ -400,7 +492,8 @@ def _plain(obj):
 
 def run_parts(m: MapInput, starts, seed: int, method: str) -> dict:
     """The fingerprint parts known before the configuration is resolved (so a different map, seed or
-    starts is refused before jax is imported): the map by content, not by path."""
+    starts is refused before jax is imported): the map by content, not by path. The folder rules
+    (resume, --fresh, the manifest) are ``roomseg_jax.run_folder``'s."""
     if m.kind == "procedural":
         map_part = {"procedural": m.procedural}
     else:
@@ -412,77 +505,6 @@ def config_parts(tree: dict, door_source: str) -> dict:
     """The fingerprint parts of the resolved configuration tree (sha256 of its sorted JSON)."""
     blob = json.dumps(tree, sort_keys=True, default=str).encode()
     return {"config": hashlib.sha256(blob).hexdigest(), "door_source": door_source}
-
-
-def _holds_run(out: Path) -> bool:
-    return any(out.glob("episode_*")) or any((out / n).exists() for n in RUN_FILES)
-
-
-def _other_entries(out: Path) -> list[str]:
-    """Entries of ``out`` that a run did not write (hidden files and error logs aside)."""
-    return sorted(p.name for p in out.iterdir()
-                  if not p.name.startswith(".") and not p.name.startswith("roomseg-run-error-")
-                  and not p.name.startswith("episode_") and p.name not in RUN_FILES)
-
-
-def check_run_folder(out, parts: dict, fresh: bool) -> None:
-    """``--out`` must be new, empty, or hold a run of the same fingerprint (``parts``; a subset may be
-    checked early, before the configuration is resolved). Refused: a run with other arguments, run
-    outputs without a fingerprint, or a folder of other files (a run there could not be told from
-    them). ``fresh``: a run there will be cleared and other files are left beside the new one."""
-    out = Path(out)
-    if fresh or not out.is_dir():
-        return
-    fp = out / FINGERPRINT
-    if not fp.is_file():
-        if _holds_run(out):
-            fail("--out", out, f"holds run outputs without {FINGERPRINT} (another run, or one from an older "
-                               "version); add --fresh to clear them, or choose a new folder")
-        other = _other_entries(out)
-        if other:
-            fail("--out", out, f"is not empty and holds no roomseg run ({len(other)} entries, e.g. {other[0]!r}); "
-                               "choose a new or empty folder, or add --fresh to write the run beside them")
-        return
-    try:
-        old = json.loads(fp.read_text())["parts"]
-        assert isinstance(old, dict)
-    except (OSError, ValueError, KeyError, TypeError, AssertionError):
-        fail("--out", out, f"its {FINGERPRINT} is damaged; add --fresh to clear the run, or choose a new folder")
-    diff = [k for k, v in _plain(parts).items() if old.get(k) != v]
-    if diff:
-        fail("--out", out, f"holds a run with other arguments ({', '.join(diff)} differ); add --fresh to "
-                           "clear its episodes, or choose a new folder")
-
-
-def clear_run(out) -> list[str]:
-    """Removes a run's outputs from ``out`` (episode folders, run files); returns what went. Files
-    that are not a run's are left alone."""
-    import shutil
-    out, gone = Path(out), []
-    if not out.is_dir():
-        return gone
-    for p in sorted(out.glob("episode_*")) + [out / n for n in RUN_FILES]:
-        if p.is_dir() and not p.is_symlink():
-            shutil.rmtree(p)
-        elif p.exists() or p.is_symlink():
-            p.unlink()
-        else:
-            continue
-        gone.append(p.name)
-    return gone
-
-
-def write_fingerprint(out, parts: dict, record: dict | None = None) -> Path:
-    """Writes ``out/run_fingerprint.json`` atomically (temporary file + rename)."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    parts = _plain(parts)
-    blob = json.dumps(parts, sort_keys=True).encode()
-    doc = {"sha256": hashlib.sha256(blob).hexdigest(), "parts": parts, "args": _plain(record or {})}
-    tmp = out / (FINGERPRINT + ".tmp")
-    tmp.write_text(json.dumps(doc, indent=1, sort_keys=True) + "\n")
-    os.replace(tmp, out / FINGERPRINT)
-    return out / FINGERPRINT
 
 
 # ----------------------------------------------------------------------------- small parsers
@@ -513,7 +535,7 @@ def assignment(option: str, text: str) -> tuple[str, object]:
         fail(option, repr(text), str(e))
 
 
-def config_tree(args, shorthand: dict) -> None:
+def config_tree(args, shorthand: dict) -> dict:
     """The configuration a command would build (``--config``, then ``shorthand`` {dotted key: value}
     options, then ``--set``), checked key, type and range without the tree and jax
     (``config_keys``, ``config_rules``: the rules the tree's classes apply when they are built).
@@ -546,6 +568,14 @@ def config_tree(args, shorthand: dict) -> None:
     if have is not None and devices > have:   # the message sharding.device_count gives once jax is up
         raise UsageError(f"--devices / runner.devices: runner.devices={devices}, but jax sees {have} local "
                          "device(s) (cpu); use 0 for all of them")
+    budget, turn = values.get("runner.step_budget"), values.get("env.turn_deg")
+    if budget is not None and turn:
+        scan = int(round(360.0 / turn))
+        if budget < scan:   # an episode begins with a full scan: the budget could not be kept
+            options = [o for k, (o, _) in given.items() if k == "runner.step_budget" and o] or ["--max-steps"]
+            fail(options[-1], budget, f"expected a step budget of at least {scan} steps: every episode starts "
+                                      f"with a 360-degree scan of {scan} turns (env.turn_deg={turn:g})")
+    return values
 
 
 def cpu_device_count() -> int | None:

@@ -2,15 +2,16 @@
 
 Five seeded procedural cluttered apartments x four seeded starts run as ONE batch of 20 episodes
 (one device call per step for all), with a progress bar over finished episodes; prints the table
-(mean +- std over episodes) and where the pictures are. Re-running resumes: finished episodes are
-kept and skipped (``--fresh`` starts over). ``--out`` and the counts are checked before jax is
-imported (``commands._validate``).
+(mean +- std over episodes) and where the pictures are. The output folder follows
+``roomseg_jax.run_folder``, as ``roomseg run``'s does: a fingerprint (the scenes, starts, seed
+offset and resolved configuration) and a manifest are written before the first episode; re-running
+with the same options resumes (finished episodes are kept and skipped), with other options it is
+refused, naming what differs; ``--fresh`` removes the files the demo wrote (nothing else) and starts
+over. ``--out`` and the counts are checked before jax is imported (``commands._validate``).
 """
 
 from __future__ import annotations
 
-import shutil
-import sys
 import time
 from pathlib import Path
 
@@ -27,7 +28,8 @@ def add_arguments(p):
     p.add_argument("--max-steps", type=int, default=None, help="step budget per episode (default: by area)")
     p.add_argument("--seed0", type=int, default=0, help="offset of the scene seeds (other apartments)")
     p.add_argument("--batch", type=int, default=None, help="episodes per device batch (default: all)")
-    p.add_argument("--fresh", action="store_true", help="delete the output folder first")
+    p.add_argument("--fresh", action="store_true",
+                   help="remove the demo run already in --out (the files it wrote; nothing else) first")
     from roomseg_jax.commands._config_args import add_config_arguments
     add_config_arguments(p)
 
@@ -37,8 +39,18 @@ def _shorthand(args) -> dict:
     return {"runner.door_source": args.door_source, "runner.step_budget": args.max_steps}
 
 
+def parts(args) -> dict:
+    """The fingerprint parts known before the configuration is resolved."""
+    return {"command": "demo", "scenes": args.scenes, "starts": args.starts, "seed0": args.seed0}
+
+
+def entries(args) -> list[str]:
+    from roomseg_jax import run_folder as RF
+    return RF.planned(args.scenes * args.starts)
+
+
 def validate(args) -> bool:
-    """The counts and the output folder, before jax is imported."""
+    """The counts, the configuration and the output folder, before jax is imported."""
     from roomseg_jax.commands import _validate as V
     if args.scenes < 1 or args.starts < 1 or (args.batch is not None and args.batch < 1):
         raise V.UsageError("--scenes, --starts and --batch must be at least 1")
@@ -49,6 +61,8 @@ def validate(args) -> bool:
     V.int_in("--seed0", args.seed0, 0, V.MAX_SEED)
     V.config_tree(args, _shorthand(args))
     V.out_dir("--out", args.out)
+    from roomseg_jax import run_folder as RF
+    RF.check_run_folder(args.out, parts(args), args.fresh, entries(args))
     return True
 
 
@@ -64,19 +78,23 @@ def main(args) -> int:
     from roomseg_jax.explore import outputs as out_io
     from roomseg_jax.explore.config import ConfigError
     from roomseg_jax.methods import run_batches, write_run_files
+    from roomseg_jax import run_folder as RF
+    from roomseg_jax.commands.run import config_fingerprint
     try:
         config, _ = config_from_args(args, _shorthand(args))
-    except ConfigError as e:
-        print(f"roomseg demo: error: {e}", file=sys.stderr)
-        return 2
+        full = dict(parts(args), **config_fingerprint(config))
+        RF.check_run_folder(args.out, full, args.fresh, entries(args))
+    except (ConfigError, V.UsageError) as e:
+        return V.report("demo", e)
     out = Path(args.out)
     if args.fresh:
-        shutil.rmtree(out, ignore_errors=True)
-    out.mkdir(parents=True, exist_ok=True)
+        RF.clear_run(out)
+    RF.write_fingerprint(out, full, parts(args), entries(args))
     from roomseg_jax import compile_cache
     t0, snap = time.perf_counter(), compile_cache.meter().snapshot()
     from roomseg_jax.explore.scenes import apartment_suite
     scenes, infos, specs = apartment_suite(args.scenes, args.starts, args.seed0)
+    RF.drop_damaged(out, len(specs), say=lambda line: V.warn("demo", line))
     todo = sum(not out_io.episode_done(out, s.k) for s in specs)
     batch = args.batch or len(specs)
     where = "in one batch" if batch >= len(specs) else f"in batches of {batch}"

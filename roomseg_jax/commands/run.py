@@ -38,6 +38,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from roomseg_jax import run_folder as RF
 from roomseg_jax.commands import _validate as V
 from roomseg_jax.commands._validate import UsageError
 from roomseg_jax.methods import METHODS   # imports no jax: --help and the checks stay fast
@@ -82,8 +83,15 @@ def validate(args) -> Checked:
     m = V.map_input(args, cap)
     V.out_dir("--out", args.out)
     parts = V.run_parts(m, starts if starts is not None else args.starts, args.seed, args.method)
-    V.check_run_folder(args.out, parts, args.fresh)
+    RF.check_run_folder(args.out, parts, args.fresh, entries(args))
+    for line in m.warnings():
+        V.warn("run", line)
     return Checked(m, parts)
+
+
+def entries(args) -> list[str]:
+    """What this run writes into ``--out`` (its manifest, ``run_folder.planned``)."""
+    return RF.planned(len(args.start) if args.start else args.starts)
 
 
 def load_map(args, checked: Checked | None = None):
@@ -238,14 +246,20 @@ def config_of(args):
     return config
 
 
+def config_fingerprint(config) -> dict:
+    """The fingerprint parts of a resolved configuration: the tree without the keys that change no
+    episode (``runner.devices``, ``runner.video``) and the door source."""
+    tree = config.to_dict()
+    tree["runner"] = {k: v for k, v in tree["runner"].items() if k not in ("devices", "video")}
+    return V.config_parts(tree, config.door_source)
+
+
 def fingerprint(checked: Checked, config) -> dict:
     """The run folder's fingerprint parts: map content, starts, seed, method (from :func:`validate`)
     plus the resolved configuration tree and door source. Left out on purpose, as they change no
     episode: the batch size, the device count (``runner.devices``) and the replay (``runner.video``),
     so a resume with another batch or on other devices is the same run."""
-    tree = config.to_dict()
-    tree["runner"] = {k: v for k, v in tree["runner"].items() if k not in ("devices", "video")}
-    return dict(checked.parts, **V.config_parts(tree, config.door_source))
+    return dict(checked.parts, **config_fingerprint(config))
 
 
 def main(args) -> int:
@@ -253,7 +267,7 @@ def main(args) -> int:
         checked = getattr(args, "_checked", None) or validate(args)
         config = config_of(args)
         parts = fingerprint(checked, config)
-        V.check_run_folder(args.out, parts, args.fresh)
+        RF.check_run_folder(args.out, parts, args.fresh, entries(args))
         if config.door_source == "detector":
             V.detector_weights()
         if config.runner.devices > 1:   # more devices than jax sees: one line, not a traceback later
@@ -272,10 +286,12 @@ def main(args) -> int:
     from roomseg_jax.methods import splits_that_ran, write_run_files
     out = Path(args.out)
     if args.fresh:
-        V.clear_run(out)
+        RF.clear_run(out)
     args_record = {k: v for k, v in vars(args).items() if not k.startswith("_")}
-    V.write_fingerprint(out, parts, {k: args_record.get(k) for k in
-                                     ("map", "furniture", "gt", "starts", "start", "seed", "method")})
+    RF.write_fingerprint(out, parts, {k: args_record.get(k) for k in
+                                      ("map", "furniture", "gt", "starts", "start", "seed", "method")},
+                         entries(args))
+    RF.drop_damaged(out, len(specs), say=lambda line: V.warn("run", line))
     todo = sum(not out_io.episode_done(out, s.k) for s in specs)
     t0, snap = time.perf_counter(), compile_cache.meter().snapshot()
     with EpisodeBar(len(specs), len(specs) - todo, disable=args.quiet or not sys.stderr.isatty()) as bar:

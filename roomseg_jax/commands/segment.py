@@ -9,7 +9,11 @@ the scores against the ground truth (``roomseg_jax.metrics``) are printed and wr
 Inputs are checked first (``commands._validate``, before jax is imported): the map and ground truth
 read by the one image reader ``sim.image_io.read_gray`` (the one ``roomseg run`` uses), their sizes
 (the same, under the ``--max-pixels`` cap), a free pixel in the map, a room in the ground truth,
-``--resolution``, ``--param`` and a writable ``--out``. Each problem is one line, exit code 2.
+``--resolution`` (:data:`RESOLUTION_RANGE`), ``--param`` (a number >= 0: every parameter is a size,
+an area or a count; ``lower_m2`` below ``upper_m2``) and a writable ``--out`` that may hold a run
+(``roomseg_jax.run_folder``: the files written are listed in its manifest, and a file of that name
+that no roomseg command wrote is not overwritten). Each problem is one line, exit code 2. A ground
+truth of one room, or a result of no room, is a warning line.
 """
 
 from __future__ import annotations
@@ -19,8 +23,12 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+from roomseg_jax import run_folder as RF
 from roomseg_jax.commands import _validate as V
 from roomseg_jax.commands._validate import UsageError
+
+RESOLUTION_RANGE = (0.005, 1.0)   # metres per pixel: building maps are drawn at 0.01-0.1
+OUTPUTS = ("labels.npy", "labels.png", "metrics.json")
 
 
 def add_arguments(p) -> None:
@@ -49,6 +57,9 @@ def _parse_params(items: list[str]) -> dict:
             raise UsageError(f"--param {item!r}: expected a number, got {value!r}") from None
         if not math.isfinite(params[name]):
             raise UsageError(f"--param {item!r}: expected a finite number")
+        if params[name] < 0:
+            raise UsageError(f"--param {item!r}: expected a number >= 0 (every segmenter parameter is a size, "
+                             "an area or a count)")
     return params
 
 
@@ -61,8 +72,9 @@ class Checked:
 
 def validate(args) -> Checked:
     """Every input checked before the segmenter (and jax) is imported."""
-    if not (math.isfinite(args.resolution) and args.resolution > 0):
-        V.fail("--resolution", args.resolution, "expected a positive number (metres per pixel)")
+    lo, hi = RESOLUTION_RANGE
+    if not (math.isfinite(args.resolution) and lo <= args.resolution <= hi):
+        V.fail("--resolution", args.resolution, f"expected metres per pixel in [{lo}, {hi}] (ipa maps: 0.05)")
     params = _parse_params(args.param)
     cap = V.max_pixels(args.max_pixels)
     gray = V.image("--map", args.map, cap)
@@ -73,11 +85,17 @@ def validate(args) -> Checked:
         V.same_size("--gt", args.gt, gt_gray, "--map", args.map, gray)
         gt = V.ipa_rooms("--gt", args.gt, gt_gray, gray >= V.FREE_GRAY, args.map)
     V.out_dir("--out", args.out)
+    RF.check_clashes(args.out, OUTPUTS)
+    if gt is not None:
+        warning = V.few_rooms("--gt", args.gt, V.room_count(gt, gray >= V.FREE_GRAY))
+        if warning:
+            V.warn("segment", warning)
     return Checked(gray, gt, params)
 
 
 def _check_params(method: str, fn, params: dict) -> None:
-    """Parameter names against the segmenter's keywords (where it lists them)."""
+    """Parameter names against the segmenter's keywords (where it lists them), and its area window
+    (``lower_m2`` < ``upper_m2``, defaults filled in)."""
     import inspect
     sig = inspect.signature(fn)
     if any(p.kind is p.VAR_KEYWORD for p in sig.parameters.values()):
@@ -86,6 +104,11 @@ def _check_params(method: str, fn, params: dict) -> None:
     for name in params:
         if name not in names:
             raise UsageError(f"--param {name}: not a parameter of {method}; expected one of {', '.join(names)}")
+    window = {n: params.get(n, sig.parameters[n].default) for n in ("lower_m2", "upper_m2") if n in names}
+    if len(window) == 2 and not window["lower_m2"] < window["upper_m2"]:
+        given = " / ".join(f"--param {n}={params[n]}" for n in window if n in params)
+        raise UsageError(f"{given}: expected lower_m2 < upper_m2 (the room area window of {method}), got "
+                         f"lower_m2={window['lower_m2']}, upper_m2={window['upper_m2']}")
 
 
 def main(args) -> int:
@@ -104,8 +127,12 @@ def main(args) -> int:
     except UsageError as err:
         return V.report("segment", err)
     from roomseg_jax.metrics import segmentation_scores
+    RF.write_manifest(args.out, set(OUTPUTS) | RF.owned(args.out))
     npy, png = write_labels(args.out, labels)
     print(f"{args.method}: {int(labels.max())} rooms -> {npy}, {png}")
+    if not labels.any():
+        V.warn("segment", f"--method {args.method}: no room found on {args.map} (no region fits the segmenter's "
+                          f"area window at --resolution {args.resolution} m per pixel)")
     if checked.gt is not None:
         scores = segmentation_scores(labels, checked.gt)
         (Path(args.out) / "metrics.json").write_text(json.dumps(

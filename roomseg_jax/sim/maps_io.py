@@ -199,6 +199,8 @@ def extrude(free, furniture=None, gt=None, *, seed: int = 0, origin_m=(0.0, 0.0)
         top = np.where(blobs > 0, heights[blobs], top)
         surface = np.where(blobs > 0, ids[blobs], surface)
     passable = (top <= 0) | (bottom >= 1.8)
+    if not passable.any():
+        raise ValueError(f"{name}: the furniture covers every free cell of the map: no floor is left for the robot")
     _, (ir, ic) = ndimage.distance_transform_edt(rooms == 0, return_indices=True)
     nearest = rooms[ir, ic]
     # one renumbering (1..N in id order) for the passable cells and the floor under the others: a
