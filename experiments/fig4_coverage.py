@@ -20,7 +20,7 @@ import numpy as np
 from experiments._episodes import (add_exploration_arguments, confidence_band, coverage_curves, load_episodes,
                                  run_method, write_csv)
 from experiments.table2_exploration import DEFAULT_MAPS, QUICK, resolve_map
-from roomseg_jax import host_devices
+from roomseg_jax import host_devices, run_folder
 
 COLOURS = {"ours": "tab:red", "wfd": "tab:blue", "ffd": "tab:green"}
 
@@ -56,6 +56,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_exploration_arguments(ap, quick_help=str(QUICK))
     args = ap.parse_args(argv)
+    refused = run_folder.refuse_folders("fig4_coverage", {"--out": args.out, "--runs": args.runs})   # before the first episode
+    if refused:
+        print(refused, file=sys.stderr)
+        return 2
     host_devices.configure()   # before jax starts: a CPU's batch over two host devices
     maps = args.maps or (QUICK["maps"] if args.quick else DEFAULT_MAPS)
     starts = QUICK["starts"] if args.quick and "--starts" not in argv else args.starts

@@ -30,7 +30,7 @@ import numpy as np
 
 from experiments._episodes import (EXPLORATION_METHODS, add_backend_arguments, check_overrides, load_episodes,
                                   mean_std, run_argv, run_many, write_csv)
-from roomseg_jax import host_devices
+from roomseg_jax import host_devices, run_folder
 from roomseg_jax.baselines.offline import SEGMENTER_NAMES
 
 
@@ -140,6 +140,10 @@ def main(argv=None) -> int:
     ap.add_argument("--run-arg", action="append", default=[], help="extra argument for roomseg run (repeatable)")
     add_backend_arguments(ap)
     args = ap.parse_args(argv)
+    refused = run_folder.refuse_folders("sweep", {"--out": args.out, "--runs": args.runs})   # before the first episode
+    if refused:
+        print(refused, file=sys.stderr)
+        return 2
     host_devices.configure()   # before jax starts: a CPU's batch over two host devices
     from tqdm import tqdm
 

@@ -22,7 +22,7 @@ from pathlib import Path
 from experiments import _guard
 from experiments._episodes import (add_exploration_arguments, load_episodes, mean_std, run_method,
                                  write_csv)
-from roomseg_jax import host_devices
+from roomseg_jax import host_devices, run_folder
 
 DEFAULT_MAPS = tuple(f"procedural:{kind}:seed={s}" for kind in ("apartment", "office") for s in range(3))
 QUICK = dict(maps=("procedural:apartment:seed=0",), starts=2)
@@ -121,6 +121,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_exploration_arguments(ap, quick_help=str(QUICK))
     args = ap.parse_args(argv)
+    refused = run_folder.refuse_folders("table2_exploration", {"--out": args.out, "--runs": args.runs})   # before the first episode
+    if refused:
+        print(refused, file=sys.stderr)
+        return 2
     host_devices.configure()   # before jax starts: a CPU's batch over two host devices
     maps = args.maps or (QUICK["maps"] if args.quick else DEFAULT_MAPS)
     starts = QUICK["starts"] if args.quick and "--starts" not in argv else args.starts

@@ -22,7 +22,7 @@ from roomseg_jax.commands._validate import UsageError, fail
 
 # name -> (what it holds, the rule's kind). "count": a whole number; "positive": >= 1; "flag": empty,
 # 0/1, true/false, yes/no, on/off;
-# "path": a non-empty path.
+# "path": a folder path (not a file).
 VARIABLES = {
     "ROOMSEG_HOST_DEVICES": ("host CPU devices jax shows (1 or 0: no split)", "count"),
     "ROOMSEG_MAX_PIXELS": ("the map size cap in pixels", "positive"),
@@ -50,7 +50,7 @@ def check_roomseg(environ=os.environ) -> None:
     """Every ``ROOMSEG_*`` variable of :data:`VARIABLES` that is set: of its kind."""
     for name, (what, kind) in VARIABLES.items():
         raw = _value(name, environ)
-        if raw is None or (raw == "" and kind != "path"):
+        if not raw:            # unset or empty: the default (as each reader takes it)
             continue
         shown = repr(environ[name][:80])
         if kind == "count" and not raw.isdigit():
@@ -59,8 +59,6 @@ def check_roomseg(environ=os.environ) -> None:
             fail(name, shown, f"expected a positive integer ({what})")
         if kind == "flag" and raw.lower() not in FLAG_WORDS:
             fail(name, shown, f"expected 0 or 1 ({what})")
-        if kind == "path" and not raw:
-            fail(name, shown, f"expected a folder path ({what}); unset it for the default")
     cache = _value("ROOMSEG_CACHE_DIR", environ)
     if cache and os.path.exists(os.path.expanduser(cache)) and not os.path.isdir(os.path.expanduser(cache)):
         fail("ROOMSEG_CACHE_DIR", repr(cache[:80]), "is a file, expected a folder (the compilation cache)")
@@ -127,6 +125,9 @@ def check(environ=os.environ, jax: bool = True) -> None:
     if {"cuda", "gpu"} & set(names) and not _installed("jax-cuda"):
         fail("JAX_PLATFORMS", repr(environ.get("JAX_PLATFORMS")), "no jax CUDA plugin is installed "
              "(pip install -e '.[cuda]' on a machine with a GPU); unset it or use cpu")
+    from roomseg_jax.host_devices import _backend_started
+    if _backend_started():     # this process's jax already started under these variables
+        return
     reason = _probe_jax(environ)
     if reason is None:
         return

@@ -241,3 +241,16 @@ def drop_damaged(out, n_episodes: int, say=print) -> list[str]:
         say(f"{path} is damaged ({why}): episode {folder.name.removeprefix('episode_')} runs again")
         shutil.rmtree(folder)
     return [p for p, _ in found]
+
+
+def refuse_folders(prog: str, folders: dict) -> str | None:
+    """The experiment scripts' check of their output folders before the first episode: each of
+    ``folders`` {option: path} a folder that is (or can be made) writable and a place a run may go;
+    the error line ``<prog>: error: ...`` for the first that is not, else None."""
+    from roomseg_jax.commands._validate import UsageError, one_line, out_dir
+    try:
+        for option, path in folders.items():
+            out_dir(option, path)
+    except UsageError as e:
+        return f"{prog}: error: {one_line(e)}"
+    return None

@@ -488,3 +488,396 @@ def test_rejection_comes_before_jax_and_torch(case, files, huge_png, tmp_path):
     assert jax_loaded == "False" and torch_loaded == "False", proc.stdout
     assert wall < 5.0, (wall, proc.stdout)
     assert not (tmp_path / "x").exists()
+
+
+# ============================================================================= issue 39
+# Never lose a user's file, never report old episodes as new, refuse every bad input before work.
+# ----------------------------------------------------------------------------- environment variables
+ENV_CASES = [
+    ("host_devices_word", {"ROOMSEG_HOST_DEVICES": "two"}, "ROOMSEG_HOST_DEVICES 'two': expected a whole number"),
+    ("host_devices_negative", {"ROOMSEG_HOST_DEVICES": "-1"}, "ROOMSEG_HOST_DEVICES '-1': expected a whole number"),
+    ("max_pixels_word", {"ROOMSEG_MAX_PIXELS": "lots"}, "ROOMSEG_MAX_PIXELS 'lots': expected a positive integer"),
+    ("max_pixels_zero", {"ROOMSEG_MAX_PIXELS": "0"}, "ROOMSEG_MAX_PIXELS '0': expected a positive integer"),
+    ("no_cache_word", {"ROOMSEG_NO_CACHE": "perhaps"}, "ROOMSEG_NO_CACHE 'perhaps': expected 0 or 1"),
+    ("traceback_word", {"ROOMSEG_TRACEBACK": "please"}, "ROOMSEG_TRACEBACK 'please': expected 0 or 1"),
+    ("cache_dir_a_file", {"ROOMSEG_CACHE_DIR": "{a_file}"}, "is a file, expected a folder (the compilation cache)"),
+    ("jax_platforms_unknown", {"JAX_PLATFORMS": "quantum"}, "JAX_PLATFORMS 'quantum': unknown platform 'quantum'"),
+    ("jax_platforms_cuda", {"JAX_PLATFORMS": "cuda"}, "JAX_PLATFORMS 'cuda': no jax CUDA plugin is installed"),
+    ("xla_flags_not_a_flag", {"XLA_FLAGS": "garbage"}, "XLA_FLAGS 'garbage': expected flags of the form --name"),
+    ("xla_flags_device_count", {"XLA_FLAGS": "--xla_force_host_platform_device_count=many"},
+     "expected a whole number of host devices"),
+]
+
+
+@pytest.mark.parametrize("case,env,want", ENV_CASES, ids=[c[0] for c in ENV_CASES])
+def test_environment_variables_are_checked_first(case, env, want, files, existing, capfd, monkeypatch):
+    """Each was an internal error, a native abort or silently ignored (issue 39)."""
+    if case == "jax_platforms_cuda":
+        from roomseg_jax import env_vars
+        if env_vars._installed("jax-cuda"):
+            pytest.skip("a jax CUDA plugin is installed here")
+    for k, v in env.items():
+        monkeypatch.setenv(k, v.format(**files))
+    rejected(capfd, ["run", "--map", files["good"], "--door-source", "rays", "--out", str(existing), "--fresh"],
+             want.format(**files), existing)
+
+
+def test_an_xla_flag_xla_does_not_know_is_one_line_not_a_native_abort(files, existing, capfd, monkeypatch):
+    """XLA aborts the process on an unknown flag (a 94-line dump): a child process asks first."""
+    from roomseg_jax import env_vars
+    monkeypatch.setattr(env_vars, "_backend_started", lambda: False, raising=False)
+    import roomseg_jax.host_devices as hd
+    monkeypatch.setattr(hd, "_backend_started", lambda: False)
+    monkeypatch.setenv("XLA_FLAGS", "--xla_no_such_flag_anywhere=1")
+    rejected(capfd, ["run", "--map", files["good"], "--door-source", "rays", "--out", str(existing), "--fresh"],
+             "XLA_FLAGS '--xla_no_such_flag_anywhere=1': XLA refuses it (Unknown flag", existing)
+
+
+def test_a_valid_environment_passes_its_check(monkeypatch):
+    from roomseg_jax import env_vars
+    env = {"ROOMSEG_HOST_DEVICES": "2", "ROOMSEG_NO_CACHE": "off", "ROOMSEG_MAX_PIXELS": "100",
+           "JAX_PLATFORMS": "cpu", "XLA_FLAGS": "--xla_force_host_platform_device_count=2", "ROOMSEG_CACHE_DIR": ""}
+    env_vars.check(env)                            # no probe: nothing only jax can judge
+
+
+# ----------------------------------------------------------------------------- bounded YAML
+def _deep(levels: int) -> str:
+    return "frontier: " + "[" * levels + "]" * levels + "\n"
+
+
+def _alias_bomb() -> str:
+    """360 bytes that expand to 9^9 values (the issue's 58 MB error line)."""
+    lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x]"]
+    lines += [f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 9)}]" for i in range(1, 9)]
+    return "\n".join(lines) + "\nfrontier.eps_cells: *a8\n"
+
+
+YAML_CASES = [
+    ("config_deep", "--config", _deep(100_000), "nested deeper than 32 levels"),
+    ("config_bomb", "--config", _alias_bomb(), "expands to more than 100,000 values once its aliases"),
+    ("config_recursive_alias", "--config", "frontier: &a [*a]\n", "holds a recursive alias"),
+    ("config_huge", "--config", "# " + "x" * (1 << 20) + "\n", "over the limit of 1,048,576"),
+    ("map_yaml_deep", "--map", "image: good.png\nresolution: 0.05\norigin: " + "[" * 5000 + "]" * 5000 + "\n",
+     "nested deeper than 32 levels"),
+    ("map_yaml_bomb", "--map", "image: good.png\nresolution: 0.05\n" + _alias_bomb(), "expands to more than"),
+]
+
+
+@pytest.mark.parametrize("case,option,text,want", YAML_CASES, ids=[c[0] for c in YAML_CASES])
+def test_yaml_input_is_bounded(case, option, text, want, files, existing, capfd):
+    path = Path(files["dir"]) / f"{case}.yaml"
+    path.write_text(text)
+    argv = ["--map", files["good"], "--config", str(path)] if option == "--config" else ["--map", str(path)]
+    line = rejected(capfd, ["run", *argv, "--door-source", "rays", "--out", str(existing), "--fresh"], want, existing)
+    assert len(line) <= V.MAX_LINE + 40
+
+
+def test_an_error_line_quoting_a_huge_value_is_bounded(files, existing, capfd):
+    value = "[" + ", ".join(["1"] * 200_000) + "]"
+    line = rejected(capfd, ["run", "--map", files["good"], "--set", f"frontier.eps_cells={value}",
+                            "--out", str(existing), "--fresh"], "--set", existing)
+    assert len(line) <= V.MAX_LINE + 40 and " ... " in line
+
+
+# ----------------------------------------------------------------------------- the map's content
+@pytest.fixture(scope="module")
+def content(tmp_path_factory):
+    """Maps whose content, not their form, is wrong or easy to misread."""
+    d = tmp_path_factory.mktemp("content")
+    good = np.zeros((60, 80), np.uint8)
+    good[5:-5, 5:-5] = 255
+    f = {"dir": d, "good": _png(d / "m.png", good)}
+    f["covering"] = _png(d / "covering.png", np.where(good > 0, 100, 0).astype(np.uint8))   # furniture everywhere
+    beside = d / "beside"
+    beside.mkdir()
+    f["beside"] = _png(beside / "m.png", good)
+    _png(beside / "m_furnitures.png", np.zeros_like(good))
+    ten = np.where(good > 0, 1023, 0).astype(">u2")                 # a 10-bit PGM: white is 1023
+    (d / "ten.pgm").write_bytes(b"P5\n80 60\n1023\n" + ten.tobytes())
+    f["ten"] = str(d / "ten.pgm")
+    (d / "ten.yaml").write_text("image: ten.pgm\nresolution: 0.05\norigin: [0, 0, 0]\n")
+    f["ten_yaml"] = str(d / "ten.yaml")
+    (d / "zero_maxval.pgm").write_bytes(b"P5\n80 60\n0\n" + bytes(80 * 60))
+    f["zero_maxval"] = str(d / "zero_maxval.pgm")
+    one_room = np.zeros((60, 80), np.uint8)
+    one_room[5:-5, 5:-5] = 255
+    f["one_room_gt"] = _png(d / "one_room_gt.png", one_room)
+    return f
+
+
+def test_a_10_bit_pgm_is_read_by_its_maxval(content, tmp_path):
+    """maxval 1023 was ignored: 'the brightest is 4' (issue 39); map_server scales by maxval."""
+    from roomseg_jax.commands import run
+    from roomseg_jax.sim.image_io import read_gray
+    np.testing.assert_array_equal(read_gray(content["ten"]), read_gray(content["good"]))
+    run.validate(_args(["--map", content["ten"], "--out", str(tmp_path / "a")]))
+    run.validate(_args(["--map", content["ten_yaml"], "--out", str(tmp_path / "b")]))
+
+
+def test_a_pgm_of_maxval_zero_is_refused(content, existing, capfd):
+    rejected(capfd, ["run", "--map", content["zero_maxval"], "--door-source", "rays", "--out", str(existing),
+                     "--fresh"], "not a readable image", existing)
+
+
+def test_map_server_thresholds_decide_as_map_server_does():
+    """A cell with p > occupied_thresh is occupied, even below free_thresh (map_server tests it first)."""
+    from roomseg_jax.sim.image_io import ros_free
+    img = np.array([[255, 230, 180, 0]], np.uint8)          # p = 0, 0.098, 0.294, 1
+    overlap = {"free_thresh": 0.5, "occupied_thresh": 0.05}
+    np.testing.assert_array_equal(ros_free(img, overlap), [[True, False, False, False]])
+    np.testing.assert_array_equal(ros_free(img, {}), [[True, True, False, False]])
+
+
+def test_furniture_covering_every_free_cell_is_refused(content, existing, capfd):
+    rejected(capfd, ["run", "--map", content["good"], "--furniture", content["covering"], "--door-source", "rays",
+                     "--out", str(existing), "--fresh"], "covers every free pixel of the map", existing)
+
+
+def test_a_furnished_map_beside_a_render_scene_that_covers_every_free_cell_is_refused(content, existing, capfd):
+    rejected(capfd, ["render", "--scene", content["beside"], "--out", str(existing / "panel.png")],
+             "covers every free pixel of the map", existing)
+
+
+def test_extrude_says_so_when_furniture_fills_the_floor():
+    from roomseg_jax.sim.maps_io import extrude
+    free = np.zeros((20, 20), bool)
+    free[5:15, 5:15] = True
+    with pytest.raises(ValueError, match="furniture covers every free cell"):
+        extrude(free, furniture=free)
+
+
+def test_a_ground_truth_of_one_room_is_warned(content, tmp_path, capfd):
+    from roomseg_jax.commands import run
+    run.validate(_args(["--map", content["good"], "--gt", content["one_room_gt"], "--out", str(tmp_path / "r")]))
+    _, err = capfd.readouterr()
+    assert err.startswith("roomseg run: warning: --gt ") and "holds 1 room" in err, err
+    rc = cli.main(["segment", "--method", "morphological", "--map", content["good"], "--gt", content["one_room_gt"],
+                   "--out", str(tmp_path / "s")])
+    _, err = capfd.readouterr()
+    assert rc == 0 and "roomseg segment: warning: --gt" in err and "holds 1 room" in err, err
+
+
+# ----------------------------------------------------------------------------- parameters that read wrongly
+PARAM_CASES = [
+    ("run_max_steps_1", ["run", "--map", "{good}", "--max-steps", "1"],
+     "--max-steps 1: expected a step budget of at least 12 steps"),
+    ("run_budget_by_set", ["run", "--map", "{good}", "--set", "runner.step_budget=5"],
+     "--set runner.step_budget=5: expected a step budget of at least 12"),
+    ("run_budget_coarser_turns", ["run", "--map", "{good}", "--max-steps", "5", "--set", "env.turn_deg=45"],
+     "at least 8 steps"),
+    ("demo_max_steps_3", ["demo", "--max-steps", "3"], "--max-steps 3: expected a step budget of at least 12"),
+    ("segment_resolution_huge", ["segment", "--method", "voronoi", "--map", "{good}", "--resolution", "1000"],
+     "--resolution 1000.0: expected metres per pixel in [0.005, 1.0]"),
+    ("segment_resolution_tiny", ["segment", "--method", "voronoi", "--map", "{good}", "--resolution", "1e-9"],
+     "expected metres per pixel in [0.005, 1.0]"),
+    ("segment_resolution_inf", ["segment", "--method", "voronoi", "--map", "{good}", "--resolution", "inf"],
+     "--resolution inf"),
+    ("segment_negative_area", ["segment", "--method", "voronoi", "--map", "{good}", "--param", "lower_m2=-5"],
+     "--param 'lower_m2=-5': expected a number >= 0"),
+    ("segment_negative_count", ["segment", "--method", "morphological", "--map", "{good}", "--param",
+                                "iterations=-3"], "expected a number >= 0"),
+    ("segment_window_inverted", ["segment", "--method", "distance", "--map", "{good}", "--param", "lower_m2=200"],
+     "--param lower_m2=200: expected lower_m2 < upper_m2"),
+    ("segment_param_inf", ["segment", "--method", "voronoi", "--map", "{good}", "--param", "upper_m2=inf"],
+     "expected a finite number"),
+]
+
+
+@pytest.mark.parametrize("case,argv,want", PARAM_CASES, ids=[c[0] for c in PARAM_CASES])
+def test_parameters_that_would_read_wrongly_are_refused(case, argv, want, files, existing, capfd):
+    argv = [a.format(**files) for a in argv]
+    extra = ["--door-source", "rays", "--fresh"] if argv[0] in ("run", "demo") else []
+    rejected(capfd, [*argv, *extra, "--out", str(existing)], want, existing)
+
+
+def test_segment_says_when_it_finds_no_room(files, tmp_path, capfd):
+    rc = cli.main(["segment", "--method", "distance", "--map", files["good"], "--param", "lower_m2=100",
+                   "--param", "upper_m2=200", "--out", str(tmp_path / "s")])
+    out, err = capfd.readouterr()
+    assert rc == 0 and "0 rooms" in out and "roomseg segment: warning: --method distance: no room found" in err
+
+
+# ----------------------------------------------------------------------------- where a run may go
+def _somebodys_folder(path: Path) -> Path:
+    path.mkdir(parents=True, exist_ok=True)
+    (path / "thesis.tex").write_text("\\begin{document}")
+    (path / "data").mkdir(exist_ok=True)
+    (path / "data" / "x.csv").write_text("1,2\n")
+    return path
+
+
+PLACE_CASES = [
+    ("run_empty_out", ["run", "--map", "{good}", "--door-source", "rays", "--fresh", "--out", ""],
+     "--out '': an empty path"),
+    ("demo_empty_out_fresh", ["demo", "--fresh", "--out", ""], "--out '': an empty path"),
+    ("segment_empty_out", ["segment", "--method", "voronoi", "--map", "{good}", "--out", ""], "--out '': an empty"),
+    ("run_current_folder", ["run", "--map", "{good}", "--door-source", "rays", "--fresh", "--out", "."],
+     "is the current folder and holds"),
+    ("demo_current_folder", ["demo", "--fresh", "--out", "."], "is the current folder and holds"),
+    ("segment_current_folder", ["segment", "--method", "voronoi", "--map", "{good}", "--out", "."],
+     "is the current folder"),
+    ("run_home_folder", ["run", "--map", "{good}", "--door-source", "rays", "--fresh", "--out", "{home}"],
+     "is your home folder and holds"),
+    ("demo_home_folder", ["demo", "--out", "~"], "is your home folder"),
+]
+
+
+@pytest.mark.parametrize("case,argv,want", PLACE_CASES, ids=[c[0] for c in PLACE_CASES])
+def test_an_empty_current_or_home_folder_is_no_place_for_a_run(case, argv, want, files, tmp_path, capfd,
+                                                               monkeypatch):
+    """``roomseg demo --fresh --out ''`` deleted every file of the current folder (issue 39)."""
+    here = _somebodys_folder(tmp_path / "work")
+    home = _somebodys_folder(tmp_path / "home")
+    monkeypatch.chdir(here)
+    monkeypatch.setenv("HOME", str(home))
+    argv = [os.path.expanduser(a.format(home=home, **files)) if a != "" else a for a in argv]
+    rejected(capfd, argv, want, here)
+    assert snapshot(home) == snapshot(_somebodys_folder(tmp_path / "ref_home")) | {}
+
+
+def test_an_empty_current_folder_may_hold_a_run_and_resume_it(tmp_path, monkeypatch):
+    from roomseg_jax.commands import run
+    monkeypatch.chdir(tmp_path)
+    args = _args(["--map", "procedural:apartment:seed=3", "--door-source", "rays", "--out", "."])
+    RF.write_fingerprint(".", run.fingerprint(run.validate(args), run.config_of(args)), entries=run.entries(args))
+    run.validate(args)                              # it holds this run now: resumable
+
+
+# ----------------------------------------------------------------------------- --fresh removes only ours
+def test_fresh_removes_exactly_the_files_the_run_wrote(tmp_path):
+    """A user's ``episode_notes.txt`` and ``episode_9`` folder (not the run's) stay (issue 39)."""
+    from roomseg_jax.commands import run
+    out = tmp_path / "R"
+    args = _args(["--map", "procedural:apartment:seed=3", "--starts", "2", "--door-source", "rays",
+                  "--out", str(out), "--fresh"])
+    RF.write_fingerprint(out, run.fingerprint(run.validate(args), run.config_of(args)), entries=run.entries(args))
+    (out / "episode_9").mkdir(parents=True)      # the user's, added to the run folder later
+    (out / "episode_9" / "mine.txt").write_text("mine")
+    (out / "episode_notes.txt").write_text("mine")
+    for k in (0, 1):
+        (out / f"episode_{k}").mkdir()
+        (out / f"episode_{k}" / "metrics.json").write_text("{}")
+    (out / "summary.json").write_text("{}")
+    gone = RF.clear_run(out)
+    assert sorted(gone) == ["episode_0", "episode_1", RF.FINGERPRINT, RF.MANIFEST, "summary.json"]
+    assert sorted(p.name for p in out.iterdir()) == ["episode_9", "episode_notes.txt"]
+
+
+def test_fresh_in_a_folder_of_an_older_version_removes_only_episode_folders(tmp_path):
+    out = tmp_path / "old"
+    (out / "episode_0").mkdir(parents=True)
+    (out / "episode_0" / "metrics.json").write_text("{}")
+    (out / "episode_diary.md").write_text("mine")
+    (out / "episode_3").write_text("a file, not an episode folder")
+    (out / RF.FINGERPRINT).write_text(json.dumps({"parts": {}}))
+    assert sorted(RF.clear_run(out)) == ["episode_0", RF.FINGERPRINT]
+    assert sorted(p.name for p in out.iterdir()) == ["episode_3", "episode_diary.md"]
+
+
+def test_a_run_that_would_write_over_a_users_file_is_refused(files, tmp_path, capfd):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "episode_0").write_text("my notes on episode 0")
+    rejected(capfd, ["run", "--map", files["good"], "--door-source", "rays", "--out", str(out), "--fresh"],
+             "holds 'episode_0', which this command would write over and no roomseg command wrote", out)
+    seg = tmp_path / "seg"
+    seg.mkdir()
+    (seg / "labels.png").write_bytes(b"my picture")
+    rejected(capfd, ["segment", "--method", "voronoi", "--map", files["good"], "--out", str(seg)],
+             "holds 'labels.png', which this command would write over", seg)
+
+
+def test_segment_lists_its_files_and_runs_again_into_its_folder(files, tmp_path, capfd):
+    out = tmp_path / "seg"
+    for _ in range(2):
+        assert cli.main(["segment", "--method", "morphological", "--map", files["good"], "--out", str(out)]) == 0
+    assert set(json.loads((out / RF.MANIFEST).read_text())["entries"]) >= {"labels.npy", "labels.png"}
+
+
+# ----------------------------------------------------------------------------- the demo's fingerprint
+def _demo_folder(out: Path, argv: list[str]) -> None:
+    """What ``roomseg demo`` writes before its first episode."""
+    from roomseg_jax.commands import demo
+    from roomseg_jax.commands._config_args import config_from_args
+    from roomseg_jax.commands.run import config_fingerprint
+    args = cli.build_parser("demo").parse_args(["demo", *argv, "--out", str(out)])
+    config, _ = config_from_args(args, demo._shorthand(args))
+    RF.write_fingerprint(out, dict(demo.parts(args), **config_fingerprint(config)), entries=demo.entries(args))
+    (out / "episode_0").mkdir()
+    (out / "episode_0" / "metrics.json").write_text("{}")
+
+
+@pytest.mark.parametrize("change,want", [
+    (["--door-source", "gt"], "(config, door_source differ)"),
+    (["--max-steps", "40"], "(config differ)"),
+    (["--set", "frontier.eps_cells=5"], "(config differ)"),
+    (["--starts", "3"], "(starts differ)"),
+    (["--seed0", "7"], "(seed0 differ)"),
+])
+def test_a_demo_with_other_options_is_refused_not_reported_as_new(change, want, tmp_path, capfd):
+    """The demo printed '0 to run' and rewrote config.json over the old episodes (issue 39)."""
+    out = tmp_path / "D"
+    base = ["--scenes", "1", "--starts", "2", "--door-source", "rays"]
+    _demo_folder(out, base)
+    rejected(capfd, ["demo", *base, *change, "--out", str(out)], want, out)
+
+
+# ----------------------------------------------------------------------------- damaged run folders
+@pytest.mark.parametrize("damage", ["truncated_metrics", "metrics_a_list", "truncated_labels", "rooms_garbage"])
+def test_a_damaged_episode_is_named_and_removed_so_it_runs_again(damage, tmp_path):
+    out = tmp_path / "R"
+    RF.write_manifest(out, RF.planned(3))
+    for k in range(3):
+        ep = out / f"episode_{k}"
+        ep.mkdir()
+        (ep / "metrics.json").write_text(json.dumps({"episode": k, "coverage_ratio": 1.0}))
+        (ep / "rooms.json").write_text("{}")
+        np.save(ep / "labels.npy", np.zeros((4, 4), np.int32))
+    bad = out / "episode_1"
+    file = {"truncated_metrics": "metrics.json", "metrics_a_list": "metrics.json", "truncated_labels": "labels.npy",
+            "rooms_garbage": "rooms.json"}[damage]
+    if damage == "metrics_a_list":
+        (bad / file).write_text("[1, 2]")
+    else:
+        data = (bad / file).read_bytes()
+        (bad / file).write_bytes(data[: len(data) // 2] if damage != "rooms_garbage" else b"\x00\xff{")
+    said = []
+    assert RF.drop_damaged(out, 3, say=said.append) == [str(bad / file)]
+    assert len(said) == 1 and str(bad / file) in said[0] and "episode 1 runs again" in said[0]
+    assert not bad.exists() and (out / "episode_0").is_dir() and (out / "episode_2").is_dir()
+
+
+def test_a_resume_over_a_truncated_metrics_file_recomputes_that_episode(tmp_path, capfd):
+    """End to end: the issue's internal error. One short episode, rays doors, a tiny budget."""
+    argv = ["run", "--map", "procedural:apartment:seed=3", "--starts", "1", "--door-source", "rays",
+            "--max-steps", "24", "--quiet", "--out", str(tmp_path / "R")]
+    assert cli.main(argv) == 0
+    metrics = tmp_path / "R" / "episode_0" / "metrics.json"
+    whole = metrics.read_bytes()
+    labels = (tmp_path / "R" / "episode_0" / "labels.npy").read_bytes()
+    metrics.write_bytes(whole[:10])
+    capfd.readouterr()
+    assert cli.main(argv) == 0
+    _, err = capfd.readouterr()
+    assert f"{metrics} is damaged" in err and "episode 0 runs again" in err, err
+    assert json.loads(metrics.read_text())["steps"] == json.loads(whole)["steps"]
+    assert (tmp_path / "R" / "episode_0" / "labels.npy").read_bytes() == labels     # deterministic
+
+
+# ----------------------------------------------------------------------------- experiments' folders
+@pytest.mark.parametrize("script,option", [("table2_exploration", "--out"), ("table2_exploration", "--runs"),
+                                           ("sweep", "--out"), ("sweep", "--runs"), ("fig4_coverage", "--out"),
+                                           ("table1_segmentation", "--out")])
+def test_experiments_check_their_folders_before_the_first_episode(script, option, files, capfd, monkeypatch):
+    """``--out`` naming a file ran every episode, then printed a traceback (issue 39)."""
+    import importlib
+    mod = importlib.import_module(f"experiments.{script}")
+    ran = []
+    for name in ("run_method", "active_rows", "evaluate"):
+        if hasattr(mod, name):
+            monkeypatch.setattr(mod, name, lambda *a, **k: ran.append(a) or [])
+    argv = {"sweep": ["--method", "ours", "--grid", "frontier.eps_cells=5"]}.get(script, [])
+    rc = mod.main([*argv, option, files["a_file"]])
+    _, err = capfd.readouterr()
+    assert rc == 2 and not ran, (rc, err)
+    assert err.strip() == f"{script}: error: {option} {files['a_file']}: is a file, expected a folder (created if missing)"

@@ -573,8 +573,9 @@ def config_tree(args, shorthand: dict) -> dict:
         scan = int(round(360.0 / turn))
         if budget < scan:   # an episode begins with a full scan: the budget could not be kept
             options = [o for k, (o, _) in given.items() if k == "runner.step_budget" and o] or ["--max-steps"]
-            fail(options[-1], budget, f"expected a step budget of at least {scan} steps: every episode starts "
-                                      f"with a 360-degree scan of {scan} turns (env.turn_deg={turn:g})")
+            option = options[-1] if options[-1].startswith("--set") else f"{options[-1]} {budget}"
+            raise UsageError(f"{option}: expected a step budget of at least {scan} steps: every episode starts "
+                             f"with a 360-degree scan of {scan} turns (env.turn_deg={turn:g})")
     return values
 
 

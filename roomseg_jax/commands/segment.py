@@ -35,7 +35,8 @@ def add_arguments(p) -> None:
     from roomseg_jax.baselines.offline import SEGMENTER_NAMES
     p.add_argument("--method", required=True, choices=SEGMENTER_NAMES, help="offline segmenter")
     p.add_argument("--map", required=True, type=Path, help="ipa-style PNG map (free >= 250)")
-    p.add_argument("--out", required=True, type=Path, help="output directory")
+    p.add_argument("--out", required=True, help="output directory")   # a str: '' must not become '.'
+
     p.add_argument("--gt", type=Path, help="ipa ground truth *_gt_segmentation.png: print and write scores")
     p.add_argument("--resolution", type=float, default=0.05, help="metres per pixel (default 0.05)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
@@ -128,7 +129,7 @@ def main(args) -> int:
         return V.report("segment", err)
     from roomseg_jax.metrics import segmentation_scores
     RF.write_manifest(args.out, set(OUTPUTS) | RF.owned(args.out))
-    npy, png = write_labels(args.out, labels)
+    npy, png = write_labels(Path(args.out), labels)
     print(f"{args.method}: {int(labels.max())} rooms -> {npy}, {png}")
     if not labels.any():
         V.warn("segment", f"--method {args.method}: no room found on {args.map} (no region fits the segmenter's "
