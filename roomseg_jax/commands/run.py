@@ -84,8 +84,6 @@ def validate(args) -> Checked:
     V.out_dir("--out", args.out)
     parts = V.run_parts(m, starts if starts is not None else args.starts, args.seed, args.method)
     RF.check_run_folder(args.out, parts, args.fresh, entries(args))
-    for line in m.warnings():
-        V.warn("run", line)
     return Checked(m, parts)
 
 
@@ -279,6 +277,8 @@ def main(args) -> int:
         scene, info, specs, config = prepare(args, checked, config)
     except UsageError as e:
         return V.report("run", e)
+    for line in checked.map.warnings():      # once every check passed: a refusal stays one line
+        V.warn("run", line)
     from roomseg_jax import compile_cache
     from roomseg_jax.commands._progress import EpisodeBar
     from roomseg_jax.explore import outputs as out_io

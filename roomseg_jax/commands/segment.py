@@ -69,6 +69,7 @@ class Checked:
     gray: object      # uint8[H, W] map
     gt: object        # int32[H, W] rooms of --gt, or None
     params: dict
+    warnings: list    # printed once every check passed (a refusal stays one line)
 
 
 def validate(args) -> Checked:
@@ -87,11 +88,8 @@ def validate(args) -> Checked:
         gt = V.ipa_rooms("--gt", args.gt, gt_gray, gray >= V.FREE_GRAY, args.map)
     V.out_dir("--out", args.out)
     RF.check_clashes(args.out, OUTPUTS)
-    if gt is not None:
-        warning = V.few_rooms("--gt", args.gt, V.room_count(gt, gray >= V.FREE_GRAY))
-        if warning:
-            V.warn("segment", warning)
-    return Checked(gray, gt, params)
+    warning = None if gt is None else V.few_rooms("--gt", args.gt, V.room_count(gt, gray >= V.FREE_GRAY))
+    return Checked(gray, gt, params, [warning] if warning else [])
 
 
 def _check_params(method: str, fn, params: dict) -> None:
@@ -127,6 +125,8 @@ def main(args) -> int:
             raise UsageError(f"--method {args.method}: {V.one_line(err)}") from err
     except UsageError as err:
         return V.report("segment", err)
+    for line in checked.warnings:
+        V.warn("segment", line)
     from roomseg_jax.metrics import segmentation_scores
     RF.write_manifest(args.out, set(OUTPUTS) | RF.owned(args.out))
     npy, png = write_labels(Path(args.out), labels)
