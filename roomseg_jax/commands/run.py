@@ -143,7 +143,8 @@ def add_arguments(p):
                    help="output folder: a killed run resumes there with the same arguments; a folder holding "
                         "a run with other arguments is refused (see --fresh)")
     p.add_argument("--fresh", action="store_true",
-                   help="clear the run already in --out (episode folders, summary, config, fingerprint) first")
+                   help="remove the run already in --out first: exactly the files its run_manifest.json lists "
+                        "(episode folders, summary, config, fingerprint); your other files stay")
     p.add_argument("--door-source", choices=["detector", "rays", "gt"], default=None,
                    help="doors: detector = the paper's method (ray gaps + the vision detector + Eq. 2; "
                         "default); rays = ray gaps only; gt = ground-truth room boundaries, an oracle for testing; "
