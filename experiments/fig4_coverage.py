@@ -20,7 +20,7 @@ import numpy as np
 from experiments._episodes import (add_exploration_arguments, confidence_band, coverage_curves, load_episodes,
                                  run_method, write_csv)
 from experiments.table2_exploration import DEFAULT_MAPS, QUICK, resolve_map
-from roomseg_jax import host_devices, run_folder
+from roomseg_jax import env_vars, host_devices, run_folder
 
 COLOURS = {"ours": "tab:red", "wfd": "tab:blue", "ffd": "tab:green"}
 
@@ -56,7 +56,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_exploration_arguments(ap, quick_help=str(QUICK))
     args = ap.parse_args(argv)
-    refused = run_folder.refuse_folders("fig4_coverage", {"--out": args.out, "--runs": args.runs})   # before the first episode
+    # the environment and the folders, before the first episode
+    folders = {"--out": args.out, "--runs": args.runs}
+    refused = env_vars.refusal("fig4_coverage") or run_folder.refuse_folders("fig4_coverage", folders)
     if refused:
         print(refused, file=sys.stderr)
         return 2

@@ -30,7 +30,7 @@ import numpy as np
 
 from experiments._episodes import (EXPLORATION_METHODS, add_backend_arguments, check_overrides, load_episodes,
                                   mean_std, run_argv, run_many, write_csv)
-from roomseg_jax import host_devices, run_folder
+from roomseg_jax import env_vars, host_devices, run_folder
 from roomseg_jax.baselines.offline import SEGMENTER_NAMES
 
 
@@ -140,7 +140,9 @@ def main(argv=None) -> int:
     ap.add_argument("--run-arg", action="append", default=[], help="extra argument for roomseg run (repeatable)")
     add_backend_arguments(ap)
     args = ap.parse_args(argv)
-    refused = run_folder.refuse_folders("sweep", {"--out": args.out, "--runs": args.runs})   # before the first episode
+    # the environment and the folders, before the first episode
+    folders = {"--out": args.out, "--runs": args.runs}
+    refused = env_vars.refusal("sweep") or run_folder.refuse_folders("sweep", folders)
     if refused:
         print(refused, file=sys.stderr)
         return 2

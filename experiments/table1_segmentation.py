@@ -35,7 +35,7 @@ import numpy as np
 
 from experiments import _guard
 from experiments._episodes import write_csv
-from roomseg_jax import host_devices, run_folder, shared_data
+from roomseg_jax import env_vars, host_devices, run_folder, shared_data
 from roomseg_jax.baselines._maps import IPA_RESOLUTION_M, free_mask, read_gray
 from roomseg_jax.baselines.offline import SEGMENTER_NAMES, get_segmenter
 from roomseg_jax.metrics import ipa_gt_labels, segmentation_scores
@@ -210,7 +210,9 @@ def main(argv=None) -> int:
     ap.add_argument("--run-arg", action="append", default=[], help="extra argument for roomseg run, e.g. --run-arg=--max-steps")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
-    refused = run_folder.refuse_folders("table1_segmentation", {"--out": args.out, "--runs": args.runs})   # before the first episode
+    # the environment and the folders, before the first episode
+    folders = {"--out": args.out, "--runs": args.runs}
+    refused = env_vars.refusal("table1_segmentation") or run_folder.refuse_folders("table1_segmentation", folders)
     if refused:
         print(refused, file=sys.stderr)
         return 2

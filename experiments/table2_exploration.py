@@ -22,7 +22,7 @@ from pathlib import Path
 from experiments import _guard
 from experiments._episodes import (add_exploration_arguments, load_episodes, mean_std, run_method,
                                  write_csv)
-from roomseg_jax import host_devices, run_folder
+from roomseg_jax import env_vars, host_devices, run_folder
 
 DEFAULT_MAPS = tuple(f"procedural:{kind}:seed={s}" for kind in ("apartment", "office") for s in range(3))
 QUICK = dict(maps=("procedural:apartment:seed=0",), starts=2)
@@ -121,7 +121,9 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     add_exploration_arguments(ap, quick_help=str(QUICK))
     args = ap.parse_args(argv)
-    refused = run_folder.refuse_folders("table2_exploration", {"--out": args.out, "--runs": args.runs})   # before the first episode
+    # the environment and the folders, before the first episode
+    folders = {"--out": args.out, "--runs": args.runs}
+    refused = env_vars.refusal("table2_exploration") or run_folder.refuse_folders("table2_exploration", folders)
     if refused:
         print(refused, file=sys.stderr)
         return 2

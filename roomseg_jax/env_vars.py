@@ -135,3 +135,14 @@ def check(environ=os.environ, jax: bool = True) -> None:
         raise UsageError(f"JAX_PLATFORMS {environ.get('JAX_PLATFORMS')!r}: jax cannot start that backend "
                          f"here ({reason}); unset it (jax picks what is installed) or use cpu")
     raise UsageError(f"XLA_FLAGS {' '.join(foreign)[:200]!r}: XLA refuses it ({reason})")
+
+
+def refusal(prog: str, environ=os.environ) -> str | None:
+    """For the experiment scripts (which start jax themselves): the error line ``<prog>: error: ...``
+    of :func:`check`, or None."""
+    from roomseg_jax.commands._validate import one_line
+    try:
+        check(environ)
+    except UsageError as e:
+        return f"{prog}: error: {one_line(e)}"
+    return None

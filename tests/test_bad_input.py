@@ -881,3 +881,13 @@ def test_experiments_check_their_folders_before_the_first_episode(script, option
     _, err = capfd.readouterr()
     assert rc == 2 and not ran, (rc, err)
     assert err.strip() == f"{script}: error: {option} {files['a_file']}: is a file, expected a folder (created if missing)"
+
+
+def test_experiments_check_the_environment_before_jax(files, capfd, monkeypatch):
+    """An experiment script starts jax itself: a bad ROOMSEG_HOST_DEVICES was a traceback there."""
+    from experiments import table2_exploration
+    monkeypatch.setenv("ROOMSEG_HOST_DEVICES", "two")
+    monkeypatch.setattr(table2_exploration, "run_method", lambda *a, **k: pytest.fail("an episode ran"))
+    rc = table2_exploration.main(["--out", str(Path(files["dir"]) / "res")])
+    _, err = capfd.readouterr()
+    assert rc == 2 and err.strip().startswith("table2_exploration: error: ROOMSEG_HOST_DEVICES 'two'"), err
