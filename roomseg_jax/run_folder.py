@@ -46,8 +46,8 @@ def _plain(obj):
 def _protected(p: Path) -> str | None:
     """'the current folder' / 'your home folder' / 'the file-system root' when ``p`` is one of them."""
     real = Path(os.path.realpath(p))
-    for what, other in (("the current folder", Path.cwd()), ("your home folder", Path.home()),
-                        ("the file-system root", Path(real.anchor or "/"))):
+    for what, other in (("the current folder", os.curdir), ("your home folder", os.path.expanduser("~")),
+                        ("the file-system root", real.anchor or "/")):
         if real == Path(os.path.realpath(other)):
             return what
     return None
