@@ -209,10 +209,13 @@ def _unreadable(path: Path) -> str | None:
 def damaged_episodes(out, n_episodes: int) -> list[tuple[str, str]]:
     """[(path of the first damaged file, why)] of each finished episode folder of ``out`` (one with a
     ``metrics.json``) whose ``metrics.json`` is not a JSON object or whose JSON / ``.npy`` files do
-    not read."""
+    not read, and of each ``episode_<k>`` that is not a folder (the run writes a folder there)."""
     found = []
     for k in range(n_episodes):
         folder = Path(out) / f"episode_{k}"
+        if os.path.lexists(folder) and (folder.is_symlink() or not folder.is_dir()):
+            found.append((str(folder), "not a folder"))
+            continue
         metrics = folder / "metrics.json"
         if not metrics.is_file():
             continue
@@ -237,9 +240,12 @@ def drop_damaged(out, n_episodes: int, say=print) -> list[str]:
     out = Path(out)
     found = damaged_episodes(out, n_episodes)
     for path, why in found:
-        folder = Path(path).parent
+        folder = Path(path) if why == "not a folder" else Path(path).parent
         say(f"{path} is damaged ({why}): episode {folder.name.removeprefix('episode_')} runs again")
-        shutil.rmtree(folder)
+        if folder.is_dir() and not folder.is_symlink():
+            shutil.rmtree(folder)
+        else:
+            folder.unlink()
     return [p for p, _ in found]
 
 

@@ -648,9 +648,11 @@ def test_extrude_says_so_when_furniture_fills_the_floor():
 
 def test_a_ground_truth_of_one_room_is_warned(content, tmp_path, capfd):
     from roomseg_jax.commands import run
-    run.validate(_args(["--map", content["good"], "--gt", content["one_room_gt"], "--out", str(tmp_path / "r")]))
+    checked = run.validate(_args(["--map", content["good"], "--gt", content["one_room_gt"], "--out",
+                                  str(tmp_path / "r")]))
     _, err = capfd.readouterr()
-    assert err.startswith("roomseg run: warning: --gt ") and "holds 1 room" in err, err
+    assert err == ""                               # printed by run.main once every check passed
+    assert [w for w in checked.map.warnings() if w.startswith("--gt ") and "holds 1 room" in w]
     rc = cli.main(["segment", "--method", "morphological", "--map", content["good"], "--gt", content["one_room_gt"],
                    "--out", str(tmp_path / "s")])
     _, err = capfd.readouterr()
@@ -891,3 +893,13 @@ def test_experiments_check_the_environment_before_jax(files, capfd, monkeypatch)
     rc = table2_exploration.main(["--out", str(Path(files["dir"]) / "res")])
     _, err = capfd.readouterr()
     assert rc == 2 and err.strip().startswith("table2_exploration: error: ROOMSEG_HOST_DEVICES 'two'"), err
+
+
+def test_an_episode_entry_that_is_no_folder_is_named_and_replaced(tmp_path):
+    """The runner renames its temporary folder onto ``episode_<k>``: a file there made that fail."""
+    out = tmp_path / "R"
+    RF.write_manifest(out, RF.planned(2))
+    (out / "episode_1").write_text("half a folder")
+    said = []
+    assert RF.drop_damaged(out, 2, say=said.append) == [str(out / "episode_1")]
+    assert "not a folder" in said[0] and not (out / "episode_1").exists()
