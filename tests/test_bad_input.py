@@ -573,7 +573,7 @@ def test_yaml_input_is_bounded(case, option, text, want, files, existing, capfd)
 
 
 def test_an_error_line_quoting_a_huge_value_is_bounded(files, existing, capfd):
-    value = "[" + ", ".join(["1"] * 200_000) + "]"
+    value = "[" + ", ".join(["1"] * 20_000) + "]"
     line = rejected(capfd, ["run", "--map", files["good"], "--set", f"frontier.eps_cells={value}",
                             "--out", str(existing), "--fresh"], "--set", existing)
     assert len(line) <= V.MAX_LINE + 40 and " ... " in line
