@@ -52,7 +52,7 @@ class DoorDetector:
                  door_score: float | None = None):
         self.model = model.eval()
         self._net = fold_batchnorm(model)   # what detect runs: the same network with BatchNorm folded in
-        # the score from which a box counts as door evidence in a scan (``explore.door_evidence``);
+        # the score from which a box counts as door evidence in a scan (``explore.doors.evidence``);
         # chosen on the validation scan sequences (``door_eval.choose_door_score``); None: accept_score
         self.door_score = None if door_score is None else float(door_score)
         self.flip_test = bool(flip_test)  # average the ltrb head over the image and its mirror
@@ -109,7 +109,7 @@ def read_manifest(weights: Path) -> dict:
     path = weights.parent / MANIFEST_NAME
     if not path.is_file():
         raise WeightsError(f"detector manifest not found: {path} (expected beside {weights.name}); "
-                           f"train with `python -m detector.train --seed 0`")
+                           f"train with `python -m experiments.train_detector --seed 0`")
     try:
         return json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as e:
@@ -128,7 +128,7 @@ def load(path: str | Path | None = None, verify: bool = True) -> DoorDetector:
     path = Path(path)
     if not path.is_file():
         raise WeightsError(f"detector weights not found: {path}; "
-                           f"train them with `python -m detector.train --seed 0`")
+                           f"train them with `python -m experiments.train_detector --seed 0`")
     manifest = read_manifest(path) if verify else {}
     if verify:
         got, expected = sha256_file(path), manifest.get("sha256")

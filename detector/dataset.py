@@ -30,7 +30,7 @@ ROBOT_CLEARANCE_CELLS = 4          # 0.18 m robot radius, rounded up
 MIN_BOX_W, MIN_BOX_H, MIN_BOX_PX = 8, 16, 60   # smaller boxes are ignored (edge-on slivers, far doors)
 EDGE_MIN_W = 12                    # a box cut by the left / right image edge needs this width
 
-# scene seeds of each split (disjoint); ``detector.train`` records them in the manifest
+# scene seeds of each split (disjoint); ``experiments.train_detector`` records them in the manifest
 SPLIT_SEEDS = {
     "train": list(range(1000, 1200)),
     "val": list(range(5000, 5024)),   # 24 scenes: enough hard negatives to set the operating point

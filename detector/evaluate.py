@@ -3,7 +3,7 @@
 ``test_views()`` builds the test set: the procedural test seeds (``dataset.SPLIT_SEEDS["test"]``,
 cluttered and not) plus, where the real maps are present, views of scenes extruded from the ipa
 maps (``roomseg_jax.sim.maps_io``); a missing part is skipped with a message.
-The door-extraction table lives in ``roomseg_jax.explore.door_eval`` (above the detector: it runs the door extraction).
+The door-extraction table lives in ``roomseg_jax.benchmarks.door_eval`` (above the detector: it runs the door extraction).
 """
 
 from __future__ import annotations

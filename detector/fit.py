@@ -1,4 +1,4 @@
-"""The training loop (shared by ``detector.train`` and the tests): AdamW, one-cycle LR, flip + colour jitter.
+"""The training loop (shared by ``experiments.train_detector`` and the tests): AdamW, one-cycle LR, flip + colour jitter.
 
 Deterministic for a seed: torch's generator drives initialisation, a seeded NumPy generator drives
 batch order and augmentation.

@@ -4,7 +4,7 @@
 
 ``plain`` (NAME.png) stands in for the active method's wall-only map (furniture does not reach the
 upper band); ``furnished`` is what an offline segmenter of a furnished map sees. ``--set`` takes
-fields of ``roomseg_jax.explore.passages.PassageParams`` (metres). Prints one line per map and the
+fields of ``roomseg_jax.explore.rooms.passages.PassageParams`` (metres). Prints one line per map and the
 mean; used to choose the rule's defaults (docs/DECISIONS.md, "Passages").
 """
 

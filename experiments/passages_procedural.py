@@ -11,7 +11,7 @@ doorways open and relies on the door pipeline for them. Cutting this map at its 
 (``baselines.passages.segment``) is the active method's final labels with perfect doors and a
 complete map: the passage rule alone, against the scene's ground-truth rooms (scored on the
 robot-passable cells, where the ground truth has rooms: the episodes' labels hold those). ``--set`` takes
-fields of ``roomseg_jax.explore.passages.PassageParams``. Default seeds are development seeds
+fields of ``roomseg_jax.explore.rooms.passages.PassageParams``. Default seeds are development seeds
 (not the demo 11-15, the suite 300-309, Table II 700s or the learned baseline's 7000s).
 """
 

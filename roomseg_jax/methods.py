@@ -39,7 +39,7 @@ def run_batches(scenes, infos, specs, config: Config, out, batch: int, seed: int
     for the door sources that read them); ``precompile``: ``BatchRunner.precompile`` before each
     batch runs (warm-ups: compile apart). Every batch runs with ``seed``: an episode's noise comes from
     (seed, its index), so the split into batches changes no episode."""
-    from roomseg_jax.explore.runner import BatchRunner
+    from roomseg_jax.explore.run.runner import BatchRunner
     from roomseg_jax.sim.adapter import SimEnv
     env = env or SimEnv(config.env, views=config.needs_views)
     factory = selector_factory(method, config)
@@ -77,7 +77,7 @@ def write_run_files(out: Path, n: int, record: dict, config: Config, splits: lis
     A resumed run keeps the time splits of the earlier ``summary.json`` and appends those of its own
     batches that ran, so its episodes' time is not lost (that of a killed run, which wrote no
     summary, is)."""
-    from roomseg_jax.explore import outputs as out_io
+    from roomseg_jax.explore.run import outputs as out_io
     earlier = _earlier_splits(out / "summary.json")
     summary = out_io.summarize(out, n)
     summary["time_split"] = splits_that_ran(earlier) + splits_that_ran(splits)

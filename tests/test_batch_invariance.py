@@ -17,7 +17,7 @@ import pytest
 from helpers import make_runner
 
 from roomseg_jax.explore.config import Config
-from roomseg_jax.explore.scenes import scene_info
+from roomseg_jax.explore.run.scenes import scene_info
 from roomseg_jax.explore.types import EpisodeSpec
 from roomseg_jax.methods import run_batches
 from roomseg_jax.sim.maps_io import scene_from_spec

@@ -143,7 +143,7 @@ def test_second_run_loads_its_programs_from_the_cache(tmp_path):
     assert _hashes(tmp_path / "r1") == _hashes(tmp_path / "r2")
     _no_alarm(first.stderr)
     # the time per stage, summed from summary.json's time split
-    from roomseg_jax.explore.outputs import stage_line
+    from roomseg_jax.explore.run.outputs import stage_line
     split = json.loads((tmp_path / "r2" / "summary.json").read_text())["time_split"]
     assert stage_line(split) in second.stdout
     assert re.search(r"time: rollout [\d.]+ s, wavefront [\d.]+ s, .*; \d+ agent-steps/s", second.stdout)

@@ -227,7 +227,7 @@ def test_two_level_head_trains_decodes_and_mirrors():
 def test_scan_evidence_takes_boxes_from_the_door_score():
     """Door evidence counts boxes from the detector's ``door_score`` (chosen on validation scans),
     falling back to its ``accept_score``; an explicit ``accept_score`` wins."""
-    from roomseg_jax.explore.door_evidence import scan_evidence
+    from roomseg_jax.explore.doors.evidence import scan_evidence
 
     class Probe:
         def __init__(self, door_score):

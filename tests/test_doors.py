@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from roomseg_jax.explore import doors as dx
-from roomseg_jax.explore.door_evidence import EvidenceParams, jamb_mask, scan_evidence
+from roomseg_jax.explore.doors import extraction as dx
+from roomseg_jax.explore.doors.evidence import EvidenceParams, jamb_mask, scan_evidence
 from roomseg_jax.kernels.camera import CameraIntrinsics
 
 H, W = 64, 112
@@ -195,7 +195,7 @@ def test_box_projects_onto_the_right_map_cells():
 
 
 def test_match_doors_needs_both_ends_within_tolerance():
-    from roomseg_jax.explore.door_eval import match_doors
+    from roomseg_jax.benchmarks.door_eval import match_doors
     gt = np.array([[30.0, 20.0, 30.0, 38.0], [30.0, 60.0, 30.0, 80.0]], np.float32)
 
     def door(p, q, score=1.0):
@@ -213,7 +213,7 @@ def test_candidates_on_the_scored_box_equal_the_whole_map_ones():
     whole map, bit for bit (fresh random blobs, some on the grid's edge, ray points in and out)."""
     from scipy import ndimage
 
-    from roomseg_jax.explore.doors import DoorParams, fused_candidates, vision_candidates
+    from roomseg_jax.explore.doors.extraction import DoorParams, fused_candidates, vision_candidates
     rng = np.random.default_rng()
     params = DoorParams()
     for _ in range(5):
@@ -246,7 +246,7 @@ def test_vision_scores_on_scan_windows_equal_the_whole_map():
     """Eq. 2 projected into each agent's scan window (door_evidence.scan_windows) and pasted equals
     the projection into the whole map, bit for bit; fresh random masks, depths and poses, one
     agent by a corner of the map; a map smaller than the window falls back to the whole map."""
-    from roomseg_jax.explore import door_evidence as de
+    from roomseg_jax.explore.doors import evidence as de
     cam = CameraIntrinsics()
     rng = np.random.default_rng()
     H, W, B, V, K = 260, 330, 3, 4, 16
@@ -431,7 +431,7 @@ def test_scan_evidence_of_a_batch_equals_each_agent_alone():
 def test_warm_up_compiles_what_a_scan_of_that_many_agents_runs():
     """``door_evidence.warm_up(nb, ...)`` compiles both device calls of a scan of 3 or 4 agents (padded
     to 4) with up to one bucket of boxes: the scans after it compile nothing."""
-    from roomseg_jax.explore import door_evidence as de
+    from roomseg_jax.explore.doors import evidence as de
     cam = CameraIntrinsics(width=32, height=32)
     V, Hm, Wm = 2, 96, 104
     de.warm_up(4, (Hm, Wm), (cam.height, cam.width), V, cam, 3.0)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-pytest.importorskip("roomseg_jax.explore.policy", reason="the explorer's goal-selection protocol is not merged yet")
+pytest.importorskip("roomseg_jax.explore.policy.room_policy", reason="the explorer's goal-selection protocol is not merged yet")
 
 from roomseg_jax.baselines.exploration import FFDSelector, WFDSelector, make_selector  # noqa: E402
 from roomseg_jax.explore.types import GoalKind, ScanContext  # noqa: E402
@@ -158,7 +158,7 @@ def test_labels_of_a_frontier_explorer():
 def toy_runs(tmp_path_factory):
     """One run per baseline on the toy floor plan (the runner's own tests cover ours): only the selector changes."""
     import helpers as tr  # the explorer's toy world
-    from roomseg_jax.explore import runner as rn
+    from roomseg_jax.explore.run import runner as rn
     out = {}
     for method in ("wfd", "ffd"):
         d = tmp_path_factory.mktemp(method)

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from helpers import toy_kernels
 
-from roomseg_jax.explore import frontiers as fr
+from roomseg_jax.explore.policy import frontiers as fr
 
 
 def strip(mask, r0, r1, c0, c1):

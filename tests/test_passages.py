@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 from helpers import OPEN_PLAN, rooms
 
-from roomseg_jax.explore import passages as ps
-from roomseg_jax.explore import room_split
-from roomseg_jax.explore.topology import EXPLORED, TopologyMap
+from roomseg_jax.explore.rooms import passages as ps
+from roomseg_jax.explore.rooms import split as room_split
+from roomseg_jax.explore.rooms.topology import EXPLORED, TopologyMap
 
 
 L_ROOM = rooms((10, 130, 10, 70), (70, 130, 10, 200))                           # an L, 3 m arms
@@ -121,7 +121,7 @@ def test_passage_candidates_need_walls_on_both_ends():
 
 def _explored_room_pair(furniture=None):
     """A topology map with one explored room over the open-plan pair, as an episode leaves it."""
-    from roomseg_jax.explore.outputs import final_labels
+    from roomseg_jax.explore.run.outputs import final_labels
     free = OPEN_PLAN.copy()
     wall = ~OPEN_PLAN
     if furniture is not None:
@@ -134,7 +134,7 @@ def _explored_room_pair(furniture=None):
 
 
 def test_split_rooms_adds_a_passage_edge_and_a_node():
-    from roomseg_jax.explore.outputs import final_labels
+    from roomseg_jax.explore.run.outputs import final_labels
     topo, labels, free, wall, explored = _explored_room_pair()
     assert len(np.unique(labels[labels > 0])) == 1          # doors only: the pair is one room
     added = room_split.split_rooms(topo, labels, explored & ~wall, free)
@@ -153,7 +153,7 @@ def test_furniture_narrowing_a_room_cuts_nothing():
     sofa = np.zeros_like(one_room)
     sofa[10:45, 105:115] = True
     sofa[75:110, 105:115] = True
-    from roomseg_jax.explore.outputs import final_labels
+    from roomseg_jax.explore.run.outputs import final_labels
     topo = TopologyMap(np.array([60.5, 40.5]))
     free, wall, explored = one_room & ~sofa, ~one_room, np.ones_like(one_room)
     labels = final_labels(topo, free, wall, explored, 3)
@@ -174,7 +174,7 @@ def test_near_rooms_on_the_rooms_box_equal_the_whole_map():
     different labels side by side); no room: the labels unchanged."""
     from scipy import ndimage
 
-    from roomseg_jax.explore.room_split import near_rooms
+    from roomseg_jax.explore.rooms.split import near_rooms
     rng = np.random.default_rng()
     for _ in range(3):
         labels = np.zeros((160, 200), np.int32)
@@ -225,7 +225,7 @@ def test_final_labels_on_the_rooms_box_equal_the_whole_map():
     """``final_labels`` (its transforms on the rooms' box) equals the whole-map reference bit for bit
     on fresh random rooms with furniture holes inside a larger map, both fill rules; rooms touching
     the map's edge too."""
-    from roomseg_jax.explore.outputs import final_labels
+    from roomseg_jax.explore.run.outputs import final_labels
     rng = np.random.default_rng()
     for trial in range(4):
         h, w = 150, 190
@@ -255,7 +255,7 @@ def test_a_wall_block_standing_in_the_rooms_is_no_room_a_furniture_hole_is():
     """``fill="rooms"``: the unseen inside of a free-standing wall block (an office's inner ring of
     walls, a pillar: hatched or gray in a plan) stays unlabelled; the unseen inside of a table, which
     meets no wall, takes the room's label."""
-    from roomseg_jax.explore.outputs import final_labels
+    from roomseg_jax.explore.run.outputs import final_labels
     wall = np.ones((80, 120), bool)
     wall[5:75, 5:115] = False
     wall[30:50, 40:80] = True                        # the block: walls 2 cells thick, an unseen inside
@@ -277,7 +277,7 @@ def test_window_primitives_equal_the_whole_map():
     """``split_region`` tests each candidate on its line's window: ``draw_segment`` with an
     ``origin`` marks the whole-map cells that fall in the window, and ``_dilated_in`` equals the
     whole-map dilation there, on fresh random segments and masks (map edges included)."""
-    from roomseg_jax.explore.topology import draw_segment
+    from roomseg_jax.explore.rooms.topology import draw_segment
     from roomseg_jax.morphology import dilate_square
     rng = np.random.default_rng()
     shape = (90, 120)
@@ -364,7 +364,7 @@ def test_a_node_that_claims_no_cell_does_not_join_the_parts_of_a_cut_room():
     the last). Node 1 claims no cell: its seed and entry lie in node 0's room (a door between them
     separated nothing). Cut at both openings, the room is three rooms; node 1's anchors, in the
     first two, must not claim both of them as one room (``merge_claimless``)."""
-    from roomseg_jax.explore.outputs import final_labels
+    from roomseg_jax.explore.run.outputs import final_labels
     from roomseg_jax.explore.types import Door
     free = rooms((10, 70, 10, 70), (10, 70, 81, 139), (10, 70, 150, 210), (30, 50, 69, 82), (30, 50, 138, 151))
     wall, explored = ~free, np.ones_like(free)
@@ -384,7 +384,7 @@ def test_a_node_that_claims_no_cell_does_not_join_the_parts_of_a_cut_room():
 def _wall_gaps_by_column(free, params=ps.PassageParams()):
     """``passages.wall_gaps`` as it was, one column at a time (the reference; the grouping of the
     found runs into cuts, ``_gap_cuts``, is shared: this change left it as it was)."""
-    from roomseg_jax.explore.passages import _gap_cuts, _partition_tip
+    from roomseg_jax.explore.rooms.passages import _gap_cuts, _partition_tip
     from roomseg_jax.sim.scene import CELL_M
     lo, hi = params.min_width_m / CELL_M, params.max_width_m / CELL_M
     stub, side = params.stub_cells, params.stub_side_cells

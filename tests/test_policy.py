@@ -7,8 +7,8 @@ import pytest
 from scipy import ndimage
 from helpers import S, cell, door_from, parse, region_from, scan, with_distances
 
-from roomseg_jax.explore import policy as pol
-from roomseg_jax.explore.topology import EXPLORED, EXPLORING, TopologyMap
+from roomseg_jax.explore.policy import room_policy as pol
+from roomseg_jax.explore.rooms.topology import EXPLORED, EXPLORING, TopologyMap
 
 
 def test_rule_escape_goes_back_to_the_original_room():
@@ -419,7 +419,7 @@ def test_a_frontier_goal_the_planner_cannot_reach_is_approached_once(approach):
     when that one gets no move either, no second approach follows. Off: the goal is only dropped."""
     obstacle, explored, free, region, frontier = _gap_room()
     rc = np.array([5.5, 5.5])
-    # the strip behind the gap would make a view goal (``explore/views.py``; tested below): off here
+    # the strip behind the gap would make a view goal (``explore/policy/views.py``; tested below): off here
     rules = pol.PolicyParams(approach_unreachable=approach, view_goals=False)
     policy = pol.RoomPolicy(rc, free.shape, rules=rules)
     ctx = pol.ScanContext(free=free, obstacle=obstacle, explored=explored, robot_rc=rc)

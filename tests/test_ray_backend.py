@@ -53,7 +53,7 @@ def episodes(tmp_path_factory):
     pytest.importorskip("ray", reason="ray is not installed (pip install -e '.[ray]'): Ray backend tests skipped")
     from roomseg_jax import compile_cache
     from roomseg_jax.explore.config import Config
-    from roomseg_jax.explore.scenes import scene_info
+    from roomseg_jax.explore.run.scenes import scene_info
     from roomseg_jax.explore.types import EpisodeSpec
     from roomseg_jax.sim.maps_io import scene_from_spec
     from roomseg_jax.sim.scene import CELL_M

@@ -1,4 +1,4 @@
-"""``runner.video``: a replay per episode (``explore.replay``) that decodes, and changes no output."""
+"""``runner.video``: a replay per episode (``explore.run.replay``) that decodes, and changes no output."""
 
 import json
 
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from helpers import STARTS, make_runner
 
-from roomseg_jax.explore.replay import Replay
+from roomseg_jax.explore.run.replay import Replay
 
 
 def _frames_of(path) -> list[np.ndarray]:

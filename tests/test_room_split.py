@@ -1,4 +1,4 @@
-"""Rooms split at their passages in the topology (issue 14, ``explore.room_split``): online, so that
+"""Rooms split at their passages in the topology (issue 14, ``explore.rooms.split``): online, so that
 a region that turns out to be two rooms is explored as two, and on the final map; door edges go to
 the part they lie in; an online cut the final map does not make is merged back."""
 
@@ -6,11 +6,11 @@ import numpy as np
 from helpers import OPEN_PLAN, region_from, rooms, with_distances
 from scipy import ndimage
 
-from roomseg_jax.explore import policy as pol
-from roomseg_jax.explore import room_split as rs
-from roomseg_jax.explore.outputs import final_labels
-from roomseg_jax.explore.passages import PassageParams, split_region
-from roomseg_jax.explore.topology import EXPLORED, EXPLORING, UNEXPLORED, TopologyMap
+from roomseg_jax.explore.policy import room_policy as pol
+from roomseg_jax.explore.rooms import split as rs
+from roomseg_jax.explore.run.outputs import final_labels
+from roomseg_jax.explore.rooms.passages import PassageParams, split_region
+from roomseg_jax.explore.rooms.topology import EXPLORED, EXPLORING, UNEXPLORED, TopologyMap
 from roomseg_jax.explore.types import Door, GoalKind, ScanContext
 
 
@@ -207,7 +207,7 @@ def test_divide_node_on_the_parts_box_equals_the_whole_map(monkeypatch):
     """``divide_node`` finds each part's cells on the parts' box: the same nodes, seeds, door edges,
     regions and passages as on the whole map (``box`` widened to the map, the computation before),
     on fresh random partitions, some touching the map's edge, with doors and cuts between parts."""
-    from roomseg_jax.explore.passages import Passage
+    from roomseg_jax.explore.rooms.passages import Passage
     rng = np.random.default_rng()
     for trial in range(6):
         h, w = (int(x) for x in rng.integers(60, 120, 2))

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from helpers import STARTS, make_runner, toy_plan
 
-from roomseg_jax.explore import slots
+from roomseg_jax.explore.run import slots
 from roomseg_jax.explore.config import Config, ConfigError, RunnerParams
 from roomseg_jax.explore.types import EpisodeSpec
 
@@ -108,7 +108,7 @@ def test_goals_reached_in_place_end_the_episode_stuck(tmp_path):
     """A policy that keeps choosing goals where the robot stands (each "reached" at once, no step
     spent) ends "stuck" after runner.max_unmoved goals, not never (soak: apartment 2036 seed 5
     episode 8 made thousands of such decisions, its step count frozen below the budget)."""
-    from roomseg_jax.explore.policy import RoomPolicy
+    from roomseg_jax.explore.policy.room_policy import RoomPolicy
     from roomseg_jax.explore.types import Goal, GoalKind
 
     class InPlace(RoomPolicy):
@@ -267,7 +267,7 @@ def test_killed_run_resumes_with_every_episode_exactly_once(tmp_path):
 def test_collision_marks_are_cleared_after_a_missed_route_or_a_goal_without_moves():
     import numpy as np
 
-    from roomseg_jax.explore.runner import clear_collision_marks
+    from roomseg_jax.explore.run.runner import clear_collision_marks
     from roomseg_jax.explore.types import Goal, GoalKind
     rc = np.array([5.0, 5.0])
     frontier, room = Goal(GoalKind.FRONTIER, rc), Goal(GoalKind.NEXT_ROOM, rc, (rc,))

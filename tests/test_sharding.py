@@ -19,7 +19,7 @@ from pathlib import Path
 
 import pytest
 
-from roomseg_jax.explore import sharding
+from roomseg_jax.explore.run import sharding
 
 COMPARED = ("labels.npy", "topology.json", "trajectory.json", "coverage.json", "metrics.json", "rooms.json")
 
@@ -28,9 +28,9 @@ SCRIPT = textwrap.dedent("""
     from pathlib import Path
     import jax
     import numpy as np
-    from roomseg_jax.explore import runner as runner_mod
+    from roomseg_jax.explore.run import runner as runner_mod
     from roomseg_jax.explore.config import Config
-    from roomseg_jax.explore.scenes import scene_info
+    from roomseg_jax.explore.run.scenes import scene_info
     from roomseg_jax.explore.types import EpisodeSpec
     from roomseg_jax.methods import selector_factory
     from roomseg_jax.sim.adapter import SimEnv

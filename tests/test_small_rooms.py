@@ -1,4 +1,4 @@
-"""Minimum room area (``explore.small_rooms``): specks merge into the neighbour they share the longest
+"""Minimum room area (``explore.rooms.small_rooms``): specks merge into the neighbour they share the longest
 border with, or drop to 0; rooms above the threshold stay; ``runner.min_room_m2=0`` keeps everything."""
 
 import json
@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from roomseg_jax.explore.config import Config
-from roomseg_jax.explore.outputs import topology_json
-from roomseg_jax.explore.small_rooms import border_lengths, merge_small_rooms
+from roomseg_jax.explore.run.outputs import topology_json
+from roomseg_jax.explore.rooms.small_rooms import border_lengths, merge_small_rooms
 from roomseg_jax.explore.types import MapFrame
 
 CELL = 0.05   # m per cell: 1 m2 = 400 cells

@@ -14,9 +14,9 @@ import pytest
 from helpers import S, cell, parse, region_from, with_distances
 from scipy import ndimage
 
-from roomseg_jax.explore import policy as pol
-from roomseg_jax.explore.episode import Episode, left_report
-from roomseg_jax.explore.topology import EXPLORED
+from roomseg_jax.explore.policy import room_policy as pol
+from roomseg_jax.explore.run.episode import Episode, left_report
+from roomseg_jax.explore.rooms.topology import EXPLORED
 from roomseg_jax.explore.types import MapFrame
 from roomseg_jax.sim.scene import CELL_M
 

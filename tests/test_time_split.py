@@ -1,6 +1,6 @@
 """The batches' time splits summed (``outputs.split_totals``) and the ``time:`` line of ``roomseg run``."""
 
-from roomseg_jax.explore.outputs import split_totals, stage_line
+from roomseg_jax.explore.run.outputs import split_totals, stage_line
 
 
 def _split(rollout, host, steps, wall):

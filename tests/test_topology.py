@@ -7,7 +7,7 @@ import pytest
 
 from helpers import S, cell, door_from, parse, scan
 
-from roomseg_jax.explore.topology import EXPLORING, UNEXPLORED, TopologyMap, in_region
+from roomseg_jax.explore.rooms.topology import EXPLORING, UNEXPLORED, TopologyMap, in_region
 
 @pytest.fixture
 def scene():
@@ -123,7 +123,7 @@ def test_next_room_uses_metric_length_not_hops():
 def test_shortest_open_tour_matches_brute_force():
     """Held-Karp's first stop starts an optimal open tour (all permutations), with some legs missing."""
     import itertools
-    from roomseg_jax.explore.topology import shortest_open_tour
+    from roomseg_jax.explore.rooms.topology import shortest_open_tour
     rng = np.random.default_rng()
     for _ in range(40):
         n = int(rng.integers(1, 7))
@@ -160,7 +160,7 @@ def test_next_room_tour_takes_the_room_left_behind_first():
     np.testing.assert_allclose(wps[-1], [0, -5])
     with pytest.raises(ValueError, match="order"):
         topo.next_room([0.0, 0.0], order="tsp")
-    from roomseg_jax.explore.policy import PolicyParams
+    from roomseg_jax.explore.policy.room_policy import PolicyParams
     with pytest.raises(ValueError, match="next_room_order"):   # at the configuration, before any episode
         PolicyParams(next_room_order="tsp")
 
@@ -238,7 +238,7 @@ def _draw_reference(mask, a, b, thickness, origin=(0, 0)):
 def test_draw_segment_equals_a_cell_by_cell_reference_on_fresh_random_segments():
     """Fresh random segments (off the map in part, degenerate, thicknesses 1-5, windows with an
     origin): the same cells as the reference."""
-    from roomseg_jax.explore.topology import draw_segment
+    from roomseg_jax.explore.rooms.topology import draw_segment
     rng = np.random.default_rng()
     for _ in range(200):
         h, w = (int(x) for x in rng.integers(5, 60, 2))
@@ -258,7 +258,7 @@ def test_door_walls_follow_the_doors_after_each_change():
     removed door, per shape, thickness and kinds, and callers may draw on what it returns."""
     import dataclasses
 
-    from roomseg_jax.explore.topology import draw_segment
+    from roomseg_jax.explore.rooms.topology import draw_segment
 
     def fresh(topo, shape, thickness, kinds=("door", "passage")):
         m = np.zeros(shape, bool)

@@ -1,4 +1,4 @@
-"""A room's last look (``explore/views.py``): the rays' counts against a ray-by-ray reference, the
+"""A room's last look (``explore/policy/views.py``): the rays' counts against a ray-by-ray reference, the
 targets, and the view goal for a pocket behind a slit narrower than the robot (issue 19)."""
 
 import math
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from roomseg_jax.explore import views
+from roomseg_jax.explore.policy import views
 
 RANGE, RAYS = 20.0, 90
 
@@ -164,7 +164,7 @@ def test_an_unseen_strip_at_the_maps_edge_is_a_pocket_unless_padded_beyond_it():
 def test_the_policys_view_goal_is_the_same_on_its_map_padded_with_unknown_cells():
     """The strip at the map's edge is the only pocket in view (the slit closed): the policy that
     crops to its map (``extent``) finds the same view on the padded grid; one that does not, none."""
-    from roomseg_jax.explore import policy as pol
+    from roomseg_jax.explore.policy import room_policy as pol
     blocked, explored, region = _edge_room(slit=0)
     pad = lambda a: np.pad(a, ((0, 37), (0, 29)), constant_values=False)   # noqa: E731
     rules = pol.PolicyParams(view_min_cells=50)

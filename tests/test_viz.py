@@ -121,7 +121,7 @@ def test_colours_beyond_the_palette_stay_distinct():
 
 def test_overlay_draws_passages_apart_from_doors():
     """A passage (no door frame) is drawn magenta, a door red: the picture tells them apart."""
-    from roomseg_jax.explore.topology import TopologyMap
+    from roomseg_jax.explore.rooms.topology import TopologyMap
     from roomseg_jax.explore.types import Door
     labels = np.zeros((60, 90), np.int32)
     labels[5:55, 5:40], labels[5:55, 45:85] = 1, 2

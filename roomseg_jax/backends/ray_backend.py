@@ -7,7 +7,7 @@ environment and the runner itself and writes its episodes with the runner's own 
 folder layout, ``OUT/episode_<k>/...``. So the outputs are those of the local backend at the same
 batch size, bit for bit.
 
-Resume and retries. An episode is written atomically (``explore.outputs.write_episode``: a temporary
+Resume and retries. An episode is written atomically (``explore.run.outputs.write_episode``: a temporary
 folder, then a rename) and a runner skips every episode whose outputs exist. A task whose worker dies
 (killed, out of memory, node lost) is run again by Ray up to ``max_retries`` times, and the rerun
 skips the episodes the dead attempt had finished, so no episode is lost or written twice; the
@@ -100,7 +100,7 @@ def _fault_once(marker: str, out: Path, specs):
     """Fault injection (tests): a progress callback that, the first time any task of the run gets
     here (``marker`` created atomically), records the episodes this attempt wrote and ends its own
     worker process at once, as a kill would."""
-    from roomseg_jax.explore.outputs import episode_dir, episode_done
+    from roomseg_jax.explore.run.outputs import episode_dir, episode_done
     before = {s.k for s in specs if episode_done(out, s.k)}
 
     def hook(episodes, steps=0):
@@ -161,7 +161,7 @@ def submit(scenes, infos, specs, config, out, batch: int, seed: int, env=None, m
     ``{"num_cpus": 2}`` or ``{"num_gpus": 1}``; default one CPU). ``_fault_marker``: fault
     injection for tests (:func:`_fault_once`)."""
     from roomseg_jax import compile_cache
-    from roomseg_jax.explore.outputs import episode_done
+    from roomseg_jax.explore.run.outputs import episode_done
     from roomseg_jax.methods import METHODS
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
@@ -197,7 +197,7 @@ def collect(jobs: list[Job], progress=None) -> list[tuple[list, list]]:
     as ``methods.run_batches`` does: the splits in batch order, the results batch by batch.
     ``progress(n)``: called with the number of episodes of each task as it ends. An exception in a
     task cancels the pending ones and is raised here."""
-    from roomseg_jax.explore.outputs import episode_dir, episode_done
+    from roomseg_jax.explore.run.outputs import episode_dir, episode_done
     ray = require_ray()
     where = {ref: (j, c) for j, job in enumerate(jobs) for c, ref in enumerate(job.refs)}
     got = [[None] * len(job.refs) for job in jobs]

@@ -35,7 +35,7 @@ import numpy as np
 from scipy import ndimage
 
 from roomseg_jax.baselines.offline import get_segmenter
-from roomseg_jax.explore import frontiers as fr
+from roomseg_jax.explore.policy import frontiers as fr
 from roomseg_jax.explore.types import Goal, GoalKind, ScanContext
 from roomseg_jax.morphology import dilate_square
 from roomseg_jax.sim.scene import CELL_M

@@ -34,7 +34,7 @@ from roomseg_jax.benchmarks.harness import Row
 def _measure(scenes, infos, specs, door_source: str, batch: int, max_steps=None, compact: bool = True):
     from roomseg_jax import compile_cache
     from roomseg_jax.explore.config import Config
-    from roomseg_jax.explore.outputs import split_totals
+    from roomseg_jax.explore.run.outputs import split_totals
     from roomseg_jax.methods import run_batches
     config = Config().replace({"runner.door_source": door_source, "runner.compact": compact})
     # one episode at a time meets each scene's own grid shape (a batch pads them to its largest):
@@ -83,7 +83,7 @@ def _in_run(m: dict) -> str:
 
 
 def run(quick: bool) -> list[Row]:
-    from roomseg_jax.explore.scenes import apartment_suite as build
+    from roomseg_jax.commands.demo import apartment_suite as build
     doors = os.environ.get("ROOMSEG_BENCH_DOORS", "gt")
     compact = os.environ.get("ROOMSEG_BENCH_COMPACT", "1") != "0"
     n_scenes = 2 if quick else 4

@@ -14,7 +14,32 @@ import sys
 import time
 from pathlib import Path
 
-from roomseg_jax.explore.scenes import DEMO_SEEDS, DEMO_STARTS
+# the modules below (jax among them) are imported where they are used: ``roomseg demo`` reads the
+# constants while it checks its arguments, before jax loads (issue 18)
+DEMO_SEEDS = (11, 12, 13, 14, 15)   # scene seeds of ``roomseg demo`` (procedural:apartment:seed=N:clutter=0.3)
+DEMO_STARTS = 4
+
+
+def apartment_suite(n_scenes: int, n_starts: int, seed0: int = 0):
+    """(scenes, infos, specs): procedural cluttered apartments (``DEMO_SEEDS``, then 100, 101, ...,
+    each + ``seed0``) with seeded starts; episode k = scene * n_starts + j."""
+    import numpy as np
+
+    from roomseg_jax.explore.run.scenes import scene_info
+    from roomseg_jax.explore.types import EpisodeSpec
+    from roomseg_jax.sim.maps_io import scene_from_spec
+    from roomseg_jax.sim.starts import sample_starts
+    scenes, infos, specs = [], [], []
+    seeds = list(DEMO_SEEDS) + [100 + i for i in range(max(0, n_scenes - len(DEMO_SEEDS)))]
+    for i, s in enumerate(seeds[:n_scenes]):
+        spec = f"procedural:apartment:seed={s + seed0}:clutter=0.3"
+        scene = scene_from_spec(spec)
+        info = scene_info(scene, np.asarray(scene.room, np.int32), spec, "free")
+        scenes.append(scene)
+        infos.append(info)
+        for st in sample_starts(info.passable, n_starts, seed=1000 * (s + seed0) + 7):
+            specs.append(EpisodeSpec(k=len(specs), scene=i, start=st))
+    return scenes, infos, specs
 
 
 def add_arguments(p):
@@ -61,7 +86,7 @@ def main(args) -> int:
     from roomseg_jax.commands._progress import EpisodeBar
 
     from roomseg_jax.commands._config_args import config_from_args
-    from roomseg_jax.explore import outputs as out_io
+    from roomseg_jax.explore.run import outputs as out_io
     from roomseg_jax.explore.config import ConfigError
     from roomseg_jax.methods import run_batches, write_run_files
     try:
@@ -75,7 +100,6 @@ def main(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     from roomseg_jax import compile_cache
     t0, snap = time.perf_counter(), compile_cache.meter().snapshot()
-    from roomseg_jax.explore.scenes import apartment_suite
     scenes, infos, specs = apartment_suite(args.scenes, args.starts, args.seed0)
     todo = sum(not out_io.episode_done(out, s.k) for s in specs)
     batch = args.batch or len(specs)

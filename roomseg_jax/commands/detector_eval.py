@@ -47,7 +47,7 @@ def main(args) -> int:
 
     import detector
     import detector.evaluate as evaluate
-    from roomseg_jax.explore import door_eval
+    from roomseg_jax.benchmarks import door_eval
     from detector.dataset import SPLIT_SEEDS
 
     torch.set_num_threads(2)

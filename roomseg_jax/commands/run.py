@@ -175,7 +175,7 @@ def prepare(args, checked: Checked | None = None, config=None):
     """Everything checked and built before the first device call: (scene, info, specs, config)."""
     import numpy as np
 
-    from roomseg_jax.explore.scenes import scene_info
+    from roomseg_jax.explore.run.scenes import scene_info
     from roomseg_jax.explore.types import EpisodeSpec
     from roomseg_jax.sim.env import check_starts
     from roomseg_jax.sim.scene import CELL_M
@@ -257,7 +257,7 @@ def main(args) -> int:
         if config.door_source == "detector":
             V.detector_weights()
         if config.runner.devices > 1:   # more devices than jax sees: one line, not a traceback later
-            from roomseg_jax.explore import sharding
+            from roomseg_jax.explore.run import sharding
             try:
                 sharding.device_count(config.runner.devices)
             except ValueError as e:
@@ -267,7 +267,7 @@ def main(args) -> int:
         return V.report("run", e)
     from roomseg_jax import compile_cache
     from roomseg_jax.commands._progress import EpisodeBar
-    from roomseg_jax.explore import outputs as out_io
+    from roomseg_jax.explore.run import outputs as out_io
     from roomseg_jax.backends import compile_stats, run_episodes
     from roomseg_jax.methods import splits_that_ran, write_run_files
     out = Path(args.out)

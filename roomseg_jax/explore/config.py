@@ -27,12 +27,12 @@ from roomseg_jax import config_rules
 from roomseg_jax import config_keys
 from roomseg_jax.config_keys import ConfigError  # one class, shared with the jax-free key check
 from roomseg_jax.config_keys import parse_value  # the one reading of text values (experiments import it from here)
-from roomseg_jax.explore.door_evidence import EvidenceParams
-from roomseg_jax.explore.doors import DoorParams
-from roomseg_jax.explore.frontiers import FrontierParams
+from roomseg_jax.explore.doors.evidence import EvidenceParams
+from roomseg_jax.explore.doors.extraction import DoorParams
+from roomseg_jax.explore.policy.frontiers import FrontierParams
 from roomseg_jax.explore.navigate import NavParams
-from roomseg_jax.explore.passages import PassageParams
-from roomseg_jax.explore.policy import PolicyParams
+from roomseg_jax.explore.rooms.passages import PassageParams
+from roomseg_jax.explore.policy.room_policy import PolicyParams
 from roomseg_jax.sim.env import EnvParams
 from roomseg_jax.sim.scene import CELL_M
 
@@ -52,12 +52,12 @@ class RunnerParams:
     max_unmoved: int = 32              # goals in a row without a move, reached ones too -> "stuck" (a policy cycling in place)
     label_grow_cells: int = 1          # final labels take this ring of obstacle cells (depth points spill ~1 cell)
     min_room_m2: float = 1.0           # final label regions under this area (m2) merge into a neighbour (0: keep all)
-    video: bool = False                # write episode_<k>/replay.mp4: map, pose, doors, rooms per scan (explore/replay.py)
+    video: bool = False                # write episode_<k>/replay.mp4: map, pose, doors, rooms per scan (explore/run/replay.py)
     gt_door_range_cells: float = 70.0  # gt doors: seen once their middle is explored and this near
     compact: bool = True               # shrink the device batch as its episodes end (same results, less waste)
     compact_min: int = 8               # never below this many slots: each new batch size compiles the rollout once
     size_buckets: int = 8              # grids padded to a size ladder of this many steps per doubling (0: off), so maps of many sizes share compiled programs; outputs identical
-    devices: int = 0                   # local JAX devices the batch is sharded over (0: all, at most one per episode; 1: no sharding; explore/sharding.py); outputs identical
+    devices: int = 0                   # local JAX devices the batch is sharded over (0: all, at most one per episode; 1: no sharding; explore/run/sharding.py); outputs identical
 
     def __post_init__(self):
         config_rules.check("runner", self)

@@ -349,7 +349,7 @@ def make_rollout(env_step: Callable, get_pose: Callable, get_obstacle: Callable,
     agent's last scan (V = ``scan_turns``; also ``NavState.views``, so a scan that straddles two
     rollouts arrives whole: the NavState must come from ``init_nav(..., view_shape)``). The kernels
     default to ``roomseg_jax.kernels``. ``axis_name``: the batch is split over this ``shard_map`` axis
-    (``explore.sharding``); the loop's condition then counts the whole batch (``lax.psum``).
+    (``explore.run.sharding``); the loop's condition then counts the whole batch (``lax.psum``).
     ``donate``: the call takes over ``env_state`` and ``nav`` (their buffers become the outputs', so the
     loop updates the maps and plans in place instead of copying every map of the batch at each call;
     the caller must not use the arrays it passed in again).

@@ -25,7 +25,7 @@ class Door:
     cell on each side of the door line; ``width_m``: |p - q| in metres; ``score``: detector score near
     the door (1.0 where no detector was asked); ``source``: "rays" | "vision" | "fused" | "gt" |
     "passage"; ``kind``: "door" (a door frame, paper Sec. III-A) or "passage" (a cut across a
-    narrowing of free space with no door, ``explore.passages``).
+    narrowing of free space with no door, ``explore.rooms.passages``).
     Extraction works in float32; the door sources hand the topology float64 copies (``as_float64``).
     """
 

@@ -10,7 +10,7 @@ noisy surroundings do not cut the rays short. Where two neighbouring rays ``i`` 
 Output: one slot per neighbouring pair, ``points float32[n_rays, 2]`` (``(row, col)`` continuous
 cell coordinates of the shorter ray's end, where it meets its first non-free cell) and ``valid
 bool[n_rays]``. Static shapes, so the kernel vmaps over maps and poses; duplicates are left to the
-host-side filters (``explore/doors.py``).
+host-side filters (``explore/doors/extraction.py``).
 """
 
 from __future__ import annotations

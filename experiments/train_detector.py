@@ -1,4 +1,4 @@
-"""Train the door detector: ``python -m detector.train --seed 0`` (<= 45 min on 2 CPU cores).
+"""Train the door detector: ``python -m experiments.train_detector --seed 0`` (<= 45 min on 2 CPU cores).
 
 1. render the train / val / test views from their scene seeds (``detector.dataset``; cached);
 2. train the CenterNet head (``detector.fit``) with a fixed number of epochs (no wall-clock stop,
@@ -27,7 +27,7 @@ import torch
 
 import detector
 from detector import dataset, evaluate
-from roomseg_jax.explore import door_eval  # the door operating point is chosen on scan sequences
+from roomseg_jax.benchmarks import door_eval  # the door operating point is chosen on scan sequences
 from detector.fit import fit
 from detector.model import ModelConfig, count_parameters
 
@@ -94,7 +94,7 @@ def main(argv=None) -> int:
                      "threads": args.threads, "train_views": len(train),
                      "wall_clock_s": round(time.perf_counter() - t0, 1)},
         "metrics": metrics,
-        "command": "python -m detector.train " + " ".join(argv if argv is not None else sys.argv[1:]),
+        "command": "python -m experiments.train_detector " + " ".join(argv if argv is not None else sys.argv[1:]),
     })
     log(f"wrote {args.out} ({args.out.stat().st_size / 2**20:.2f} MB) and its manifest")
     return 0

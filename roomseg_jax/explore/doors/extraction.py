@@ -2,7 +2,7 @@
 
 Host side, NumPy, one episode per call; the device work (ray-gap candidates and the Eq. 2 projection
 of the detector's boxes, for all agents that finished a scan) is batched in
-``roomseg_jax.explore.door_evidence`` and arrives here as arrays.
+``roomseg_jax.explore.doors.evidence`` and arrives here as arrays.
 
 A door is two jamb end points ``p, q`` (cells, ``(row, col)``) on the wall-only map, a waypoint on
 each side, its width and a score. Three candidate sources share one pairing / filter / waypoint path:

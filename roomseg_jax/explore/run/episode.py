@@ -27,8 +27,9 @@ from typing import Any
 import numpy as np
 from scipy import ndimage
 
-from roomseg_jax.explore import outputs as out_io
-from roomseg_jax.explore import room_split, small_rooms
+from roomseg_jax.explore.run import outputs as out_io
+from roomseg_jax.explore.rooms import split as room_split
+from roomseg_jax.explore.rooms import small_rooms
 from roomseg_jax.explore.types import Goal, GoalKind, SceneInfo
 from roomseg_jax.sim.scene import CELL_M
 

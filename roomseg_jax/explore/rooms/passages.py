@@ -144,7 +144,7 @@ def _radii_in(win: np.ndarray, dtw: np.ndarray, pas: "Passage", off: np.ndarray,
               thickness: int):
     """:func:`_local_radii` on the cut's window ``win`` / ``dtw`` whose corner is ``off``."""
     line = np.zeros(win.shape, bool)
-    from roomseg_jax.explore.topology import draw_segment
+    from roomseg_jax.explore.rooms.topology import draw_segment
     draw_segment(line, pas.p - off, pas.q - off, thickness)
     ring = _beside(line.shape, pas.p - off, pas.q - off, thickness)
     lab, _ = ndimage.label(win & ~line, structure=_EIGHT)
@@ -345,7 +345,7 @@ def _dilated_in(mask: np.ndarray, win: tuple[slice, slice], radius: int) -> np.n
 
 
 def _draw(mask: np.ndarray, passage: Passage, thickness: int, origin: tuple[int, int] = (0, 0)) -> None:
-    from roomseg_jax.explore.topology import draw_segment
+    from roomseg_jax.explore.rooms.topology import draw_segment
     draw_segment(mask, passage.ends[0], passage.ends[1], thickness, origin)
 
 

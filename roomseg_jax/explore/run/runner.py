@@ -28,15 +28,16 @@ import jax.numpy as jnp
 import numpy as np
 
 from roomseg_jax import compile_cache
-from roomseg_jax.explore import frontiers as fr
+from roomseg_jax.explore.policy import frontiers as fr
 from roomseg_jax.explore import navigate as nv
-from roomseg_jax.explore import outputs as out_io
-from roomseg_jax.explore import replay, slots
-from roomseg_jax.explore import sharding
+from roomseg_jax.explore.run import outputs as out_io
+from roomseg_jax.explore.run import replay
+from roomseg_jax.explore.run import slots
+from roomseg_jax.explore.run import sharding
 from roomseg_jax.explore.config import Config
-from roomseg_jax.explore.door_sources import make_door_source
-from roomseg_jax.explore.episode import Episode, explorable_from, finish, step_budget
-from roomseg_jax.explore.policy import RoomPolicy
+from roomseg_jax.explore.doors.sources import make_door_source
+from roomseg_jax.explore.run.episode import Episode, explorable_from, finish, step_budget
+from roomseg_jax.explore.policy.room_policy import RoomPolicy
 from roomseg_jax.explore.types import EnvAdapter, EpisodeSpec, Goal, GoalKind, ScanContext, SceneInfo
 from roomseg_jax.sim.env import agent_keys
 from roomseg_jax.sim.scene import bucket_shape

@@ -30,7 +30,7 @@ import cv2
 import numpy as np
 from scipy import ndimage
 
-from roomseg_jax.explore.topology import TopologyMap
+from roomseg_jax.explore.rooms.topology import TopologyMap
 from roomseg_jax.explore.types import MapFrame
 from roomseg_jax.morphology import box
 

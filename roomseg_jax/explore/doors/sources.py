@@ -57,7 +57,8 @@ class SceneDoors:
         self.offered: dict[int, list[Door]] = {}   # episode -> extracted doors offered this scan
 
     def offer(self, ready, maps, poses, views, scanned) -> dict[int, list[Door]]:
-        from roomseg_jax.explore import door_evidence, doors
+        from roomseg_jax.explore.doors import evidence as door_evidence
+        from roomseg_jax.explore.doors import extraction as doors
         out = {}
         for e in ready:
             if not scanned[e.slot]:   # the goal ended without a move: no new views, no new doors
@@ -89,7 +90,7 @@ class SceneDoors:
         self.known.setdefault(k, []).extend(offered[i] for i in kept)
 
     def warm_up(self, nb: int, map_shape: tuple[int, int], views: int) -> None:
-        from roomseg_jax.explore import door_evidence
+        from roomseg_jax.explore.doors import evidence as door_evidence
         door_evidence.warm_up(nb, map_shape, (self.camera.height, self.camera.width), views, self.camera,
                               self.sensor_range_m, self.evidence_params)
 

@@ -21,7 +21,7 @@ episode that ends while the robot could not reach a room says so. A frontier goa
 finds no path to (seen through a gap the robot does not fit) is followed by a trip to the reachable
 cell nearest it and a scan there (``PolicyParams.approach_unreachable``). Last, before a room closes,
 a pocket of unseen floor that only a gap narrower than the robot opens onto gets a view goal: the cell
-of the room from which a scan sees the most of it (``PolicyParams.view_goals``, ``explore/views.py``). Baselines (WFD / FFD in
+of the room from which a scan sees the most of it (``PolicyParams.view_goals``, ``explore/policy/views.py``). Baselines (WFD / FFD in
 ``roomseg_jax.baselines``) implement the same protocol.
 """
 
@@ -35,10 +35,11 @@ import numpy as np
 from scipy import ndimage
 
 from roomseg_jax import config_rules
-from roomseg_jax.explore import frontiers as fr
-from roomseg_jax.explore import room_split, views
-from roomseg_jax.explore.passages import PassageParams
-from roomseg_jax.explore.topology import (EXPLORING, UNEXPLORED, TopologyMap, UpdateResult,
+from roomseg_jax.explore.policy import frontiers as fr
+from roomseg_jax.explore.rooms import split as room_split
+from roomseg_jax.explore.policy import views
+from roomseg_jax.explore.rooms.passages import PassageParams
+from roomseg_jax.explore.rooms.topology import (EXPLORING, UNEXPLORED, TopologyMap, UpdateResult,
                                           draw_segment, in_region)
 from roomseg_jax.explore.types import Goal, GoalKind, ScanContext
 from roomseg_jax.morphology import cells as grid_cells, dilate_square
@@ -65,7 +66,7 @@ class PolicyParams:
                                      # drive to the reachable cell nearest it and scan there, once
                                      # (:meth:`RoomPolicy._approach`); False: only blacklisted
     view_goals: bool = True          # before a room closes, drive to the reachable cell that sees the most
-                                     # never-observed floor of it and scan there (``explore/views.py``)
+                                     # never-observed floor of it and scan there (``explore/policy/views.py``)
     view_min_cells: int = 200        # ... when that view reveals at least this many cells (0.5 m2)
     view_max_per_room: int = 2       # ... at most this many times per room
     view_max_pocket_cells: int = 2000  # ... into a pocket of unseen floor of at most this many cells (5 m2):

@@ -11,7 +11,7 @@ For B agents with V views each (one 360-degree scan):
    computed on the window of the map the agent's scan can reach (``scan_windows``);
 4. device, one jit call: stage-1 ray-gap candidates for every agent (``kernels.door_candidates``).
 
-``roomseg_jax.explore.doors.extract_doors`` then works per episode on the host with these arrays.
+``roomseg_jax.explore.doors.extraction.extract_doors`` then works per episode on the host with these arrays.
 Box counts are padded to ``box_bucket`` times a power of two, agent counts to a power of two, so the
 jitted kernels compile a few times only (:func:`warm_up` compiles the common ones ahead).
 """

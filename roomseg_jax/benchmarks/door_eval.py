@@ -21,8 +21,8 @@ import numpy as np
 from scipy import ndimage
 
 from detector.dataset import SPLIT_SEEDS, procedural_scene, render_views
-from roomseg_jax.explore import doors as dx
-from roomseg_jax.explore.door_evidence import EvidenceParams, scan_evidence
+from roomseg_jax.explore.doors import extraction as dx
+from roomseg_jax.explore.doors.evidence import EvidenceParams, scan_evidence
 from roomseg_jax.kernels import projection as pj
 from roomseg_jax.kernels.camera import CameraIntrinsics
 from roomseg_jax.sim.env import EnvParams

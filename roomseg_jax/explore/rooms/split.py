@@ -27,8 +27,8 @@ from typing import Sequence
 import numpy as np
 from scipy import ndimage
 
-from roomseg_jax.explore.passages import Passage, PassageParams, segment_distance, split_region
-from roomseg_jax.explore.topology import UNEXPLORED, TopologyMap, draw_segment
+from roomseg_jax.explore.rooms.passages import Passage, PassageParams, segment_distance, split_region
+from roomseg_jax.explore.rooms.topology import UNEXPLORED, TopologyMap, draw_segment
 from roomseg_jax.explore.types import Door
 from roomseg_jax.morphology import box, cells as grid_cells
 from roomseg_jax.sim.scene import CELL_M
