@@ -140,7 +140,7 @@ def test_room_policy_gives_up_an_escape_it_could_not_drive(stop_check):
     frontier strip unseen: with nothing else left, the stop check reopens it (a route there may
     still be driven), once; the paper's stop ends the episode, the room reported as left."""
     free, doors = parse()
-    policy = pol.RoomPolicy(cell(3, 3), free.shape, rules=pol.PolicyParams(stop_check=stop_check))
+    policy = pol.RoomPolicy(cell(3, 3), free.shape, policy_params=pol.PolicyParams(stop_check=stop_check))
     left = np.zeros_like(free)
     left[24, 6:22] = True   # room A still has a frontier: it stays the room being explored
 
@@ -202,7 +202,7 @@ def _finish_room_a(unknown_in_b=None, skip=True, plan=TWO_ROOMS, rc=cell(3, 3)):
     unknown = np.zeros_like(free) if unknown_in_b is None else unknown_in_b(free)
     known = free & ~unknown
     rules = pol.PolicyParams(skip_seen_rooms=skip)
-    policy = pol.RoomPolicy(rc, free.shape, rules=rules)
+    policy = pol.RoomPolicy(rc, free.shape, policy_params=rules)
     recompute = _view(known, unknown, rc)
     ctx = _ctx(known, rc, [doors["1"]])
     region, _ = recompute(policy.walls(ctx))
@@ -276,7 +276,7 @@ def test_a_seen_room_whose_rim_hides_nothing_is_not_visited():
                           new_doors=[doors["1"]])
     region_b = region_from(known, policy.walls(ctx), cell(3, 12))
     blocked = ndimage.binary_dilation(~free, np.ones((3, 3), bool)) | policy.walls(ctx)
-    assert (pol.fr.open_rim(region_b, blocked) & strip).sum() >= policy.params.min_samples  # a cluster's worth
+    assert (pol.fr.open_rim(region_b, blocked) & strip).sum() >= policy.frontier_params.min_samples  # a cluster's worth
     region, _ = recompute(policy.walls(ctx))
     goal = policy.select(ctx, region, np.zeros_like(free), np.where(region, 1.0, np.inf), recompute)
     assert goal.kind == pol.GoalKind.DONE and policy.topo.all_explored()
@@ -325,7 +325,7 @@ def test_a_room_whose_view_leaks_into_another_is_skipped_only_when_nothing_is_le
     corner[4:16, 50:64] = True               # unseen until B's first scan
     goal, policy, _ = _finish_room_a(lambda free: corner)
     assert goal.kind == pol.GoalKind.NEXT_ROOM and goal.node == 1
-    walls = policy.topo.door_walls(free.shape, policy.params.door_thickness)
+    walls = policy.topo.door_walls(free.shape, policy.frontier_params.door_thickness)
     blocked = ndimage.binary_dilation(~gap, np.ones((3, 3), bool)) | walls
     b_view = region_from(gap, walls, policy.topo.graph.nodes[1]["seed"])
     assert in_region_of(b_view, rc)          # the leak: A's anchor is in B's view
@@ -421,7 +421,7 @@ def test_a_frontier_goal_the_planner_cannot_reach_is_approached_once(approach):
     rc = np.array([5.5, 5.5])
     # the strip behind the gap would make a view goal (``explore/policy/views.py``; tested below): off here
     rules = pol.PolicyParams(approach_unreachable=approach, view_goals=False)
-    policy = pol.RoomPolicy(rc, free.shape, rules=rules)
+    policy = pol.RoomPolicy(rc, free.shape, policy_params=rules)
     ctx = pol.ScanContext(free=free, obstacle=obstacle, explored=explored, robot_rc=rc)
     dist = np.where(region | frontier, 30.0, np.inf)
     first = policy.select(ctx, region, frontier, dist, recompute=None)
@@ -451,7 +451,7 @@ def test_a_pocket_seen_only_through_a_gap_too_narrow_for_the_robot_gets_a_view_g
     obstacle[1:23, 60] = True        # the space behind the gap: a pocket of 22 x 19 cells, mostly unseen
     rc = np.array([5.5, 5.5])
     rules = pol.PolicyParams(approach_unreachable=False, view_min_cells=50)
-    policy = pol.RoomPolicy(rc, free.shape, rules=rules, view_range_cells=40.0)
+    policy = pol.RoomPolicy(rc, free.shape, policy_params=rules, view_range_cells=40.0)
     ctx = pol.ScanContext(free=free, obstacle=obstacle, explored=explored, robot_rc=rc)
     dist = np.where(region | frontier, 30.0, np.inf)
     first = policy.select(ctx, region, frontier, dist, recompute=None)
@@ -467,7 +467,7 @@ def test_a_pocket_seen_only_through_a_gap_too_narrow_for_the_robot_gets_a_view_g
     ctx = pol.ScanContext(free=seen & ~obstacle, obstacle=obstacle, explored=seen, robot_rc=view.target_rc)
     assert policy.select(ctx, region, np.zeros_like(frontier), dist, recompute=None).kind == pol.GoalKind.DONE
     # the pocket stays unseen (what hid it is no obstacle on the map): two views, then the room closes
-    policy = pol.RoomPolicy(rc, free.shape, rules=rules, view_range_cells=40.0)
+    policy = pol.RoomPolicy(rc, free.shape, policy_params=rules, view_range_cells=40.0)
     ctx = pol.ScanContext(free=free, obstacle=obstacle, explored=explored, robot_rc=rc)
     goals = []
     for _ in range(6):   # the rim goal into the gap first (``frontiers.rim_goal``), then the views

@@ -63,7 +63,7 @@ def _explore(boxed_goals: int, rules=pol.PolicyParams(), max_goals: int = 60):
     Returns (policy, last goal, known, rooms, the robot's rooms visited)."""
     free, doors, rooms, known = _corridor_world()
     rc = cell(8, 30)
-    policy = pol.RoomPolicy(rc, free.shape, rules=rules)
+    policy = pol.RoomPolicy(rc, free.shape, policy_params=rules)
     visited = set()
     new_doors = [doors["1"], doors["2"], doors["3"]]
     goal = None
@@ -112,7 +112,7 @@ def test_a_robot_that_cannot_reach_the_rooms_ends_saying_which_it_left():
     left = policy.rooms_left()
     assert [r["reason"] for r in left] == ["unreachable"] * 3
     assert sorted(r["node"] for r in left) == [1, 2, 3] and all(len(r["doors"]) == 1 for r in left)
-    assert all(policy.reopened[n] == policy.rules.max_reopen for n in (1, 2, 3))
+    assert all(policy.reopened[n] == policy.policy_params.max_reopen for n in (1, 2, 3))
     ep = Episode(spec=None, slot=0, budget=10 ** 6, selector=policy, explorable=np.ones_like(known))
     assert ep.termination(goal, max_idle=8) == "rooms left"
 
@@ -167,7 +167,7 @@ def test_a_room_is_not_judged_on_the_view_from_a_seed_in_another_room(anchors):
     corner = np.zeros_like(free)
     corner[S:3 * S, 9 * S:12 * S] = True
     known = free & ~corner
-    policy = pol.RoomPolicy(cell(3, 3), free.shape, rules=pol.PolicyParams(seen_from_anchors=anchors))
+    policy = pol.RoomPolicy(cell(3, 3), free.shape, policy_params=pol.PolicyParams(seen_from_anchors=anchors))
 
     def select_at(rc, new_doors):
         @with_distances

@@ -170,10 +170,10 @@ def test_the_policys_view_goal_is_the_same_on_its_map_padded_with_unknown_cells(
     rules = pol.PolicyParams(view_min_cells=50)
     robot = np.array([30.5, 30.5])
     walls = np.zeros_like(blocked)
-    plain = pol.RoomPolicy(robot, blocked.shape, rules=rules, view_range_cells=40.0)
-    padded = pol.RoomPolicy(robot, pad(blocked).shape, rules=rules, view_range_cells=40.0, extent=blocked.shape)
+    plain = pol.RoomPolicy(robot, blocked.shape, policy_params=rules, view_range_cells=40.0)
+    padded = pol.RoomPolicy(robot, pad(blocked).shape, policy_params=rules, view_range_cells=40.0, extent=blocked.shape)
     got = plain._view_goal(blocked, walls, explored, region, robot)
     assert got is not None
     np.testing.assert_array_equal(got, padded._view_goal(pad(blocked), pad(walls), pad(explored), pad(region), robot))
-    blind = pol.RoomPolicy(robot, pad(blocked).shape, rules=rules, view_range_cells=40.0)
+    blind = pol.RoomPolicy(robot, pad(blocked).shape, policy_params=rules, view_range_cells=40.0)
     assert blind._view_goal(pad(blocked), pad(walls), pad(explored), pad(region), robot) is None

@@ -104,6 +104,15 @@ class ScanContext:
     tall: np.ndarray | None = None    # bool[H, W] what reaches the ceiling (walls, no furniture); None: not given
 
 
+class Recompute(Protocol):
+    """This scan's bounded wavefront for one episode, with other walls (``run.wavefront.EpisodeWavefront``)."""
+
+    def __call__(self, walls: np.ndarray, seed_rc: Sequence[float] | None = None,
+                 distances: bool = False) -> tuple[np.ndarray, ...]:
+        """(region, frontier) bool[H, W] of the episode's map with ``walls`` bool[H, W], from the robot
+        or from the cell ``seed_rc`` (row, col); with ``distances``, (region, frontier, dist float[H, W])."""
+
+
 class GoalSelector(Protocol):
     """Per-episode goal selection, asked by the runner after every scan (``policy`` module docstring).
 
@@ -118,10 +127,9 @@ class GoalSelector(Protocol):
         """bool[H, W] virtual walls for this scan's wavefront."""
 
     def select(self, ctx: ScanContext, region: np.ndarray, frontier: np.ndarray, dist: np.ndarray,
-               recompute: Callable[..., tuple[np.ndarray, np.ndarray]]) -> Goal:
-        """Next goal. ``recompute(walls, seed_rc=None, distances=False) -> (region, frontier)`` reruns
-        the wavefront for this episode's map, from the robot or from the cell ``seed_rc`` (row, col);
-        with ``distances``, ``(region, frontier, dist)``."""
+               recompute: Recompute) -> Goal:
+        """Next goal. ``recompute`` reruns this scan's wavefront for the episode with other walls
+        (:class:`Recompute`)."""
 
     def report(self, goal: Goal, reached: bool) -> None:
         """After the rollout toward ``goal``: whether the agent got within the success radius."""
