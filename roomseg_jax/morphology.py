@@ -3,10 +3,13 @@
 The runner dilates and min-filters whole maps on the host after every scan (the wavefront's
 obstacle inflation, a room's rim, the rim's distances), where scipy's cost on a building-sized map
 showed in the profile (docs/DECISIONS.md 8.8); each function here equals its scipy counterpart cell
-for cell (``tests/test_morphology.py``).
+for cell (``tests/test_morphology.py``). Beside them the one way a segment (a door, a passage) is
+drawn into a grid (:func:`draw_segment`).
 """
 
 from __future__ import annotations
+
+import math
 
 import cv2
 import numpy as np
@@ -66,3 +69,23 @@ def window_ladder(window: int, h: int, w: int, levels: int) -> list[tuple[int, i
             break
         sizes.append(size)
     return sizes
+
+
+def draw_segment(mask: np.ndarray, a: np.ndarray, b: np.ndarray, thickness: int,
+                 origin: tuple[int, int] = (0, 0)) -> None:
+    """Marks the cells within ``thickness / 2`` of the segment a-b (cells) in ``mask`` bool[H, W], in
+    place; ``mask`` may be a window whose first cell is the map's cell ``origin`` (the same cells as
+    drawn on the whole map, where they fall in the window)."""
+    h, w = mask.shape
+    n = int(math.ceil(np.abs(b - a).max() * 2)) + 1
+    t = np.linspace(0.0, 1.0, n)[:, None]
+    pts = a[None] * (1 - t) + b[None] * t
+    half = (thickness - 1) // 2
+    off = np.arange(-half, half + 1)
+    # every (point, row offset, column offset) at once: the cells of the square brush at each point
+    rr = np.broadcast_to(np.floor(pts[:, 0]).astype(int)[:, None, None] + (off - origin[0])[None, :, None],
+                         (n, len(off), len(off)))
+    cc = np.broadcast_to(np.floor(pts[:, 1]).astype(int)[:, None, None] + (off - origin[1])[None, None, :],
+                         (n, len(off), len(off)))
+    ok = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
+    mask[rr[ok], cc[ok]] = True

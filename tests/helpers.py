@@ -18,7 +18,7 @@ from scipy import ndimage
 from roomseg_jax.explore import navigate as nv
 from roomseg_jax.explore.config import Config
 from roomseg_jax.explore.run.runner import BatchRunner
-from roomseg_jax.explore.rooms.topology import draw_segment
+from roomseg_jax.morphology import draw_segment
 from roomseg_jax.explore.types import (
     Door,
     EnvAdapterBase,

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from roomseg_jax.explore.doors import extraction as dx
+from roomseg_jax.explore.doors import pairing as px
 from roomseg_jax.explore.doors.evidence import EvidenceParams, jamb_mask, scan_evidence
 from roomseg_jax.kernels.camera import CameraIntrinsics
 
@@ -313,16 +314,16 @@ def test_pairing_on_the_nearby_wall_cells_equals_pairing_on_all_of_them(monkeypa
                         vision_score=np.zeros((h, w), np.float32), mode="rays")
             got_doors = dx.extract_doors(**args)
             with monkeypatch.context() as m:   # every wall cell of the map
-                m.setattr(dx, "_wall_cells_near", lambda wall, cands, params: np.argwhere(wall))
+                m.setattr(dx, "wall_cells_near", lambda wall, cands, params: np.argwhere(wall))
                 want_doors = dx.extract_doors(**args)
             assert [(d.p.tolist(), d.q.tolist()) for d in got_doors] == \
                 [(d.p.tolist(), d.q.tolist()) for d in want_doors]
             found_doors += len(want_doors)
         for pt in points:
-            got = dx.pair_candidate(pt, wall, wall_rc, obstacle, params, wall | obstacle)
+            got = px.pair_candidate(pt, wall, wall_rc, obstacle, params, wall | obstacle)
             with monkeypatch.context() as m:
-                m.setattr(dx, "_within", lambda cells, point, reach: cells)
-                want = dx.pair_candidate(pt, wall, wall_rc, obstacle, params)
+                m.setattr(px, "_within", lambda cells, point, reach: cells)
+                want = px.pair_candidate(pt, wall, wall_rc, obstacle, params)
             cases += 1
             assert (got is None) == (want is None)
             if got is not None:
@@ -347,22 +348,22 @@ def test_pairing_all_candidates_at_once_equals_pairing_each_alone(monkeypatch):
         points = np.asarray([np.asarray(g) + rng.normal(0, 3, 2) for g in gaps]
                             + list(rng.uniform(0, [h, w], (10, 2))), np.float32)
         points = np.concatenate([points, points[:2]])   # a candidate twice
-        got = dx.pair_candidates(points, wall, wall_rc, obstacle, params, wall | obstacle)
+        got = px.pair_candidates(points, wall, wall_rc, obstacle, params, wall | obstacle)
         assert len(got) == len(points)
         with monkeypatch.context() as m:   # without the coarse pass: it rules out nothing the full test keeps
-            m.setattr(dx, "_may_pair", lambda a, b, *args: np.ones(len(a), bool))
-            full = dx.pair_candidates(points, wall, wall_rc, obstacle, params, wall | obstacle)
+            m.setattr(px, "_may_pair", lambda a, b, *args: np.ones(len(a), bool))
+            full = px.pair_candidates(points, wall, wall_rc, obstacle, params, wall | obstacle)
         assert [None if g is None else (g[0].tolist(), g[1].tolist()) for g in got] == \
             [None if g is None else (g[0].tolist(), g[1].tolist()) for g in full]
         for pt, g in zip(points, got):
-            want = dx.pair_candidates(pt[None], wall, wall_rc, obstacle, params)[0]
+            want = px.pair_candidates(pt[None], wall, wall_rc, obstacle, params)[0]
             assert (g is None) == (want is None)
             if g is not None:
                 paired += 1
                 np.testing.assert_array_equal(g[0], want[0])
                 np.testing.assert_array_equal(g[1], want[1])
     assert paired >= 10
-    assert dx.pair_candidates(np.zeros((0, 2)), wall, wall_rc, obstacle, params) == []
+    assert px.pair_candidates(np.zeros((0, 2)), wall, wall_rc, obstacle, params) == []
 
 
 def test_lookup_equals_a_per_point_reference():
@@ -375,9 +376,9 @@ def test_lookup_equals_a_per_point_reference():
         pts = rng.uniform(-3, [h + 3, w + 3], (7, 11, 2))
         want = [np.array([[bool(0 <= np.floor(r) < h and 0 <= np.floor(c) < w and g[int(np.floor(r)), int(np.floor(c))])
                            for r, c in row] for row in pts]) for g in grids]
-        for g, got, ref in zip(grids, dx._lookup_all(grids, pts), want):
+        for g, got, ref in zip(grids, px._lookup_all(grids, pts), want):
             np.testing.assert_array_equal(got, ref)
-            np.testing.assert_array_equal(dx._lookup(g, pts), ref)
+            np.testing.assert_array_equal(px._lookup(g, pts), ref)
 
 
 class _BoxesPerImage:

@@ -9,6 +9,7 @@ import pytest
 from helpers import bfs_distance, steer, stg
 
 from roomseg_jax.explore import navigate as nv
+from roomseg_jax.explore import planning
 
 H = W = 64
 FWD = 5.0
@@ -173,7 +174,7 @@ def test_a_goal_inside_the_inflation_margin_is_reachable():
     obs = np.ones((H, W), bool)
     obs[20:25, 5:60] = False                      # the corridor, rows 20-24
     goal, pose = np.array([22.5, 28.5]), np.array([22.5, 20.5, 0.0])
-    field = nv.plan_field(jnp.asarray(obs), jnp.zeros((H, W), bool), jnp.asarray(goal, jnp.float32),
+    field = planning.plan_field(jnp.asarray(obs), jnp.zeros((H, W), bool), jnp.asarray(goal, jnp.float32),
                           jnp.asarray(pose, jnp.float32), nv.NavParams(), d)
     assert np.isfinite(np.asarray(field)[22, 20])
 
@@ -187,7 +188,7 @@ def _wall_field(gaps, params=nv.NavParams(), marks=None):
     for r0, r1 in gaps:
         obs[r0:r1, 30:32] = False
     marks = np.zeros((H, W), bool) if marks is None else marks
-    return np.asarray(nv.plan_field(jnp.asarray(obs), jnp.asarray(marks), jnp.asarray([22.5, 50.5], jnp.float32),
+    return np.asarray(planning.plan_field(jnp.asarray(obs), jnp.asarray(marks), jnp.asarray([22.5, 50.5], jnp.float32),
                                     jnp.asarray([22.5, 10.5, 0.0], jnp.float32), params, d))
 
 
@@ -222,8 +223,8 @@ def _windowed(obs, goal, pose, params=WIN, extent=None, marks=None):
     d, _, _ = kernels_or_toy()
     marks = np.zeros(obs.shape, bool) if marks is None else marks
     args = (jnp.asarray(obs), jnp.asarray(marks), jnp.asarray(goal, jnp.float32), jnp.asarray(pose, jnp.float32))
-    win = nv.plan_field_windowed(*args, params, d, None, None if extent is None else jnp.asarray(extent))
-    return np.asarray(win), np.asarray(nv.plan_field(*args, params, d))
+    win = planning.plan_field_windowed(*args, params, d, None, None if extent is None else jnp.asarray(extent))
+    return np.asarray(win), np.asarray(planning.plan_field(*args, params, d))
 
 
 def _rooms(h=96, w=128, seed=0):
@@ -318,8 +319,8 @@ def test_plan_into_writes_only_its_agents_field():
         others = rng.random((3,) + obs.shape).astype(np.float32)
         args = (jnp.asarray(np.zeros(obs.shape, bool)), jnp.asarray(goal, jnp.float32),
                 jnp.asarray(pose, jnp.float32), WIN, d, None, None)
-        got = np.asarray(nv.plan_into(jnp.asarray(others), 1, lambda: jnp.asarray(obs), *args))
-        want = np.asarray(nv.plan_field_windowed(jnp.asarray(obs), *args))
+        got = np.asarray(planning.plan_into(jnp.asarray(others), 1, lambda: jnp.asarray(obs), *args))
+        want = np.asarray(planning.plan_field_windowed(jnp.asarray(obs), *args))
         np.testing.assert_array_equal(got[1], want)
         np.testing.assert_array_equal(got[[0, 2]], others[[0, 2]])
 
@@ -345,10 +346,10 @@ def test_run_if_applies_its_branch_only_where_asked():
     rng = np.random.default_rng()
     x = jnp.asarray(rng.normal(size=(3, 5)), jnp.float32)
     fn = lambda v: v.at[1].set(v[1] * 2.0 + 1.0)  # noqa: E731
-    run = jax.jit(nv.run_if, static_argnums=1)
+    run = jax.jit(planning.run_if, static_argnums=1)
     np.testing.assert_array_equal(np.asarray(run(True, fn, x)), np.asarray(fn(x)))
     np.testing.assert_array_equal(np.asarray(run(False, fn, x)), np.asarray(x))
     preds = jnp.asarray([True, False, True])
-    got = jax.vmap(lambda p, v: nv.run_if(p, fn, v))(preds, jnp.stack([x, x, x]))
+    got = jax.vmap(lambda p, v: planning.run_if(p, fn, v))(preds, jnp.stack([x, x, x]))
     for k, p in enumerate(np.asarray(preds)):
         np.testing.assert_array_equal(np.asarray(got[k]), np.asarray(fn(x) if p else x))

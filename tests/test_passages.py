@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 from helpers import OPEN_PLAN, rooms
 
+from roomseg_jax.explore.rooms import narrowness as nw
 from roomseg_jax.explore.rooms import passages as ps
 from roomseg_jax.explore.rooms import split as room_split
 from roomseg_jax.explore.rooms.topology import EXPLORED, TopologyMap
@@ -121,7 +122,7 @@ def test_passage_candidates_need_walls_on_both_ends():
 
 def _explored_room_pair(furniture=None):
     """A topology map with one explored room over the open-plan pair, as an episode leaves it."""
-    from roomseg_jax.explore.run.outputs import final_labels
+    from roomseg_jax.explore.rooms.final import final_labels
     free = OPEN_PLAN.copy()
     wall = ~OPEN_PLAN
     if furniture is not None:
@@ -134,7 +135,7 @@ def _explored_room_pair(furniture=None):
 
 
 def test_split_rooms_adds_a_passage_edge_and_a_node():
-    from roomseg_jax.explore.run.outputs import final_labels
+    from roomseg_jax.explore.rooms.final import final_labels
     topo, labels, free, wall, explored = _explored_room_pair()
     assert len(np.unique(labels[labels > 0])) == 1          # doors only: the pair is one room
     added = room_split.split_rooms(topo, labels, explored & ~wall, free)
@@ -153,7 +154,7 @@ def test_furniture_narrowing_a_room_cuts_nothing():
     sofa = np.zeros_like(one_room)
     sofa[10:45, 105:115] = True
     sofa[75:110, 105:115] = True
-    from roomseg_jax.explore.run.outputs import final_labels
+    from roomseg_jax.explore.rooms.final import final_labels
     topo = TopologyMap(np.array([60.5, 40.5]))
     free, wall, explored = one_room & ~sofa, ~one_room, np.ones_like(one_room)
     labels = final_labels(topo, free, wall, explored, 3)
@@ -193,7 +194,7 @@ def test_near_rooms_on_the_rooms_box_equal_the_whole_map():
 
 
 def _final_labels_whole_map(topo, free, wall, explored, thickness, fill="free", fill_radius=20, grow_cells=1):
-    """``outputs.final_labels`` as it was, every transform on the whole map (the reference)."""
+    """``final.final_labels`` as it was, every transform on the whole map (the reference)."""
     from scipy import ndimage
     walls = topo.door_walls(free.shape, thickness)
     parts, _ = ndimage.label(free & ~walls, structure=np.ones((3, 3), bool))
@@ -225,7 +226,7 @@ def test_final_labels_on_the_rooms_box_equal_the_whole_map():
     """``final_labels`` (its transforms on the rooms' box) equals the whole-map reference bit for bit
     on fresh random rooms with furniture holes inside a larger map, both fill rules; rooms touching
     the map's edge too."""
-    from roomseg_jax.explore.run.outputs import final_labels
+    from roomseg_jax.explore.rooms.final import final_labels
     rng = np.random.default_rng()
     for trial in range(4):
         h, w = 150, 190
@@ -255,7 +256,7 @@ def test_a_wall_block_standing_in_the_rooms_is_no_room_a_furniture_hole_is():
     """``fill="rooms"``: the unseen inside of a free-standing wall block (an office's inner ring of
     walls, a pillar: hatched or gray in a plan) stays unlabelled; the unseen inside of a table, which
     meets no wall, takes the room's label."""
-    from roomseg_jax.explore.run.outputs import final_labels
+    from roomseg_jax.explore.rooms.final import final_labels
     wall = np.ones((80, 120), bool)
     wall[5:75, 5:115] = False
     wall[30:50, 40:80] = True                        # the block: walls 2 cells thick, an unseen inside
@@ -277,7 +278,7 @@ def test_window_primitives_equal_the_whole_map():
     """``split_region`` tests each candidate on its line's window: ``draw_segment`` with an
     ``origin`` marks the whole-map cells that fall in the window, and ``_dilated_in`` equals the
     whole-map dilation there, on fresh random segments and masks (map edges included)."""
-    from roomseg_jax.explore.rooms.topology import draw_segment
+    from roomseg_jax.morphology import draw_segment
     from roomseg_jax.morphology import dilate_square
     rng = np.random.default_rng()
     shape = (90, 120)
@@ -296,7 +297,7 @@ def test_window_primitives_equal_the_whole_map():
 
 
 def _beside_whole_array(shape, a, b, thickness):
-    """The old ``_beside``: the same formula over every cell of the array."""
+    """The old ``narrowness.beside``: the same formula over every cell of the array."""
     rr, cc = np.mgrid[:shape[0], :shape[1]]
     x = np.stack([rr + 0.5, cc + 0.5], -1) - a
     v = b - a
@@ -306,7 +307,7 @@ def _beside_whole_array(shape, a, b, thickness):
 
 
 def test_beside_on_the_segments_box_equals_the_whole_array():
-    """``_beside`` computes on the segment's box: the same cells as the formula over the whole array,
+    """``narrowness.beside`` computes on the segment's box: the same cells as the formula over the whole array,
     on fresh random segments (ends off the array and degenerate ones included)."""
     rng = np.random.default_rng()
     for _ in range(60):
@@ -314,7 +315,7 @@ def test_beside_on_the_segments_box_equals_the_whole_array():
         a = rng.uniform(-4, np.array(shape) + 4)
         b = a if rng.random() < 0.1 else rng.uniform(-4, np.array(shape) + 4)
         t = int(rng.integers(1, 5))
-        np.testing.assert_array_equal(ps._beside(shape, a, b, t), _beside_whole_array(shape, a, b, t))
+        np.testing.assert_array_equal(nw.beside(shape, a, b, t), _beside_whole_array(shape, a, b, t))
 
 
 def test_a_memo_kept_across_a_growing_region_gives_the_same_split(monkeypatch):
@@ -323,12 +324,12 @@ def test_a_memo_kept_across_a_growing_region_gives_the_same_split(monkeypatch):
     it never measures more candidate windows than without, and a try on a region it has seen
     measures none."""
     calls = {"n": 0}
-    radii_in = ps._radii_in
+    radii_in = nw.radii_in
 
     def counted(*args):
         calls["n"] += 1
         return radii_in(*args)
-    monkeypatch.setattr(ps, "_radii_in", counted)
+    monkeypatch.setattr(nw, "radii_in", counted)
     rng = np.random.default_rng()
     measured = 0
     for _ in range(3):
@@ -364,7 +365,7 @@ def test_a_node_that_claims_no_cell_does_not_join_the_parts_of_a_cut_room():
     the last). Node 1 claims no cell: its seed and entry lie in node 0's room (a door between them
     separated nothing). Cut at both openings, the room is three rooms; node 1's anchors, in the
     first two, must not claim both of them as one room (``merge_claimless``)."""
-    from roomseg_jax.explore.run.outputs import final_labels
+    from roomseg_jax.explore.rooms.final import final_labels
     from roomseg_jax.explore.types import Door
     free = rooms((10, 70, 10, 70), (10, 70, 81, 139), (10, 70, 150, 210), (30, 50, 69, 82), (30, 50, 138, 151))
     wall, explored = ~free, np.ones_like(free)

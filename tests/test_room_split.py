@@ -8,7 +8,7 @@ from scipy import ndimage
 
 from roomseg_jax.explore.policy import room_policy as pol
 from roomseg_jax.explore.rooms import split as rs
-from roomseg_jax.explore.run.outputs import final_labels
+from roomseg_jax.explore.rooms.final import final_labels
 from roomseg_jax.explore.rooms.passages import PassageParams, split_region
 from roomseg_jax.explore.rooms.topology import EXPLORED, EXPLORING, UNEXPLORED, TopologyMap
 from roomseg_jax.explore.types import Door, GoalKind, ScanContext

@@ -64,7 +64,7 @@ def test_compaction_changes_no_episode(tmp_path):
         runs[compact] = make_runner(tmp_path / str(compact), sealed=(0, 2), compact=compact, compact_min=1)
         res = runs[compact].run()
     assert sorted(r["steps"] for r in res)[-1] > 2 * sorted(r["steps"] for r in res)[-2]  # a long tail alone
-    on, off = runs[True].counts, runs[False].counts
+    on, off = runs[True].meters.counts, runs[False].meters.counts
     assert on["compactions"] == 1 and off["compactions"] == 0
     assert on["agent_steps"] == off["agent_steps"] <= on["slot_steps"] < off["slot_steps"]
     for k in range(3):

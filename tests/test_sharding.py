@@ -66,7 +66,7 @@ SCRIPT = textwrap.dedent("""
             return got
         r._rollout = spy
         r.run()
-        report[n] = dict(rollouts=seen, compactions=r.counts["compactions"], ndev=r._ndev)
+        report[n] = dict(rollouts=seen, compactions=r.meters.counts["compactions"], ndev=r._ndev)
     print("REPORT " + json.dumps(report))
 """)
 

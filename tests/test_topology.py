@@ -238,7 +238,7 @@ def _draw_reference(mask, a, b, thickness, origin=(0, 0)):
 def test_draw_segment_equals_a_cell_by_cell_reference_on_fresh_random_segments():
     """Fresh random segments (off the map in part, degenerate, thicknesses 1-5, windows with an
     origin): the same cells as the reference."""
-    from roomseg_jax.explore.rooms.topology import draw_segment
+    from roomseg_jax.morphology import draw_segment
     rng = np.random.default_rng()
     for _ in range(200):
         h, w = (int(x) for x in rng.integers(5, 60, 2))
@@ -258,7 +258,7 @@ def test_door_walls_follow_the_doors_after_each_change():
     removed door, per shape, thickness and kinds, and callers may draw on what it returns."""
     import dataclasses
 
-    from roomseg_jax.explore.rooms.topology import draw_segment
+    from roomseg_jax.morphology import draw_segment
 
     def fresh(topo, shape, thickness, kinds=("door", "passage")):
         m = np.zeros(shape, bool)

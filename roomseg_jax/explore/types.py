@@ -185,7 +185,7 @@ class SceneInfo:
     frame: MapFrame           # map_server frame of the output labels
     crop: tuple[int, int]     # (rows, cols) of the input map inside the (padded) grid
     name: str = ""
-    fill: str = "free"        # outputs.final_labels fill: "rooms" where the GT counts furniture as room
+    fill: str = "free"        # final.final_labels fill: "rooms" where the GT counts furniture as room
 
 
 @dataclasses.dataclass

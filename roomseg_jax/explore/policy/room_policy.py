@@ -42,7 +42,8 @@ from roomseg_jax.explore.policy.room_checks import RoomChecks
 from roomseg_jax.explore.policy.room_goals import RoomGoals
 from roomseg_jax.explore.rooms import split as room_split
 from roomseg_jax.explore.rooms.passages import PassageParams
-from roomseg_jax.explore.rooms.topology import TopologyMap, UpdateResult, draw_segment
+from roomseg_jax.explore.rooms.topology import TopologyMap, UpdateResult
+from roomseg_jax.morphology import draw_segment
 from roomseg_jax.explore.types import Goal, GoalKind, Recompute, ScanContext
 
 
@@ -176,7 +177,7 @@ class RoomPolicy(RoomGoals, RoomChecks):
         self.passages = passages if passages is not None and passages.enabled and passages.online else None
         self.refused_passages: list[np.ndarray] = []   # midpoints of passages a loop undid: not cut again
         self._split_tried: dict[int, int] = {}          # node -> its region's cells at the last split try
-        self._split_memo: dict = {}   # candidate cuts' side radii by window (``passages._local_radii``)
+        self._split_memo: dict = {}   # candidate cuts' side radii by window (``narrowness.local_radii``)
         self.blacklist = np.zeros(shape, bool)   # cells around frontier goals already tried
         self.max_escapes = policy_params.max_escapes
         self.min_progress_cells = policy_params.min_progress_cells
@@ -198,6 +199,15 @@ class RoomPolicy(RoomGoals, RoomChecks):
         self.reopened: dict[int, int] = {}
         self.left: dict[int, str] = {}
         self._unseen_anchor: np.ndarray | None = None   # the anchor whose view the last judgement failed on
+
+    @classmethod
+    def from_config(cls, config, start_rc: Sequence[float], shape: tuple[int, int],
+                    extent: tuple[int, int] | None = None) -> RoomPolicy:
+        """The policy of one episode of a run with ``config`` (``explore.config.Config``): its
+        frontier, policy and passages sections, the planner's tightest inflation, the sensor's range."""
+        return cls(start_rc, shape, config.frontier, config.policy, config.passages,
+                   reach_inflate_cells=min(config.nav.inflate_cells, config.nav.tight_inflate_cells),
+                   view_range_cells=config.sensor_range_cells, extent=extent)
 
     def walls(self, ctx: ScanContext) -> np.ndarray:
         """bool[H, W]: the wavefront's virtual walls, every known door and this scan's new ones."""

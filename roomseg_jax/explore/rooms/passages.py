@@ -23,14 +23,14 @@ into the topology's nodes and passage edges, online and on the final map. Geomet
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 from typing import Callable
 
 import numpy as np
 from scipy import ndimage
 
 from roomseg_jax import config_rules
-from roomseg_jax.morphology import cells as grid_cells, dilate_square
+from roomseg_jax.explore.rooms.narrowness import narrowness
+from roomseg_jax.morphology import cells as grid_cells, dilate_square, draw_segment
 from roomseg_jax.sim.scene import CELL_M
 
 _EIGHT = np.ones((3, 3), bool)
@@ -110,60 +110,13 @@ def _cut_through(free: np.ndarray, s: np.ndarray, d: float, nearest: np.ndarray)
     return walls[ok][int(np.argmin(cos))].astype(np.float64) if cos.min() <= -0.7 else None
 
 
-def _local_radii(free: np.ndarray, dt: np.ndarray, pas: "Passage", reach: float, thickness: int,
-                 memo: dict | None = None):
-    """Inscribed radii (cells) of the two sides of a cut within ``reach`` cells of it along the free
-    space (geodesic), or None where the cut does not separate its neighbourhood in two. Depends only
-    on the cut's window of ``free`` and ``dt`` (and the cut in its frame): ``memo``, if given, keeps
-    the answers by those (a room's split is tried again as its region grows, mostly on the same
-    windows)."""
-    h, w = free.shape
-    mid = (pas.p + pas.q) / 2
-    rad = int(np.ceil(reach + pas.width_m / CELL_M / 2))
-    r0, r1 = max(int(mid[0]) - rad, 0), min(int(mid[0]) + rad + 1, h)
-    c0, c1 = max(int(mid[1]) - rad, 0), min(int(mid[1]) + rad + 1, w)
-    off = np.array([r0, c0], np.float64)
-    win, dtw = free[r0:r1, c0:c1], dt[r0:r1, c0:c1]
-    if memo is None:
-        return _radii_in(win, dtw, pas, off, reach, thickness)
-    digest = hashlib.blake2b(np.ascontiguousarray(win).tobytes(), digest_size=16)
-    digest.update(np.ascontiguousarray(dtw).tobytes())
-    key = (win.shape, digest.digest(), (pas.p - off).tobytes(), (pas.q - off).tobytes(), pas.width_m,
-           reach, thickness)
-    if key not in memo:
-        if len(memo) >= _MEMO_CAP:
-            memo.clear()
-        memo[key] = _radii_in(win, dtw, pas, off, reach, thickness)
-    return memo[key]
-
-
-_MEMO_CAP = 20_000   # answers kept per memo (one episode's), a few hundred bytes each
-
-
-def _radii_in(win: np.ndarray, dtw: np.ndarray, pas: "Passage", off: np.ndarray, reach: float,
-              thickness: int):
-    """:func:`_local_radii` on the cut's window ``win`` / ``dtw`` whose corner is ``off``."""
-    line = np.zeros(win.shape, bool)
-    from roomseg_jax.explore.rooms.topology import draw_segment
-    draw_segment(line, pas.p - off, pas.q - off, thickness)
-    ring = _beside(line.shape, pas.p - off, pas.q - off, thickness)
-    lab, _ = ndimage.label(win & ~line, structure=_EIGHT)
-    touched = np.unique(lab[ring & (lab > 0)])
-    if len(touched) < 2:
-        return None
-    sizes = np.asarray(ndimage.sum(np.ones_like(lab), lab, touched))
-    touched = touched[np.argsort(-sizes)[:2]]
-    near = ndimage.binary_dilation(ring & (lab > 0), _EIGHT, iterations=int(reach), mask=lab > 0)
-    return [float(dtw[near & (lab == t)].max()) for t in touched]
-
-
 def candidates(free: np.ndarray, params: PassageParams = PassageParams(),
                edt: tuple[np.ndarray, np.ndarray] | None = None,
                memo: dict | None = None) -> list[tuple[float, Passage]]:
     """(narrowness, Passage) of every narrowing of ``free`` bool[H, W] that passes the local tests;
     narrowness = the cut width over each side's inscribed diameter near the cut, summed (smaller:
     clearer). ``edt``: ``ndimage.distance_transform_edt(free, return_indices=True)`` if the caller
-    has it; ``memo``: see :func:`_local_radii`."""
+    has it; ``memo``: see ``narrowness.local_radii``."""
     dt, (ir, ic) = edt if edt is not None else ndimage.distance_transform_edt(free, return_indices=True)
     lo, hi = params.min_width_m / CELL_M, params.max_width_m / CELL_M
     skel = _skeleton(free) & (2 * dt >= lo) & (2 * dt <= hi)
@@ -190,44 +143,9 @@ def candidates(free: np.ndarray, params: PassageParams = PassageParams(),
         if not lo <= width <= hi:
             continue
         pas = Passage(p + 0.5, q + 0.5, width * CELL_M)
-        score = _narrowness(free, dt, pas, params, memo)
+        score = narrowness(free, dt, pas, params, memo)
         if score is not None:
             out.append((score, pas))
-    return out
-
-
-def _narrowness(free: np.ndarray, dt: np.ndarray, pas: "Passage", params: PassageParams,
-                memo: dict | None = None) -> float | None:
-    """The cut width over each side's inscribed diameter near the cut, summed (clearer where both
-    sides widen: a cut beside an opening sees the room too, but on one side only); None where the
-    cut fails the ratio tests."""
-    width = pas.width_m / CELL_M
-    reach = min(params.reach_m / CELL_M, params.reach_factor * width)
-    radii = _local_radii(free, dt, pas, reach, params.thickness, memo)
-    if radii is None:
-        return None
-    ratio = width / (2 * max(radii))
-    if ratio > params.max_ratio or 2 * min(radii) < params.min_side_ratio * width:
-        return None
-    return ratio + width / (2 * min(radii))
-
-
-def _beside(shape, a: np.ndarray, b: np.ndarray, thickness: int) -> np.ndarray:
-    """bool[shape]: the cells beside the segment a-b (within thickness / 2 + 2 cells of it), leaving
-    out its end caps: a cut's two sides, not what lies past its ends. Computed on the segment's box
-    (every such cell lies in it), the same cells as over the whole array."""
-    pad = thickness / 2 + 3
-    r0, c0 = (max(int(np.floor(min(a[i], b[i]) - pad)), 0) for i in (0, 1))
-    r1, c1 = (min(int(np.ceil(max(a[i], b[i]) + pad)), shape[i]) for i in (0, 1))
-    out = np.zeros(shape, bool)
-    if r0 >= r1 or c0 >= c1:
-        return out
-    rr, cc = np.mgrid[r0:r1, c0:c1]
-    x = np.stack([rr + 0.5, cc + 0.5], -1) - a
-    v = b - a
-    t = (x @ v) / max(v @ v, 1e-9)
-    d = np.hypot(*np.moveaxis(x - t[..., None] * v, -1, 0))
-    out[r0:r1, c0:c1] = (t > 0.05) & (t < 0.95) & (d <= thickness / 2 + 2)
     return out
 
 
@@ -345,7 +263,6 @@ def _dilated_in(mask: np.ndarray, win: tuple[slice, slice], radius: int) -> np.n
 
 
 def _draw(mask: np.ndarray, passage: Passage, thickness: int, origin: tuple[int, int] = (0, 0)) -> None:
-    from roomseg_jax.explore.rooms.topology import draw_segment
     draw_segment(mask, passage.ends[0], passage.ends[1], thickness, origin)
 
 
@@ -355,7 +272,7 @@ def split_region(free: np.ndarray, params: PassageParams = PassageParams(),
     """(int32[H, W] parts 1..N of ``free`` bool[H, W] (one region), the passages between parts).
     ``accept(passage) -> bool``, if given, vetoes candidates before any is drawn (the online split:
     ends on observed walls, ``room_split.split_current``). ``memo``: a dict kept across calls on
-    the same growing region (the same answers, faster; :func:`_local_radii`).
+    the same growing region (the same answers, faster; ``narrowness.local_radii``).
 
     Candidates are drawn clearest first, each judged again with the cuts before it as walls; every
     kept one is drawn before any is required to separate (a loop of free space needs two cuts
@@ -376,7 +293,7 @@ def split_region(free: np.ndarray, params: PassageParams = PassageParams(),
     t = params.thickness
     for _, gap, pas in sorted(scored, key=lambda t: t[0]):
         # judged again with the clearer cuts as walls: a corridor beside an opening no longer sees the room
-        if lines and not gap and _narrowness(free_uncut, dt, pas, params, memo) is None:
+        if lines and not gap and narrowness(free_uncut, dt, pas, params, memo) is None:
             continue
         # one narrowing, one cut: the clearest; a candidate beside an accepted cut measures the same place
         if params.nms_factor > 0:

@@ -58,7 +58,7 @@ def merge_small_rooms(labels: np.ndarray, min_room_m2: float, cell_m: float = CE
     """int32[H, W]: ``labels`` int[H, W] (0 = no room) with every region under ``min_room_m2`` m2
     merged into its longest-border neighbour or dropped to 0 (module docstring); ``min_room_m2`` 0
     keeps everything. With ``topo`` (an object with a networkx ``graph`` whose nodes carry the
-    ``label`` of :func:`outputs.final_labels`), the merged nodes are marked (:func:`mark_merged`)."""
+    ``label`` of :func:`final.final_labels`), the merged nodes are marked (:func:`mark_merged`)."""
     if not np.isfinite(min_room_m2) or min_room_m2 < 0:
         raise ValueError(f"runner.min_room_m2 must be a finite area >= 0 (m2), got {min_room_m2}")
     labels = np.asarray(labels).astype(np.int32, copy=True)

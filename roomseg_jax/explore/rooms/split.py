@@ -28,9 +28,9 @@ import numpy as np
 from scipy import ndimage
 
 from roomseg_jax.explore.rooms.passages import Passage, PassageParams, segment_distance, split_region
-from roomseg_jax.explore.rooms.topology import UNEXPLORED, TopologyMap, draw_segment
+from roomseg_jax.explore.rooms.topology import UNEXPLORED, TopologyMap
 from roomseg_jax.explore.types import Door
-from roomseg_jax.morphology import box, cells as grid_cells
+from roomseg_jax.morphology import box, cells as grid_cells, draw_segment
 from roomseg_jax.sim.scene import CELL_M
 
 _EIGHT = np.ones((3, 3), bool)
@@ -156,7 +156,7 @@ def divide_node(topo: TopologyMap, node: int, parts: np.ndarray, cuts: Sequence[
 
 
 def merge_claimless(topo: TopologyMap, labels: np.ndarray, node_of: dict[int, int]) -> list[int]:
-    """Merges every node that claims no room of ``labels`` int32[H, W] (``outputs.final_labels``: each
+    """Merges every node that claims no room of ``labels`` int32[H, W] (``final.final_labels``: each
     part its anchors lie in went to an earlier node) and whose anchors all lie in one room into that
     room's node ``node_of[label]``; returns the merged ids. Such a node holds no cell of its own (a
     door between it and the room separated nothing), but once the room is cut its anchors would
@@ -192,7 +192,7 @@ def _tall_ends(tall: np.ndarray | None, params: PassageParams):
 
 def split_rooms(topo: TopologyMap, labels: np.ndarray, open_: np.ndarray, free: np.ndarray,
                 params: PassageParams = PassageParams(), tall: np.ndarray | None = None) -> list[Door]:
-    """Splits the rooms of an episode's ``labels`` int32[H, W] (``outputs.final_labels`` of ``topo``)
+    """Splits the rooms of an episode's ``labels`` int32[H, W] (``final.final_labels`` of ``topo``)
     at their passages, found on ``open_`` bool[H, W] (observed and not a wall of the wall-only map:
     furniture does not narrow a room); each room's parts as :func:`divide_node` makes them (new
     parts take the room's status; the part holding the room's anchors keeps its node). Returns the

@@ -25,6 +25,7 @@ import numpy as np
 
 from roomseg_jax.config_rules import NEXT_ROOM_ORDERS  # the one list: the tree checks it without jax
 from roomseg_jax.explore.types import Door
+from roomseg_jax.morphology import draw_segment
 
 UNEXPLORED, EXPLORING, EXPLORED = "unexplored", "exploring", "explored"
 
@@ -46,26 +47,6 @@ def in_region(region: np.ndarray, rc: np.ndarray, radius: int = 1) -> bool:
     r, c = int(math.floor(rc[0])), int(math.floor(rc[1]))
     r0, r1, c0, c1 = max(r - radius, 0), min(r + radius + 1, h), max(c - radius, 0), min(c + radius + 1, w)
     return bool(r0 < r1 and c0 < c1 and region[r0:r1, c0:c1].any())
-
-
-def draw_segment(mask: np.ndarray, a: np.ndarray, b: np.ndarray, thickness: int,
-                 origin: tuple[int, int] = (0, 0)) -> None:
-    """Marks the cells within ``thickness / 2`` of the segment a-b (cells) in ``mask`` bool[H, W], in
-    place; ``mask`` may be a window whose first cell is the map's cell ``origin`` (the same cells as
-    drawn on the whole map, where they fall in the window)."""
-    h, w = mask.shape
-    n = int(math.ceil(np.abs(b - a).max() * 2)) + 1
-    t = np.linspace(0.0, 1.0, n)[:, None]
-    pts = a[None] * (1 - t) + b[None] * t
-    half = (thickness - 1) // 2
-    off = np.arange(-half, half + 1)
-    # every (point, row offset, column offset) at once: the cells of the square brush at each point
-    rr = np.broadcast_to(np.floor(pts[:, 0]).astype(int)[:, None, None] + (off - origin[0])[None, :, None],
-                         (n, len(off), len(off)))
-    cc = np.broadcast_to(np.floor(pts[:, 1]).astype(int)[:, None, None] + (off - origin[1])[None, None, :],
-                         (n, len(off), len(off)))
-    ok = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
-    mask[rr[ok], cc[ok]] = True
 
 
 TOUR_EXACT = 9   # Held-Karp over 2^n subsets: a few ms in NumPy for 9 rooms

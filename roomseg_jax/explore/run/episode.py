@@ -27,9 +27,9 @@ from typing import Any
 import numpy as np
 from scipy import ndimage
 
-from roomseg_jax.explore.run import outputs as out_io
-from roomseg_jax.explore.rooms import split as room_split
 from roomseg_jax.explore.rooms import small_rooms
+from roomseg_jax.explore.rooms.final import final_rooms
+from roomseg_jax.explore.run import outputs as out_io
 from roomseg_jax.explore.types import Goal, GoalKind, SceneInfo
 from roomseg_jax.sim.scene import CELL_M
 
@@ -134,26 +134,13 @@ def finish(ep: Episode, m: dict, reason: str, info: SceneInfo, config, out: Path
     topo = ep.selector.topo
     # what was left, on the topology as explored (before the outputs add anything to it)
     left, left_m2 = left_report(ep, m["explored"], info.frame, config.frontier.door_thickness)
-    door_rooms = None   # the paper's rooms (doors only), where passages cut the final ones: scored beside them
-    if topo is not None:
-        args = (topo, m["free"], m["wall"], m["explored"], config.frontier.door_thickness, info.fill)
-        grow = config.runner.label_grow_cells
-        labels = out_io.final_labels(*args, grow_cells=grow)
-        if config.passages.enabled:
-            open_ = m["explored"] & ~m["wall"]
-            # the online cuts served the exploration's order; the output's are the final map's, each
-            # door-bounded room cut with the whole of it in view
-            if room_split.merge_online(topo):
-                labels = out_io.final_labels(*args, grow_cells=grow)
-            room_split.split_rooms(topo, labels, open_, m["free"], config.passages, tall=m.get("tall"))
-        if any(d.kind == "passage" for d in topo.doors.values()):
-            door_rooms = out_io.final_labels(*args, grow_cells=grow, kinds=("door",))
-            labels = out_io.final_labels(*args, grow_cells=grow)
-    else:
-        labels = ep.selector.labels(m)
-    # regions under runner.min_room_m2 are specks, not rooms: merged into a neighbour (small_rooms)
-    labels = small_rooms.merge_small_rooms(labels[:rows, :cols], config.runner.min_room_m2,
-                                           info.frame.resolution, topo=topo)
+    if topo is not None:   # the final rooms, and the paper's (doors only) where passages cut them
+        labels, door_rooms = final_rooms(topo, m, info.crop, info.fill, info.frame.resolution, config,
+                                         door_only=info.gt is not None)
+    else:   # a selector without rooms labels the map itself; specks under runner.min_room_m2 merged all the same
+        labels = small_rooms.merge_small_rooms(ep.selector.labels(m)[:rows, :cols], config.runner.min_room_m2,
+                                               info.frame.resolution)
+        door_rooms = None
     metrics = dict(episode=ep.spec.k, scene=info.name, start=[float(x) for x in ep.spec.start],
                    steps=ep.steps, termination=reason, wall_s=wall_s,
                    n_rooms_found=int(len(np.unique(labels[labels > 0]))))
@@ -169,9 +156,7 @@ def finish(ep: Episode, m: dict, reason: str, info: SceneInfo, config, out: Path
         metrics.update({k: float(s[k]) for k in ("precision", "recall", "precision_area", "recall_area")},
                        n_gt_rooms=int(s["n_rooms"]), n_segments=int(s["n_segments"]))
         if topo is not None:   # the same episode scored with the paper's rooms (doors only)
-            d = s if door_rooms is None else segmentation_scores(
-                small_rooms.merge_small_rooms(door_rooms[:rows, :cols], config.runner.min_room_m2,
-                                              info.frame.resolution), info.gt)
+            d = s if door_rooms is None else segmentation_scores(door_rooms, info.gt)
             metrics.update({f"door_only_{k}": float(d[k]) for k in ("precision", "recall", "precision_area",
                                                                     "recall_area", "n_segments")})
     files = {"metrics.json": metrics,

@@ -73,7 +73,7 @@ class Replay:
         self._last = (explored, free, obstacle, pose, doors, path)
 
     def closing(self, labels: np.ndarray, topo=None) -> "Replay":
-        """Adds the last frame: the last map with the final ``labels`` int[H, W] (``outputs.final_labels``
+        """Adds the last frame: the last map with the final ``labels`` int[H, W] (``final.final_labels``
         ids, translated to node + 1 through the nodes' ``label`` so colours carry on) and ``topo``'s
         doors and passages; returns self (``episode.finish`` hands it to ``write_episode``)."""
         if self._last is None:

@@ -6,19 +6,21 @@ One round of the loop (paper Sec. III; ``docs/ARCHITECTURE.md``, "one scan round
    to its goal, then scans 360 degrees (inside the same loop), then waits; the rollout returns as
    soon as ``wake_fraction`` of the live agents wait (or after ``rollout_cap`` steps);
 2. host, for the episodes that just finished a scan only: one map transfer, then their doors from
-   the door source (``door_sources``: one detector call for all their views);
+   the door source (``doors.sources``: one detector call for all their views);
 3. device: the bounded wavefront and the geodesic distance from each of those robots, batched;
-4. host: each of those episodes' selector (``policy.RoomPolicy`` by default) updates its topology
+4. host: each of those episodes' selector (``policy.room_policy.RoomPolicy`` by default) updates its topology
    map and returns its goal (``types.GoalSelector``); episodes that are done or out of steps are
    finished and written at once (``episode.finish``), the others get navigation orders.
 
 As episodes end the running ones move into a smaller device batch (``slots``); episodes whose
-outputs exist are skipped, so a killed run resumes without losing or repeating any.
+outputs exist are skipped, so a killed run resumes without losing or repeating any. Beside the
+loop: what it records and no decision reads (steps, trajectory, idle counts, coverage, replay
+frames, timers, the compile meter) in ``bookkeeping``; the batched wavefront and the selector's
+``recompute`` (``wavefront.EpisodeWavefront``) in ``wavefront``; the compiled rollout in ``programs``.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 import time
 from typing import Any, Callable, Sequence
@@ -27,22 +29,20 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from roomseg_jax import compile_cache
-from roomseg_jax.explore.policy import frontiers as fr
 from roomseg_jax.explore import navigate as nv
-from roomseg_jax.explore.run import outputs as out_io
-from roomseg_jax.explore.run import replay
-from roomseg_jax.explore.run import slots
-from roomseg_jax.explore.run import sharding
 from roomseg_jax.explore.config import Config
 from roomseg_jax.explore.doors.sources import make_door_source
-from roomseg_jax.explore.run.episode import Episode, explorable_from, finish, step_budget
+from roomseg_jax.explore.policy import frontiers as fr
 from roomseg_jax.explore.policy.room_policy import RoomPolicy
+from roomseg_jax.explore.run import bookkeeping as bk
+from roomseg_jax.explore.run import outputs as out_io
+from roomseg_jax.explore.run import sharding, slots
+from roomseg_jax.explore.run import wavefront as wf
+from roomseg_jax.explore.run.episode import Episode, explorable_from, finish, step_budget
+from roomseg_jax.explore.run.programs import rollout_programs
 from roomseg_jax.explore.types import EnvAdapter, EpisodeSpec, Goal, GoalKind, ScanContext, SceneInfo
 from roomseg_jax.sim.env import agent_keys
 from roomseg_jax.sim.scene import bucket_shape
-
-_COMPILED: dict = {}   # (env key, planner setup) -> (jitted rollout, jitted maps)
 
 
 def clear_collision_marks(goal: Goal | None, reached: bool, goal_moves: int) -> bool:
@@ -52,19 +52,6 @@ def clear_collision_marks(goal: Goal | None, reached: bool, goal_moves: int) -> 
     if goal is None or reached:
         return False
     return goal_moves == 0 or goal.kind in (GoalKind.NEXT_ROOM, GoalKind.ESCAPE)
-
-
-def _metered(method):
-    """A BatchRunner method whose compile time (``compile_cache.meter``) adds to ``self.compile``."""
-    @functools.wraps(method)
-    def wrapper(self, *args, **kwargs):
-        snap = compile_cache.meter().snapshot()
-        try:
-            return method(self, *args, **kwargs)
-        finally:
-            for k, v in compile_cache.meter().since(snap).items():
-                self.compile[k] += v
-    return wrapper
 
 
 class BatchRunner:
@@ -82,39 +69,18 @@ class BatchRunner:
         self.out = out_dir
         self.specs = list(specs)
         self.seed = seed
-        self.selector_factory = selector_factory or (
-            lambda spec, shape: RoomPolicy(spec.start[:2], shape, config.frontier, config.policy, config.passages,
-                                          reach_inflate_cells=min(config.nav.inflate_cells,
-                                                                  config.nav.tight_inflate_cells),
-                                          view_range_cells=config.sensor_range_cells,
-                                          extent=self.infos[spec.scene].passable.shape))
+        self.selector_factory = selector_factory or (lambda spec, shape: RoomPolicy.from_config(
+            config, spec.start[:2], shape, extent=self.infos[spec.scene].passable.shape))
         self.doors = make_door_source(config, self.infos, detector)
-        self.timers = dict(rollout=0.0, wavefront=0.0, detector=0.0, host=0.0, write=0.0)
-        # slot_steps: rollout steps x device batch (agent_steps of it did work; the rest is waste)
-        self.counts = dict(agent_steps=0, slot_steps=0, scans=0, rollouts=0, compactions=0)
-        # compile: seconds tracing / lowering / compiling (or loading from the persistent cache) inside
-        # precompile() and run(), from jax's monitoring events; part of the timers above, not beside them
-        self.compile = dict(seconds=0.0, programs=0, hits=0, written=0)
+        self.meters = bk.RunMeters()
         self.kernels = dict(kernels or {})
-        k, run = self.kernels, config.runner
         # None: one device; else the batch split over a mesh (exact only for a batch-invariant env)
-        self._mesh = sharding.runner_mesh(run.devices, len(self.specs)) if env.batch_invariant else None
+        self._mesh = sharding.runner_mesh(config.runner.devices, len(self.specs)) if env.batch_invariant else None
         self._ndev = self._mesh.size if self._mesh is not None else 1
-        ck = (env.cache_key, config.nav, config.forward_cells, config.scan_views, run.rollout_cap,
-              tuple(sorted(k.items())), self._ndev)
-        if ck not in _COMPILED:  # one compile per environment / planner setup, shared by every runner
-            _COMPILED[ck] = (nv.make_rollout(lambda sc, st, a, *views: env.step(sc, st, a, *views), env.pose,
-                                             lambda st: env.maps(st)["obstacle"], config.nav, run.rollout_cap,
-                                             forward_cells=config.forward_cells, distance_fn=k.get("distance"),
-                                             stg_fn=k.get("stg"), steer_fn=k.get("steer"),
-                                             scan_turns=config.scan_views, view_shape=env.view_shape,
-                                             axis_name=sharding.AXIS if self._mesh is not None else None,
-                                             donate=True),
-                             jax.jit(env.maps))
-        self._rollout, self._maps = _COMPILED[ck]
+        self._rollout, self._maps = rollout_programs(env, config, self.kernels, self._ndev, self._mesh is not None)
         if self._mesh is not None:  # each device runs the rollout on its slice of the batch (shard_map)
             self._rollout = sharding.shard_rollout(self._rollout, self._mesh)
-        self._compacting = run.compact and env.batch_invariant
+        self._compacting = config.runner.compact and env.batch_invariant
 
     # ------------------------------------------------------------------ set-up
     def _todo(self) -> list[EpisodeSpec]:
@@ -150,7 +116,7 @@ class BatchRunner:
                 self.env, eps, sharding.round_up(len(eps), self._ndev), state, nav, scenes), self._mesh)
         return eps, state, nav, scenes
 
-    @_metered
+    @bk.metered
     def precompile(self) -> float:
         """Compiles ahead what a run otherwise compiles the first time it needs it (warm-ups): the
         wavefront and distance at every ready-batch size (powers of two up to B) and window size
@@ -181,7 +147,7 @@ class BatchRunner:
         return time.perf_counter() - t
 
     # ------------------------------------------------------------------ the loop
-    @_metered
+    @bk.metered
     def run(self, progress: Callable[..., None] | None = None) -> list[dict]:
         """Runs every episode not yet written; returns their metrics. ``progress(episodes, steps=0)``,
         if given, hears of each finished episode (``progress(1)``) and of the agent-steps of each
@@ -189,134 +155,94 @@ class BatchRunner:
         todo = self._todo()
         if not todo:
             return []
-        run = self.config.runner
+        run, meters = self.config.runner, self.meters
         eps, state, nav, scenes = self._start(todo)
-        b = int(nav.live.shape[0])   # device slots: the episodes, padded to a multiple of the devices
         t0 = time.perf_counter()
         results = []
         while any(not e.done for e in eps):
             live = [e for e in eps if not e.done]
             # 1. device: every agent drives and scans until enough of them wait for the host
-            t = time.perf_counter()
-            nb = slots.compact_size(len(live), b, run.compact_min) if self._compacting else b
-            nb = sharding.round_up(nb, self._ndev)
-            if nb < b:
-                state, nav, scenes = slots.take_slots(self.env, live, nb, state, nav, scenes)
-                if self._mesh is not None:
-                    state, nav, scenes = sharding.place((state, nav, scenes), self._mesh)
-                b = nb
-                self.counts["compactions"] += 1
-            min_wait = max(1, int(math.ceil(run.wake_fraction * len(live))))
-            state, nav = nv.donatable((state, nav), keep=scenes)   # the rollout takes both over
-            state, nav, trace = self._rollout(state, nav, scenes, np.int32(min_wait))
-            n = int(trace["n_steps"])
-            self.timers["rollout"] += time.perf_counter() - t
-            self.counts["rollouts"] += 1
-            self.counts["slot_steps"] += n * b
-            t = time.perf_counter()
-            moves, waiting = np.asarray(nav.moves), np.asarray(nav.waiting)
-            reached, goal_moves = np.asarray(nav.reached), np.asarray(nav.goal_moves)
-            scanned = np.asarray(nav.scanned)
-            acts, tp = np.asarray(trace["actions"])[:n], np.asarray(trace["poses"])[:n]
-            for e in live:
-                e.steps += int(moves[e.slot])
-                fwd = acts[:, e.slot] == nv.FORWARD
-                e.trajectory.extend(tp[fwd, e.slot, :2].round(2).tolist())
-            stepped = int(moves[[e.slot for e in live]].sum())
-            self.counts["agent_steps"] += stepped
-            if progress and stepped:
-                progress(0, steps=stepped)
-            ready = [e for e in live if waiting[e.slot]]  # just finished a scan: host work for these only
-            if not ready:
-                self.timers["host"] += time.perf_counter() - t
-                continue
-            self.counts["scans"] += int(scanned[[e.slot for e in ready]].sum())
-            for e in ready:
-                if e.goal is not None:
-                    still = goal_moves[e.slot] == 0
-                    e.idle = e.idle + 1 if (still and not reached[e.slot]) else 0
-                    e.unmoved = e.unmoved + 1 if still else 0
+            with meters.timed("rollout"):
+                state, nav, scenes = self._compact(live, state, nav, scenes)
+                min_wait = max(1, int(math.ceil(run.wake_fraction * len(live))))
+                state, nav = nv.donatable((state, nav), keep=scenes)   # the rollout takes both over
+                state, nav, trace = self._rollout(state, nav, scenes, np.int32(min_wait))
+                meters.counts["rollouts"] += 1
+                meters.counts["slot_steps"] += int(trace["n_steps"]) * int(nav.live.shape[0])
+            with meters.timed("host"):
+                stepped = bk.record_rollout(live, nav, trace)
+                meters.counts["agent_steps"] += stepped
+                if progress and stepped:
+                    progress(0, steps=stepped)
+                waiting, scanned = np.asarray(nav.waiting), np.asarray(nav.scanned)
+                ready = [e for e in live if waiting[e.slot]]  # just finished a scan: host work for these only
+                if not ready:
+                    continue
+                meters.counts["scans"] += int(scanned[[e.slot for e in ready]].sum())
+                reached, goal_moves = np.asarray(nav.reached), np.asarray(nav.goal_moves)
+                clear = np.zeros(reached.shape[0], bool)
+                for e in (e for e in ready if e.goal is not None):
+                    bk.record_goal_outcome(e, bool(reached[e.slot]), int(goal_moves[e.slot]))
                     e.selector.report(e.goal, bool(reached[e.slot]))
-            # 2.-4. doors, batched wavefront + distance, goals
-            m_all = {k: np.asarray(v) for k, v in self._maps(state).items()}
-            poses = np.asarray(self.env.pose(state))
-            goals = self._decide(ready, m_all, poses, trace, scanned)
-            finished = np.zeros(b, bool)
-            clear = np.zeros(b, bool)
-            for e in ready:
-                clear[e.slot] = clear_collision_marks(e.goal, bool(reached[e.slot]), int(goal_moves[e.slot]))
-            for e in ready:
-                m = {k: v[e.slot] for k, v in m_all.items()}
-                e.record_coverage(m["explored"])
-                if run.video:  # a replay frame after each scan (reads only; episode.finish writes it)
-                    replay.record(e, m, poses[e.slot], self.infos[e.spec.scene].crop)
-                g = goals[e.slot]
-                reason = e.termination(g, run.max_idle, run.max_unmoved)
-                if reason:
-                    tw = time.perf_counter()
-                    results.append(finish(e, m, reason, self.infos[e.spec.scene], self.config, self.out,
-                                          wall_s=tw - t0))
-                    self.timers["write"] += time.perf_counter() - tw
-                    finished[e.slot] = True
-                    if progress:
-                        progress(1)
-                else:
-                    e.goal = g
-            nav = self._navigate_setup(nav, ready, poses, finished, clear)
-            self.timers["host"] += time.perf_counter() - t
-        self.wall_s = time.perf_counter() - t0
+                    clear[e.slot] = clear_collision_marks(e.goal, bool(reached[e.slot]), int(goal_moves[e.slot]))
+                # 2.-4. doors, batched wavefront + distance, goals
+                m_all = {k: np.asarray(v) for k, v in self._maps(state).items()}
+                poses = np.asarray(self.env.pose(state))
+                goals = self._decide(ready, m_all, poses, trace, scanned)
+                finished = np.zeros(reached.shape[0], bool)
+                for e in ready:
+                    m = {k: v[e.slot] for k, v in m_all.items()}
+                    bk.record_scan(e, m, poses[e.slot], self.infos[e.spec.scene].crop, run.video)
+                    reason = e.termination(goals[e.slot], run.max_idle, run.max_unmoved)
+                    if reason:
+                        results.append(self._finish(e, m, reason, t0))
+                        finished[e.slot] = True
+                        if progress:
+                            progress(1)
+                    else:
+                        e.goal = goals[e.slot]
+                nav = self._navigate_setup(nav, ready, poses, finished, clear)
+        meters.wall_s = time.perf_counter() - t0
         return results
+
+    def _compact(self, live: list[Episode], state, nav, scenes):
+        """The running episodes gathered into a smaller device batch, when compaction pays (``slots``)."""
+        b = int(nav.live.shape[0])
+        nb = slots.compact_size(len(live), b, self.config.runner.compact_min) if self._compacting else b
+        nb = sharding.round_up(nb, self._ndev)
+        if nb < b:
+            state, nav, scenes = slots.take_slots(self.env, live, nb, state, nav, scenes)
+            if self._mesh is not None:
+                state, nav, scenes = sharding.place((state, nav, scenes), self._mesh)
+            self.meters.counts["compactions"] += 1
+        return state, nav, scenes
+
+    def _finish(self, e: Episode, m: dict, reason: str, t0: float) -> dict:
+        """Writes a finished episode (``episode.finish``) and returns its metrics."""
+        tw = time.perf_counter()
+        with self.meters.timed("write"):
+            return finish(e, m, reason, self.infos[e.spec.scene], self.config, self.out, wall_s=tw - t0)
 
     def _decide(self, ready: list[Episode], m_all: dict, poses: np.ndarray, views: dict,
                 scanned: np.ndarray) -> dict[int, Goal]:
         """Doors, batched wavefront + distance, then the goal of every episode that just scanned.
 
         ``scanned`` bool[B]: whether the slot's wait follows a scan; one that skipped it (its goal
-        ended without a move, ``navigate``) has no new views, hence no new doors, this time.
-        The device calls take the ready episodes padded to a power of two (few compiled shapes)."""
-        _, h, w = m_all["free"].shape
-        cfg = self.config.frontier
-        nb = 1 << (len(ready) - 1).bit_length()
-        ctxs, walls = {}, {}
-        free_in = np.zeros((nb, h, w), bool)
-        blocked = np.ones((nb, h, w), bool)
-        unknown = np.zeros((nb, h, w), bool)
-        seeds = np.zeros((nb, 2), np.int32)
-        t = time.perf_counter()
-        door_lists = self.doors.offer(ready, m_all, poses, views, scanned)
-        self.timers["detector"] += time.perf_counter() - t
-        for j, e in enumerate(ready):
-            s = e.slot
-            ctx = ScanContext(free=m_all["free"][s], obstacle=m_all["obstacle"][s], explored=m_all["explored"][s],
-                              robot_rc=poses[s, :2].astype(np.float64), new_doors=door_lists[s], step=e.steps,
-                              wall=m_all["wall"][s], tall=m_all["tall"][s] if "tall" in m_all else None)
-            ctxs[j] = ctx
-            walls[j] = e.selector.walls(ctx)
-            free_in[j], blocked[j], unknown[j] = fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored,
-                                                                     walls[j], cfg.inflate_cells)
-            seeds[j] = fr.wave_seed(free_in[j], poses[s, :2])
-            free_in[j, seeds[j, 0], seeds[j, 1]] = True  # the wave starts there even when boxed in
-        t = time.perf_counter()
-        wave, distf = self.kernels.get("wavefront"), self.kernels.get("distance")
-        region, frontier = fr.room_regions(free_in, blocked, unknown, seeds, wave)
-        dist = fr.robot_distances(region | frontier, seeds, distf)
-        self.timers["wavefront"] += time.perf_counter() - t
+        ended without a move, ``navigate``) has no new views, hence no new doors, this time."""
+        with self.meters.timed("detector"):
+            door_lists = self.doors.offer(ready, m_all, poses, views, scanned)
+        ctxs = [ScanContext(free=m_all["free"][e.slot], obstacle=m_all["obstacle"][e.slot],
+                            explored=m_all["explored"][e.slot], robot_rc=poses[e.slot, :2].astype(np.float64),
+                            new_doors=door_lists[e.slot], step=e.steps, wall=m_all["wall"][e.slot],
+                            tall=m_all["tall"][e.slot] if "tall" in m_all else None) for e in ready]
+        walls = [e.selector.walls(ctx) for e, ctx in zip(ready, ctxs)]
+        inflate, wave, distance = self.config.frontier.inflate_cells, self.kernels.get("wavefront"), self.kernels.get("distance")
+        with self.meters.timed("wavefront"):
+            region, frontier, dist, seeds = wf.batched_regions(ctxs, walls, [poses[e.slot, :2] for e in ready],
+                                                               inflate, wave, distance)
         goals = {}
         for j, e in enumerate(ready):
-
-            def recompute(new_walls, seed_rc=None, distances=False, j=j):
-                """(region, frontier) of this episode's map with ``new_walls``, from the robot or from
-                the cell ``seed_rc`` (a batch of one, not the whole padded batch again); with
-                ``distances``, (region, frontier, dist) as the batched call gives them."""
-                fi, bl, un = fr.wavefront_inputs(ctxs[j].free, ctxs[j].obstacle, ctxs[j].explored,
-                                                 new_walls, cfg.inflate_cells)
-                seed = seeds[j] if seed_rc is None else fr.wave_seed(fi, np.asarray(seed_rc, np.float64))
-                fi[seed[0], seed[1]] = True
-                r, f = fr.room_regions(fi[None], bl[None], un[None], seed[None], wave)
-                if not distances:
-                    return r[0], f[0]
-                return r[0], f[0], fr.robot_distances(r | f, seed[None], distf)[0]
-
+            recompute = wf.EpisodeWavefront(ctxs[j], seeds[j], inflate, wave, distance)
             goals[e.slot] = e.selector.select(ctxs[j], region[j], frontier[j], dist[j], recompute)
             self.doors.keep(e.spec.k, e.selector.last_kept)
         return goals
@@ -353,11 +279,5 @@ class BatchRunner:
         return nv.set_goals(nav, which, goals, budgets, radius, finished, clear, avoid)
 
     def time_split(self) -> dict:
-        """Seconds per phase: rollout (device: render + map + plan, scans included), wavefront (device),
-        detector (door extraction incl. the detector), write (outputs), host (the rest of the host work);
-        ``compile``: the compile seconds and programs (compiled or loaded from the cache) within them."""
-        t = dict(self.timers)
-        t["host"] = t["host"] - t["wavefront"] - t["detector"] - t["write"]  # host timer encloses those
-        return dict(timers={k: round(v, 3) for k, v in t.items()}, counts=dict(self.counts),
-                    wall_s=round(getattr(self, "wall_s", 0.0), 3),
-                    compile=dict(self.compile, seconds=round(self.compile["seconds"], 3)))
+        """Seconds per phase, counters and compile work of this runner (``bookkeeping.RunMeters``)."""
+        return self.meters.split()
