@@ -12,7 +12,6 @@ from typing import TYPE_CHECKING, Callable
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from roomseg_jax.morphology import window_ladder
 

@@ -16,18 +16,12 @@ import shutil
 import subprocess
 import sys
 from pathlib import Path
-from typing import Sequence
 
 import cv2
 import numpy as np
-from scipy import ndimage
 
 from roomseg_jax.explore.rooms.topology import TopologyMap
 from roomseg_jax.explore.types import MapFrame
-from roomseg_jax.morphology import box
-
-_EIGHT = np.ones((3, 3), bool)
-
 
 def _polygon(mask: np.ndarray, frame: MapFrame) -> list:
     contours, _ = cv2.findContours(mask.astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
