@@ -53,7 +53,7 @@ def test_configure_after_jax_started_changes_nothing(monkeypatch):
 def test_one_episode_runs_on_one_device():
     """runner.devices = 0 uses at most one device per episode (two host devices here): a single
     episode is not padded, a batch of several is split over both; a count asked for is kept."""
-    probe = ("from roomseg_jax.explore import sharding as s; "
+    probe = ("from roomseg_jax.explore.run import sharding as s; "
              "m = [s.runner_mesh(0, 1), s.runner_mesh(0, 8), s.runner_mesh(2, 1), s.runner_mesh(1, 8)]; "
              "print([None if x is None else x.size for x in m])")
     env = {k: v for k, v in os.environ.items() if k not in ("ROOMSEG_HOST_DEVICES", "JAX_PLATFORMS")}
