@@ -11,6 +11,9 @@ Extrusion rule (``extrude``), which decides what the robot can see:
   surface) and a door entry with its two end points. Wider cuts (a corridor split where no wall
   narrows) get no frame: nothing physical marks them. Cut cells then join the nearest room.
 * without a GT, every 8-connected free component is one room.
+* ``frames="geometry"`` (the ground-truth-free world, issue 41): the frames sit at the gaps that
+  ``sim.openings`` finds in the free mask alone, some with an open door leaf (a DOOR_CLOSED line up
+  to the lintel), and the floor colours follow the free components, not the GT rooms.
 Maps are resampled (nearest neighbour) to ``CELL_M`` when their resolution differs.
 """
 
@@ -26,7 +29,7 @@ from scipy import ndimage
 from roomseg_jax.metrics import ipa_gt_labels
 from roomseg_jax.sim.image_io import ROS_MODES, read_colour, read_gray, ros_free  # the one reader of every command
 from roomseg_jax.sim.scene import BAND_NONE, CELL_M, CEILING_SURFACE, NO_SURFACE, Scene, SurfaceKind, validate_scene
-from roomseg_jax.sim.spec import parse_procedural
+from roomseg_jax.sim.spec import parse_map_modifiers, parse_procedural
 
 DOOR_MAX_M = 1.3          # a GT cut at most this long between walls is a door opening
 DOOR_MIN_M = 0.5          # shorter cuts are GT drawing specks, not openings
@@ -52,8 +55,11 @@ def _resample(a: np.ndarray, resolution_m: float) -> np.ndarray:
     return cv2.resize(a, size, interpolation=cv2.INTER_NEAREST)
 
 
-def load_ipa(map_path, furnished_path=None, gt_path=None, seed: int = 0) -> Scene:
-    """An ipa-style map (free >= 250, 0.05 m / px) with its optional furnished variant and GT."""
+def load_ipa(map_path, furnished_path=None, gt_path=None, seed: int = 0, *, robot: int = 0, robot_seed: int = 0,
+             frames: str = "gt") -> Scene:
+    """An ipa-style map (free >= 250, 0.05 m / px) with its optional furnished variant and GT;
+    ``robot`` > 0: the robot-built version of level ``robot`` (``sim.robot_map.degrade``, seeded by
+    ``robot_seed``; GT and furniture turned with it); ``frames``: see :func:`extrude`."""
     plain = read_gray(map_path)
     free = plain >= 250
     furniture = None
@@ -66,7 +72,12 @@ def load_ipa(map_path, furnished_path=None, gt_path=None, seed: int = 0) -> Scen
         gt_img = read_gray(gt_path, "ground truth")
         _same_size(f"ground truth {gt_path}", gt_img, str(map_path), plain)
         gt = ipa_gt_labels(gt_img)
-    return extrude(free, furniture, gt, seed=seed, name=str(map_path))
+    if robot:
+        from roomseg_jax.sim.robot_map import OCCUPIED, degrade
+        rm = degrade(free, robot, robot_seed, furniture=furniture, gt=gt)
+        free, gt = rm.plain >= 250, rm.gt
+        furniture = None if furniture is None else free & (rm.furnished == OCCUPIED)  # shadows are unknown, not objects
+    return extrude(free, furniture, gt, seed=seed, name=str(map_path), frames=frames)
 
 
 def load_ros(yaml_path, gt_path=None, seed: int = 0) -> Scene:
@@ -155,10 +166,13 @@ def _cut_doors(free: np.ndarray, walls: np.ndarray, rooms: np.ndarray):
     return doors
 
 
-def extrude(free, furniture=None, gt=None, *, seed: int = 0, origin_m=(0.0, 0.0), name: str = "map") -> Scene:
+def extrude(free, furniture=None, gt=None, *, seed: int = 0, origin_m=(0.0, 0.0), name: str = "map",
+            frames: str = "gt") -> Scene:
     """2-D map (free bool[H, W], furniture bool[H, W] or None, GT int32[H, W] or None) -> Scene.
 
-    See the module docstring for the rule. Raises ValueError for a map with no free cell."""
+    ``frames``: ``"gt"`` (door frames at the GT's narrow cuts) or ``"geometry"`` (at the map's own
+    gaps, never reading the GT). See the module docstring for the rule. Raises ValueError for a map
+    with no free cell."""
     free = np.asarray(free, bool)
     if not free.any():
         raise ValueError(f"{name}: the map has no free cell")
@@ -188,10 +202,15 @@ def extrude(free, furniture=None, gt=None, *, seed: int = 0, origin_m=(0.0, 0.0)
     surface = np.where(walls, wall, NO_SURFACE).astype(np.int32)
     doors = []
     frame_rgb = wall_rgb if rng.random() < 0.4 else np.array([0.95, 0.95, 0.93]) - rng.uniform(0, 0.5)
-    for cells, jambs, ends in _cut_doors(free, walls, rooms):
+    openings = _cut_doors(free, walls, rooms) if frames == "gt" else _geometry_openings(free, seed, frames)
+    for cells, jambs, ends in openings:
         frame = add(SurfaceKind.DOOR_FRAME, frame_rgb + rng.normal(0, 0.02, 3), door=len(doors))
         top[cells], bottom[cells], surface[cells | jambs] = ceiling, door_top, frame
         doors.append(ends)
+    if frames == "geometry":
+        from roomseg_jax.sim.openings import door_leaves
+        leaves = door_leaves(free, openings, seed) & (top == 0)
+        top[leaves], surface[leaves] = door_top, add(SurfaceKind.DOOR_CLOSED, frame_rgb * 0.8)
     if furniture is not None:
         blobs, n = ndimage.label(np.asarray(furniture, bool) & free & (bottom == 0), structure=_EIGHT)
         heights = rng.uniform(*FURNITURE_HEIGHT_M, n + 1).astype(np.float32)
@@ -207,9 +226,13 @@ def extrude(free, furniture=None, gt=None, *, seed: int = 0, origin_m=(0.0, 0.0)
     lut = np.zeros(int(nearest.max()) + 1, np.int32)
     lut[present] = np.arange(1, len(present) + 1)
     room = np.where(passable, lut[nearest], 0).astype(np.int32)
+    if frames == "geometry":    # floor colours that follow the GT rooms would show the boundaries
+        floor_of, n_floors = ndimage.label(free, structure=_EIGHT)
+    else:
+        floor_of, n_floors = np.where(room > 0, room, lut[nearest]), int(room.max())
     floor_ids = np.array([0] + [add(SurfaceKind.FLOOR, np.array([0.6, 0.5, 0.4]) + rng.normal(0, 0.08, 3))
-                                for _ in range(int(room.max()))], np.int32)
-    floor = floor_ids[np.where(room > 0, room, lut[nearest])]
+                                for _ in range(n_floors)], np.int32)
+    floor = floor_ids[floor_of]
     S = len(kind)
     scene = Scene(
         top_m=top, bottom_m=bottom, surface=surface, floor_surface=np.where(floor > 0, floor, floor_ids[1]),
@@ -225,11 +248,19 @@ def extrude(free, furniture=None, gt=None, *, seed: int = 0, origin_m=(0.0, 0.0)
     return scene
 
 
+def _geometry_openings(free, seed: int, frames: str):
+    if frames != "geometry":
+        raise ValueError(f"frames must be 'gt' or 'geometry', got {frames!r}")
+    from roomseg_jax.sim.openings import framed_openings
+    return framed_openings(free, seed)
+
+
 def scene_from_spec(spec: str, seed: int = 0) -> Scene:
     """A scene from a text spec (the CLI's ``--scene`` / ``--map``):
     ``procedural:apartment|office[:seed=N][:clutter=X]`` (``sim.spec.parse_procedural``; ``seed`` where
     the spec gives none); ``PATH.png`` (ipa map; ``NAME_furnitures.png`` and ``NAME_gt_segmentation.png``
-    beside it are used when present); ``PATH.yaml`` (ROS map_server); ``rose2:PATH[:gt=GT]``."""
+    beside it are used when present; modifiers ``:robot=L:seed=N:frames=gt|geometry``,
+    ``sim.spec.parse_map_modifiers``); ``PATH.yaml`` (ROS map_server); ``rose2:PATH[:gt=GT]``."""
     if spec.startswith("procedural:"):
         from roomseg_jax.sim.generator import generate
         try:
@@ -240,10 +271,15 @@ def scene_from_spec(spec: str, seed: int = 0) -> Scene:
     if spec.startswith("rose2:"):
         path, *opts = spec[len("rose2:"):].split(":gt=")
         return load_rose2(path, opts[0] if opts else None, seed=seed)
-    path = Path(spec)
+    try:
+        mods = parse_map_modifiers(spec)
+    except ValueError as e:
+        raise ValueError(f"scene spec {spec!r}: {e}") from None
+    path = Path(mods["path"])
     if path.suffix.lower() in (".yaml", ".yml"):
         return load_ros(path, seed=seed)
     stem = path.with_suffix("")
     furnished = Path(f"{stem}_furnitures.png")
     gt = Path(f"{stem}_gt_segmentation.png")
-    return load_ipa(path, furnished if furnished.is_file() else None, gt if gt.is_file() else None, seed=seed)
+    return load_ipa(path, furnished if furnished.is_file() else None, gt if gt.is_file() else None, seed=seed,
+                    robot=mods["robot"], robot_seed=mods["seed"], frames=mods["frames"])
