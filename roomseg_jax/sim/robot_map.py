@@ -146,8 +146,9 @@ def _wall_m(grid: np.ndarray) -> float:
 
 
 def _count(rate: float, amount: float, rng) -> int:
-    """Poisson count of ``rate`` per 100 units of ``amount``."""
-    return int(rng.poisson(rate * amount / 100.0))
+    """Poisson count of ``rate`` per 100 units of ``amount``, at least one (every defect of a level
+    shows on every map, however small)."""
+    return max(1, int(rng.poisson(rate * amount / 100.0)))
 
 
 def _pick(mask: np.ndarray, n: int, rng) -> np.ndarray:
@@ -174,23 +175,25 @@ def _doubled(grid: np.ndarray, per_100m: float, rng) -> None:
     """Windows of 1-3 m where the wall edge appears a second time, shifted 2-3 cells."""
     for r, c in _pick(_edge(grid), _count(per_100m, _wall_m(grid), rng), rng):
         win = _window(grid.shape, r, c, int(rng.integers(10, 31)))
-        step = rng.integers(2, 4) * np.array([[1, 0], [0, 1], [1, 1], [1, -1]])[rng.integers(4)] * rng.choice([-1, 1])
-        shifted = ndimage.shift(_edge(grid)[win], step, order=0, cval=False)
-        sub = grid[win]
-        sub[shifted & (sub == FREE)] = OCCUPIED
+        shift = int(rng.integers(2, 4))
+        sub, edge = grid[win], _edge(grid)[win]
+        copies = [ndimage.shift(edge, shift * np.array(step), order=0, cval=False) & (sub == FREE)
+                  for step in ((1, 0), (-1, 0), (0, 1), (0, -1))]
+        sub[max(copies, key=np.count_nonzero)] = OCCUPIED     # the copy across the wall, into the room
 
 
 def _gaps(grid: np.ndarray, clean: np.ndarray, per_100m: float, rng) -> None:
     """Gaps of 0.2-1.5 m in the wall band: glass (free) or never seen (unknown). Glass in an outer
     wall lets laser rays through: a fan of free rays 1-4 m long into the unknown beyond."""
     H, W = grid.shape
-    for r, c in _pick(_edge(grid), _count(per_100m, _wall_m(grid), rng), rng):
+    n = _count(per_100m / 2, _wall_m(grid), rng), _count(per_100m / 2, _wall_m(grid), rng)
+    for k, (r, c) in enumerate(_pick(_edge(grid), sum(n), rng)):
+        glass = k < n[0]                     # half glass, half unseen
         radius = rng.uniform(0.1, 0.75) / CELL_M
         win = _window(grid.shape, r, c, int(np.ceil(radius)))
         rr, cc = np.ogrid[win[0], win[1]]
         sub = grid[win]
         disk = ((rr - r) ** 2 + (cc - c) ** 2 <= radius ** 2) & (sub == OCCUPIED)
-        glass = rng.random() < 0.5
         sub[disk] = FREE if glass else UNKNOWN
         outside = ndimage.binary_dilation(disk, _EIGHT) & (sub == UNKNOWN)
         if not (glass and outside.any()):
