@@ -132,3 +132,28 @@ def test_spec_builds_the_robot_world(tmp_path):
     assert np.array_equal(np.asarray(scene.top_m) <= 0, want >= 250)      # the world's walls are the robot map's
     with pytest.raises(ValueError, match="scene spec .*robot=9"):
         scene_from_spec(f"{tmp_path / 'M.png'}:robot=9")
+
+
+def test_segment_and_run_take_the_modifier(tmp_path, capsys):
+    from roomseg_jax.cli import main as roomseg
+    from roomseg_jax.commands import _validate as V
+    cv2.imwrite(str(tmp_path / "M.png"), np.where(FREE, 255, 0).astype(np.uint8))
+    gt = np.where(FREE, 255, 0).astype(np.uint8)
+    gt[110:130, 220:223] = 0
+    cv2.imwrite(str(tmp_path / "G.png"), gt)
+    spec = f"{tmp_path / 'M.png'}:robot=1:seed=2"
+    assert roomseg(["segment", "--method", "distance", "--map", spec, "--gt", str(tmp_path / "G.png"),
+                    "--out", str(tmp_path / "seg")]) == 0
+    assert np.load(tmp_path / "seg" / "labels.npy").shape == rm.degrade(FREE, 1, 2).plain.shape
+    assert roomseg(["segment", "--method", "distance", "--map", spec + ":frames=geometry",
+                    "--out", str(tmp_path / "seg2")]) == 2
+    assert "frames= chooses the world of roomseg run" in capsys.readouterr().err
+
+    class Args:
+        map, furniture, gt, seed = spec, None, str(tmp_path / "G.png"), 0
+    m = V.map_input(Args, cap=10 ** 8)
+    assert m.gray.shape == m.gt_rooms.shape == rm.degrade(FREE, 1, 2).plain.shape
+    assert m.modifiers == {"robot": 1, "seed": 2}
+    Args.map = str(tmp_path / "M.png")
+    plain = V.map_input(Args, cap=10 ** 8)
+    assert plain.modifiers is None and V.run_parts(plain, 1, 0, "ours") != V.run_parts(m, 1, 0, "ours")

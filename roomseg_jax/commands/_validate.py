@@ -34,7 +34,7 @@ from roomseg_jax.checksums import sha256_file
 # sim.spec is standard library only; its seed range and kinds are re-exported (V.MAX_SEED checks every --seed)
 from roomseg_jax.sim.spec import MAX_SEED as MAX_SEED
 from roomseg_jax.sim.spec import PROCEDURAL_KINDS as PROCEDURAL_KINDS
-from roomseg_jax.sim.spec import parse_procedural
+from roomseg_jax.sim.spec import parse_map_modifiers, parse_procedural
 
 MAX_PIXELS_ENV = "ROOMSEG_MAX_PIXELS"
 DEFAULT_MAX_PIXELS = 8_000_000       # ~2,800 px a side; 8000 x 8000 (64 M px) ran out of memory in 3 min
@@ -194,6 +194,26 @@ class MapInput:
     gray: object = None                           # uint8[H, W] of an ipa / rose2 map
     gt_rooms: object = None                       # int32[H, W] rooms of an ipa --gt
     shape: tuple | None = None                    # (H, W) cells of the scene, where known
+    modifiers: dict | None = None                 # robot / seed / frames of ``PATH:robot=L...``, when given
+
+
+def map_modifiers(option: str, spec: str) -> dict:
+    """``PATH[:robot=L][:seed=N][:frames=gt|geometry]`` -> {path, robot, seed, frames}
+    (``sim.spec.parse_map_modifiers``, the loader's parser)."""
+    try:
+        return parse_map_modifiers(spec)
+    except ValueError as e:
+        raise UsageError(f"{option} {spec}: {e}") from None
+
+
+def robot_input(gray, rooms, mods: dict):
+    """(gray, rooms) of the clean map -> those of its robot-built version (``sim.robot_map``),
+    the map the loader builds from the same modifiers (level 0: unchanged)."""
+    if not mods["robot"]:
+        return gray, rooms
+    from roomseg_jax.sim.robot_map import degrade
+    rm = degrade(gray >= FREE_GRAY, mods["robot"], mods["seed"], gt=rooms)
+    return rm.plain, rm.gt
 
 
 def procedural(option: str, spec: str, default_seed: int) -> dict:
@@ -272,20 +292,25 @@ def map_input(args, cap: int, allow_extras: bool = True) -> MapInput:
         if furniture:
             raise UsageError(f"--furniture {furniture}: applies to ipa PNG maps only, not to a YAML map")
         return ros_map("--map", spec, cap, gt)
-    plain = image("--map", spec, cap, "an image or YAML file")
-    files = {"map": Path(spec)}
+    mods = map_modifiers("--map", spec)
+    path = mods.pop("path")
+    plain = image("--map", path, cap, "an image or YAML file")
+    files = {"map": Path(path)}
     if furniture:
         furn = image("--furniture", furniture, cap)
-        same_size("--furniture", furniture, furn, "--map", spec, plain)
+        same_size("--furniture", furniture, furn, "--map", path, plain)
         files["furniture"] = Path(furniture)
-    has_free("--map", spec, plain)
+    has_free("--map", path, plain)
     rooms = None
     if gt:
         gt_gray = image("--gt", gt, cap)
-        same_size("--gt", gt, gt_gray, "--map", spec, plain)
-        rooms = ipa_rooms("--gt", gt, gt_gray, plain >= FREE_GRAY, spec)
+        same_size("--gt", gt, gt_gray, "--map", path, plain)
+        rooms = ipa_rooms("--gt", gt, gt_gray, plain >= FREE_GRAY, path)
         files["gt"] = Path(gt)
-    return MapInput(spec=spec, kind="ipa", files=files, gray=plain, gt_rooms=rooms, shape=plain.shape)
+    plain, rooms = robot_input(plain, rooms, mods)
+    changed = {k: v for k, v in mods.items() if v != {"robot": 0, "seed": 0, "frames": "gt"}[k]} or None
+    return MapInput(spec=spec, kind="ipa", files=files, gray=plain, gt_rooms=rooms, shape=plain.shape,
+                    modifiers=changed)
 
 
 def scene_spec(option: str, spec: str, seed: int, cap: int) -> MapInput:
@@ -405,6 +430,8 @@ def run_parts(m: MapInput, starts, seed: int, method: str) -> dict:
         map_part = {"procedural": m.procedural}
     else:
         map_part = {role: sha256_file(p) for role, p in m.files.items()}
+        if m.modifiers:
+            map_part["modifiers"] = m.modifiers
     return _plain({"map": map_part, "starts": starts, "seed": seed, "method": method})
 
 

@@ -103,7 +103,9 @@ def load_map(args, checked: Checked | None = None):
             if args.gt:
                 gt = np.where(np.asarray(scene.room) > 0, np.asarray(scene.room), 0).astype(np.int32)
             return scene, gt, "free"
-        scene = maps_io.load_ipa(spec, args.furniture, args.gt, seed=args.seed)
+        mods = maps_io.parse_map_modifiers(spec)
+        scene = maps_io.load_ipa(mods["path"], args.furniture, args.gt, seed=args.seed, robot=mods["robot"],
+                                 robot_seed=mods["seed"], frames=mods["frames"])
     except (ValueError, OSError) as e:
         raise UsageError(f"--map {spec}: {V.one_line(e)}") from e
     return scene, m.gt_rooms, "rooms"
@@ -125,7 +127,8 @@ def add_arguments(p):
     p.add_argument("--method", choices=list(METHODS), default="ours",
                    help="ours = the paper's room-by-room explorer (default); wfd / ffd = frontier baselines")
     p.add_argument("--map", required=True,
-                   help="ipa PNG map, ROS map_server YAML, or procedural:apartment|office[:seed=N][:clutter=X]")
+                   help="ipa PNG map (modifiers PATH[:robot=0-3][:seed=N][:frames=gt|geometry]), ROS map_server YAML, "
+                        "or procedural:apartment|office[:seed=N][:clutter=X]")
     p.add_argument("--furniture", help="furnished variant of an ipa map (NAME_furnitures.png)")
     p.add_argument("--gt", help="ground truth (ipa: NAME_gt_segmentation.png); without it no scores")
     p.add_argument("--starts", type=int, default=1,

@@ -26,7 +26,8 @@ from roomseg_jax.commands._validate import UsageError
 def add_arguments(p) -> None:
     from roomseg_jax.baselines.offline import SEGMENTER_NAMES
     p.add_argument("--method", required=True, choices=SEGMENTER_NAMES, help="offline segmenter")
-    p.add_argument("--map", required=True, type=Path, help="ipa-style PNG map (free >= 250)")
+    p.add_argument("--map", required=True, type=Path,
+                   help="ipa-style PNG map (free >= 250); PATH:robot=1-3[:seed=N]: its robot-built version")
     p.add_argument("--out", required=True, type=Path, help="output directory")
     p.add_argument("--gt", type=Path, help="ipa ground truth *_gt_segmentation.png: print and write scores")
     p.add_argument("--resolution", type=float, default=0.05, help="metres per pixel (default 0.05)")
@@ -65,13 +66,18 @@ def validate(args) -> Checked:
         V.fail("--resolution", args.resolution, "expected a positive number (metres per pixel)")
     params = _parse_params(args.param)
     cap = V.max_pixels(args.max_pixels)
-    gray = V.image("--map", args.map, cap)
-    V.has_free("--map", args.map, gray)
+    mods = V.map_modifiers("--map", str(args.map))
+    if mods["frames"] != "gt":
+        V.fail("--map", args.map, "frames= chooses the world of roomseg run; segment reads the map only")
+    path = mods["path"]
+    gray = V.image("--map", path, cap)
+    V.has_free("--map", path, gray)
     gt = None
     if args.gt is not None:
         gt_gray = V.image("--gt", args.gt, cap)
-        V.same_size("--gt", args.gt, gt_gray, "--map", args.map, gray)
-        gt = V.ipa_rooms("--gt", args.gt, gt_gray, gray >= V.FREE_GRAY, args.map)
+        V.same_size("--gt", args.gt, gt_gray, "--map", path, gray)
+        gt = V.ipa_rooms("--gt", args.gt, gt_gray, gray >= V.FREE_GRAY, path)
+    gray, gt = V.robot_input(gray, gt, mods)
     V.out_dir("--out", args.out)
     return Checked(gray, gt, params)
 
