@@ -13,7 +13,9 @@ def test_table1_quick(ipa_maps_dir, tmp_path):
     assert t1.main(["--quick", "--maps", "lab_ipa", "--out", str(tmp_path), "--no-progress"]) == 0
     md = (tmp_path / "table1_offline.md").read_text()
     rows = list(csv.DictReader(open(tmp_path / "table1_offline.csv")))
-    assert len(rows) == 2 * len(t1.METHODS)  # plain + furnished per method
+    published = 2 if t1.anchors.anchors_dir() is not None else 0   # MAORIS (plain) and DuDe (furnished)
+    assert len(rows) == 2 * len(t1.METHODS) + published  # plain + furnished per method
+    assert {r["fold"] for r in rows} == {"A"}
     assert "Command: `python -m experiments.table1_segmentation --quick --maps lab_ipa" in md
     assert "Seed: 0" in md
     for r in rows:  # every CSV score appears in the Markdown table
@@ -138,7 +140,7 @@ def test_table1_markdown_with_an_active_column():
                              precision_area=p, recall_area=0.9))
     md = markdown(rows, ["voronoi", "distance", "active"], ["a"], "cmd", 3)
     assert md.startswith("# Table I: room segmentation")
-    assert "| a | 90.0 / 90.0 | 89.0 / 90.0 | 85.0 / 90.0 | 84.0 / 90.0 | 97.0 / 90.0 | 96.0 / 90.0 |" in md
+    assert "| a | - | 90.0 / 90.0 | 89.0 / 90.0 | 85.0 / 90.0 | 84.0 / 90.0 | 97.0 / 90.0 | 96.0 / 90.0 |" in md
     assert "Active, furnished: precision 96.0, recall 90.0 (precision furnished minus plain -1.0 points)" in md
     assert "best offline precision on the complete furnished maps: voronoi 89.0 -> difference +7.0 points" in md
     assert "best offline recall on the complete furnished maps: voronoi 90.0 -> difference +0.0 points" in md
@@ -151,8 +153,8 @@ def test_table1_markdown_with_the_active_method_on_furnished_maps_only():
     rows.append(dict(map="a", variant="furnished", method="active", precision=0.95, recall=0.85,
                      precision_area=0.95, recall_area=0.85))
     md = markdown(rows, ["voronoi", "active"], ["a"], "cmd", 0)
-    assert "| a | 90.0 / 80.0 | 90.0 / 80.0 | - | 95.0 / 85.0 |" in md
-    assert "| **mean** | **90.0 / 80.0** | **90.0 / 80.0** | - | **95.0 / 85.0** |" in md
+    assert "| a | - | 90.0 / 80.0 | 90.0 / 80.0 | - | 95.0 / 85.0 |" in md
+    assert "| **mean** | 1 maps | **90.0 / 80.0** | **90.0 / 80.0** | - | **95.0 / 85.0** |" in md
     assert "Active, furnished: precision 95.0, recall 85.0; best offline precision" in md
     assert "| active |" not in md  # no furnished-minus-plain row without the plain run
 
