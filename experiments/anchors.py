@@ -4,7 +4,8 @@ by the project's metric (``roomseg_jax.metrics.segmentation_scores``) like every
 
 MAORIS segmented the plain map (its row is a ``plain`` row), DuDe the furnished one (a ``furnished``
 row). A label image: MAORIS 8-bit gray, one gray level per room (0 none); DuDe RGB, one colour per
-room (black none); none of them uses white or gray 205, which that reader skips. Test and evaluation data only: the images are never copied into the project.
+room (black none); none of them uses white or gray 205, which that reader skips. Test and evaluation
+data only: the images are never copied into the project.
 """
 
 from __future__ import annotations

@@ -10,7 +10,8 @@ free space), patches (blobs of 11-400 cells: unknown patches, furniture-sized sh
 and raggedness (wall edge cells over those of the free space smoothed by a 5 x 5 median; 1 = straight
 walls), all on the free mask (free >= 250: what every segmenter reads). ``--ros`` adds robot-built
 maps saved by map_server (YAML + image, resampled to 0.05 m, cropped to their free space), the
-references to compare with; they are development data, never committed. ``--picture`` writes one crop per level of the first map side by side (small PNG).
+references to compare with; they are development data, never committed. ``--picture`` writes one
+crop per level of the first map side by side (small PNG).
 Fold B maps are refused: the model is chosen without them.
 """
 

@@ -128,7 +128,8 @@ def evaluate_active(maps_dir: Path, maps, starts: int, seed: int, runs: Path, pr
     for m, variant in tqdm([(m, v) for m in maps for v in variants], desc="table1 active", disable=not progress):
         gt_png = maps_dir / f"{m}_gt_segmentation.png"
         gt = map_data(maps_dir, m, robot, robot_seed)["gt"]
-        mods = (f":robot={robot}:seed={robot_seed}" if robot else "") + (":frames=geometry" if frames == "geometry" else "")
+        mods = (f":robot={robot}:seed={robot_seed}" if robot else "") + \
+            (":frames=geometry" if frames == "geometry" else "")
         map_args = ["--map", f"{maps_dir / m}.png{mods}", "--gt", gt_png]
         if variant == "furnished":
             map_args += ["--furniture", maps_dir / f"{m}_furnitures.png"]
@@ -344,7 +345,8 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     command = "python -m experiments.table1_segmentation " + shlex.join(argv)
     stem = ("table1_segmentation" if args.active else "table1_offline") + \
-        (f"_robot{args.robot}" if args.robot else "") + ("_geometry" if args.frames == "geometry" and args.active else "")
+        (f"_robot{args.robot}" if args.robot else "") + \
+        ("_geometry" if args.frames == "geometry" and args.active else "")
     world = ", ".join(filter(None, [
         f"robot-built maps of level {args.robot} (sim.robot_map, seed {args.robot_seed})" if args.robot else "",
         "active runs in the ground-truth-free world (frames at the maps' own gaps)"
