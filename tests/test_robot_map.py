@@ -157,3 +157,12 @@ def test_segment_and_run_take_the_modifier(tmp_path, capsys):
     Args.map = str(tmp_path / "M.png")
     plain = V.map_input(Args, cap=10 ** 8)
     assert plain.modifiers is None and V.run_parts(plain, 1, 0, "ours") != V.run_parts(m, 1, 0, "ours")
+
+
+def test_render_checks_the_robot_map(tmp_path):
+    from roomseg_jax.commands import _validate as V
+    cv2.imwrite(str(tmp_path / "M.png"), np.where(FREE, 255, 0).astype(np.uint8))
+    m = V.scene_spec("--scene", f"{tmp_path / 'M.png'}:robot=2:frames=geometry", 0, 10 ** 8)
+    assert m.shape == rm.degrade(FREE, 2, 0).plain.shape
+    with pytest.raises(V.UsageError, match="--scene .*frames='x'"):
+        V.scene_spec("--scene", f"{tmp_path / 'M.png'}:frames=x", 0, 10 ** 8)

@@ -328,16 +328,19 @@ def scene_spec(option: str, spec: str, seed: int, cap: int) -> MapInput:
         return MapInput(spec=spec, kind="rose2", gray=gray, shape=gray.shape)
     if Path(spec).suffix.lower() in (".yaml", ".yml"):
         return ros_map(option, spec, cap)
-    plain = image(option, spec, cap, "an image or YAML file (or procedural:KIND)")
-    has_free(option, spec, plain)
-    stem = Path(spec).with_suffix("")
+    mods = map_modifiers(option, spec)
+    path = mods["path"]
+    plain = image(option, path, cap, "an image or YAML file (or procedural:KIND)")
+    has_free(option, path, plain)
+    stem = Path(path).with_suffix("")
     for suffix, what in (("_furnitures.png", "furnished map"), ("_gt_segmentation.png", "ground truth")):
         beside = Path(f"{stem}{suffix}")
         if beside.exists():
             other = image(f"{option} {spec}: its {what}", beside, cap)
-            same_size(f"{option} {spec}: its {what}", beside, other, option, spec, plain)
+            same_size(f"{option} {spec}: its {what}", beside, other, option, path, plain)
             if suffix.startswith("_gt"):
-                ipa_rooms(f"{option} {spec}: its {what}", beside, other, plain >= FREE_GRAY, spec)
+                ipa_rooms(f"{option} {spec}: its {what}", beside, other, plain >= FREE_GRAY, path)
+    plain = robot_input(plain, None, mods)[0]
     return MapInput(spec=spec, kind="ipa", gray=plain, shape=plain.shape)
 
 
