@@ -86,3 +86,23 @@ def test_table1_on_robot_built_maps(ipa_maps_dir, tmp_path):
     clean = t1.map_data(ipa_maps_dir, "lab_ipa")
     robot = t1.map_data(ipa_maps_dir, "lab_ipa", robot=1)
     assert robot["gt"].shape == robot["plain"].shape == robot["furnished"].shape != clean["gt"].shape
+
+
+@pytest.mark.data
+def test_table1_active_runs_in_the_chosen_world(ipa_maps_dir, tmp_path, monkeypatch):
+    import experiments._episodes as episodes
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def fake_run(method, map_args, *args, **kw):
+        seen.append([str(a) for a in map_args])
+        raise Stop
+
+    monkeypatch.setattr(episodes, "run_method", fake_run)
+    with pytest.raises(Stop):
+        t1.evaluate_active(ipa_maps_dir, ["lab_ipa"], 1, 0, tmp_path, False, robot=2, robot_seed=7,
+                           frames="geometry", variants=("furnished",))
+    assert seen[0][:2] == ["--map", f"{ipa_maps_dir / 'lab_ipa'}.png:robot=2:seed=7:frames=geometry"]
+    assert "--furniture" in seen[0] and "--gt" in seen[0]
