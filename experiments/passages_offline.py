@@ -20,8 +20,8 @@ import time
 import numpy as np
 
 from experiments.folds import maps_of
-from roomseg_jax import shared_data
 from experiments.table1_segmentation import map_data
+from roomseg_jax import shared_data
 from roomseg_jax.baselines._maps import free_mask
 from roomseg_jax.baselines.passages import segment
 from roomseg_jax.explore.config import parse_value
