@@ -26,6 +26,7 @@ COMMANDS = {
     "demo": ("demo", "the main job on the embedded default: procedural cluttered apartments, several starts"),
     "run": ("run", "run K active-segmentation episodes on a map (ipa PNG, ROS YAML or procedural spec)"),
     "segment": ("segment", "offline segmentation of a complete map (morphological | distance | voronoi)"),
+    "query": ("query", "the room at a map-frame point of a result, its neighbours and the doors between them"),
     "render": ("render", "draw one scan's RGB, depth and surface-id views and the top-down scene"),
     "bench": ("bench", "benchmark tables: project vs reference in the same run, with ratios"),
     "detector-eval": ("detector_eval", "door detector AP and door-extraction precision / recall"),

@@ -1,4 +1,5 @@
-"""``roomseg segment`` CONTRACT: labels.npy (int32, same shape, 0 = no room) and labels.png; --gt writes scores."""
+"""``roomseg segment`` CONTRACT: labels.npy (int32, same shape, 0 = no room) and labels.png (16-bit ids, as a
+run's episode; the picture is overlay.png); --gt writes scores."""
 
 from __future__ import annotations
 
@@ -34,9 +35,10 @@ def test_segment_writes_labels(method, map_files, tmp_path):
     labels = np.load(tmp_path / "labels.npy")
     assert labels.dtype == np.int32 and labels.shape == gray.shape
     assert not labels[gray < 250].any() and labels.max() >= 1
-    png = cv2.imread(str(tmp_path / "labels.png"), cv2.IMREAD_COLOR)
-    assert png.shape[:2] == gray.shape
-    assert ((png.sum(-1) > 0) == (labels > 0)).all()  # black exactly where there is no room
+    png = cv2.imread(str(tmp_path / "labels.png"), cv2.IMREAD_UNCHANGED)   # a run's: 16-bit room ids
+    assert png.dtype == np.uint16 and (png == labels).all()
+    overlay = cv2.imread(str(tmp_path / "overlay.png"), cv2.IMREAD_COLOR)   # the picture
+    assert overlay.shape[0] >= gray.shape[0] and overlay.shape[1] >= gray.shape[1]
 
 
 def test_segment_with_gt_prints_and_writes_scores(map_files, tmp_path, capsys):

@@ -2,9 +2,11 @@
 
 CONTRACT (docs/ARCHITECTURE.md): ``roomseg segment --method morphological|distance|voronoi --map M.png --out DIR``
 (also ``--method passages``: the project's door + passage rule, ``baselines.passages``)
-writes ``DIR/labels.npy`` (int32, same shape as M, 0 = no room) and ``DIR/labels.png``. With ``--gt``
-the scores against the ground truth (``roomseg_jax.metrics``) are printed and written to
-``DIR/metrics.json``.
+writes ``DIR/labels.npy`` (int32, same shape as M, 0 = no room) and ``DIR/labels.png``. ``--map``
+takes every format of ``maps.load_map`` at any resolution (segmented on the 5 cm grid, labels back on
+the map's); the files are those of a run's episode (``export.writer``: labels PNG + map_server YAML,
+rooms.json, topology.json, rooms.geojson, overlay, metrics.json). With ``--gt`` the scores against the
+ground truth (``roomseg_jax.metrics``) are printed and written to ``DIR/metrics.json``.
 
 Inputs are checked first (``commands._validate``, before jax is imported): the map and ground truth
 read by the one image reader ``sim.image_io.read_gray`` (the one ``roomseg run`` uses), their sizes
@@ -14,7 +16,6 @@ read by the one image reader ``sim.image_io.read_gray`` (the one ``roomseg run``
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -26,7 +27,8 @@ from roomseg_jax.commands._validate import UsageError
 def add_arguments(p) -> None:
     from roomseg_jax.baselines.offline import SEGMENTER_NAMES
     p.add_argument("--method", required=True, choices=SEGMENTER_NAMES, help="offline segmenter")
-    p.add_argument("--map", required=True, type=Path, help="ipa-style PNG map (free >= 250)")
+    p.add_argument("--map", required=True, type=Path,
+                   help="ipa PNG / PGM (free >= 250), map_server YAML, rose2:PNG[:gt=GT], .npy, BAG[:TOPIC[@TIME]]")
     p.add_argument("--out", required=True, type=Path, help="output directory")
     p.add_argument("--gt", type=Path, help="ipa ground truth *_gt_segmentation.png: print and write scores")
     p.add_argument("--resolution", type=float, default=0.05, help="metres per pixel (default 0.05)")
@@ -54,7 +56,7 @@ def _parse_params(items: list[str]) -> dict:
 
 @dataclass
 class Checked:
-    gray: object      # uint8[H, W] map
+    map: object       # maps.GridMap
     gt: object        # int32[H, W] rooms of --gt, or None
     params: dict
 
@@ -65,15 +67,17 @@ def validate(args) -> Checked:
         V.fail("--resolution", args.resolution, "expected a positive number (metres per pixel)")
     params = _parse_params(args.param)
     cap = V.max_pixels(args.max_pixels)
-    gray = V.image("--map", args.map, cap)
-    V.has_free("--map", args.map, gray)
-    gt = None
     if args.gt is not None:
-        gt_gray = V.image("--gt", args.gt, cap)
-        V.same_size("--gt", args.gt, gt_gray, "--map", args.map, gray)
-        gt = V.ipa_rooms("--gt", args.gt, gt_gray, gray >= V.FREE_GRAY, args.map)
+        V.input_file("--gt", args.gt)
+    from roomseg_jax.maps import load_map   # every map format, one loader (issue 42)
+    try:
+        grid = load_map(str(args.map), resolution=args.resolution, gt=args.gt, max_cells=cap)
+    except (ValueError, OSError) as e:
+        raise UsageError(f"--map {V.one_line(e)}") from None
+    if grid.gt is not None and not grid.gt.any():
+        V.fail("--gt", args.gt, "expected a ground truth holding at least one room")
     V.out_dir("--out", args.out)
-    return Checked(gray, gt, params)
+    return Checked(grid, grid.gt, params)
 
 
 def _check_params(method: str, fn, params: dict) -> None:
@@ -94,21 +98,19 @@ def main(args) -> int:
         from roomseg_jax.baselines.offline import get_segmenter
         segment = get_segmenter(args.method)
         _check_params(args.method, segment, checked.params)
-        from roomseg_jax.baselines._maps import free_mask, write_labels
+        from roomseg_jax.api import segment as segment_map   # at any resolution, via the 5 cm grid
         try:
-            labels = segment(free_mask(checked.gray), args.resolution, **checked.params)
+            seg = segment_map(checked.map, args.method, **checked.params)
         except (ValueError, TypeError) as err:     # a parameter value or resolution the segmenter refuses
             if not checked.params and args.resolution == 0.05:
                 raise                                 # nothing the user chose: an internal error
             raise UsageError(f"--method {args.method}: {V.one_line(err)}") from err
     except UsageError as err:
         return V.report("segment", err)
-    from roomseg_jax.metrics import segmentation_scores
-    npy, png = write_labels(args.out, labels)
-    print(f"{args.method}: {int(labels.max())} rooms -> {npy}, {png}")
+    files = seg.write(args.out)   # the files of a run's episode (export.writer)
+    print(f"{args.method}: {len(seg.rooms)} rooms -> {args.out}/ ({', '.join(files)})")
     if checked.gt is not None:
-        scores = segmentation_scores(labels, checked.gt)
-        (Path(args.out) / "metrics.json").write_text(json.dumps(
-            dict(method=args.method, map=str(args.map), gt=str(args.gt), params=checked.params, **scores), indent=2))
+        from roomseg_jax.metrics import segmentation_scores
+        scores = segmentation_scores(seg.labels, checked.gt)
         print(" ".join(f"{k}={100 * v:.1f}%" if isinstance(v, float) else f"{k}={v}" for k, v in scores.items()))
     return 0
