@@ -4,8 +4,9 @@ Rooms: area, centroid, a reachable centre, bounding box, outline (``cv2.findCont
 holes, simplified to within one cell) and neighbours. Boundaries, where no exploration found them
 (an offline segmenter returns labels only): two rooms meet where cells within ``reach_m`` of both,
 counted through free or labelled cells (a wall between two rooms is no boundary), form an 8-connected
-patch; each patch at least ``MIN_OPENING_M`` wide (a robot's width) is one boundary. Its end points are the patch's extremes along its main axis, its
-width their distance, its waypoints the room cells nearest its middle. It is a ``door`` when the width
+patch; each patch at least ``MIN_OPENING_M`` wide (a robot's width) is one boundary. Its line is
+the patch's cells where the rooms touch (or the free gap between them); its end points are that
+line's extremes along its main axis, its width their distance, its waypoints the room cells nearest its middle. It is a ``door`` when the width
 is that of a door opening (``DOOR_WIDTH_M``: the extrusion rule of ``sim.maps_io``, which puts a door
 frame on a ground-truth cut of 0.5-1.3 m between walls), else a ``passage`` (an open-plan cut).
 With an exploration's doors (``explore.types.Door``) the boundaries are those doors
@@ -122,8 +123,13 @@ def derive_boundaries(labels: np.ndarray, free: np.ndarray, resolution: float,
             zone &= a_m | b_m | (lab_w == 0)
             parts, n = ndimage.label(zone, _EIGHT)
             offset = np.array([w[0].start, w[1].start], np.float64)
+            a1 = ndimage.binary_dilation(a_m, _EIGHT)
+            b1 = ndimage.binary_dilation(b_m, _EIGHT)
+            contact = (a1 & b1) | ((lab_w == 0) & trav_w)   # where they touch, or the free gap between
             for p in range(1, n + 1):
                 patch = parts == p
+                line = patch & contact
+                patch = line if line.any() else patch
                 ends, waypoints, width = _patch_boundary(patch, a_m, b_m, offset, resolution)
                 if width < MIN_OPENING_M:
                     continue
