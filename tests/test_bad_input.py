@@ -427,7 +427,7 @@ def test_a_16_bit_map_reads_the_same_for_run_and_segment(files):
     ran = run.validate(_args(["--map", files["sixteen"], "--out", str(Path(files["dir"]) / "o16")]))
     seg = segment.validate(cli.build_parser("segment").parse_args(
         ["segment", "--method", "voronoi", "--map", files["sixteen"], "--out", str(Path(files["dir"]) / "s16")]))
-    np.testing.assert_array_equal(ran.map.gray, seg.gray)
+    np.testing.assert_array_equal(ran.map.gray >= 250, seg.map.free)   # segment keeps the map (maps.GridMap)
     full = (eight.astype(np.uint16) * 257)                     # the same map using the 16-bit range
     np.testing.assert_array_equal(read_gray(_png(Path(files["dir"]) / "full16.png", full)), eight)
 

@@ -55,3 +55,13 @@ def test_cli_errors(out, tmp_path, capsys):
     (tmp_path / "episode_0").mkdir()
     assert roomseg(["query", str(tmp_path), "--room", "1"]) == 2
     assert "query one episode, e.g." in capsys.readouterr().err
+
+
+def test_query_imports_no_jax(out):
+    import subprocess
+    import sys
+    code = (f"import sys; from roomseg_jax.cli import main; main(['query', {str(out)!r}, '--room', '1']); "
+            "print('jax' in sys.modules, 'torch' in sys.modules)")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1] == "False False"

@@ -74,8 +74,9 @@ def validate(args) -> Checked:
         grid = load_map(str(args.map), resolution=args.resolution, gt=args.gt, max_cells=cap)
     except (ValueError, OSError) as e:
         raise UsageError(f"--map {V.one_line(e)}") from None
-    if grid.gt is not None and not grid.gt.any():
-        V.fail("--gt", args.gt, "expected a ground truth holding at least one room")
+    if grid.gt is not None and not (grid.gt[grid.free] > 0).any():
+        V.fail("--gt", args.gt, "holds no room on the map's free space (ipa: white rooms, gray > 250, of more "
+                                "than 100 px each; ROS / ROSE2: one colour per room)")
     V.out_dir("--out", args.out)
     return Checked(grid, grid.gt, params)
 

@@ -53,6 +53,9 @@ def _image(path, resolution, gt, furniture, max_cells) -> GridMap:
     _checked_size(p, max_cells)
     gray = image_io.read_gray(p, "map")
     free = gray >= IPA_FREE_GRAY
+    if not free.any():
+        raise ValueError(f"{p}: no free pixel (free space must be gray >= {IPA_FREE_GRAY}; the image's brightest "
+                         f"is {int(gray.max())})")
     extras = {}
     for name, f in (("furniture", furniture), ("gt", gt)):
         if f is None:
