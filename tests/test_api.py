@@ -67,6 +67,13 @@ def test_explore_writes_a_superset_of_the_run_episode(explored, tmp_path):
     written = set(rs.write(ep, tmp_path / "w"))
     assert written == set(RESULT_FILES) | RUN_ONLY
     assert (np.load(tmp_path / "w" / "labels.npy") == np.load(out / "episode_0" / "labels.npy")).all()
+    import json
+    run_rec = json.loads((out / "episode_0" / "rooms.json").read_text())
+    ours = json.loads((tmp_path / "w" / "rooms.json").read_text())
+    assert set(run_rec) <= set(ours)                                   # every key a run's rooms.json has
+    assert set(run_rec["rooms"][0]) <= set(ours["rooms"][0]) and set(run_rec["doors"][0]) <= set(ours["doors"][0])
+    for theirs, mine in zip(run_rec["doors"], ours["doors"]):          # the same doors, in metres
+        assert np.allclose(theirs["ends"], mine["ends"], atol=1e-3) and theirs["kind"] == mine["kind"]
 
 
 def test_explore_at_another_resolution_gives_the_same_rooms(explored):
