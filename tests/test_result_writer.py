@@ -125,3 +125,14 @@ def test_same_files_as_a_run_episode_on_real_maps(tmp_path):
         seg = api.segment(api.load_map(root / f"{name}.png"), "morphological")
         assert set(api.write(seg, out)) == run_files | {"rooms.geojson"}
         assert len(seg.boundaries) >= len(seg.rooms) - 1    # connected buildings: a tree's edges at least
+
+
+def test_segment_command_passages_at_2_5_cm(tmp_path):
+    """The issue: ``segment --method passages`` refused every resolution but 5 cm."""
+    from roomseg_jax.cli import main as roomseg
+    cv2.imwrite(str(tmp_path / "fine.png"), np.where(two_rooms(2), 255, 0).astype(np.uint8))
+    assert roomseg(["segment", "--method", "passages", "--map", str(tmp_path / "fine.png"), "--resolution", "0.025",
+                    "--out", str(tmp_path / "out")]) == 0
+    labels = np.load(tmp_path / "out" / "labels.npy")
+    assert labels.shape == two_rooms(2).shape and labels.max() == 2
+    assert yaml.safe_load((tmp_path / "out" / "labels.yaml").read_text())["resolution"] == 0.025

@@ -113,3 +113,13 @@ def test_bag_errors_name_the_problem(tmp_path):
     with pytest.raises(ValueError, match="over the cap"):
         load_map(str(bag), max_cells=100)
     assert load_map(str(bag)).shape == two_rooms().shape     # its one grid topic by default
+
+
+def test_segment_command_reads_a_bag(tmp_path, capsys):
+    from roomseg_jax.cli import main as roomseg
+    bag = write_bag(tmp_path / "m.bag", 1, [(two_rooms(), 3.0)])
+    assert roomseg(["segment", "--method", "distance", "--map", f"{bag}:/map", "--out", str(tmp_path / "o")]) == 0
+    import yaml
+    assert yaml.safe_load((tmp_path / "o" / "labels.yaml").read_text())["origin"][:2] == list(ORIGIN)
+    assert roomseg(["segment", "--method", "distance", "--map", f"{bag}:/scan", "--out", str(tmp_path / "o")]) == 2
+    assert "no OccupancyGrid topic '/scan'" in capsys.readouterr().err
