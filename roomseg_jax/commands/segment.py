@@ -110,8 +110,8 @@ def main(args) -> int:
         return V.report("segment", err)
     files = seg.write(args.out)   # the files of a run's episode (export.writer)
     print(f"{args.method}: {len(seg.rooms)} rooms -> {args.out}/ ({', '.join(files)})")
-    if checked.gt is not None:
-        from roomseg_jax.metrics import segmentation_scores
-        scores = segmentation_scores(seg.labels, checked.gt)
-        print(" ".join(f"{k}={100 * v:.1f}%" if isinstance(v, float) else f"{k}={v}" for k, v in scores.items()))
+    if checked.gt is not None:   # the scores api.segment put into metrics.json
+        keys = ("precision", "recall", "precision_area", "recall_area", "iou", "n_segments", "n_rooms")
+        print(" ".join(f"{k}={100 * seg.metrics[k]:.1f}%" if isinstance(seg.metrics[k], float) else
+                       f"{k}={seg.metrics[k]}" for k in keys if k in seg.metrics))
     return 0

@@ -89,8 +89,18 @@ class _Drawn:
                 self.graph.add_edge(*b.rooms)
 
 
+def _plain(o):
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, Path):
+        return str(o)
+    raise TypeError(f"not JSON serialisable: {type(o).__name__}")
+
+
 def _json(path: Path, obj) -> None:
-    path.write_text(json.dumps(obj, indent=1, default=lambda o: o.item() if isinstance(o, np.generic) else o.tolist()))
+    path.write_text(json.dumps(obj, indent=1, default=_plain))
 
 
 def write_result(seg, out, overlay: bool = True) -> dict[str, Path]:
