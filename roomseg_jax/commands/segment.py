@@ -30,8 +30,10 @@ def add_arguments(p) -> None:
     p.add_argument("--map", required=True, type=Path,
                    help="ipa PNG / PGM (free >= 250), map_server YAML, rose2:PNG[:gt=GT], .npy, BAG[:TOPIC[@TIME]]")
     p.add_argument("--out", required=True, type=Path, help="output directory")
-    p.add_argument("--gt", type=Path, help="ipa ground truth *_gt_segmentation.png: print and write scores")
-    p.add_argument("--resolution", type=float, default=0.05, help="metres per pixel (default 0.05)")
+    p.add_argument("--gt", type=Path, help="ground truth (ipa *_gt_segmentation.png for an image map, one colour "
+                                           "per room for the others): print and write scores")
+    p.add_argument("--resolution", type=float, default=0.05,
+                   help="metres per pixel of an image or .npy map (default 0.05; YAML and bags carry their own)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="override a segmenter parameter, e.g. --param upper_m2=60 (repeatable)")
     p.add_argument("--max-pixels", type=int, default=None,
