@@ -116,6 +116,7 @@ def explore(map, starts=1, config=None, *, seed: int = 0, method: str = "ours", 
     from roomseg_jax.explore.scenes import scene_info
     from roomseg_jax.explore.types import EpisodeSpec
     from roomseg_jax.methods import run_batches
+    from roomseg_jax.sim.env import check_starts
     m, cfg = _as_map(map), _config(config)
     if method != "ours":
         cfg = cfg.replace({"runner.door_source": "none"})
@@ -124,7 +125,9 @@ def explore(map, starts=1, config=None, *, seed: int = 0, method: str = "ours", 
     if m.gt is not None:   # as roomseg run: the ipa ground truth as given, the others' as extruded
         gt = m.working().gt if m.kind == "ipa" else np.where(np.asarray(scene.room) > 0, scene.room, 0).astype(np.int32)
     info = scene_info(scene, gt, m.source, m.fill)
-    specs = [EpisodeSpec(k=k, scene=0, start=s) for k, s in enumerate(_starts(info, starts, seed, cfg))]
+    starts = _starts(info, starts, seed, cfg)
+    check_starts(scene, starts, cfg.env.robot_radius_m)     # in a wall or off the map: refused, as by run
+    specs = [EpisodeSpec(k=k, scene=0, start=s) for k, s in enumerate(starts)]
     with tempfile.TemporaryDirectory(prefix="roomseg-explore-") as tmp:
         folder = Path(out) if out is not None else Path(tmp)
         run_batches([scene], [info], specs, cfg, folder, batch, seed, method=method)

@@ -142,3 +142,9 @@ def test_import_stays_light():
             "print(any(m in sys.modules for m in ('jax', 'torch')))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
+
+
+def test_origin_applies_to_formats_without_one(tmp_path):
+    cv2.imwrite(str(tmp_path / "m.png"), plan())
+    assert load_map(tmp_path / "m.png", origin=(2.0, 3.0)).origin_xy == (2.0, 3.0)
+    assert load_map(f"rose2:{tmp_path / 'm.png'}", origin=(2.0, 3.0), resolution=0.1).origin_xy == (2.0, 3.0)

@@ -142,7 +142,8 @@ def load_map(spec, *, resolution: float | None = None, origin=None, gt=None, fur
                                   or suffix in (".yaml", ".yml", ".npy")):
         raise ValueError(f"{spec}: a furnished variant applies to ipa image maps only")
     if spec.startswith("rose2:"):
-        return _rose2(spec, resolution, max_cells)
+        grid = _rose2(spec, resolution, max_cells)
+        return grid if origin is None else dataclasses.replace(grid, origin_xy=tuple(origin))
     if rosbag.is_bag(path):
         g = rosbag.read_grid(path, topic, when, max_cells)
         return _values(g.values, g.resolution, g.origin_xy, gt, spec, "bag")
