@@ -285,6 +285,30 @@ def map_modifiers(option: str, spec: str) -> dict:
         raise UsageError(f"{option} {spec}: {e}") from None
 
 
+def split_map_modifiers(option: str, spec: str) -> tuple[str, dict]:
+    """``SPEC[:robot=L][:seed=N][:frames=...]`` of any map format -> (SPEC, the modifiers): only the
+    trailing fields named robot / seed / frames are modifiers (a bag's ``:TOPIC@TIME`` or a ROSE2
+    ``:gt=GT`` stay part of SPEC)."""
+    fields = spec.split(":")
+    k = len(fields)
+    while k > 1 and fields[k - 1].partition("=")[0] in ("robot", "seed", "frames"):
+        k -= 1
+    mods = map_modifiers(option, ":".join(["map", *fields[k:]]))
+    mods.pop("path")
+    return ":".join(fields[:k]), mods
+
+
+def robot_grid(grid, mods: dict):
+    """A loaded ``maps.GridMap`` -> its robot-built version (``sim.robot_map``; level 0: unchanged)."""
+    if not mods["robot"]:
+        return grid
+    import dataclasses
+    from roomseg_jax.sim.robot_map import degrade
+    rm = degrade(grid.free, mods["robot"], mods["seed"], gt=grid.gt)
+    return dataclasses.replace(grid, free=rm.plain >= FREE_GRAY, occupied=rm.plain == 0, furniture=None,
+                               gt=rm.gt)
+
+
 def robot_input(gray, rooms, mods: dict):
     """(gray, rooms) of the clean map -> those of its robot-built version (``sim.robot_map``),
     the map the loader builds from the same modifiers (level 0: unchanged)."""

@@ -2,9 +2,11 @@
 
 CONTRACT (docs/ARCHITECTURE.md): ``roomseg segment --method morphological|distance|voronoi --map M.png --out DIR``
 (also ``--method passages``: the project's door + passage rule, ``baselines.passages``)
-writes ``DIR/labels.npy`` (int32, same shape as M, 0 = no room) and ``DIR/labels.png``. With ``--gt``
-the scores against the ground truth (``roomseg_jax.metrics``) are printed and written to
-``DIR/metrics.json``.
+writes ``DIR/labels.npy`` (int32, same shape as M, 0 = no room) and ``DIR/labels.png``. ``--map``
+takes every format of ``maps.load_map`` at any resolution (segmented on the 5 cm grid, labels back on
+the map's); the files are those of a run's episode (``export.writer``: labels PNG + map_server YAML,
+rooms.json, topology.json, rooms.geojson, overlay, metrics.json). With ``--gt`` the scores against the
+ground truth (``roomseg_jax.metrics``) are printed and written to ``DIR/metrics.json``.
 
 Inputs are checked first (``commands._validate``, before jax is imported): the map and ground truth
 read by the one image reader ``sim.image_io.read_gray`` (the one ``roomseg run`` uses), their sizes
@@ -18,28 +20,32 @@ truth of one room, or a result of no room, is a warning line.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from roomseg_jax import run_folder as RF
 from roomseg_jax.commands import _validate as V
 from roomseg_jax.commands._validate import UsageError
 
+from roomseg_jax.export.writer import RESULT_FILES as OUTPUTS   # the files the one writer makes
+
 RESOLUTION_RANGE = (0.005, 1.0)   # metres per pixel: building maps are drawn at 0.01-0.1
-OUTPUTS = ("labels.npy", "labels.png", "metrics.json")
 
 
 def add_arguments(p) -> None:
     from roomseg_jax.baselines.offline import SEGMENTER_NAMES
     p.add_argument("--method", required=True, choices=SEGMENTER_NAMES, help="offline segmenter")
     p.add_argument("--map", required=True, type=Path,
-                   help="ipa-style PNG map (free >= 250); PATH:robot=1-3[:seed=N]: its robot-built version")
+                   help="ipa PNG / PGM (free >= 250), map_server YAML, rose2:PNG[:gt=GT], .npy, BAG[:TOPIC[@TIME]]; "
+                        "...:robot=1-3[:seed=N]: its robot-built version")
     p.add_argument("--out", required=True, help="output directory")   # a str: '' must not become '.'
-
-    p.add_argument("--gt", type=Path, help="ipa ground truth *_gt_segmentation.png: print and write scores")
-    p.add_argument("--resolution", type=float, default=0.05, help="metres per pixel (default 0.05)")
+    p.add_argument("--gt", type=Path, help="ground truth (ipa *_gt_segmentation.png for an image map, one colour "
+                                           "per room for the others): print and write scores")
+    p.add_argument("--resolution", type=float, default=0.05,
+                   help="metres per pixel of an image or .npy map (default 0.05; YAML and bags carry their own)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="override a segmenter parameter, e.g. --param upper_m2=60 (repeatable)")
     p.add_argument("--max-pixels", type=int, default=None,
@@ -67,7 +73,7 @@ def _parse_params(items: list[str]) -> dict:
 
 @dataclass
 class Checked:
-    gray: object      # uint8[H, W] map
+    map: object       # maps.GridMap
     gt: object        # int32[H, W] rooms of --gt, or None
     params: dict
     warnings: list    # printed once every check passed (a refusal stays one line)
@@ -80,22 +86,25 @@ def validate(args) -> Checked:
         V.fail("--resolution", args.resolution, f"expected metres per pixel in [{lo}, {hi}] (ipa maps: 0.05)")
     params = _parse_params(args.param)
     cap = V.max_pixels(args.max_pixels)
-    mods = V.map_modifiers("--map", str(args.map))
+    if args.gt is not None:
+        V.input_file("--gt", args.gt)
+    spec, mods = V.split_map_modifiers("--map", str(args.map))
     if mods["frames"] != "gt":
         V.fail("--map", args.map, "frames= chooses the world of roomseg run; segment reads the map only")
-    path = mods["path"]
-    gray = V.image("--map", path, cap)
-    V.has_free("--map", path, gray)
-    gt = None
-    if args.gt is not None:
-        gt_gray = V.image("--gt", args.gt, cap)
-        V.same_size("--gt", args.gt, gt_gray, "--map", path, gray)
-        gt = V.ipa_rooms("--gt", args.gt, gt_gray, gray >= V.FREE_GRAY, path)
-    gray, gt = V.robot_input(gray, gt, mods)
+    from roomseg_jax.maps import load_map   # every map format, one loader (issue 42)
+    try:
+        grid = load_map(spec, resolution=args.resolution, gt=args.gt, max_cells=cap)
+    except (ValueError, OSError) as e:
+        raise UsageError(f"--map {V.one_line(e)}") from None
+    grid = V.robot_grid(grid, mods)
+    if grid.gt is not None and not (grid.gt[grid.free] > 0).any():
+        V.fail("--gt", args.gt, "holds no room on the map's free space (ipa: white rooms, gray > 250, of more "
+                                "than 100 px each; ROS / ROSE2: one colour per room)")
     V.out_dir("--out", args.out)
     RF.check_clashes(args.out, OUTPUTS)
-    warning = None if gt is None else V.few_rooms("--gt", args.gt, V.room_count(gt, gray >= V.FREE_GRAY))
-    return Checked(gray, gt, params, [warning] if warning else [])
+    n_rooms = None if grid.gt is None else len(np.unique(grid.gt[grid.free & (grid.gt > 0)]))
+    warning = None if n_rooms is None else V.few_rooms("--gt", args.gt, n_rooms)
+    return Checked(grid, grid.gt, params, [warning] if warning else [])
 
 
 def _check_params(method: str, fn, params: dict) -> None:
@@ -122,9 +131,9 @@ def main(args) -> int:
         from roomseg_jax.baselines.offline import get_segmenter
         segment = get_segmenter(args.method)
         _check_params(args.method, segment, checked.params)
-        from roomseg_jax.baselines._maps import free_mask, write_labels
+        from roomseg_jax.api import segment as segment_map   # at any resolution, via the 5 cm grid
         try:
-            labels = segment(free_mask(checked.gray), args.resolution, **checked.params)
+            seg = segment_map(checked.map, args.method, **checked.params)
         except (ValueError, TypeError) as err:     # a parameter value or resolution the segmenter refuses
             if not checked.params and args.resolution == 0.05:
                 raise                                 # nothing the user chose: an internal error
@@ -133,16 +142,14 @@ def main(args) -> int:
         return V.report("segment", err)
     for line in checked.warnings:
         V.warn("segment", line)
-    from roomseg_jax.metrics import segmentation_scores
     RF.write_manifest(args.out, set(OUTPUTS) | RF.owned(args.out))
-    npy, png = write_labels(Path(args.out), labels)
-    print(f"{args.method}: {int(labels.max())} rooms -> {npy}, {png}")
-    if not labels.any():
+    files = seg.write(args.out)   # the files of a run's episode (export.writer)
+    print(f"{args.method}: {len(seg.rooms)} rooms -> {args.out}/ ({', '.join(files)})")
+    if not seg.rooms:
         V.warn("segment", f"--method {args.method}: no room found on {args.map} (no region fits the segmenter's "
                           f"area window at --resolution {args.resolution} m per pixel)")
-    if checked.gt is not None:
-        scores = segmentation_scores(labels, checked.gt)
-        (Path(args.out) / "metrics.json").write_text(json.dumps(
-            dict(method=args.method, map=str(args.map), gt=str(args.gt), params=checked.params, **scores), indent=2))
-        print(" ".join(f"{k}={100 * v:.1f}%" if isinstance(v, float) else f"{k}={v}" for k, v in scores.items()))
+    if checked.gt is not None:   # the scores api.segment put into metrics.json
+        keys = ("precision", "recall", "precision_area", "recall_area", "iou", "n_segments", "n_rooms")
+        print(" ".join(f"{k}={100 * seg.metrics[k]:.1f}%" if isinstance(seg.metrics[k], float) else
+                       f"{k}={seg.metrics[k]}" for k in keys if k in seg.metrics))
     return 0
