@@ -42,7 +42,7 @@ def run_method(method: str, map_args, starts: int, seed: int, out_dir: Path, ext
 
     ``map_args``: the map options, e.g. ``["--map", "A.png", "--furniture", "A_furnitures.png", "--gt", "A_gt.png"]``
     (a plain string is taken as ``--map`` alone). ``overrides`` {key: value}: configuration keys of
-    ``roomseg_jax.explore.config.Config`` (dotted, e.g. ``frontier.eps_cells``, or a bare name held by
+    ``roomseg_jax.config.Config`` (dotted, e.g. ``frontier.eps_cells``, or a bare name held by
     one section), passed as ``--set``. ``backend`` / ``address`` / ``ray_cpus``: see :func:`run_many`.
     """
     run_many([run_argv(method, map_args, starts, seed, out_dir, extra, overrides)], backend, address, ray_cpus)
@@ -117,7 +117,7 @@ def _out_of(argv: list[str]) -> str:
 
 def check_overrides(settings: list[dict]) -> None:
     """Every key and value of every setting checked against the configuration tree (before any run)."""
-    from roomseg_jax.explore.config import Config
+    from roomseg_jax.config import Config
     for s in settings:
         Config().replace(s)
 

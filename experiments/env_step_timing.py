@@ -23,7 +23,7 @@ from roomseg_jax.shared_data import ipa_maps_dir, missing_message
 
 def step_ms(name: str, n: int = 40, views: bool = True, batch: int = 1) -> tuple[float, float]:
     """(turn ms, forward ms) per step of ``batch`` agents on map ``name``; ``views`` False: depth-only frames."""
-    from roomseg_jax.explore.config import Config
+    from roomseg_jax.config import Config
     from roomseg_jax.sim import env as sim_env
     from roomseg_jax.sim.adapter import SimEnv
     from roomseg_jax.sim.maps_io import load_ipa

@@ -19,7 +19,7 @@ import numpy as np
 from roomseg_jax import shared_data
 from roomseg_jax.baselines._maps import free_mask, read_gray
 from roomseg_jax.baselines.passages import segment
-from roomseg_jax.explore.config import parse_value
+from roomseg_jax.config import parse_value
 from roomseg_jax.metrics import ipa_gt_labels, segmentation_scores
 
 MAPS = ("NLB", "lab_a_scan", "lab_b_scan", "lab_c_scan", "lab_f_scan", "lab_ipa", "office_a", "office_b",

@@ -23,7 +23,7 @@ import sys
 import numpy as np
 
 from roomseg_jax.baselines.passages import segment
-from roomseg_jax.config_keys import parse_value
+from roomseg_jax.config import parse_value
 from roomseg_jax.kernels.projection import BAND_EDGES_M
 from roomseg_jax.metrics import segmentation_scores
 

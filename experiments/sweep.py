@@ -6,8 +6,8 @@
 Offline methods (morphological | distance | voronoi) segment the real maps (plain and furnished)
 with each setting and report the mean precision / recall (roomseg_jax.metrics). Exploration
 methods (ours | wfd | ffd) run their episodes per setting (all starts of a setting in one batch),
-the names being keys of the configuration tree (``roomseg_jax.explore.config``, dotted, e.g.
-``nav.inflate_cells``; every key is checked before the first episode runs), and report coverage, steps and, where the
+the names being keys of the configuration tree (``roomseg_jax.config``, dotted, e.g.
+``nav.plan_inflate_cells``; every key is checked before the first episode runs), and report coverage, steps and, where the
 runner scores them, precision / recall. Writes ``OUT/sweep_<method>.md`` and ``.csv`` with the command and seed.
 
 ``--backend ray [--address ADDR | --ray-cpus N]`` (exploration methods): every setting's ``roomseg

@@ -44,11 +44,26 @@ def wanted(environ=os.environ, cores: int | None = None) -> int:
     return max(1, min(DEFAULT, cores))
 
 
+def cpu_device_count() -> int | None:
+    """The local devices jax will see, where that is known without importing it: an install with no
+    accelerator plugin (no ``jax-cuda*`` / ``jax-rocm*`` / ``libtpu`` package) and ``JAX_PLATFORMS``
+    unset or "cpu" runs on the CPU, with ``--xla_force_host_platform_device_count`` devices (1 when
+    ``XLA_FLAGS`` does not set it). None otherwise: jax decides."""
+    import importlib.metadata
+    if os.environ.get("JAX_PLATFORMS", "").strip().lower() not in ("", "cpu"):
+        return None
+    for dist in importlib.metadata.distributions():
+        name = (dist.metadata["Name"] or "").lower().replace("_", "-")
+        if name.startswith(("jax-cuda", "jax-rocm", "libtpu", "jax-tpu")):
+            return None
+    found = re.findall(rf"{FLAG}=(\d+)", os.environ.get("XLA_FLAGS", ""))
+    return int(found[-1]) if found else 1
+
+
 def configure() -> int:
     """Adds ``--xla_force_host_platform_device_count`` to ``XLA_FLAGS`` for a CPU run when nothing set
     it and jax's backend has not started yet; returns the device count jax will then see from the
     flag (1 when it adds none: the count is the user's, jax's, or an accelerator's)."""
-    from roomseg_jax.commands._validate import cpu_device_count
     flags = os.environ.get("XLA_FLAGS", "")
     if re.search(rf"{FLAG}=\d+", flags) or cpu_device_count() is None or _backend_started():
         return 1

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:   # importing this module stays free of jax: the CLI checks --method before any import
-    from roomseg_jax.explore.config import Config
+    from roomseg_jax.config import Config
 
 METHODS = ("ours", "wfd", "ffd", "learned")
 

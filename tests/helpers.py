@@ -16,7 +16,7 @@ import numpy as np
 from scipy import ndimage
 
 from roomseg_jax.explore import navigate as nv
-from roomseg_jax.explore.config import Config
+from roomseg_jax.config import Config
 from roomseg_jax.explore.runner import BatchRunner
 from roomseg_jax.explore.topology import draw_segment
 from roomseg_jax.explore.types import (

@@ -89,6 +89,8 @@ def files(tmp_path_factory):
     f["cfg_bad"] = str(d / "cfg_bad.yaml")
     (d / "cfg_typo.yaml").write_text("frontier:\n  eps_cell: 7\n")
     f["cfg_typo"] = str(d / "cfg_typo.yaml")
+    (d / "cfg_old.yaml").write_text("passages:\n  window_cells: 7\n")   # a key renamed by issue 38
+    f["cfg_old"] = str(d / "cfg_old.yaml")
     (d / "a_file").write_text("a file, not a folder\n")
     f["a_file"] = str(d / "a_file")
     # detector weights: a tampered copy (one flipped byte) and a copy without its manifest
@@ -197,8 +199,19 @@ RUN_CASES = [
     ("set_wrong_type", ["--map", "{good}", "--set", "frontier.eps_cells=abc"], "expected a number, got 'abc'"),
     ("set_bool_as_int", ["--map", "{good}", "--set", "runner.compact_min=yes"], "expected an integer"),
     ("set_out_of_range", ["--map", "{good}", "--set", "runner.min_room_m2=-1"],
-     "--set runner.min_room_m2=-1: config section runner: min_room_m2 must be >= 0"),
-    ("set_relation", ["--map", "{good}", "--set", "doors.min_width_m=2"], "need 0 < min_width_m < max_width_m"),
+     "--set runner.min_room_m2=-1: config section runner: min_room_m2 must be in [0, 1e+06], got -1.0"),
+    ("set_not_finite", ["--map", "{good}", "--set", "runner.min_room_m2=.inf"],
+     "--set runner.min_room_m2=.inf: config section runner: min_room_m2 must be a finite number in [0, 1e+06], "
+     "got inf"),
+    ("set_nan", ["--map", "{good}", "--set", "passages.reach_m=.nan"], "reach_m must be a finite number"),
+    ("set_relation", ["--map", "{good}", "--set", "doors.min_door_width_m=2"],
+     "--set doors.min_door_width_m=2: config section doors: door widths: need min_door_width_m < max_door_width_m"),
+    ("set_old_key", ["--map", "{good}", "--set", "nav.window_cells=100"],
+     "--set 'nav.window_cells=100': config key 'nav.window_cells' was renamed: use nav.plan_window_cells"),
+    ("config_old_key", ["--map", "{good}", "--config", "{cfg_old}"],
+     "--config {cfg_old}: config key 'passages.window_cells' was renamed: use passages.axis_window_cells"),
+    ("set_removed_key", ["--map", "{good}", "--set", "doors.vision_min_points=2"],
+     "config key 'doors.vision_min_points' was removed"),
     ("devices_more_than_jax_sees", ["--map", "{good}", "--devices", "64"], "runner.devices=64, but jax sees"),
     # refused once the scene is built (the robot's size against the map)
     ("one_free_pixel", ["--map", "{one_pixel}"], "no place where the robot (radius 0.18 m) fits"),
@@ -462,7 +475,8 @@ def huge_png(tmp_path_factory):
 
 
 @pytest.mark.parametrize("case", ["run_missing_map", "run_8000x8000", "segment_no_rooms", "render_size_0",
-                                  "detector_tampered", "run_set_range", "demo_config_range", "run_devices"])
+                                  "detector_tampered", "run_set_range", "run_set_inf", "demo_config_range",
+                                  "run_devices"])
 def test_rejection_comes_before_jax_and_torch(case, files, huge_png, tmp_path):
     """Issue 18: every rejection took 5-9 s because jax and torch were imported first. The figure the
     issue asks for is <= 2 s; the bound here is loose for a slow shared CI machine."""
@@ -475,6 +489,8 @@ def test_rejection_comes_before_jax_and_torch(case, files, huge_png, tmp_path):
             "detector_tampered": ["detector-eval", "--weights", files["tampered"]],
             "run_set_range": ["run", "--map", "procedural:apartment", "--set", "runner.min_room_m2=-1",
                               "--out", str(tmp_path / "x")],
+            "run_set_inf": ["run", "--map", "procedural:apartment:seed=1", "--set", "runner.min_room_m2=.inf",
+                            "--out", str(tmp_path / "x")],
             "demo_config_range": ["demo", "--set", "env.turn_deg=25", "--out", str(tmp_path / "x")],
             "run_devices": ["run", "--map", "procedural:apartment", "--devices", "64", "--out", str(tmp_path / "x")]}[case]
     t = time.perf_counter()

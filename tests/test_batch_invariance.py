@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 from helpers import make_runner
 
-from roomseg_jax.explore.config import Config
+from roomseg_jax.config import Config
 from roomseg_jax.explore.scenes import scene_info
 from roomseg_jax.explore.types import EpisodeSpec
 from roomseg_jax.methods import run_batches

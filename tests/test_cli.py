@@ -35,13 +35,11 @@ def test_run_help_lists_every_method(capsys):
 
 
 def test_the_lists_kept_apart_from_jax_match_their_sources():
-    """The procedural kinds and the cell size are copied into the commands so that --help and the
+    """The procedural kinds are copied into the commands so that --help and the
     input checks need no jax; the copies must agree with their sources."""
     from roomseg_jax.commands import _validate
     from roomseg_jax.sim.generator import KINDS
-    from roomseg_jax.sim.scene import CELL_M
     assert _validate.PROCEDURAL_KINDS == KINDS
-    assert _validate.CELL_M == CELL_M
     from roomseg_jax.baselines._maps import FREE_MIN_GRAY
     assert _validate.FREE_GRAY == FREE_MIN_GRAY
     src = (cli.Path(__file__).resolve().parents[1] / "detector" / "__init__.py").read_text()

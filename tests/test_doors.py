@@ -112,11 +112,11 @@ def test_a_cut_across_a_corridor_from_a_t_junction_is_no_door():
 def test_width_range_is_configurable(house):
     wide = [[33.5, 59.5]]
     assert _extract(house, wide) == []
-    params = dx.DoorParams(max_width_m=2.0)
+    params = dx.DoorParams(max_door_width_m=2.0)
     doors = _extract(house, wide, params=params)
     assert len(doors) == 1 and doors[0].width_m == pytest.approx(1.8, abs=1e-5)
-    with pytest.raises(ValueError, match="min_width_m"):
-        dx.DoorParams(min_width_m=1.0, max_width_m=0.8)
+    with pytest.raises(ValueError, match="min_door_width_m"):
+        dx.DoorParams(min_door_width_m=1.0, max_door_width_m=0.8)
 
 
 def test_corner_and_open_floor_are_no_doors(house):

@@ -215,7 +215,7 @@ def test_collision_marks_are_dropped_only_when_they_seal_every_way():
 
 
 # ----------------------------------------------------------------------------- the planning window
-WIN = nv.NavParams(window_cells=48, window_margin_cells=8)
+WIN = nv.NavParams(plan_window_cells=48, window_margin_cells=8)
 
 
 def _windowed(obs, goal, pose, params=WIN, extent=None, marks=None):
@@ -272,7 +272,7 @@ def test_a_goal_past_the_first_window_is_planned_on_the_next_size():
     r, c = int(pose[0]), int(pose[1])
     assert np.isfinite(win[r, c]) and abs(win[r, c] - whole[r, c]) <= 0.01 * whole[r, c] + 1e-3
     assert 48 * 48 < np.isfinite(win).sum() <= 96 * 96 and np.isinf(win[:, :10]).all()
-    one, whole1 = _windowed(obs, goal, pose, params=nv.NavParams(window_cells=48, window_margin_cells=8,
+    one, whole1 = _windowed(obs, goal, pose, params=nv.NavParams(plan_window_cells=48, window_margin_cells=8,
                                                                   window_levels=1))
     np.testing.assert_array_equal(one, whole1)
 

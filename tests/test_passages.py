@@ -163,7 +163,7 @@ def test_furniture_narrowing_a_room_cuts_nothing():
 
 def test_bad_parameters_are_refused():
     with pytest.raises(ValueError, match="passage widths"):
-        ps.PassageParams(min_width_m=2.0, max_width_m=1.0)
+        ps.PassageParams(min_passage_width_m=2.0, max_passage_width_m=1.0)
     with pytest.raises(ValueError, match="resolution"):
         ps.segment(OPEN_PLAN, 0.1)
 
@@ -386,7 +386,7 @@ def _wall_gaps_by_column(free, params=ps.PassageParams()):
     found runs into cuts, ``_gap_cuts``, is shared: this change left it as it was)."""
     from roomseg_jax.explore.passages import _gap_cuts, _partition_tip
     from roomseg_jax.sim.scene import CELL_M
-    lo, hi = params.min_width_m / CELL_M, params.max_width_m / CELL_M
+    lo, hi = params.min_passage_width_m / CELL_M, params.max_passage_width_m / CELL_M
     stub, side = params.stub_cells, params.stub_side_cells
     out = []
     for flip in (False, True):

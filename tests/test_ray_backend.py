@@ -52,7 +52,7 @@ def episodes(tmp_path_factory):
     """(scenes, infos, specs, config) of the test's run; the compilation cache on in a scratch folder."""
     pytest.importorskip("ray", reason="ray is not installed (pip install -e '.[ray]'): Ray backend tests skipped")
     from roomseg_jax import compile_cache
-    from roomseg_jax.explore.config import Config
+    from roomseg_jax.config import Config
     from roomseg_jax.explore.scenes import scene_info
     from roomseg_jax.explore.types import EpisodeSpec
     from roomseg_jax.sim.maps_io import scene_from_spec
@@ -154,7 +154,7 @@ def test_sweep_on_ray_gives_the_local_outputs(ray_session, episodes, local_run, 
     if not _run_takes_backend():
         pytest.skip("roomseg run has no --backend option yet (commands/run.py change of issue 16 item 4)")
     from experiments import sweep
-    from roomseg_jax.explore.config import Config
+    from roomseg_jax.config import Config
     assert Config().frontier.w_size == 2
     runs = tmp_path / "runs"
     argv = ["--method", "ours", "--grid", "frontier.w_size=2", "--maps", SPEC, "--starts", str(N), "--seed", str(SEED),

@@ -15,7 +15,7 @@ import pytest
 from helpers import STARTS, make_runner, toy_plan
 
 from roomseg_jax.explore import slots
-from roomseg_jax.explore.config import Config, ConfigError, RunnerParams
+from roomseg_jax.config import Config, ConfigError, RunnerParams
 from roomseg_jax.explore.types import EpisodeSpec
 
 @pytest.fixture(scope="module")

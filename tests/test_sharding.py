@@ -29,7 +29,7 @@ SCRIPT = textwrap.dedent("""
     import jax
     import numpy as np
     from roomseg_jax.explore import runner as runner_mod
-    from roomseg_jax.explore.config import Config
+    from roomseg_jax.config import Config
     from roomseg_jax.explore.scenes import scene_info
     from roomseg_jax.explore.types import EpisodeSpec
     from roomseg_jax.methods import selector_factory

@@ -7,7 +7,7 @@ import networkx as nx
 import numpy as np
 import pytest
 
-from roomseg_jax.explore.config import Config
+from roomseg_jax.config import Config
 from roomseg_jax.explore.outputs import topology_json
 from roomseg_jax.explore.small_rooms import border_lengths, merge_small_rooms
 from roomseg_jax.explore.types import MapFrame

@@ -25,7 +25,7 @@ def test_a_resumed_run_keeps_the_earlier_time_splits(tmp_path):
     run finds them all written (its own batch ran no rollout), and appends the batches that did run."""
     import json
 
-    from roomseg_jax.explore.config import Config
+    from roomseg_jax.config import Config
     from roomseg_jax.methods import write_run_files
     first = dict(_split(2.0, 0.5, 100, 3.0), counts=dict(agent_steps=100, rollouts=4))
     idle = dict(_split(0.0, 0.0, 0, 0.0), counts=dict(agent_steps=0, rollouts=0))

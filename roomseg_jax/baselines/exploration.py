@@ -95,7 +95,7 @@ class WFDSelector:
         if goal is not None or region is None:   # no region (a caller with frontiers only): no rim
             return goal, dist
         blocked = fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored, self.walls(ctx),
-                                      self.params.inflate_cells)[1]
+                                      self.params.wave_inflate_cells)[1]
         return fr.rim_goal(np.asarray(region, bool), blocked, ctx.explored, dist, self._goal_from, self.params)
 
     def _near(self, a, b) -> bool:

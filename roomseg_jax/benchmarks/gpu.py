@@ -45,7 +45,7 @@ def device_info() -> dict:
 
 def measure(batch: int, steps: int, doors: str, devices: int, seed0: int = 700) -> dict:
     """One batch size: warm-up (compile) then the measured run; returns the row."""
-    from roomseg_jax.explore.config import Config
+    from roomseg_jax.config import Config
     from roomseg_jax.explore.outputs import split_totals
     from roomseg_jax.explore.scenes import apartment_suite
     from roomseg_jax.methods import run_batches

@@ -33,7 +33,7 @@ from roomseg_jax.benchmarks.harness import Row
 
 def _measure(scenes, infos, specs, door_source: str, batch: int, max_steps=None, compact: bool = True):
     from roomseg_jax import compile_cache
-    from roomseg_jax.explore.config import Config
+    from roomseg_jax.config import Config
     from roomseg_jax.explore.outputs import split_totals
     from roomseg_jax.methods import run_batches
     config = Config().replace({"runner.door_source": door_source, "runner.compact": compact})

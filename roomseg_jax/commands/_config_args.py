@@ -18,8 +18,8 @@ def add_config_arguments(p) -> None:
 
 def config_from_args(args, shorthand: dict):
     """(Config, explicit keys) from --config, then ``shorthand`` {dotted key: value} (options such
-    as --door-source; None values are left out), then --set. Raises ``explore.config.ConfigError``."""
-    from roomseg_jax.explore.config import Config, load_file, parse_assignment, resolve_key
+    as --door-source; None values are left out), then --set. Raises ``roomseg_jax.config.ConfigError``."""
+    from roomseg_jax.config import Config, load_file, parse_assignment, resolve_key
     overrides = load_file(args.config) if getattr(args, "config", None) else {}
     overrides.update({k: v for k, v in shorthand.items() if v is not None})
     for text in getattr(args, "overrides", []) or []:

@@ -31,16 +31,17 @@ from pathlib import Path
 from typing import NoReturn
 
 from roomseg_jax.checksums import sha256_file
+from roomseg_jax.host_devices import cpu_device_count
 # sim.spec is standard library only; its seed range and kinds are re-exported (V.MAX_SEED checks every --seed)
 from roomseg_jax.sim.spec import MAX_SEED as MAX_SEED
 from roomseg_jax.sim.spec import PROCEDURAL_KINDS as PROCEDURAL_KINDS
 from roomseg_jax.sim.spec import parse_procedural
+from roomseg_jax.sim.grid import CELL_M
 
 MAX_PIXELS_ENV = "ROOMSEG_MAX_PIXELS"
 DEFAULT_MAX_PIXELS = 8_000_000       # ~2,800 px a side; 8000 x 8000 (64 M px) ran out of memory in 3 min
 MAX_STARTS = 10_000
 FREE_GRAY = 250                      # ipa maps: free space is gray >= 250 (baselines._maps.FREE_MIN_GRAY)
-CELL_M = 0.05                        # sim.scene.CELL_M (tests/test_cli.py checks they agree)
 WEIGHTS_ENV = "ROOMSEG_DETECTOR_WEIGHTS"    # detector.WEIGHTS_ENV
 FINGERPRINT = "run_fingerprint.json"
 # what a run writes into its folder (cleared by --fresh); anything else there is left alone
@@ -498,67 +499,55 @@ def start_text(text: str) -> list[float]:
 
 
 def assignment(option: str, text: str) -> tuple[str, object]:
-    """(dotted key, value) of ``KEY=VALUE``: a key of the configuration tree and a value of its type,
-    checked against ``config_keys`` without importing the tree (ranges: :func:`config_tree`). The
-    value is read as a YAML scalar (``config_keys.parse_value``, as ``explore.config`` reads it)."""
-    from roomseg_jax.config_keys import ConfigError, check, parse_value, resolve
-    key, sep, raw = text.partition("=")
+    """(dotted key, value) of ``KEY=VALUE``: a key of the configuration tree, the value read as a
+    YAML scalar (``roomseg_jax.config.parse_assignment``); its type and range: :func:`config_tree`."""
+    from roomseg_jax.config import ConfigError, parse_assignment
+    key, sep, _ = text.partition("=")
     if not sep or not key.strip():
         fail(option, repr(text), "expected KEY=VALUE (e.g. frontier.eps_cells=5)")
     try:
-        value = parse_value(raw)
-        check(key.strip(), value)
-        return ".".join(resolve(key.strip())), value
+        return parse_assignment(text)
     except ConfigError as e:
         fail(option, repr(text), str(e))
 
 
 def config_tree(args, shorthand: dict) -> None:
     """The configuration a command would build (``--config``, then ``shorthand`` {dotted key: value}
-    options, then ``--set``), checked key, type and range without the tree and jax
-    (``config_keys``, ``config_rules``: the rules the tree's classes apply when they are built).
-    A range error names the options that set the section's values."""
-    from roomseg_jax import config_keys, config_rules
+    options, then ``--set``), built and so checked key, type and range before jax loads
+    (``roomseg_jax.config`` imports no jax). An error names the options that set the values it is about."""
+    from roomseg_jax.config import Config, ConfigError, load_file, resolve_key
     given: dict = {}      # dotted key -> (option text, value)
     if getattr(args, "config", None):
         yaml_file("--config", args.config)
         try:
-            flat = config_keys.load_file(args.config)
-        except config_keys.ConfigError as e:
+            flat = load_file(args.config)
+        except ConfigError as e:
             fail("--config", args.config, str(e).removeprefix(f"--config {args.config}: "))
-        given.update({".".join(config_keys.resolve(k)): (f"--config {args.config}", v) for k, v in flat.items()})
+        given.update({".".join(resolve_key(k)): (f"--config {args.config}", v) for k, v in flat.items()})
     given.update({k: (None, v) for k, v in shorthand.items() if v is not None})
     for text in getattr(args, "overrides", None) or []:
         key, value = assignment("--set", text)
         given[key] = (f"--set {text}", value)
     try:
-        values = config_keys.resolved_values({k: v for k, (_, v) in given.items()})
-        config_rules.check_values(values)
-    except config_keys.ConfigError as e:      # a --config value of the wrong type
-        raise UsageError(f"--config {args.config}: {e}") from None
-    except ValueError as e:
-        section = str(e).split(":", 1)[0].removeprefix("config section ")
-        mine = {k: o for k, (o, _) in given.items() if o and k.rsplit(".", 1)[0] == section}
-        named = {k: o for k, o in mine.items() if re.search(rf"\b{k.rsplit('.', 1)[-1]}\b", str(e))}
-        options = sorted(set((named or mine).values()))
-        raise UsageError(f"{', '.join(options) + ': ' if options else ''}{e}") from None
-    devices, have = values["runner.devices"], cpu_device_count()
+        config = Config().replace({k: v for k, (_, v) in given.items()})
+    except ConfigError as e:
+        raise UsageError(f"{_setters(given, str(e))}{e}") from None
+    devices, have = config.runner.devices, cpu_device_count()
     if have is not None and devices > have:   # the message sharding.device_count gives once jax is up
         raise UsageError(f"--devices / runner.devices: runner.devices={devices}, but jax sees {have} local "
                          "device(s) (cpu); use 0 for all of them")
 
 
-def cpu_device_count() -> int | None:
-    """The local devices jax will see, where that is known without importing it: an install with no
-    accelerator plugin (no ``jax-cuda*`` / ``jax-rocm*`` / ``libtpu`` package) and ``JAX_PLATFORMS``
-    unset or "cpu" runs on the CPU, with ``--xla_force_host_platform_device_count`` devices (1 when
-    ``XLA_FLAGS`` does not set it). None otherwise: jax decides."""
-    import importlib.metadata
-    if os.environ.get("JAX_PLATFORMS", "").strip().lower() not in ("", "cpu"):
-        return None
-    for dist in importlib.metadata.distributions():
-        name = (dist.metadata["Name"] or "").lower().replace("_", "-")
-        if name.startswith(("jax-cuda", "jax-rocm", "libtpu", "jax-tpu")):
-            return None
-    found = re.findall(r"--xla_force_host_platform_device_count=(\d+)", os.environ.get("XLA_FLAGS", ""))
-    return int(found[-1]) if found else 1
+def _setters(given: dict, message: str) -> str:
+    """"OPTION, ...: " of the options that set what a configuration error is about: the key of a type
+    error ("config key K: ..."), else the keys of the section ("config section S: ...") whose names
+    the message holds, else all of that section's; "" when none was given."""
+    m = re.match(r"config (key|section) ([\w.]+):", message)
+    if not m:
+        return ""
+    kind, where = m.groups()
+    mine = {k: o for k, (o, _) in given.items()
+            if o and (k == where if kind == "key" else k.rsplit(".", 1)[0] == where)}
+    named = {k: o for k, o in mine.items() if re.search(rf"\b{k.rsplit('.', 1)[-1]}\b", message)}
+    options = sorted(set((named or mine).values()))
+    return ", ".join(options) + ": " if options else ""

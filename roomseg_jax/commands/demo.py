@@ -62,7 +62,7 @@ def main(args) -> int:
 
     from roomseg_jax.commands._config_args import config_from_args
     from roomseg_jax.explore import outputs as out_io
-    from roomseg_jax.explore.config import ConfigError
+    from roomseg_jax.config import ConfigError
     from roomseg_jax.methods import run_batches, write_run_files
     try:
         config, _ = config_from_args(args, _shorthand(args))
@@ -81,7 +81,7 @@ def main(args) -> int:
     batch = args.batch or len(specs)
     where = "in one batch" if batch >= len(specs) else f"in batches of {batch}"
     print(f"roomseg demo: {len(scenes)} procedural apartments x {args.starts} starts = {len(specs)} episodes "
-          f"{where} ({todo} to run), door source: {config.door_source}")
+          f"{where} ({todo} to run), door source: {config.runner.door_source}")
     with EpisodeBar(len(specs), len(specs) - todo) as bar:
         _, splits = run_batches(scenes, infos, specs, config, out, batch=batch, seed=0, progress=bar)
     wall, compiled = time.perf_counter() - t0, compile_cache.meter().since(snap)

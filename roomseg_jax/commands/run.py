@@ -11,7 +11,7 @@ detector) or the frontier baselines ``wfd`` / ``ffd`` (``roomseg_jax.baselines.e
 look for no doors, so ``--door-source`` does not apply to them). Each episode folder also holds the
 free space of the map it built, ``map_free.npy`` (bool, the labels' frame).
 
-Parameters: ``--config FILE.yaml`` and ``--set KEY=VALUE`` (dotted keys of ``explore.config.Config``,
+Parameters: ``--config FILE.yaml`` and ``--set KEY=VALUE`` (dotted keys of ``roomseg_jax.config.Config``,
 e.g. ``--set frontier.eps_cells=5``); ``config.json`` records the resolved tree. Compiled programs are
 kept in the persistent cache (``roomseg_jax.compile_cache``; ``--no-cache`` or ``ROOMSEG_NO_CACHE=1``:
 off); the run prints ``compile X s (cache hit|miss ...), run Y s`` under its table, then the time
@@ -224,7 +224,7 @@ def config_of(args):
     """The resolved configuration tree: --config, then --door-source / --max-steps, then --set; the
     frontier baselines get no doors ("none"; a door source given for them is an error)."""
     from roomseg_jax.commands._config_args import config_from_args
-    from roomseg_jax.explore.config import ConfigError
+    from roomseg_jax.config import ConfigError
     method = getattr(args, "method", "ours")
     try:
         config, explicit = config_from_args(args, shorthand(args))
@@ -245,7 +245,7 @@ def fingerprint(checked: Checked, config) -> dict:
     so a resume with another batch or on other devices is the same run."""
     tree = config.to_dict()
     tree["runner"] = {k: v for k, v in tree["runner"].items() if k not in ("devices", "video")}
-    return dict(checked.parts, **V.config_parts(tree, config.door_source))
+    return dict(checked.parts, **V.config_parts(tree, config.runner.door_source))
 
 
 def main(args) -> int:
@@ -254,7 +254,7 @@ def main(args) -> int:
         config = config_of(args)
         parts = fingerprint(checked, config)
         V.check_run_folder(args.out, parts, args.fresh)
-        if config.door_source == "detector":
+        if config.runner.door_source == "detector":
             V.detector_weights()
         if config.runner.devices > 1:   # more devices than jax sees: one line, not a traceback later
             from roomseg_jax.explore import sharding
@@ -286,7 +286,7 @@ def main(args) -> int:
     wall, compiled = time.perf_counter() - t0, compile_cache.meter().since(snap)
     if backend == "ray":  # compiled in the workers: their figures come with the time splits
         compiled = compile_stats(splits)
-    record = dict(args_record, door_source=config.door_source, wall_s=wall, compile_s=compiled["seconds"],
+    record = dict(args_record, door_source=config.runner.door_source, wall_s=wall, compile_s=compiled["seconds"],
                   compile_cache=compile_cache.describe(compiled))
     summary = write_run_files(out, len(specs), record, config, splits)
     print(out_io.format_table(summary))

@@ -171,7 +171,7 @@ def door_table(det, seeds=None, tol_m: float = 0.3, log=print) -> dict:
         tp, fp = tot[m]
         rows[m] = {"true_doors": n_gt, "reported": tp + fp, "correct": tp,
                    "precision": round(tp / max(tp + fp, 1), 4), "recall": round(tp / max(n_gt, 1), 4)}
-    return {"scenes": seeds, "tol_m": tol_m, "width_range_m": [params.min_width_m, params.max_width_m],
+    return {"scenes": seeds, "tol_m": tol_m, "width_range_m": [params.min_door_width_m, params.max_door_width_m],
             "modes": rows}
 
 

@@ -25,28 +25,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from roomseg_jax import config_rules
+from roomseg_jax.config import EvidenceParams
 from roomseg_jax.kernels.camera import CameraIntrinsics
 from roomseg_jax.kernels.door_candidates import door_candidates
 from roomseg_jax.kernels.projection import project_masked_depth
 from roomseg_jax.sim.scene import CELL_M
 
 OPEN_DOOR = 0
-
-
-@dataclasses.dataclass(frozen=True)
-class EvidenceParams:
-    strip_frac: float = 0.15        # jamb strip width as a fraction of the box width (>= 2 px)
-    rows: tuple = (0.3, 0.7)        # strip rows as fractions of the box height (mid height)
-    jamb_depth_tol_m: float = 0.3   # keep strip pixels this close to the strip's nearest depth
-    box_bucket: int = 16
-    n_rays: int = 360               # stage 1, the original's constants (cells)
-    max_range: float = 120.0
-    gap: float = 15.0
-    free_radius: float = 30.0
-
-    def __post_init__(self):
-        config_rules.check("evidence", self)
 
 
 @dataclasses.dataclass

@@ -118,7 +118,7 @@ class GroundTruthDoors:
 
 
 def make_door_source(config, infos, detector=None):
-    """The door source of ``config.runner.door_source`` (``explore.config.Config``)."""
+    """The door source of ``config.runner.door_source`` (``roomseg_jax.config.Config``)."""
     name = config.runner.door_source
     if name == "none":
         return NoDoors()

@@ -29,33 +29,10 @@ import dataclasses
 import numpy as np
 from scipy import ndimage
 
-from roomseg_jax import config_rules
+from roomseg_jax.config import DoorParams
 from roomseg_jax.explore.types import Door
 from roomseg_jax.morphology import cells as grid_cells
 from roomseg_jax.sim.scene import CELL_M
-
-
-@dataclasses.dataclass(frozen=True)
-class DoorParams:
-    """Door extraction parameters (cells unless the name says metres)."""
-
-    min_width_m: float = 0.6           # accepted door widths (the original: (0.5, 1.0] m)
-    max_width_m: float = 1.3
-    snap_radius: int = 3               # candidate -> nearest wall cell within this many cells
-    jamb_run_cells: int = 4            # the snapped cell may lie this far back from the jamb's end
-    match_radius_cells: int = 2        # fused: ray candidate needs door points this near (original: 2)
-    behind_fraction: float = 0.7       # the wall must continue behind both jambs (``_wall_behind``)
-    corner_jambs: bool = True          # ... or meet a crossing wall (a door beside a corner)
-    crossing_reach: float = 1.0        # cells: the crossing wall's tolerance (tilted chords fail it)
-    dedup_cells: float = 8.0           # mid points nearer than this: the same door (original: 8)
-    parallel_dedup_cells: float = 25.0  # ... or parallel, this near and not separated by an obstacle
-    waypoint_factor: float = 0.85      # waypoint at mid +- factor x width along the normal
-    waypoint_shrink: float = 0.9       # shrink by this factor until the cell is usable
-    waypoint_tries: int = 12
-    vision_min_points: float = 1.0     # a cell is a projected door point with at least this count
-
-    def __post_init__(self):
-        config_rules.check("doors", self)
 
 
 # ----------------------------------------------------------------------------------- grid helpers
@@ -199,7 +176,7 @@ def _within(cells: np.ndarray, point: np.ndarray, reach: float) -> np.ndarray:
 def _pair_reach(params: "DoorParams") -> float:
     """Cells from a candidate to the farthest wall cell ``pair_candidate`` can use: the snap, then the
     widest opening with a jamb run at each end, and a cell to spare."""
-    return params.snap_radius + params.max_width_m / CELL_M + 2 * params.jamb_run_cells + 2
+    return params.snap_radius + params.max_door_width_m / CELL_M + 2 * params.jamb_run_cells + 2
 
 
 def _wall_cells_near(wall: np.ndarray, cands: np.ndarray, params: "DoorParams") -> np.ndarray:
@@ -225,7 +202,7 @@ def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obs
     The candidate snaps to the nearest wall cell a; every wall cell b whose segment a->b reads
     *wall, one clear run, wall* (no obstacle in the run; up to ``jamb_run_cells`` of wall at each
     end, so a snap a few cells back from the jamb end still pairs) is an opening of that run's
-    width. Kept: widths in ``[min_width_m, max_width_m]`` whose wall continues behind both edges
+    width. Kept: widths in ``[min_door_width_m, max_door_width_m]`` whose wall continues behind both edges
     along a->b (a doorway is a gap in a wall line; this rejects room corners and gaps between
     furniture blobs), or behind one edge a crossing wall while the other edge ends its wall
     (``_wall_behind``, ``_wall_end``); returned: the narrowest (then the shortest a->b), as the points
@@ -265,7 +242,7 @@ def pair_candidates(points: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, o
     (a->b segments) of all candidates are tested together, so that the NumPy calls are made once per
     scan instead of once per candidate. Each candidate's result is the same as its own call's, bit for
     bit: every test is elementwise over the segments."""
-    lo, hi = params.min_width_m / CELL_M, params.max_width_m / CELL_M
+    lo, hi = params.min_door_width_m / CELL_M, params.max_door_width_m / CELL_M
     run = params.jamb_run_cells
     if blocked is None:
         blocked = wall | obstacle

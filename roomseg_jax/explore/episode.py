@@ -128,7 +128,7 @@ def explorable_from(passable: np.ndarray, start_rc: np.ndarray) -> np.ndarray:
 
 def finish(ep: Episode, m: dict, reason: str, info: SceneInfo, config, out: Path, wall_s: float) -> dict:
     """Writes episode ``ep``'s outputs from its final map ``m`` (free / obstacle / explored / wall
-    bool[H, W]) and returns its metrics. ``config``: the run's ``explore.config.Config``."""
+    bool[H, W]) and returns its metrics. ``config``: the run's ``roomseg_jax.config.Config``."""
     rows, cols = info.crop
     topo = ep.selector.topo
     # what was left, on the topology as explored (before the outputs add anything to it)

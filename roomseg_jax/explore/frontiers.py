@@ -22,28 +22,10 @@ from typing import Callable
 
 import numpy as np
 
-from roomseg_jax import config_rules
+from roomseg_jax.config import FrontierParams
 from roomseg_jax.morphology import box, cells as grid_cells, dilate_square, min_filter3, window_ladder
 from scipy import ndimage
 from sklearn.cluster import DBSCAN
-
-
-@dataclasses.dataclass(frozen=True)
-class FrontierParams:
-    """Within-room exploration constants (paper Sec. III-B), cells unless named otherwise."""
-
-    eps_cells: float = 10.0        # DBSCAN neighbourhood radius (cells)
-    min_samples: int = 15          # DBSCAN core-point size
-    w_dist: float = 1.0            # cost weight of the geodesic distance (per cell)
-    w_size: float = 2.0            # cost weight of the cluster size (per cell)
-    door_thickness: int = 3        # virtual wall thickness of a known door (cells)
-    inflate_cells: int = 1         # obstacles dilated by this many cells (3x3 for 1) before the wavefront
-    blacklist_radius: int = 10     # cells around a tried goal whose frontier is ignored afterwards
-    min_group_cells: int = 10      # smallest leftover (DBSCAN noise) frontier group still worth a visit (0.5 m)
-    rim_min_unseen_cells: int = 50  # a room's rim is a goal only with this much unseen space behind (``rim_goal``)
-
-    def __post_init__(self):
-        config_rules.check("frontier", self)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -10,7 +10,7 @@ serves only those), when every live agent waits, or after ``max_steps`` steps. P
    agents, changes no agent's path), after its own collision, on a new goal, and when it
    stands on a cell its plan says is unreachable, each driving agent's geodesic distance to the goal on the
    agent's own map (``roomseg_jax.kernels.geodesic_distance``; obstacles and collision marks
-   inflated by ``inflate_cells``, or by ``tight_inflate_cells`` and then without the marks where
+   inflated by ``plan_inflate_cells``, or by ``tight_inflate_cells`` and then without the marks where
    that leaves no path (``plan_field``), unknown counted as free, as the paper's planner; plus the goal's
    ``avoid`` cells: for a frontier goal the room's door walls, so that the path stays in the room and
    the robot does not leave it by a shortcut through a door, which costs an escape) is recomputed
@@ -30,7 +30,6 @@ STOP only holds a waiting (or finished) agent still. Host work happens only betw
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Callable
 
 import chex
@@ -38,32 +37,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from roomseg_jax import config_rules
+from roomseg_jax.config import NavParams
 from roomseg_jax.morphology import window_ladder
 
 FORWARD, TURN_LEFT, TURN_RIGHT, STOP = 0, 1, 2, 3
 _NEW_GOAL_AGE = 1 << 20   # a plan age past any replan_every: plan on the next step
-
-
-@dataclasses.dataclass(frozen=True)
-class NavParams:
-    """Planner constants (cells / radians); static (hashable) so that they fold into the compile."""
-
-    success_radius_cells: float = 10.0   # 0.5 m, frontier goals (the authors')
-    waypoint_radius_cells: float = 3.0   # door waypoints: close enough to be on the waypoint's side
-    stg_radius_cells: float = 5.0        # short-term goal within one forward step
-    turn_threshold_rad: float = float(np.deg2rad(15.0))
-    inflate_cells: int = 3               # obstacle inflation for planning: robot radius 0.18 m = 3.6 cells, less the ~1 cell the obstacle map is fatter
-    tight_inflate_cells: int = 2         # fallback when no path exists at ``inflate_cells`` (``plan_field``)
-    replan_every: int = 5                # steps between distance-field recomputations
-    stuck_frac: float = 0.8              # a forward that advances less than this fraction is a collision
-    source_radius_cells: int = 2         # goal disk used as the distance field's sources
-    window_cells: int = 320              # plan on a window this big (16 m) around robot and goal when both fit (0: whole map)
-    window_margin_cells: int = 40        # ... with this much room (2 m) around both, else on the whole map
-    window_levels: int = 3               # windows of window_cells x 1, 2, 4 ...: the smallest that fits (1: one size)
-
-    def __post_init__(self):
-        config_rules.check("nav", self)
 
 
 @chex.dataclass
@@ -180,7 +158,7 @@ def plan_field(obstacle, collision, goal, pose, params: NavParams, distance_fn, 
     """float32[H, W] geodesic distance (cells) to the goal disk for one agent; ``avoid`` bool[H, W]:
     extra blocked cells, not inflated (a room's door walls: a 3-cell line no 4-connected path crosses).
 
-    Obstacles are inflated by ``inflate_cells``; when that leaves the robot no path to the goal, the
+    Obstacles are inflated by ``plan_inflate_cells``; when that leaves the robot no path to the goal, the
     field is planned once more with ``tight_inflate_cells`` (the bare robot radius on the map, no
     margin), and then without the collision marks, before the goal is given up. Why: a gap the robot
     drove through can close on its map once the scan there has seen the furniture beside it, and
@@ -194,14 +172,14 @@ def plan_field(obstacle, collision, goal, pose, params: NavParams, distance_fn, 
     def unless_found(d, plan):
         return jax.lax.cond(jnp.isfinite(d[r, c]), lambda: d, plan)
 
-    d = _field(obstacle, collision, goal, pose, params.inflate_cells, params, distance_fn, avoid)
-    if params.tight_inflate_cells < params.inflate_cells:
+    d = _field(obstacle, collision, goal, pose, params.plan_inflate_cells, params, distance_fn, avoid)
+    if params.tight_inflate_cells < params.plan_inflate_cells:
         d = unless_found(d, lambda: _field(obstacle, collision, goal, pose, params.tight_inflate_cells,
                                            params, distance_fn, avoid))
     # collision marks that seal the only way (a narrow passage bumped in) are dropped last: the
     # bump recovery then tries the next heading instead of the goal being given up
     return unless_found(d, lambda: _field(obstacle, None, goal, pose,
-                                          min(params.tight_inflate_cells, params.inflate_cells),
+                                          min(params.tight_inflate_cells, params.plan_inflate_cells),
                                           params, distance_fn, avoid))
 
 
@@ -210,7 +188,7 @@ def plan_field_windowed(obstacle, collision, goal, pose, params: NavParams, dist
     """:func:`plan_field` on a square window when the robot and the goal both lie
     ``window_margin_cells`` inside one and the window holds a path at the full inflation; otherwise
     on the whole map (fallbacks included). float32[H, W], ``inf`` outside the window. The window is
-    the smallest of ``window_cells`` x 1, 2, 4, ... (``window_levels`` sizes, each smaller than the
+    the smallest of ``plan_window_cells`` x 1, 2, 4, ... (``window_levels`` sizes, each smaller than the
     map) that fits. ``extent`` int[2]: the agent's own map within a padded grid (the window stays
     inside it, so padding changes nothing). Why: a field costs time in proportion to the area it
     covers, while most goals (the room's frontiers) lie a few metres away and the routes between
@@ -240,7 +218,7 @@ def plan_into(dist, b, obstacle_fn: Callable, collision, goal, pose, params: Nav
     planned only when no window holds a path. Every branch is a :func:`run_if` on ``dist``, so that
     no conditional copies the batch (docs/DECISIONS.md 8.12, 8.16)."""
     shape = dist.shape[1:]
-    sizes = window_ladder(params.window_cells, shape[0], shape[1], params.window_levels)
+    sizes = window_ladder(params.plan_window_cells, shape[0], shape[1], params.window_levels)
 
     def whole(d):
         return d.at[b].set(plan_field(obstacle_fn(), collision, goal, pose, params, distance_fn, avoid))
@@ -270,7 +248,7 @@ def plan_into(dist, b, obstacle_fn: Callable, collision, goal, pose, params: Nav
             d, _ = state
             off = start.astype(jnp.float32)
             cut = lambda x: jax.lax.dynamic_slice(x, (start[0], start[1]), size)  # noqa: E731
-            f = _field(cut(obstacle_fn()), cut(collision), goal - off, pose.at[:2].add(-off), params.inflate_cells,
+            f = _field(cut(obstacle_fn()), cut(collision), goal - off, pose.at[:2].add(-off), params.plan_inflate_cells,
                        params, distance_fn, None if avoid is None else cut(avoid)).astype(jnp.float32)
             wr, wc = r - start[0], c - start[1]
             inside = (wr >= 0) & (wr < size[0]) & (wc >= 0) & (wc < size[1])

@@ -7,7 +7,7 @@ segmenter (critical points of the medial axis), run on one region at a time:
 
 1. the medial axis of the region's free space with its clearance ``dt`` (cells to the nearest wall);
 2. candidate cuts at medial-axis points where the clearance is a local minimum along the axis
-   (within ``window_cells``), between ``min_width_m`` and ``max_width_m`` wide: the cut joins the
+   (within ``axis_window_cells``), between ``min_passage_width_m`` and ``max_passage_width_m`` wide: the cut joins the
    nearest wall cell and the wall cell most nearly opposite it;
 3. a candidate is kept where, within ``reach_m`` of the cut, the wider side's inscribed circle is
    ``1 / max_ratio`` times wider than the cut (clearly narrower than the room beyond it) and the
@@ -29,43 +29,12 @@ from typing import Callable
 import numpy as np
 from scipy import ndimage
 
-from roomseg_jax import config_rules
+from roomseg_jax.config import PassageParams
 from roomseg_jax.morphology import cells as grid_cells, dilate_square
 from roomseg_jax.sim.scene import CELL_M
 
 _EIGHT = np.ones((3, 3), bool)
 _SLIVER_CELLS = 50   # components this small that a cut line leaves are part of the line
-
-
-@dataclasses.dataclass(frozen=True)
-class PassageParams:
-    """Where free space narrows enough to be a room boundary (metres unless named otherwise)."""
-
-    enabled: bool = True         # False: rooms are bounded by doors only (the paper's segmentation)
-    online: bool = True          # also cut the room being explored, after each scan (``room_split``):
-                                 # its parts are explored as rooms; False: cut on the final map only
-    online_every_cells: int = 200  # ... tried again once the room's region grew this much (cells: 0.5 m2) ...
-    online_growth: float = 0.1   # ... and by this fraction of itself (a big region costs more: fewer tries)
-    min_width_m: float = 0.5     # narrower openings are doors' business (or none at all)
-    max_width_m: float = 3.5     # open-plan openings of homes and offices
-    window_cells: int = 12       # the clearance must be the least within this many cells along the axis
-    max_ratio: float = 0.7       # cut width <= max_ratio x the larger side's inscribed diameter
-    min_side_ratio: float = 0.6  # the smaller side's inscribed diameter >= this x the cut width
-    min_area_m2: float = 2.0     # each side of a cut at least this big
-    reach_m: float = 3.0         # the sides' inscribed circles are measured this near the cut, at most ...
-    reach_factor: float = 1.5    # ... and within this many cut widths (a corridor beside a room is a corridor)
-    nms_factor: float = 0.0      # a candidate this many widths from a clearer cut is the same narrowing (0: off)
-    wall_gaps: bool = True       # also cut along a wall line across its gap (``wall_gaps``)
-    stub_cells: int = 3          # a wall stub beside a gap is at least this long (cells: 15 cm) ...
-    stub_side_cells: int = 6     # ... with free space this near on both sides (a partition's end)
-    wall_tips: bool = True       # a gap may also end at a partition meeting the line across it
-    gap_score: float = 1.0       # wall-gap cuts rank with clearance cuts of this narrowness
-    tall_ends: bool = True       # on a robot's map: both ends of a cut on structure that reaches the
-                                 # ceiling (a tall shelf or wardrobe narrows a room, bounds none)
-    thickness: int = 3           # cut line thickness (cells), as a door's virtual wall
-
-    def __post_init__(self):
-        config_rules.check("passages", self)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -165,12 +134,12 @@ def candidates(free: np.ndarray, params: PassageParams = PassageParams(),
     clearer). ``edt``: ``ndimage.distance_transform_edt(free, return_indices=True)`` if the caller
     has it; ``memo``: see :func:`_local_radii`."""
     dt, (ir, ic) = edt if edt is not None else ndimage.distance_transform_edt(free, return_indices=True)
-    lo, hi = params.min_width_m / CELL_M, params.max_width_m / CELL_M
+    lo, hi = params.min_passage_width_m / CELL_M, params.max_passage_width_m / CELL_M
     skel = _skeleton(free) & (2 * dt >= lo) & (2 * dt <= hi)
     if not skel.any():
         return []
     big = np.where(skel, dt, np.inf)
-    low = ndimage.minimum_filter(big, size=2 * params.window_cells + 1, mode="constant", cval=np.inf)
+    low = ndimage.minimum_filter(big, size=2 * params.axis_window_cells + 1, mode="constant", cval=np.inf)
     pts = grid_cells(skel & (dt <= low + 0.5))
     pts = pts[np.argsort(dt[pts[:, 0], pts[:, 1]], kind="stable")]
     taken = np.zeros(free.shape, bool)   # non-maximum suppression along the axis
@@ -179,7 +148,7 @@ def candidates(free: np.ndarray, params: PassageParams = PassageParams(),
         if taken[r, c]:
             continue
         d = float(dt[r, c])
-        k = params.window_cells
+        k = params.axis_window_cells
         taken[max(r - k, 0):r + k + 1, max(c - k, 0):c + k + 1] = True
         s = np.array([r, c], np.float64)
         p = np.array([ir[r, c], ic[r, c]], np.float64)
@@ -309,7 +278,7 @@ def wall_gaps(free: np.ndarray, params: PassageParams = PassageParams()) -> list
     tips, which facing door jambs across a corridor are). An open-plan opening leaves such ends
     without narrowing the free space much; ROSE2's idea that room boundaries line up with the
     building's walls."""
-    lo, hi = params.min_width_m / CELL_M, params.max_width_m / CELL_M
+    lo, hi = params.min_passage_width_m / CELL_M, params.max_passage_width_m / CELL_M
     stub, side = params.stub_cells, params.stub_side_cells
     out = []
     for flip in (False, True):

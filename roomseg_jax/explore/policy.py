@@ -34,7 +34,7 @@ from typing import Callable, Sequence
 import numpy as np
 from scipy import ndimage
 
-from roomseg_jax import config_rules
+from roomseg_jax.config import PolicyParams
 from roomseg_jax.explore import frontiers as fr
 from roomseg_jax.explore import room_split, views
 from roomseg_jax.explore.passages import PassageParams
@@ -42,41 +42,6 @@ from roomseg_jax.explore.topology import (EXPLORING, UNEXPLORED, TopologyMap, Up
                                           draw_segment, in_region)
 from roomseg_jax.explore.types import Goal, GoalKind, ScanContext
 from roomseg_jax.morphology import cells as grid_cells, dilate_square
-
-
-@dataclasses.dataclass(frozen=True)
-class PolicyParams:
-    """The overall policy's rules (paper Sec. III-D and what this project adds to them)."""
-
-    max_escapes: int = 3             # escapes in a row before the room left is given up
-    min_progress_cells: float = 5.0  # a missed goal or route counts as progress when this much nearer (one step)
-    min_room_cells: int = 400        # regions judged from outside under this size are pockets or slivers (1 m2)
-    next_room_order: str = "tour"    # "tour": first room of the shortest open tour over the unexplored
-                                     # rooms; "nearest": the paper's least route length (``TopologyMap.next_room``),
-                                     # which leaves a room beside the path for a trip back
-    skip_seen_rooms: bool = True     # a room seen whole through its door is marked explored, not visited
-    seen_from_anchors: bool = True   # ... judged on the view from each of its anchors (seed and entry
-                                     # waypoints); False: from its seed alone, which may lie in another room
-    stop_check: bool = True          # "done" only when no room has unobserved space behind its doors: such
-                                     # a room is reopened and visited again; False: the paper's stop (every
-                                     # node explored), what is left only reported
-    max_reopen: int = 1              # times the stop check reopens one room before leaving it (reported)
-    approach_unreachable: bool = True  # a frontier goal the planner cannot reach (the robot did not move):
-                                     # drive to the reachable cell nearest it and scan there, once
-                                     # (:meth:`RoomPolicy._approach`); False: only blacklisted
-    view_goals: bool = True          # before a room closes, drive to the reachable cell that sees the most
-                                     # never-observed floor of it and scan there (``explore/views.py``)
-    view_min_cells: int = 200        # ... when that view reveals at least this many cells (0.5 m2)
-    view_max_per_room: int = 2       # ... at most this many times per room
-    view_max_pocket_cells: int = 2000  # ... into a pocket of unseen floor of at most this many cells (5 m2):
-                                     # a larger one is the unexplored rest of the building
-    view_rays: int = 180             # rays of a candidate view's 360-degree scan (2 degrees apart)
-    view_spacing_cells: int = 3      # candidate views: every this-many-th reachable cell
-    view_near_share: float = 0.8     # the nearest candidate whose gain is at least this share of the best
-    view_radius_cells: float = 3.0   # success radius of a view goal (a frontier goal's is 0.5 m)
-
-    def __post_init__(self):
-        config_rules.check("policy", self)
 
 
 def nearest(points: Sequence[np.ndarray], rc: np.ndarray) -> np.ndarray:
@@ -202,7 +167,7 @@ class RoomPolicy:
         def grids():  # the known doors' walls and the wavefront's blocked cells, once per select
             walls = topo.door_walls(ctx.free.shape, self.params.door_thickness)
             return walls, fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored, walls,
-                                              self.params.inflate_cells)[1]
+                                              self.params.wave_inflate_cells)[1]
 
         @functools.cache
         def scan_walls():  # the known doors' walls and this scan's new doors', once per select
@@ -502,7 +467,7 @@ class RoomPolicy:
         """float[2] the cell nearest ``target`` (a frontier goal the planner found no path to: the robot
         did not move) among those the robot can drive to in its room, or None when none is at least
         ``blacklist_radius`` cells nearer ``target`` than the robot. Why: the host's wavefront inflates
-        obstacles by ``frontier.inflate_cells`` (one cell), the planner by the robot's radius, so a
+        obstacles by ``frontier.wave_inflate_cells`` (one cell), the planner by the robot's radius, so a
         frontier seen through a gap the robot does not fit through is chosen and then dropped
         untried; seen from the gap, the space behind it often is observed whole. Reachable:
         8-connected to the robot's cell on a window around both (``margin`` cells beyond their box),

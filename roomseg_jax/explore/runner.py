@@ -33,7 +33,7 @@ from roomseg_jax.explore import navigate as nv
 from roomseg_jax.explore import outputs as out_io
 from roomseg_jax.explore import replay, slots
 from roomseg_jax.explore import sharding
-from roomseg_jax.explore.config import Config
+from roomseg_jax.config import Config
 from roomseg_jax.explore.door_sources import make_door_source
 from roomseg_jax.explore.episode import Episode, explorable_from, finish, step_budget
 from roomseg_jax.explore.policy import RoomPolicy
@@ -83,7 +83,7 @@ class BatchRunner:
         self.seed = seed
         self.selector_factory = selector_factory or (
             lambda spec, shape: RoomPolicy(spec.start[:2], shape, config.frontier, config.policy, config.passages,
-                                          reach_inflate_cells=min(config.nav.inflate_cells,
+                                          reach_inflate_cells=min(config.nav.plan_inflate_cells,
                                                                   config.nav.tight_inflate_cells),
                                           view_range_cells=config.sensor_range_cells,
                                           extent=self.infos[spec.scene].passable.shape))
@@ -292,7 +292,7 @@ class BatchRunner:
             ctxs[j] = ctx
             walls[j] = e.selector.walls(ctx)
             free_in[j], blocked[j], unknown[j] = fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored,
-                                                                     walls[j], cfg.inflate_cells)
+                                                                     walls[j], cfg.wave_inflate_cells)
             seeds[j] = fr.wave_seed(free_in[j], poses[s, :2])
             free_in[j, seeds[j, 0], seeds[j, 1]] = True  # the wave starts there even when boxed in
         t = time.perf_counter()
@@ -308,7 +308,7 @@ class BatchRunner:
                 the cell ``seed_rc`` (a batch of one, not the whole padded batch again); with
                 ``distances``, (region, frontier, dist) as the batched call gives them."""
                 fi, bl, un = fr.wavefront_inputs(ctxs[j].free, ctxs[j].obstacle, ctxs[j].explored,
-                                                 new_walls, cfg.inflate_cells)
+                                                 new_walls, cfg.wave_inflate_cells)
                 seed = seeds[j] if seed_rc is None else fr.wave_seed(fi, np.asarray(seed_rc, np.float64))
                 fi[seed[0], seed[1]] = True
                 r, f = fr.room_regions(fi[None], bl[None], un[None], seed[None], wave)

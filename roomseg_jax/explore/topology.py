@@ -23,7 +23,7 @@ from typing import Callable, Sequence
 import networkx as nx
 import numpy as np
 
-from roomseg_jax.config_rules import NEXT_ROOM_ORDERS  # the one list: the tree checks it without jax
+from roomseg_jax.config.policy import NEXT_ROOM_ORDERS  # the one list: the tree checks it without jax
 from roomseg_jax.explore.types import Door
 
 UNEXPLORED, EXPLORING, EXPLORED = "unexplored", "exploring", "explored"

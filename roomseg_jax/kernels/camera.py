@@ -15,21 +15,22 @@ import math
 
 import numpy as np
 
-from roomseg_jax import config_rules
+
+def _key(default, doc: str, **allowed):
+    """A configuration key (``roomseg_jax.config.key.key``'s metadata, written here by hand: kernels
+    import nothing outside kernels/); ``env.camera`` of the tree, checked by ``EnvParams``."""
+    return dataclasses.field(default=default, metadata=dict(doc=doc, **allowed))
 
 
 @dataclasses.dataclass(frozen=True)
 class CameraIntrinsics:
     """Static camera parameters (hashable: pass as a static argument to jitted functions)."""
 
-    width: int = 128           # pixels
-    height: int = 128          # pixels
-    hfov_deg: float = 90.0     # horizontal field of view, degrees
-    height_m: float = 1.25     # camera height above the floor, metres
-    max_depth_m: float = 10.0  # depth is clipped to this, metres
-
-    def __post_init__(self):
-        config_rules.check("env.camera", self)
+    width: int = _key(128, "image width (pixels)", lo=1, hi=4096)
+    height: int = _key(128, "image height (pixels)", lo=1, hi=4096)
+    hfov_deg: float = _key(90.0, "horizontal field of view (degrees)", lo=0.0, hi=180.0, lo_open=True, hi_open=True)
+    height_m: float = _key(1.25, "camera height above the floor (m)", lo=0.0, hi=10.0, lo_open=True)
+    max_depth_m: float = _key(10.0, "depth is clipped to this (m)", lo=0.0, hi=1000.0, lo_open=True)
 
     @property
     def focal_px(self) -> float:

@@ -13,7 +13,6 @@ forward 0.25 m, turns 30 deg, 1000 steps, sensor range 3 m (shared/notes/origina
 
 from __future__ import annotations
 
-import dataclasses
 import enum
 import math
 
@@ -23,7 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 from scipy import ndimage
 
-from roomseg_jax import config_rules
+from roomseg_jax.config import EnvParams
 from roomseg_jax.kernels.camera import CameraIntrinsics
 from roomseg_jax.kernels import projection as P
 from roomseg_jax.kernels.projection import AgentMap, explored_map, init_agent_map
@@ -35,33 +34,6 @@ class Action(enum.IntEnum):
     TURN_LEFT = 1   # heading - turn_deg
     TURN_RIGHT = 2  # heading + turn_deg
     STOP = 3
-
-
-@dataclasses.dataclass(frozen=True)
-class EnvParams:
-    """Static environment parameters (hashable; shapes and constants of the compiled step)."""
-
-    camera: CameraIntrinsics = CameraIntrinsics()
-    forward_m: float = 0.25
-    turn_deg: float = 30.0
-    robot_radius_m: float = 0.18
-    sensor_range_m: float = 3.0
-    stride: int = 2                 # every 2nd pixel becomes a map point (the original)
-    motion_noise_m: float = 0.0     # std of the true position error per forward step, metres
-    turn_noise_deg: float = 0.0     # std of the true heading error per action, degrees
-    depth_noise: float = 0.0        # relative std of Gaussian depth noise
-    wall_fraction: float = 0.6      # the wall-only map uses the top 3/5 of each frame
-    tall_band_m: tuple = (2.35, 2.45)  # ... and its top band only points this high: over any furniture
-                                    # (<= 2.3 m), under any ceiling (>= 2.5 m): what reaches the ceiling
-    slide: bool = True              # a blocked forward move slides along the wall it meets (Habitat's allow_sliding), else stays
-
-    @property
-    def scan_views(self) -> int:
-        """Turns (and views) of a 360-degree scan: 12 for 30-degree turns."""
-        return int(round(360.0 / self.turn_deg))
-
-    def __post_init__(self):
-        config_rules.check("env", self)
 
 
 @chex.dataclass

@@ -23,8 +23,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from roomseg_jax.kernels.render import RenderArrays
+from roomseg_jax.sim.grid import CELL_M as CELL_M   # re-exported: the scene's cell size
 
-CELL_M = 0.05           # metres per cell
 NO_SURFACE = 0          # surface row of "nothing"
 CEILING_SURFACE = 1     # surface row of the ceiling
 CLEARANCE_M = 1.8       # an overhead object with bottom_m >= this does not block the robot
