@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import dataclasses
+import typing
 
 from roomseg_jax.config.key import span
 from roomseg_jax.config.tree import leaf_fields
@@ -22,8 +23,9 @@ def key_table() -> str:
     """A Markdown table: key | type | default | allowed | meaning, one row per key, in tree order."""
     rows = ["| key | type | default | allowed | meaning |", "|---|---|---|---|---|"]
     for key, t, f in leaf_fields():
-        kind = getattr(t, "__name__", None) or str(t).replace("NoneType", "None")
-        allowed = span(f.metadata).removeprefix("in ").replace("|", "\\|")
+        args = typing.get_args(t)
+        kind = " or ".join("null" if a is type(None) else a.__name__ for a in args) if args else t.__name__
+        allowed = span(f.metadata).removeprefix("in ") or ("two numbers (see meaning)" if t is tuple else "")
         if "inf" in f.metadata:
             allowed += f", or inf: {f.metadata['inf']}"
         doc = f.metadata.get("doc", "").replace("|", "\\|")
