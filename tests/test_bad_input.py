@@ -203,7 +203,8 @@ RUN_CASES = [
     ("set_not_finite", ["--map", "{good}", "--set", "runner.min_room_m2=.inf"],
      "--set runner.min_room_m2=.inf: config section runner: min_room_m2 must be a finite number in [0, 1e+06], "
      "got inf"),
-    ("set_nan", ["--map", "{good}", "--set", "passages.reach_m=.nan"], "reach_m must be a finite number"),
+    ("set_not_finite_pair", ["--map", "{good}", "--set", "env.tall_band_m=[2.35, .inf]"],
+     "tall_band_m must be (lo, hi) finite metres"),
     ("set_relation", ["--map", "{good}", "--set", "doors.min_door_width_m=2"],
      "--set doors.min_door_width_m=2: config section doors: door widths: need min_door_width_m < max_door_width_m"),
     ("set_old_key", ["--map", "{good}", "--set", "nav.window_cells=100"],
