@@ -159,7 +159,9 @@ def test_every_key_is_defined_once_with_a_doc_and_its_allowed_values():
     for key, t, f in leaf_fields():
         assert f.metadata.get("doc"), f"{key}: no doc"
         if t in (int, float) or str(t) == "int | None":
-            assert "lo" in f.metadata or "choices" in f.metadata, f"{key}: no range"
+            assert "lo" in f.metadata, f"{key}: no range"
+        if t is float:
+            assert "hi" in f.metadata or "inf" in f.metadata, f"{key}: no finite range and no meaning of inf"
         owners.setdefault(key.rsplit(".", 1)[0], set())
     classes = {type(getattr(Config(), s)).__name__ for s in (f.name for f in dataclasses.fields(Config))}
     classes |= {"CameraIntrinsics", "Config"}
@@ -250,3 +252,19 @@ def test_the_architecture_table_names_every_section_and_its_class():
         cls = type(getattr(Config(), f.name))
         row = f"| `{f.name}` | `{cls.__name__}` | `{cls.__module__.replace('.', '/')}.py` |"
         assert row in table, row
+
+
+def test_a_key_may_take_inf_only_where_it_says_what_inf_means():
+    from roomseg_jax.config.key import check, key
+
+    @dataclasses.dataclass(frozen=True)
+    class Toy:
+        reach: float = key(1.0, "how far (m)", lo=0.0, inf="no limit")
+        share: float = key(0.5, "a share", lo=0.0, hi=1.0)
+
+    check(Toy(reach=float("inf")))
+    for bad in (Toy(reach=float("nan")), Toy(reach=float("-inf")), Toy(share=float("inf"))):
+        with pytest.raises(ValueError, match="must be a finite number"):
+            check(bad)
+    with pytest.raises(ValueError, match=r"share must be in \[0, 1\], got 1.5"):
+        check(Toy(share=1.5))

@@ -81,5 +81,7 @@ def check(section: Any) -> None:
         if f.metadata and not _fits(x, f.metadata):
             want = span(f.metadata) or "a finite number"
             if isinstance(x, float) and not math.isfinite(x):
-                want = f"a finite number {want}".rstrip()
+                want = f"a finite number {span(f.metadata)}".rstrip()
+                if "inf" in f.metadata:
+                    want += f" or inf ({f.metadata['inf']})"
             raise ValueError(f"{f.name} must be {want}, got {x!r}")
