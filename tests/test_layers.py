@@ -1,7 +1,9 @@
-"""The layers import one way (issue 38), read from the imports (ast) of every module, function-level
-imports included: kernels import only kernels/, jax and numpy; nothing imports the command line but
-the command line; the controller (explore/) never imports commands, experiments or benchmarks; the
-detector never imports the controller; the configuration imports no jax; ``CELL_M`` is defined once."""
+"""The layers import one way (issue 38; docs/ARCHITECTURE.md, "Layers"), read from the imports (ast)
+of every module, function-level imports included: kernels import only kernels/, jax and numpy;
+nothing imports the command line but the command line; the controller (explore/) never imports
+commands, experiments or benchmarks, and inside it no wing imports a wing above it (run > policy >
+rooms, doors); the detector never imports the controller or the benchmarks; the configuration
+imports no jax; ``CELL_M`` is defined once."""
 
 from __future__ import annotations
 
@@ -14,8 +16,10 @@ import pytest
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("roomseg_jax", "detector")
 # (importing file, imported module) still waiting for another change; each must still be needed
-PENDING = {("detector/train.py", "roomseg_jax.explore"),             # issue 38: door_eval leaves explore/
-           ("detector/train.py", "roomseg_jax.explore.door_eval")}
+# the demo suite moved into commands/demo.py (38-wings), which two benchmarks import from there (up):
+# it belongs below the command line (a follow-up of issue 38)
+PENDING = {(f"roomseg_jax/benchmarks/{b}.py", m) for b in ("gpu", "runner")
+           for m in ("roomseg_jax.commands.demo", "roomseg_jax.commands.demo.apartment_suite")}
 
 
 def _module(path: Path) -> str:
@@ -75,9 +79,18 @@ def test_the_controller_never_imports_commands_experiments_or_benchmarks():
     assert _broken(bad) == []
 
 
-def test_the_detector_never_imports_the_controller():
+def test_the_detector_never_imports_the_controller_or_the_benchmarks():
     def bad(file, name):
-        return file.startswith("detector/") and _under(name, "roomseg_jax.explore")
+        return file.startswith("detector/") and _under(name, "roomseg_jax.explore", "roomseg_jax.benchmarks")
+    assert _broken(bad) == []
+
+
+@pytest.mark.parametrize("wing, above", [("doors", ("rooms", "policy", "run")), ("rooms", ("doors", "policy", "run")),
+                                         ("policy", ("run",))])
+def test_the_wings_import_only_downward(wing, above):
+    def bad(file, name):
+        return file.startswith(f"roomseg_jax/explore/{wing}/") and _under(
+            name, *(f"roomseg_jax.explore.{w}" for w in above))
     assert _broken(bad) == []
 
 
