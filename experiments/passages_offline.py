@@ -24,7 +24,7 @@ from experiments.table1_segmentation import map_data
 from roomseg_jax import shared_data
 from roomseg_jax.baselines._maps import free_mask
 from roomseg_jax.baselines.passages import segment
-from roomseg_jax.explore.config import parse_value
+from roomseg_jax.config import parse_value
 from roomseg_jax.metrics import segmentation_scores
 
 

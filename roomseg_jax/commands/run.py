@@ -11,7 +11,7 @@ detector) or the frontier baselines ``wfd`` / ``ffd`` (``roomseg_jax.baselines.e
 look for no doors, so ``--door-source`` does not apply to them). Each episode folder also holds the
 free space of the map it built, ``map_free.npy`` (bool, the labels' frame).
 
-Parameters: ``--config FILE.yaml`` and ``--set KEY=VALUE`` (dotted keys of ``explore.config.Config``,
+Parameters: ``--config FILE.yaml`` and ``--set KEY=VALUE`` (dotted keys of ``roomseg_jax.config.Config``,
 e.g. ``--set frontier.eps_cells=5``); ``config.json`` records the resolved tree. Compiled programs are
 kept in the persistent cache (``roomseg_jax.compile_cache``; ``--no-cache`` or ``ROOMSEG_NO_CACHE=1``:
 off); the run prints ``compile X s (cache hit|miss ...), run Y s`` under its table, then the time
@@ -234,7 +234,7 @@ def config_of(args):
     """The resolved configuration tree: --config, then --door-source / --max-steps, then --set; the
     frontier baselines get no doors ("none"; a door source given for them is an error)."""
     from roomseg_jax.commands._config_args import config_from_args
-    from roomseg_jax.explore.config import ConfigError
+    from roomseg_jax.config import ConfigError
     method = getattr(args, "method", "ours")
     try:
         config, explicit = config_from_args(args, shorthand(args))
@@ -253,7 +253,7 @@ def config_fingerprint(config) -> dict:
     episode (``runner.devices``, ``runner.video``) and the door source."""
     tree = config.to_dict()
     tree["runner"] = {k: v for k, v in tree["runner"].items() if k not in ("devices", "video")}
-    return V.config_parts(tree, config.door_source)
+    return V.config_parts(tree, config.runner.door_source)
 
 
 def fingerprint(checked: Checked, config) -> dict:
@@ -270,7 +270,7 @@ def main(args) -> int:
         config = config_of(args)
         parts = fingerprint(checked, config)
         RF.check_run_folder(args.out, parts, args.fresh, entries(args))
-        if config.door_source == "detector":
+        if config.runner.door_source == "detector":
             V.detector_weights()
         if config.runner.devices > 1:   # more devices than jax sees: one line, not a traceback later
             from roomseg_jax.explore.run import sharding
@@ -306,7 +306,7 @@ def main(args) -> int:
     wall, compiled = time.perf_counter() - t0, compile_cache.meter().since(snap)
     if backend == "ray":  # compiled in the workers: their figures come with the time splits
         compiled = compile_stats(splits)
-    record = dict(args_record, door_source=config.door_source, wall_s=wall, compile_s=compiled["seconds"],
+    record = dict(args_record, door_source=config.runner.door_source, wall_s=wall, compile_s=compiled["seconds"],
                   compile_cache=compile_cache.describe(compiled))
     summary = write_run_files(out, len(specs), record, config, splits)
     print(out_io.format_table(summary))

@@ -10,7 +10,7 @@ serves only those), when every live agent waits, or after ``max_steps`` steps. P
    agents, changes no agent's path), after its own collision, on a new goal, and when it
    stands on a cell its plan says is unreachable, each driving agent's geodesic distance to the goal on the
    agent's own map (``roomseg_jax.kernels.geodesic_distance``; obstacles and collision marks
-   inflated by ``inflate_cells``, or by ``tight_inflate_cells`` and then without the marks where
+   inflated by ``plan_inflate_cells``, or by ``tight_inflate_cells`` and then without the marks where
    that leaves no path (``planning.plan_field``), unknown counted as free, as the paper's planner; plus the goal's
    ``avoid`` cells: for a frontier goal the room's door walls, so that the path stays in the room and
    the robot does not leave it by a shortcut through a door, which costs an escape) is recomputed
@@ -30,7 +30,6 @@ STOP only holds a waiting (or finished) agent still. Host work happens only betw
 
 from __future__ import annotations
 
-import dataclasses
 from typing import Callable
 
 import chex
@@ -38,32 +37,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from roomseg_jax import config_rules
+from roomseg_jax.config import NavParams
 from roomseg_jax.explore.planning import plan_into, run_if
 
 FORWARD, TURN_LEFT, TURN_RIGHT, STOP = 0, 1, 2, 3
 _NEW_GOAL_AGE = 1 << 20   # a plan age past any replan_every: plan on the next step
-
-
-@dataclasses.dataclass(frozen=True)
-class NavParams:
-    """Planner constants (cells / radians); static (hashable) so that they fold into the compile."""
-
-    success_radius_cells: float = 10.0   # 0.5 m, frontier goals (the authors')
-    waypoint_radius_cells: float = 3.0   # door waypoints: close enough to be on the waypoint's side
-    stg_radius_cells: float = 5.0        # short-term goal within one forward step
-    turn_threshold_rad: float = float(np.deg2rad(15.0))
-    inflate_cells: int = 3               # obstacle inflation for planning: robot radius 0.18 m = 3.6 cells, less the ~1 cell the obstacle map is fatter
-    tight_inflate_cells: int = 2         # fallback when no path exists at ``inflate_cells`` (``plan_field``)
-    replan_every: int = 5                # steps between distance-field recomputations
-    stuck_frac: float = 0.8              # a forward that advances less than this fraction is a collision
-    source_radius_cells: int = 2         # goal disk used as the distance field's sources
-    window_cells: int = 320              # plan on a window this big (16 m) around robot and goal when both fit (0: whole map)
-    window_margin_cells: int = 40        # ... with this much room (2 m) around both, else on the whole map
-    window_levels: int = 3               # windows of window_cells x 1, 2, 4 ...: the smallest that fits (1: one size)
-
-    def __post_init__(self):
-        config_rules.check("nav", self)
 
 
 @chex.dataclass

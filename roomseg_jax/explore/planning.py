@@ -1,5 +1,5 @@
 """The planner's field (paper Sec. IV-A), on the device: each agent's geodesic distance to its goal
-on its own map, obstacles and collision marks inflated by ``inflate_cells`` (or by
+on its own map, obstacles and collision marks inflated by ``plan_inflate_cells`` (or by
 ``tight_inflate_cells`` and then without the marks where that leaves no path), unknown counted as
 free, plus the goal's ``avoid`` cells; solved on a window around robot and goal where the path fits
 in one (``plan_field_windowed``), and written into the batch's plans in place (``plan_into``).
@@ -55,7 +55,7 @@ def plan_field(obstacle, collision, goal, pose, params: NavParams, distance_fn, 
     """float32[H, W] geodesic distance (cells) to the goal disk for one agent; ``avoid`` bool[H, W]:
     extra blocked cells, not inflated (a room's door walls: a 3-cell line no 4-connected path crosses).
 
-    Obstacles are inflated by ``inflate_cells``; when that leaves the robot no path to the goal, the
+    Obstacles are inflated by ``plan_inflate_cells``; when that leaves the robot no path to the goal, the
     field is planned once more with ``tight_inflate_cells`` (the bare robot radius on the map, no
     margin), and then without the collision marks, before the goal is given up. Why: a gap the robot
     drove through can close on its map once the scan there has seen the furniture beside it, and
@@ -69,14 +69,14 @@ def plan_field(obstacle, collision, goal, pose, params: NavParams, distance_fn, 
     def unless_found(d, plan):
         return jax.lax.cond(jnp.isfinite(d[r, c]), lambda: d, plan)
 
-    d = _field(obstacle, collision, goal, pose, params.inflate_cells, params, distance_fn, avoid)
-    if params.tight_inflate_cells < params.inflate_cells:
+    d = _field(obstacle, collision, goal, pose, params.plan_inflate_cells, params, distance_fn, avoid)
+    if params.tight_inflate_cells < params.plan_inflate_cells:
         d = unless_found(d, lambda: _field(obstacle, collision, goal, pose, params.tight_inflate_cells,
                                            params, distance_fn, avoid))
     # collision marks that seal the only way (a narrow passage bumped in) are dropped last: the
     # bump recovery then tries the next heading instead of the goal being given up
     return unless_found(d, lambda: _field(obstacle, None, goal, pose,
-                                          min(params.tight_inflate_cells, params.inflate_cells),
+                                          min(params.tight_inflate_cells, params.plan_inflate_cells),
                                           params, distance_fn, avoid))
 
 
@@ -85,7 +85,7 @@ def plan_field_windowed(obstacle, collision, goal, pose, params: NavParams, dist
     """:func:`plan_field` on a square window when the robot and the goal both lie
     ``window_margin_cells`` inside one and the window holds a path at the full inflation; otherwise
     on the whole map (fallbacks included). float32[H, W], ``inf`` outside the window. The window is
-    the smallest of ``window_cells`` x 1, 2, 4, ... (``window_levels`` sizes, each smaller than the
+    the smallest of ``plan_window_cells`` x 1, 2, 4, ... (``window_levels`` sizes, each smaller than the
     map) that fits. ``extent`` int[2]: the agent's own map within a padded grid (the window stays
     inside it, so padding changes nothing). Why: a field costs time in proportion to the area it
     covers, while most goals (the room's frontiers) lie a few metres away and the routes between
@@ -115,7 +115,7 @@ def plan_into(dist, b, obstacle_fn: Callable, collision, goal, pose, params: Nav
     planned only when no window holds a path. Every branch is a :func:`run_if` on ``dist``, so that
     no conditional copies the batch (docs/DECISIONS.md 8.12, 8.16)."""
     shape = dist.shape[1:]
-    sizes = window_ladder(params.window_cells, shape[0], shape[1], params.window_levels)
+    sizes = window_ladder(params.plan_window_cells, shape[0], shape[1], params.window_levels)
 
     def whole(d):
         return d.at[b].set(plan_field(obstacle_fn(), collision, goal, pose, params, distance_fn, avoid))
@@ -145,7 +145,7 @@ def plan_into(dist, b, obstacle_fn: Callable, collision, goal, pose, params: Nav
             d, _ = state
             off = start.astype(jnp.float32)
             cut = lambda x: jax.lax.dynamic_slice(x, (start[0], start[1]), size)  # noqa: E731
-            f = _field(cut(obstacle_fn()), cut(collision), goal - off, pose.at[:2].add(-off), params.inflate_cells,
+            f = _field(cut(obstacle_fn()), cut(collision), goal - off, pose.at[:2].add(-off), params.plan_inflate_cells,
                        params, distance_fn, None if avoid is None else cut(avoid)).astype(jnp.float32)
             wr, wc = r - start[0], c - start[1]
             inside = (wr >= 0) & (wr < size[0]) & (wc >= 0) & (wc < size[1])

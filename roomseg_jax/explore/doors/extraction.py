@@ -30,33 +30,10 @@ import dataclasses
 import numpy as np
 from scipy import ndimage
 
-from roomseg_jax import config_rules
+from roomseg_jax.config import DoorParams
 from roomseg_jax.explore.doors.pairing import any_on, cell_of, pair_candidates, segment_cells, wall_cells_near
 from roomseg_jax.explore.types import Door
 from roomseg_jax.sim.scene import CELL_M
-
-
-@dataclasses.dataclass(frozen=True)
-class DoorParams:
-    """Door extraction parameters (cells unless the name says metres)."""
-
-    min_width_m: float = 0.6           # accepted door widths (the original: (0.5, 1.0] m)
-    max_width_m: float = 1.3
-    snap_radius: int = 3               # candidate -> nearest wall cell within this many cells
-    jamb_run_cells: int = 4            # the snapped cell may lie this far back from the jamb's end
-    match_radius_cells: int = 2        # fused: ray candidate needs door points this near (original: 2)
-    behind_fraction: float = 0.7       # the wall must continue behind both jambs (``_wall_behind``)
-    corner_jambs: bool = True          # ... or meet a crossing wall (a door beside a corner)
-    crossing_reach: float = 1.0        # cells: the crossing wall's tolerance (tilted chords fail it)
-    dedup_cells: float = 8.0           # mid points nearer than this: the same door (original: 8)
-    parallel_dedup_cells: float = 25.0  # ... or parallel, this near and not separated by an obstacle
-    waypoint_factor: float = 0.85      # waypoint at mid +- factor x width along the normal
-    waypoint_shrink: float = 0.9       # shrink by this factor until the cell is usable
-    waypoint_tries: int = 12
-    vision_min_points: float = 1.0     # a cell is a projected door point with at least this count
-
-    def __post_init__(self):
-        config_rules.check("doors", self)
 
 
 # ----------------------------------------------------------------------------------- grid helpers

@@ -15,7 +15,7 @@ from roomseg_jax.morphology import cells as grid_cells
 from roomseg_jax.sim.scene import CELL_M
 
 if TYPE_CHECKING:
-    from roomseg_jax.explore.doors.extraction import DoorParams
+    from roomseg_jax.config import DoorParams
 
 
 def segment_cells(a: np.ndarray, b: np.ndarray, trim: float = 0.0) -> np.ndarray:
@@ -158,7 +158,7 @@ def _within(cells: np.ndarray, point: np.ndarray, reach: float) -> np.ndarray:
 def _pair_reach(params: "DoorParams") -> float:
     """Cells from a candidate to the farthest wall cell ``pair_candidate`` can use: the snap, then the
     widest opening with a jamb run at each end, and a cell to spare."""
-    return params.snap_radius + params.max_width_m / CELL_M + 2 * params.jamb_run_cells + 2
+    return params.snap_radius + params.max_door_width_m / CELL_M + 2 * params.jamb_run_cells + 2
 
 
 def wall_cells_near(wall: np.ndarray, cands: np.ndarray, params: "DoorParams") -> np.ndarray:
@@ -184,7 +184,7 @@ def pair_candidate(point: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, obs
     The candidate snaps to the nearest wall cell a; every wall cell b whose segment a->b reads
     *wall, one clear run, wall* (no obstacle in the run; up to ``jamb_run_cells`` of wall at each
     end, so a snap a few cells back from the jamb end still pairs) is an opening of that run's
-    width. Kept: widths in ``[min_width_m, max_width_m]`` whose wall continues behind both edges
+    width. Kept: widths in ``[min_door_width_m, max_door_width_m]`` whose wall continues behind both edges
     along a->b (a doorway is a gap in a wall line; this rejects room corners and gaps between
     furniture blobs), or behind one edge a crossing wall while the other edge ends its wall
     (``_wall_behind``, ``_wall_end``); returned: the narrowest (then the shortest a->b), as the points
@@ -224,7 +224,7 @@ def pair_candidates(points: np.ndarray, wall: np.ndarray, wall_rc: np.ndarray, o
     (a->b segments) of all candidates are tested together, so that the NumPy calls are made once per
     scan instead of once per candidate. Each candidate's result is the same as its own call's, bit for
     bit: every test is elementwise over the segments."""
-    lo, hi = params.min_width_m / CELL_M, params.max_width_m / CELL_M
+    lo, hi = params.min_door_width_m / CELL_M, params.max_door_width_m / CELL_M
     run = params.jamb_run_cells
     if blocked is None:
         blocked = wall | obstacle

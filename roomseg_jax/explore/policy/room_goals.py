@@ -87,7 +87,7 @@ class RoomGoals:
         """float[2] the cell nearest ``target`` (a frontier goal the planner found no path to: the robot
         did not move) among those the robot can drive to in its room, or None when none is at least
         ``blacklist_radius`` cells nearer ``target`` than the robot. Why: the host's wavefront inflates
-        obstacles by ``frontier.inflate_cells`` (one cell), the planner by the robot's radius, so a
+        obstacles by ``frontier.wave_inflate_cells`` (one cell), the planner by the robot's radius, so a
         frontier seen through a gap the robot does not fit through is chosen and then dropped
         untried; seen from the gap, the space behind it often is observed whole. Reachable:
         8-connected to the robot's cell on a window around both (``margin`` cells beyond their box),

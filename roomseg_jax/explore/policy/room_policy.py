@@ -36,7 +36,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from roomseg_jax import config_rules
+from roomseg_jax.config import PolicyParams
 from roomseg_jax.explore.policy import frontiers as fr
 from roomseg_jax.explore.policy.room_checks import RoomChecks
 from roomseg_jax.explore.policy.room_goals import RoomGoals
@@ -45,41 +45,6 @@ from roomseg_jax.explore.rooms.passages import PassageParams
 from roomseg_jax.explore.rooms.topology import TopologyMap, UpdateResult
 from roomseg_jax.morphology import draw_segment
 from roomseg_jax.explore.types import Goal, GoalKind, Recompute, ScanContext
-
-
-@dataclasses.dataclass(frozen=True)
-class PolicyParams:
-    """The overall policy's rules (paper Sec. III-D and what this project adds to them)."""
-
-    max_escapes: int = 3             # escapes in a row before the room left is given up
-    min_progress_cells: float = 5.0  # a missed goal or route counts as progress when this much nearer (one step)
-    min_room_cells: int = 400        # regions judged from outside under this size are pockets or slivers (1 m2)
-    next_room_order: str = "tour"    # "tour": first room of the shortest open tour over the unexplored
-                                     # rooms; "nearest": the paper's least route length (``TopologyMap.next_room``),
-                                     # which leaves a room beside the path for a trip back
-    skip_seen_rooms: bool = True     # a room seen whole through its door is marked explored, not visited
-    seen_from_anchors: bool = True   # ... judged on the view from each of its anchors (seed and entry
-                                     # waypoints); False: from its seed alone, which may lie in another room
-    stop_check: bool = True          # "done" only when no room has unobserved space behind its doors: such
-                                     # a room is reopened and visited again; False: the paper's stop (every
-                                     # node explored), what is left only reported
-    max_reopen: int = 1              # times the stop check reopens one room before leaving it (reported)
-    approach_unreachable: bool = True  # a frontier goal the planner cannot reach (the robot did not move):
-                                     # drive to the reachable cell nearest it and scan there, once
-                                     # (:meth:`RoomPolicy._approach`); False: only blacklisted
-    view_goals: bool = True          # before a room closes, drive to the reachable cell that sees the most
-                                     # never-observed floor of it and scan there (``explore/policy/views.py``)
-    view_min_cells: int = 200        # ... when that view reveals at least this many cells (0.5 m2)
-    view_max_per_room: int = 2       # ... at most this many times per room
-    view_max_pocket_cells: int = 2000  # ... into a pocket of unseen floor of at most this many cells (5 m2):
-                                     # a larger one is the unexplored rest of the building
-    view_rays: int = 180             # rays of a candidate view's 360-degree scan (2 degrees apart)
-    view_spacing_cells: int = 3      # candidate views: every this-many-th reachable cell
-    view_near_share: float = 0.8     # the nearest candidate whose gain is at least this share of the best
-    view_radius_cells: float = 3.0   # success radius of a view goal (a frontier goal's is 0.5 m)
-
-    def __post_init__(self):
-        config_rules.check("policy", self)
 
 
 def nearest(points: Sequence[np.ndarray], rc: np.ndarray) -> np.ndarray:
@@ -141,7 +106,7 @@ class _SelectGrids:
     def blocked(self) -> np.ndarray:
         ctx = self._ctx
         return fr.wavefront_inputs(ctx.free, ctx.obstacle, ctx.explored, self.door_walls,
-                                   self._policy.frontier_params.inflate_cells)[1]
+                                   self._policy.frontier_params.wave_inflate_cells)[1]
 
     @functools.cached_property
     def scan_walls(self) -> np.ndarray:
@@ -203,10 +168,10 @@ class RoomPolicy(RoomGoals, RoomChecks):
     @classmethod
     def from_config(cls, config, start_rc: Sequence[float], shape: tuple[int, int],
                     extent: tuple[int, int] | None = None) -> RoomPolicy:
-        """The policy of one episode of a run with ``config`` (``explore.config.Config``): its
+        """The policy of one episode of a run with ``config`` (``roomseg_jax.config.Config``): its
         frontier, policy and passages sections, the planner's tightest inflation, the sensor's range."""
         return cls(start_rc, shape, config.frontier, config.policy, config.passages,
-                   reach_inflate_cells=min(config.nav.inflate_cells, config.nav.tight_inflate_cells),
+                   reach_inflate_cells=min(config.nav.plan_inflate_cells, config.nav.tight_inflate_cells),
                    view_range_cells=config.sensor_range_cells, extent=extent)
 
     def walls(self, ctx: ScanContext) -> np.ndarray:

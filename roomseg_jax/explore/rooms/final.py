@@ -34,7 +34,7 @@ def final_rooms(topo: TopologyMap, maps: dict, crop: tuple[int, int], fill: str,
                 door_only: bool) -> tuple[np.ndarray, np.ndarray | None]:
     """(labels int32[rows, cols], door-only labels or None) of an episode's final ``maps`` (free /
     wall / explored bool[H, W], optional tall) cropped to ``crop`` (rows, cols), ``resolution`` m per
-    cell, ``config`` the run's ``explore.config.Config``. The door-only labels (the paper's rooms:
+    cell, ``config`` the run's ``roomseg_jax.config.Config``. The door-only labels (the paper's rooms:
     passages left out) only with ``door_only`` and where passages cut the rooms; else None (they are
     the labels). Mutates ``topo``: online passages merged back, the final passages added, each
     node's ``label``, the small rooms' ``merged_into``."""

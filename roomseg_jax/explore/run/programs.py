@@ -12,7 +12,7 @@ _COMPILED: dict = {}   # (env key, planner setup, devices) -> (jitted rollout, j
 
 
 def rollout_programs(env, config, kernels: dict, ndev: int, sharded: bool):
-    """(rollout, maps) for ``env`` (``types.EnvAdapter``) and ``config`` (``explore.config.Config``):
+    """(rollout, maps) for ``env`` (``types.EnvAdapter``) and ``config`` (``roomseg_jax.config.Config``):
     ``navigate.make_rollout`` with the kernel overrides ``kernels`` ({"distance", "stg", "steer"}),
     over ``ndev`` devices (``sharded``: the rollout's loop condition counts the whole mesh)."""
     key = (env.cache_key, config.nav, config.forward_cells, config.scan_views, config.runner.rollout_cap,

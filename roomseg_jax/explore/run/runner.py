@@ -30,7 +30,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from roomseg_jax.explore import navigate as nv
-from roomseg_jax.explore.config import Config
+from roomseg_jax.config import Config
 from roomseg_jax.explore.doors.sources import make_door_source
 from roomseg_jax.explore.policy import frontiers as fr
 from roomseg_jax.explore.policy.room_policy import RoomPolicy
@@ -236,7 +236,7 @@ class BatchRunner:
                             new_doors=door_lists[e.slot], step=e.steps, wall=m_all["wall"][e.slot],
                             tall=m_all["tall"][e.slot] if "tall" in m_all else None) for e in ready]
         walls = [e.selector.walls(ctx) for e, ctx in zip(ready, ctxs)]
-        inflate, wave, distance = self.config.frontier.inflate_cells, self.kernels.get("wavefront"), self.kernels.get("distance")
+        inflate, wave, distance = self.config.frontier.wave_inflate_cells, self.kernels.get("wavefront"), self.kernels.get("distance")
         with self.meters.timed("wavefront"):
             region, frontier, dist, seeds = wf.batched_regions(ctxs, walls, [poses[e.slot, :2] for e in ready],
                                                                inflate, wave, distance)
