@@ -62,7 +62,7 @@ def segment(map, method: str = "passages", **params) -> Segmentation:
 
 
 def _config(config):
-    from roomseg_jax.explore.config import Config
+    from roomseg_jax.config import Config
     if config is None:
         return Config()
     return config if isinstance(config, Config) else Config().replace(dict(config))
@@ -89,7 +89,7 @@ def _starts(info, starts, seed: int, config) -> np.ndarray:
 
 
 def _episode(folder: Path, m: GridMap, method: str) -> Segmentation:
-    """An episode folder (``explore.episode.finish``) as a ``Segmentation`` on ``m``'s grid."""
+    """An episode folder (``explore.run.episode.finish``) as a ``Segmentation`` on ``m``'s grid."""
     import json
 
     from roomseg_jax.export.describe import boundaries_from, neighbours_of, rooms_of
@@ -110,10 +110,10 @@ def explore(map, starts=1, config=None, *, seed: int = 0, method: str = "ours", 
             batch: int = 16) -> list[Segmentation]:
     """Explores ``map`` (a ``GridMap`` or a spec) from ``starts`` (a count of seeded random starts, or a
     list of (x, y[, theta]) map-frame starts) with ``method`` (ours | wfd | ffd | learned) and
-    ``config`` (an ``explore.config.Config``, a {dotted key: value} dict, or None: the defaults, doors
+    ``config`` (an ``roomseg_jax.config.Config``, a {dotted key: value} dict, or None: the defaults, doors
     from the detector). One ``Segmentation`` per episode, on the map's grid; ``out``: the run folder
     (``episode_<k>/`` as ``roomseg run`` writes them; None: a temporary folder, removed)."""
-    from roomseg_jax.explore.scenes import scene_info
+    from roomseg_jax.explore.run.scenes import scene_info
     from roomseg_jax.explore.types import EpisodeSpec
     from roomseg_jax.methods import run_batches
     from roomseg_jax.sim.env import check_starts

@@ -3,7 +3,7 @@
 On the CPU jax shows one device, and one device runs the rollout's per-agent loops (the planner's
 ``lax.map`` over the batch, the renderer's frames) on one core at a time. XLA's
 ``--xla_force_host_platform_device_count=N`` shows N CPU devices instead; the runner then splits its
-batch over them (``explore.sharding``), each device's slice on its own core, with the same episodes
+batch over them (``explore.run.sharding``), each device's slice on its own core, with the same episodes
 bit for bit. The command line (``roomseg``) and the experiment scripts call :func:`configure` before
 jax starts its backend; a library user importing the kernels gets jax's default.
 

@@ -44,8 +44,8 @@ def explored(tmp_path_factory):
 def test_face_is_lazy_and_curated():
     from roomseg_jax import api
     assert rs.segment is api.segment and rs.load_map is api.load_map
-    import roomseg_jax.explore.config  # noqa: F401  (the package of the same name, now loaded)
-    assert callable(rs.explore) and rs.explore.config.Config        # the package, callable as api.explore
+    import roomseg_jax.explore.run.runner  # noqa: F401  (the package of the same name, now loaded)
+    assert callable(rs.explore) and rs.explore.run.runner.BatchRunner    # the package, callable as api.explore
     assert {"load_map", "segment", "explore", "write", "query", "GridMap", "Segmentation"} <= set(rs.__all__)
     with pytest.raises(AttributeError, match="no attribute 'nope'"):
         rs.nope

@@ -82,7 +82,7 @@ def test_rooms_json_metres_and_cells_agree(written):
     m, seg, out, _ = written
     rec = json.loads((out / "rooms.json").read_text())
     assert rec["resolution"] == 0.025 and rec["origin"] == [10.0, -5.0] and rec["shape"] == list(m.shape)
-    run_room_keys = {"id", "area_m2", "centroid", "bbox", "polygon", "neighbours"}   # explore.outputs.rooms_json
+    run_room_keys = {"id", "area_m2", "centroid", "bbox", "polygon", "neighbours"}   # explore.run.outputs.rooms_json
     run_door_keys = {"id", "kind", "ends", "waypoints", "width_m", "rooms"}
     for r in rec["rooms"]:
         assert run_room_keys <= set(r)

@@ -1,5 +1,5 @@
 """``evidence``: a scan's door evidence, the detector's boxes and the ray gaps (paper Sec. III-A-1/2;
-``explore.door_evidence`` uses it)."""
+``explore.doors.evidence`` uses it)."""
 
 from __future__ import annotations
 

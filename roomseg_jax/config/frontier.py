@@ -1,4 +1,4 @@
-"""``frontier``: within-room exploration (paper Sec. III-B; ``explore.frontiers`` uses it)."""
+"""``frontier``: within-room exploration (paper Sec. III-B; ``explore.policy.frontiers`` uses it)."""
 
 from __future__ import annotations
 

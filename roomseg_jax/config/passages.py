@@ -1,5 +1,5 @@
 """``passages``: room boundaries where free space narrows without a door (beyond the paper: open
-plans, corridor sections; ``explore.passages`` and ``explore.room_split`` use it)."""
+plans, corridor sections; ``explore.rooms.passages`` and ``explore.rooms.split`` use it)."""
 
 from __future__ import annotations
 

@@ -7,7 +7,7 @@ import dataclasses
 
 from roomseg_jax.config.key import check, key
 
-NEXT_ROOM_ORDERS = ("nearest", "tour")              # explore.topology.TopologyMap.next_room
+NEXT_ROOM_ORDERS = ("nearest", "tour")              # explore.rooms.topology.TopologyMap.next_room
 
 
 @dataclasses.dataclass(frozen=True)

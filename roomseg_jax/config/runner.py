@@ -1,4 +1,4 @@
-"""``runner``: the batch runner's bookkeeping (paper Sec. IV: episodes, budgets; ``explore.runner``)."""
+"""``runner``: the batch runner's bookkeeping (paper Sec. IV: episodes, budgets; ``explore.run.runner``)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import dataclasses
 
 from roomseg_jax.config.key import check, key
 
-DOOR_SOURCES = ("detector", "rays", "gt", "none")   # explore.door_sources implements each
+DOOR_SOURCES = ("detector", "rays", "gt", "none")   # explore.doors.sources implements each
 
 
 @dataclasses.dataclass(frozen=True)

@@ -10,7 +10,7 @@ line's extremes along its main axis, its width their distance, its waypoints the
 is that of a door opening (``DOOR_WIDTH_M``: the extrusion rule of ``sim.maps_io``, which puts a door
 frame on a ground-truth cut of 0.5-1.3 m between walls), else a ``passage`` (an open-plan cut).
 With an exploration's doors (``explore.types.Door``) the boundaries are those doors
-(:func:`boundaries_from`), their rooms read under their waypoints as ``explore.outputs.rooms_json`` does.
+(:func:`boundaries_from`), their rooms read under their waypoints as ``explore.run.outputs.rooms_json`` does.
 """
 
 from __future__ import annotations

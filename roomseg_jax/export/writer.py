@@ -2,15 +2,15 @@
 
 Files, all in the input map's grid and frame (its resolution and map_server origin):
 * ``labels.npy`` (int32, 0 = no room), ``labels.png`` (16-bit room ids) and ``labels.yaml`` beside it
-  (map_server, ``mode: raw``): ``explore.outputs.write_label_files``, the files a run's episode has;
+  (map_server, ``mode: raw``): ``explore.run.outputs.write_label_files``, the files a run's episode has;
 * ``rooms.json``: ``resolution``, ``origin``; per room ``id``, ``area_m2``, ``centroid``, ``centre`` (a
   reachable centre), ``bbox`` [x0, y0, x1, y1], ``polygon`` (outer ring of its largest piece),
   ``outline`` (every piece: rings, the outer first), ``neighbours``; per door / passage (``doors``)
   ``id``, ``kind``, ``ends``, ``waypoints``, ``width_m``, ``rooms``. Every coordinate in map-frame
   metres, and again in cells under the same name + ``_cells`` ((row, col); bbox_cells [row0, col0,
   row1, col1), exclusive ends). The metre keys are those of a run's ``rooms.json``
-  (``explore.outputs.rooms_json``);
-* ``topology.json``: an exploration's own (``explore.outputs.topology_json``), else the room graph as
+  (``explore.run.outputs.rooms_json``);
+* ``topology.json``: an exploration's own (``explore.run.outputs.topology_json``), else the room graph as
   node-link JSON (nodes: rooms with ``centre``, ``area_m2``; links: ``door`` id, ``kind``, ``width_m``,
   ``door_ends``), the key names of a run's;
 * ``rooms.geojson`` (``export.geojson``), ``metrics.json``, ``map_free.npy`` (the map's free cells,
@@ -106,7 +106,7 @@ def _json(path: Path, obj) -> None:
 def write_result(seg, out, overlay: bool = True) -> dict[str, Path]:
     """Writes ``seg``'s files (module docstring) into folder ``out`` (created); {name: path}.
     ``overlay=False`` skips the picture."""
-    from roomseg_jax.explore.outputs import write_label_files   # the run's label files, same bytes
+    from roomseg_jax.explore.run.outputs import write_label_files   # the run's label files, same bytes
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     labels = np.asarray(seg.labels, np.int32)
