@@ -3,7 +3,7 @@
 Why a module: each variable was read where it is used, so a bad value surfaced late, as an internal
 error (``ROOMSEG_HOST_DEVICES=two``) or as a native abort of XLA with a long dump (a malformed
 ``XLA_FLAGS``, ``JAX_PLATFORMS=cuda`` without a GPU). :func:`check` runs before any command imports
-jax; a bad value raises ``commands._validate.UsageError`` naming the variable, its value and what was
+jax; a bad value raises ``usage.UsageError`` naming the variable, its value and what was
 expected. Standard library only.
 
 What jax alone can judge (an XLA flag name it knows, a backend that starts) is asked of a child
@@ -18,7 +18,7 @@ import re
 import subprocess
 import sys
 
-from roomseg_jax.commands._validate import UsageError, fail
+from roomseg_jax.usage import UsageError, fail
 
 # name -> (what it holds, the rule's kind). "count": a whole number; "positive": >= 1; "flag": empty,
 # 0/1, true/false, yes/no, on/off;
@@ -140,7 +140,7 @@ def check(environ=os.environ, jax: bool = True) -> None:
 def refusal(prog: str, environ=os.environ) -> str | None:
     """For the experiment scripts (which start jax themselves): the error line ``<prog>: error: ...``
     of :func:`check`, or None."""
-    from roomseg_jax.commands._validate import one_line
+    from roomseg_jax.usage import one_line
     try:
         check(environ)
     except UsageError as e:

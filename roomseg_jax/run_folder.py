@@ -28,7 +28,7 @@ import re
 import shutil
 from pathlib import Path
 
-from roomseg_jax.commands._validate import fail
+from roomseg_jax.usage import UsageError, fail, one_line
 
 FINGERPRINT = "run_fingerprint.json"
 MANIFEST = "run_manifest.json"
@@ -253,10 +253,39 @@ def refuse_folders(prog: str, folders: dict) -> str | None:
     """The experiment scripts' check of their output folders before the first episode: each of
     ``folders`` {option: path} a folder that is (or can be made) writable and a place a run may go;
     the error line ``<prog>: error: ...`` for the first that is not, else None."""
-    from roomseg_jax.commands._validate import UsageError, one_line, out_dir
     try:
         for option, path in folders.items():
             out_dir(option, path)
     except UsageError as e:
         return f"{prog}: error: {one_line(e)}"
     return None
+
+
+def nearest_existing(p: Path) -> Path:
+    """The nearest folder of ``p`` or above it that exists (where a missing folder would be created)."""
+    p = Path(os.path.abspath(p))
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def out_dir(option: str, path) -> Path:
+    """A folder that exists and is writable, or that can be created (nothing is created here), and
+    a place a run may go (``run_folder.check_place``: not empty, not the current / home folder
+    holding other files)."""
+    check_place(option, path)
+    p = Path(path)
+    if p.is_symlink() and not p.exists():
+        fail(option, p, "is a broken symbolic link, expected a folder")
+    if p.exists() and not p.is_dir():
+        fail(option, p, "is a file, expected a folder (created if missing)")
+    if p.is_dir():
+        if not os.access(p, os.W_OK | os.X_OK):
+            fail(option, p, "folder is not writable")
+        return p
+    anc = nearest_existing(p)
+    if not anc.is_dir():
+        fail(option, p, f"cannot be created: {anc} is a file")
+    if not os.access(anc, os.W_OK | os.X_OK):
+        fail(option, p, f"cannot be created: {anc} is not writable")
+    return p

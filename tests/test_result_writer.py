@@ -106,7 +106,7 @@ def test_segment_command_reads_a_yaml_and_writes_the_result(tmp_path, capsys):
     (tmp_path / "m.yaml").write_text("image: m.pgm\nresolution: 0.05\norigin: [1.0, 2.0, 0.0]\n")
     assert roomseg(["segment", "--method", "passages", "--map", str(tmp_path / "m.yaml"),
                     "--out", str(tmp_path / "out")]) == 0
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == sorted(RESULT_FILES)
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == sorted((*RESULT_FILES, "run_manifest.json"))
     assert yaml.safe_load((tmp_path / "out" / "labels.yaml").read_text())["origin"][:2] == [1.0, 2.0]
     assert json.loads((tmp_path / "out" / "metrics.json").read_text())["n_rooms_found"] == 2
 

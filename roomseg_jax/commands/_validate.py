@@ -29,44 +29,32 @@ import re
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import NoReturn
 
 from roomseg_jax.checksums import sha256_file
 from roomseg_jax.host_devices import cpu_device_count
+from roomseg_jax.run_folder import nearest_existing
+from roomseg_jax.run_folder import out_dir as out_dir   # re-exported: the commands check --out with it
 # sim.spec is standard library only; its seed range and kinds are re-exported (V.MAX_SEED checks every --seed)
 from roomseg_jax.sim.spec import MAX_SEED as MAX_SEED
 from roomseg_jax.sim.spec import PROCEDURAL_KINDS as PROCEDURAL_KINDS
 from roomseg_jax.sim.grid import CELL_M
 from roomseg_jax.sim.spec import parse_map_modifiers, parse_procedural
+from roomseg_jax.usage import MAX_LINE as MAX_LINE
+from roomseg_jax.usage import UsageError as UsageError
+from roomseg_jax.usage import fail as fail
+from roomseg_jax.usage import one_line as one_line
 
 MAX_PIXELS_ENV = "ROOMSEG_MAX_PIXELS"
 DEFAULT_MAX_PIXELS = 8_000_000       # ~2,800 px a side; 8000 x 8000 (64 M px) ran out of memory in 3 min
 MAX_STARTS = 10_000
 FREE_GRAY = 250                      # ipa maps: free space is gray >= 250 (baselines._maps.FREE_MIN_GRAY)
 WEIGHTS_ENV = "ROOMSEG_DETECTOR_WEIGHTS"    # detector.WEIGHTS_ENV
-MAX_LINE = 1000                      # characters of one error line
 YAML_MAX_BYTES = 1 << 20             # a config or map_server YAML is a few hundred bytes
 YAML_MAX_DEPTH = 32                  # nesting levels (the configuration tree has two)
 YAML_MAX_NODES = 100_000             # nodes after aliases are expanded (an alias bomb: billions)
 RENDER_EXTS = (".png", ".jpg", ".jpeg", ".pdf", ".svg", ".tif", ".tiff", ".webp")
 
 
-class UsageError(ValueError):
-    """A user input that cannot work: one line ``<option> <value>: <what was expected>``."""
-
-
-def fail(option: str, value, expected: str) -> NoReturn:
-    raise UsageError(f"{option} {value}: {expected}")
-
-
-def one_line(text, limit: int = MAX_LINE) -> str:
-    """``text`` with its line breaks folded, so a message is always one line, and cut in the middle
-    to at most ``limit`` characters (a value quoted in a message may be megabytes long)."""
-    text = re.sub(r"\s*\n\s*", " ", str(text)).strip()
-    if len(text) > limit:
-        half = (limit - 5) // 2
-        text = f"{text[:half]} ... {text[-half:]}"
-    return text
 
 
 def report(command: str, err) -> int:
@@ -457,36 +445,6 @@ def scene_spec(option: str, spec: str, seed: int, cap: int) -> MapInput:
 
 
 # ----------------------------------------------------------------------------- outputs
-def _nearest_existing(p: Path) -> Path:
-    p = Path(os.path.abspath(p))
-    while not p.exists() and p != p.parent:
-        p = p.parent
-    return p
-
-
-def out_dir(option: str, path) -> Path:
-    """A folder that exists and is writable, or that can be created (nothing is created here), and
-    a place a run may go (``run_folder.check_place``: not empty, not the current / home folder
-    holding other files)."""
-    from roomseg_jax.run_folder import check_place
-    check_place(option, path)
-    p = Path(path)
-    if p.is_symlink() and not p.exists():
-        fail(option, p, "is a broken symbolic link, expected a folder")
-    if p.exists() and not p.is_dir():
-        fail(option, p, "is a file, expected a folder (created if missing)")
-    if p.is_dir():
-        if not os.access(p, os.W_OK | os.X_OK):
-            fail(option, p, "folder is not writable")
-        return p
-    anc = _nearest_existing(p)
-    if not anc.is_dir():
-        fail(option, p, f"cannot be created: {anc} is a file")
-    if not os.access(anc, os.W_OK | os.X_OK):
-        fail(option, p, f"cannot be created: {anc} is not writable")
-    return p
-
-
 def out_file(option: str, path, exts: tuple[str, ...] | None = None) -> Path:
     """A file that can be written: not a folder, with one of ``exts``, in a writable (or creatable) folder."""
     p = Path(path)
@@ -499,7 +457,7 @@ def out_file(option: str, path, exts: tuple[str, ...] | None = None) -> Path:
     parent = p.parent
     if parent.exists() and not parent.is_dir():
         fail(option, p, f"cannot be written: {parent} is a file")
-    anc = _nearest_existing(parent)
+    anc = nearest_existing(parent)
     if not anc.is_dir():
         fail(option, p, f"cannot be written: {anc} is a file")
     if not os.access(anc, os.W_OK | os.X_OK):

@@ -21,9 +21,10 @@ from __future__ import annotations
 import numpy as np
 from scipy import ndimage
 
+from roomseg_jax.sim.grid import CELL_M
+
 __all__ = ["OPENING_M", "find_openings", "framed_openings", "door_leaves"]
 
-CELL_M = 0.05              # sim.scene.CELL_M (this module imports no jax)
 OPENING_M = (0.6, 1.3)     # free width between the two wall ends
 STUB_M = 0.2               # a wall end continues at least this far along the wall
 SIDE_M = 0.4               # free space this far across the wall, on both sides

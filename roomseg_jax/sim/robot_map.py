@@ -32,12 +32,13 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from roomseg_jax.sim.grid import CELL_M
+
 __all__ = ["FREE", "UNKNOWN", "OCCUPIED", "LEVELS", "SLAM_LEVEL", "MAX_LEVEL", "RobotMap", "RobotMapLevel",
            "degrade", "check_level"]
 
 FREE, UNKNOWN, OCCUPIED = 254, 205, 0      # map_server trinary values
 WALL_BAND = 2                              # cells of wall a laser sees beside the free space
-CELL_M = 0.05                              # the ipa maps' resolution (sim.scene.CELL_M)
 _EIGHT = np.ones((3, 3), bool)
 
 
