@@ -37,7 +37,7 @@ def episode_digest(folder: Path) -> dict[str, str]:
 def run_suite(out: Path, batch: int) -> float:
     """Runs the demo suite at device batch ``batch`` into ``out``; returns the wall seconds."""
     from roomseg_jax.config import Config
-    from roomseg_jax.commands.demo import DEMO_SEEDS, DEMO_STARTS, apartment_suite
+    from roomseg_jax.suites import DEMO_SEEDS, DEMO_STARTS, apartment_suite
     from roomseg_jax.methods import run_batches
     scenes, infos, specs = apartment_suite(len(DEMO_SEEDS), DEMO_STARTS)
     out.mkdir(parents=True, exist_ok=True)

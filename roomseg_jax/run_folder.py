@@ -283,9 +283,15 @@ def out_dir(option: str, path) -> Path:
         if not os.access(p, os.W_OK | os.X_OK):
             fail(option, p, "folder is not writable")
         return p
-    anc = nearest_existing(p)
-    if not anc.is_dir():
-        fail(option, p, f"cannot be created: {anc} is a file")
-    if not os.access(anc, os.W_OK | os.X_OK):
-        fail(option, p, f"cannot be created: {anc} is not writable")
+    check_creatable(option, p, p, "created")
     return p
+
+
+def check_creatable(option: str, p: Path, below: Path, verb: str) -> None:
+    """Refuses ``p`` when the nearest existing folder of ``below`` (``p`` itself or its parent) is a
+    file or not writable: ``p`` could not be ``verb`` ("created", "written") there."""
+    anc = nearest_existing(below)
+    if not anc.is_dir():
+        fail(option, p, f"cannot be {verb}: {anc} is a file")
+    if not os.access(anc, os.W_OK | os.X_OK):
+        fail(option, p, f"cannot be {verb}: {anc} is not writable")

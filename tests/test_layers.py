@@ -18,8 +18,7 @@ PACKAGES = ("roomseg_jax", "detector")
 # (importing file, imported module) still waiting for another change; each must still be needed
 # the demo suite moved into commands/demo.py (38-wings), which two benchmarks import from there (up):
 # it belongs below the command line (a follow-up of issue 38)
-PENDING = {(f"roomseg_jax/benchmarks/{b}.py", m) for b in ("gpu", "runner")
-           for m in ("roomseg_jax.commands.demo", "roomseg_jax.commands.demo.apartment_suite")}
+PENDING: set = set()   # (file, import) edges allowed for now; none
 
 
 def _module(path: Path) -> str:

@@ -2,7 +2,7 @@
 
 ``python -m roomseg_jax.benchmarks.gpu [--quick] [--batches 64,256,1024] [--steps 60] [--doors gt]
 [--devices 0] [--json FILE]``. For every batch size B: B episodes (procedural cluttered apartments of
-the demo's generator, ``commands.demo.apartment_suite``, 16 scenes with B / 16 starts each; fewer
+the demo's generator, ``suites.apartment_suite``, 16 scenes with B / 16 starts each; fewer
 scenes for B < 16) run together as one device batch with a short step budget (``--steps``,
 ``runner.step_budget``) to the end. A warm-up first runs the same batch with a 20-step budget and
 ``BatchRunner.precompile`` (the wavefront at every ready-batch size, the rollout at every batch size
@@ -47,7 +47,7 @@ def measure(batch: int, steps: int, doors: str, devices: int, seed0: int = 700) 
     """One batch size: warm-up (compile) then the measured run; returns the row."""
     from roomseg_jax.config import Config
     from roomseg_jax.explore.run.outputs import split_totals
-    from roomseg_jax.commands.demo import apartment_suite
+    from roomseg_jax.suites import apartment_suite
     from roomseg_jax.methods import run_batches
     n_scenes = min(N_SCENES, batch)
     t0 = time.perf_counter()

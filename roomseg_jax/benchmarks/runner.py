@@ -83,7 +83,7 @@ def _in_run(m: dict) -> str:
 
 
 def run(quick: bool) -> list[Row]:
-    from roomseg_jax.commands.demo import apartment_suite as build
+    from roomseg_jax.suites import apartment_suite as build
     doors = os.environ.get("ROOMSEG_BENCH_DOORS", "gt")
     compact = os.environ.get("ROOMSEG_BENCH_COMPACT", "1") != "0"
     n_scenes = 2 if quick else 4

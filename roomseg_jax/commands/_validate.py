@@ -32,7 +32,7 @@ from pathlib import Path
 
 from roomseg_jax.checksums import sha256_file
 from roomseg_jax.host_devices import cpu_device_count
-from roomseg_jax.run_folder import nearest_existing
+from roomseg_jax.run_folder import check_creatable
 from roomseg_jax.run_folder import out_dir as out_dir   # re-exported: the commands check --out with it
 # sim.spec is standard library only; its seed range and kinds are re-exported (V.MAX_SEED checks every --seed)
 from roomseg_jax.sim.spec import MAX_SEED as MAX_SEED
@@ -457,11 +457,7 @@ def out_file(option: str, path, exts: tuple[str, ...] | None = None) -> Path:
     parent = p.parent
     if parent.exists() and not parent.is_dir():
         fail(option, p, f"cannot be written: {parent} is a file")
-    anc = nearest_existing(parent)
-    if not anc.is_dir():
-        fail(option, p, f"cannot be written: {anc} is a file")
-    if not os.access(anc, os.W_OK | os.X_OK):
-        fail(option, p, f"cannot be written: {anc} is not writable")
+    check_creatable(option, p, parent, "written")
     return p
 
 

@@ -15,32 +15,9 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
-# the modules below (jax among them) are imported where they are used: ``roomseg demo`` reads the
-# constants while it checks its arguments, before jax loads (issue 18)
-DEMO_SEEDS = (11, 12, 13, 14, 15)   # scene seeds of ``roomseg demo`` (procedural:apartment:seed=N:clutter=0.3)
-DEMO_STARTS = 4
-
-
-def apartment_suite(n_scenes: int, n_starts: int, seed0: int = 0):
-    """(scenes, infos, specs): procedural cluttered apartments (``DEMO_SEEDS``, then 100, 101, ...,
-    each + ``seed0``) with seeded starts; episode k = scene * n_starts + j."""
-    import numpy as np
-
-    from roomseg_jax.explore.run.scenes import scene_info
-    from roomseg_jax.explore.types import EpisodeSpec
-    from roomseg_jax.sim.maps_io import scene_from_spec
-    from roomseg_jax.sim.starts import sample_starts
-    scenes, infos, specs = [], [], []
-    seeds = list(DEMO_SEEDS) + [100 + i for i in range(max(0, n_scenes - len(DEMO_SEEDS)))]
-    for i, s in enumerate(seeds[:n_scenes]):
-        spec = f"procedural:apartment:seed={s + seed0}:clutter=0.3"
-        scene = scene_from_spec(spec)
-        info = scene_info(scene, np.asarray(scene.room, np.int32), spec, "free")
-        scenes.append(scene)
-        infos.append(info)
-        for st in sample_starts(info.passable, n_starts, seed=1000 * (s + seed0) + 7):
-            specs.append(EpisodeSpec(k=len(specs), scene=i, start=st))
-    return scenes, infos, specs
+# jax-free at import: ``roomseg demo`` reads the suite's sizes while it checks its arguments, before jax
+# loads (issue 18); the suite's builder imports the world where it is called
+from roomseg_jax.suites import DEMO_SEEDS, DEMO_STARTS, apartment_suite
 
 
 def add_arguments(p):
