@@ -6,7 +6,7 @@ errors all derive from the fields.
 Sections: ``env`` (with ``env.camera``, the kernels' ``CameraIntrinsics``), ``nav``, ``frontier``,
 ``policy``, ``doors``, ``evidence``, ``passages``, ``runner``; the tree is :class:`Config`.
 The learned baseline's training and model configs (``learned/``) are the training script's own,
-not keys of a run (docs/pending/38-config.md).
+not keys of a run (docs/DECISIONS.md 11.3).
 """
 
 from roomseg_jax.config.doors import DoorParams

@@ -8,7 +8,7 @@ The writer (``EventLog``) appends a line per event and flushes it, so a killed r
 up to its last step; ``read_events`` reads a log back and refuses a line that is no event, naming
 the file and line.
 
-Wiring into the runner and the policy waits for the explore/ restructure (docs/pending/42-api.md lists
+Wiring into the runner and the policy waits for the explore/ restructure (results/history.md, 11.4, lists
 where each event arises).
 """
 

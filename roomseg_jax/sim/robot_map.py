@@ -20,7 +20,7 @@ order on the rotated grid:
    one side, 0.1-0.3 m per level) unknown.
 
 Level 0 is the identity (the free space, furniture and ground truth as given); levels 1-3 scale the
-rates in :data:`LEVELS`. Level 2 is the one chosen as SLAM-like (docs/pending/41-worlds.md).
+rates in :data:`LEVELS`. Level 2 is the one chosen as SLAM-like (docs/DECISIONS.md 1.8).
 Same (map, level, seed) -> the same map bit for bit: each defect draws from its own child of
 ``SeedSequence([seed, level])``. NumPy / SciPy only (a host-side map model, no kernel).
 """
