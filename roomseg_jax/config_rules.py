@@ -95,7 +95,7 @@ def _policy(v: _Fields) -> None:
     _require(v.next_room_order in NEXT_ROOM_ORDERS,
              f"next_room_order must be one of {NEXT_ROOM_ORDERS}, got {v.next_room_order!r}")
     _at_least(v, 0, "max_escapes", "min_room_cells", "max_reopen", "min_progress_cells", "view_min_cells",
-              "view_max_per_room", "view_max_pocket_cells")
+              "view_max_per_room", "view_max_pocket_cells", "stop_min_cells", "stop_sight_cells")
     _at_least(v, 1, "view_rays", "view_spacing_cells")
     _fraction(v, "view_near_share")
     _positive(v, "view_radius_cells")

@@ -18,8 +18,10 @@ if TYPE_CHECKING:   # importing this module stays free of jax: the CLI checks --
 METHODS = ("ours", "wfd", "ffd", "learned")
 
 
-def selector_factory(method: str, config: Config):
-    """``BatchRunner``'s per-episode selector factory for ``method``; None: the runner's own (ours)."""
+def selector_factory(method: str, config: Config, infos=None):
+    """``BatchRunner``'s per-episode selector factory for ``method``; None: the runner's own (ours).
+    ``infos``: the batch's ``SceneInfo`` list, whose map extents WFD / FFD's stop check looks in
+    (issue 40; None: the whole grid)."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)}, got {method!r}")
     if method == "ours":
@@ -28,7 +30,12 @@ def selector_factory(method: str, config: Config):
         from roomseg_jax.learned.selector import make_factory
         return make_factory(config)
     from roomseg_jax.baselines.exploration import make_selector
-    return lambda spec, shape: make_selector(method, spec.start[:2], shape, config.frontier)
+    from roomseg_jax.explore.reachable_unknown import StopCheck
+
+    def stop(spec, shape):   # issue 40: the same map-wide check before "done"
+        extent = shape if infos is None else infos[spec.scene].passable.shape
+        return StopCheck.from_config(config, shape, extent) if config.policy.stop_map_check else None
+    return lambda spec, shape: make_selector(method, spec.start[:2], shape, config.frontier, stop=stop(spec, shape))
 
 
 def run_batches(scenes, infos, specs, config: Config, out, batch: int, seed: int, progress=None, env=None,
@@ -42,7 +49,7 @@ def run_batches(scenes, infos, specs, config: Config, out, batch: int, seed: int
     from roomseg_jax.explore.runner import BatchRunner
     from roomseg_jax.sim.adapter import SimEnv
     env = env or SimEnv(config.env, views=config.needs_views)
-    factory = selector_factory(method, config)
+    factory = selector_factory(method, config, infos)
     results, splits = [], []
     for i in range(0, len(specs), batch):
         runner = BatchRunner(env, scenes, infos, specs[i:i + batch], config, out, seed=seed,

@@ -66,7 +66,8 @@ class WFDSelector:
     last_kept: list[int] = []    # doors are never kept (a frontier explorer ignores them)
 
     def __init__(self, start_rc, shape: tuple[int, int], params: fr.FrontierParams = fr.FrontierParams(),
-                 rank: str = "cost", segmenter: str | None = None, cell_m: float = CELL_M):
+                 rank: str = "cost", segmenter: str | None = None, cell_m: float = CELL_M, stop=None):
+        self.stop = stop   # issue 40: ``reachable_unknown.StopCheck`` before "done" (None: no check)
         if segmenter is not None:
             get_segmenter(segmenter)  # refuse an unknown name now, not at the episode's end
         self.segmenter, self.cell_m = segmenter, cell_m
@@ -114,6 +115,8 @@ class WFDSelector:
         if goal is not None and reached and self._near(goal, self.last_goal):
             fr.blacklist_disk(self.blacklist, goal, self.params.blacklist_radius)  # reached, yet still a frontier
             goal, dist = self._best_or_rim(ctx, region, candidates, dist)
+        if goal is None and self.stop is not None:   # issue 40: "done" only when the map-wide check agrees
+            goal = self.stop.goal(ctx.explored, ctx.obstacle, ctx.robot_rc)
         self.last_goal = None if goal is None else np.asarray(goal, np.float64)
         self.last_goal_dist = np.inf if goal is None else float(dist[int(goal[0]), int(goal[1])])
         result = Goal(GoalKind.DONE) if goal is None else Goal(GoalKind.FRONTIER, self.last_goal)
@@ -138,8 +141,8 @@ class FFDSelector(WFDSelector):
     """Fast frontier detection: goals from the latest scan's frontiers first, the frontier database second."""
 
     def __init__(self, start_rc, shape: tuple[int, int], params: fr.FrontierParams = fr.FrontierParams(),
-                 rank: str = "cost", segmenter: str | None = None, cell_m: float = CELL_M):
-        super().__init__(start_rc, shape, params, rank, segmenter, cell_m)
+                 rank: str = "cost", segmenter: str | None = None, cell_m: float = CELL_M, stop=None):
+        super().__init__(start_rc, shape, params, rank, segmenter, cell_m, stop)
         self.seen_before = np.zeros(shape, bool)  # explored cells up to the previous scan
 
     def latest_frontier(self, ctx: ScanContext, frontier: np.ndarray) -> np.ndarray:

@@ -28,11 +28,11 @@ import numpy as np
 from scipy import ndimage
 
 from roomseg_jax.explore import outputs as out_io
-from roomseg_jax.explore import room_split, small_rooms
+from roomseg_jax.explore import reachable_unknown, room_split, small_rooms
 from roomseg_jax.explore.types import Goal, GoalKind, SceneInfo
 from roomseg_jax.sim.scene import CELL_M
 
-TERMINATIONS = ("all rooms explored", "rooms left", "step budget", "stuck")
+TERMINATIONS = ("all rooms explored", "rooms left", "unexplored space left", "step budget", "stuck")
 
 
 @dataclasses.dataclass
@@ -61,7 +61,10 @@ class Episode:
         """Why the episode ends after this scan's ``goal``, or None while it goes on
         (``max_unmoved`` None: no bound on goals reached in place)."""
         if goal.kind == GoalKind.DONE:
-            return "rooms left" if rooms_left_of(self.selector) else "all rooms explored"
+            if rooms_left_of(self.selector):
+                return "rooms left"
+            # issue 40: never-observed space a reachable pose sees, left after every fallback
+            return "unexplored space left" if reachable_unknown.left_of(self.selector) else "all rooms explored"
         if self.steps >= self.budget:
             return "step budget"
         if self.idle >= max_idle or (max_unmoved is not None and self.unmoved >= max_unmoved):
@@ -162,6 +165,7 @@ def finish(ep: Episode, m: dict, reason: str, info: SceneInfo, config, out: Path
     if topo is not None:   # a selector without rooms (WFD / FFD) has none to leave
         metrics.update(rooms_left=len(left), unobserved_m2_left=round(left_m2, 3), rooms_left_detail=left,
                        rooms_reopened=int(sum(getattr(ep.selector, "reopened", {}).values())))
+    metrics.update(reachable_unknown.metrics_of(ep.selector, info.frame.to_xy))   # issue 40
     if info.gt is not None:
         from roomseg_jax.metrics import segmentation_scores
         s = segmentation_scores(labels, info.gt)

@@ -36,7 +36,7 @@ from scipy import ndimage
 
 from roomseg_jax import config_rules
 from roomseg_jax.explore import frontiers as fr
-from roomseg_jax.explore import room_split, views
+from roomseg_jax.explore import reachable_unknown, room_split, views
 from roomseg_jax.explore.passages import PassageParams
 from roomseg_jax.explore.topology import (EXPLORING, UNEXPLORED, TopologyMap, UpdateResult,
                                           draw_segment, in_region)
@@ -74,6 +74,12 @@ class PolicyParams:
     view_spacing_cells: int = 3      # candidate views: every this-many-th reachable cell
     view_near_share: float = 0.8     # the nearest candidate whose gain is at least this share of the best
     view_radius_cells: float = 3.0   # success radius of a view goal (a frontier goal's is 0.5 m)
+    # issue 40 (``explore/reachable_unknown.py``): the map-wide stop check and a room's mouth goal
+    stop_map_check: bool = True      # before "done": drive to never-observed space a reachable pose sees
+                                     # (the last fallback), else end "unexplored space left"
+    mouth_goals: bool = True         # before a room closes: such space whose mouth touches the room
+    stop_min_cells: int = 200        # ... counted from this many cells, and this many seen by the scan (0.5 m2)
+    stop_sight_cells: int = 20       # ... mouths within this many cells (1 m) of a reachable pose, round no wall
 
     def __post_init__(self):
         config_rules.check("policy", self)
@@ -163,6 +169,11 @@ class RoomPolicy:
         self.reopened: dict[int, int] = {}
         self.left: dict[int, str] = {}
         self._unseen_anchor: np.ndarray | None = None   # the anchor whose view the last judgement failed on
+        # issue 40: the map-wide stop check (the last fallback) and the rooms' mouth goals
+        self.stop = reachable_unknown.StopCheck(shape, self.extent, inflate_cells=self.reach_inflate_cells,
+                                                sight_cells=rules.stop_sight_cells, min_cells=rules.stop_min_cells,
+                                                range_cells=self.view_range_cells, n_rays=rules.view_rays,
+                                                tried_radius=params.blacklist_radius)
 
     def walls(self, ctx: ScanContext) -> np.ndarray:
         w = self.topo.door_walls(ctx.free.shape, self.params.door_thickness)
@@ -247,11 +258,18 @@ class RoomPolicy:
             if goal_rc is None and self.rules.view_goals:
                 goal_rc = self._view_goal(ctx.obstacle, scan_walls(), ctx.explored, region, robot)
                 viewing = goal_rc is not None
+            if goal_rc is None and self.rules.mouth_goals:   # issue 40 item 2: an exit seen as a sliver
+                goal_rc = self.stop.mouth_goal(ctx.explored, ctx.obstacle, robot, region, scan_walls())
+                viewing = goal_rc is not None
         goal = decide(topo, res, goal_rc, np.asarray(ctx.robot_rc, np.float64), seen, self.rules.next_room_order)
         if viewing and goal.kind == GoalKind.FRONTIER:
             goal = dataclasses.replace(goal, radius_cells=self.rules.view_radius_cells)
         if goal.kind == GoalKind.DONE and recompute is not None:
             goal = self._stop_check(ctx, *grids(), recompute)
+        if goal.kind == GoalKind.DONE and self.rules.stop_map_check:   # issue 40: the last fallback
+            pose = self.stop.goal(ctx.explored, ctx.obstacle, ctx.robot_rc)
+            if pose is not None:
+                goal = Goal(GoalKind.FRONTIER, pose, node=topo.current, radius_cells=self.rules.view_radius_cells)
         if goal.kind == GoalKind.FRONTIER:
             self._goal_dist = float(dist[int(goal.target_rc[0]), int(goal.target_rc[1])])
         return self._issue(goal, ctx.robot_rc)
