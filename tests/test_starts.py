@@ -92,3 +92,19 @@ def test_roomseg_run_refuses_a_start_in_a_pocket(tmp_path, capsys):
     err = capsys.readouterr().err
     assert rc == 2 and "pocket" in err and f"({x:.2f}, {y:.2f}) m" in err, err
     assert not (tmp_path / "o").exists()
+
+
+def test_spread_starts_cover_the_reachable_space_evenly_and_repeat_with_the_seed():
+    """Issue 40's start sweep: farthest-point starts, all where the robot fits in the part it can
+    leave (never in the pocket past the 5-cell gap), farther apart than random draws, seeded."""
+    p = _two_rooms(gap=5)
+    a = st.spread_starts(p, 6, seed=1)
+    np.testing.assert_array_equal(a, st.spread_starts(p, 6, seed=1))
+    assert not np.array_equal(a, st.spread_starts(p, 6, seed=2))
+    rlab, sizes = st.reach_components(p)
+    big = int(np.argmax(sizes[1:])) + 1
+    fits = st.drivable(p)
+    for r, c, _ in a:
+        assert fits[int(r), int(c)] and rlab[int(r), int(c)] == big
+    gaps = lambda s: min(np.hypot(*(s[i, :2] - s[j, :2])) for i in range(len(s)) for j in range(i))  # noqa: E731
+    assert gaps(a) > gaps(st.sample_starts(p, 6, seed=1))

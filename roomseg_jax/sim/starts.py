@@ -110,3 +110,28 @@ def check_start_reach(passable: np.ndarray, starts: np.ndarray, radius_cells: fl
             raise ValueError(f"{where} is in a pocket of {size * CELL_M ** 2:.1f} m2 that the robot (radius "
                              f"{radius_cells * CELL_M:.2f} m) cannot leave; the largest area it can drive "
                              f"through is {largest * CELL_M ** 2:.1f} m2 (--starts K samples there)")
+
+
+def spread_starts(passable: np.ndarray, k: int, seed: int, clearance_cells: float = 7.0,
+                  radius_cells: float = ROBOT_RADIUS_CELLS) -> np.ndarray:
+    """float32[k, 3] (row, col, heading): ``k`` starts spread evenly over the largest part of
+    ``passable`` bool[H, W] the robot can drive in (issue 40's start sweep): seeded farthest-point
+    sampling (straight-line distance) over the cells where the robot disk of ``radius_cells`` fits
+    in that part (:func:`reach_components`, :func:`drivable`), more than ``clearance_cells`` from the
+    edge of the free space where such cells exist. The first start is a seeded draw, each next one
+    the cell farthest from those chosen (ties: the first in row-major order); headings are seeded draws."""
+    passable = np.asarray(passable, bool)
+    rlab, sizes = reach_components(passable, radius_cells)
+    if len(sizes) < 2:
+        raise ValueError(f"the map has no place where the robot (radius {radius_cells * CELL_M:.2f} m) fits")
+    fits = drivable(passable, radius_cells) & (rlab == int(np.argmax(sizes[1:])) + 1)
+    clear = fits & (ndimage.distance_transform_edt(passable) > clearance_cells)
+    cells = np.argwhere(clear if clear.any() else fits).astype(np.float64)
+    rng = np.random.default_rng(seed)
+    pick = [int(rng.integers(len(cells)))]
+    d = np.hypot(*(cells - cells[pick[0]]).T)
+    for _ in range(1, k):
+        pick.append(int(np.argmax(d)))
+        d = np.minimum(d, np.hypot(*(cells - cells[pick[-1]]).T))
+    heading = rng.uniform(-np.pi, np.pi, size=k)
+    return np.concatenate([cells[pick] + 0.5, heading[:, None]], 1).astype(np.float32)
