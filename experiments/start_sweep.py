@@ -126,13 +126,15 @@ def picture(passable: np.ndarray, rows: list[dict], path: Path, below: float = F
 
 
 def sweep_map(arg: str, k: int, seed: int, method: str, runs: Path, out: Path, batch: int, extra=(),
-              below: float = FALSE_BELOW) -> str:
-    """One map's sweep: run (resuming), then its CSV, picture and summary line (returned)."""
+              below: float = FALSE_BELOW, run: bool = True) -> str:
+    """One map's sweep: run (resuming; ``run`` False: only the episodes already there), then its
+    CSV, picture and summary line (returned)."""
     name, args = map_args(arg)
     run_dir = runs / f"{name}_{method}"
     starts, info = sweep_starts(args, k, seed, run_dir)
-    run_method(method, args, k, seed, run_dir, extra=[*start_options(starts, info.frame), "--batch", str(batch),
-                                                      "--quiet", *extra])
+    if run:
+        run_method(method, args, k, seed, run_dir, extra=[*start_options(starts, info.frame), "--batch", str(batch),
+                                                          "--quiet", *extra])
     rows = rows_of(run_dir, starts, info.frame)
     out.mkdir(parents=True, exist_ok=True)
     write_csv(rows, out / f"{name}.csv")
@@ -152,10 +154,13 @@ def main(argv=None) -> int:
     ap.add_argument("--batch", type=int, default=8, help="episodes per device batch")
     ap.add_argument("--false-below", type=float, default=FALSE_BELOW)
     ap.add_argument("--run-arg", action="append", default=[], help="extra argument for roomseg run (repeatable)")
+    ap.add_argument("--no-run", action="store_true",
+                    help="no episode run: the CSVs, pictures and summaries of the episodes already under --runs")
     a = ap.parse_args(argv)
     lines = []
     for m in a.maps:
-        line = sweep_map(m, a.starts, a.seed, a.method, a.runs, a.out, a.batch, a.run_arg, a.false_below)
+        line = sweep_map(m, a.starts, a.seed, a.method, a.runs, a.out, a.batch, a.run_arg, a.false_below,
+                         run=not a.no_run)
         print(line, flush=True)
         lines.append(line)
         # written after every map: a killed sweep keeps the summaries of the maps it finished

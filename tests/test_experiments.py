@@ -172,3 +172,32 @@ def test_passages_procedural_scores_the_rule_on_wall_only_maps(capsys):
     assert pp.main(["--seeds", "101"]) == 0
     line = capsys.readouterr().out.strip().splitlines()[-1]
     assert line.startswith("apartment x 1 (clutter 0.3) defaults: P ") and "segments" in line
+
+
+def test_start_sweep_rows_summary_and_picture(tmp_path):
+    """Issue 40's start sweep from finished episodes: a row per start, false stops counted and marked."""
+    import json
+
+    import cv2
+    import numpy as np
+
+    from experiments import start_sweep as ss
+    from roomseg_jax.explore.types import MapFrame
+    for k, (cov, term, fb) in enumerate([(0.99, "all rooms explored", 0), (0.40, "all rooms explored", 0),
+                                         (0.60, "unexplored space left", 2)]):
+        d = tmp_path / "run" / f"episode_{k}"
+        d.mkdir(parents=True)
+        (d / "metrics.json").write_text(json.dumps(dict(episode=k, coverage_ratio=cov, termination=term, steps=100 + k,
+                                                        wall_s=1.0, stop_fallbacks=fb, unexplored_left_m2=1.5 * fb)))
+    starts = np.array([[10.5, 10.5, 0.0], [20.5, 30.5, 1.0], [30.5, 50.5, 2.0]], np.float32)
+    rows = ss.rows_of(tmp_path / "run", starts, MapFrame(40, 60))
+    assert [r["start"] for r in rows] == [0, 1, 2] and rows[1]["x_m"] == pytest.approx(30.5 * 0.05)
+    assert [ss.false_stop(r) for r in rows] == [False, True, False] and rows[2]["fallback_fired"] == 1
+    line = ss.summary_line("m", rows, 4)
+    assert "3 / 4 episodes" in line and "min 40.0 %" in line and "median 60.0 %" in line
+    assert "all rooms explored: 2, unexplored space left: 1" in line and "false stops" in line and line.endswith("1")
+    ss.picture(np.ones((40, 60), bool), rows, tmp_path / "m.png")
+    img = cv2.imread(str(tmp_path / "m.png"))
+    assert img is not None and img.shape[2] == 3
+    opts = ss.start_options(starts[:1], MapFrame(40, 60))
+    assert opts[0] == "--start" and opts[1].split(",")[:2] == ["0.5250", "1.4750"]
