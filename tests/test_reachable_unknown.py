@@ -67,6 +67,22 @@ def test_no_patch_where_no_reachable_pose_sees_enough_unknown():
     assert ru.visible_unknown(sealed, walls, ROBOT, **dict(KW, min_cells=50)) == []
 
 
+def test_a_hole_in_a_seen_wall_narrower_than_the_robot_hides_no_patch():
+    """The building's exterior behind a wall whose depth points left a 3-cell hole: a scan sees
+    through it, but nothing the robot could enter; a hole as wide as the robot opens a patch."""
+    wall, known, _, _ = sliver_world()
+    known[10:170, 105:129] = True
+    obstacle = ndimage.binary_dilation(known, np.ones((3, 3), bool)) & wall
+    for hole, patch in ((3, False), (12, True)):
+        obs = obstacle.copy()
+        obs[100:100 + hole, 129] = False                   # the corridor's outer wall, not observed there
+        explored = known | obs
+        # 60 more columns of never-observed exterior beyond that wall
+        explored, obs = np.pad(explored, ((0, 0), (0, 60))), np.pad(obs, ((0, 0), (0, 60)))
+        got = ru.visible_unknown(explored, obs, np.array([110.5, 120.5]), **KW)
+        assert bool(got) == patch, (hole, got)
+
+
 def test_a_gap_narrower_than_the_robot_gives_no_pose_beyond_it():
     """Reachable poses need the robot disk to fit (the obstacles grown by the planner's inflation)."""
     free = np.zeros((40, 60), bool)

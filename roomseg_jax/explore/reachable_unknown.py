@@ -14,15 +14,21 @@ The model, on the robot's map (bool[H, W] each; cells of 5 cm):
    planner's tightest inflation (the disk fits), 8-connected to the robot's cell.
 2. *Sight*: the seen-free cells within ``sight_cells`` steps of a reachable pose through seen-free
    cells (a geodesic bound: a pose sees a short way past the floor it stands beside, round no wall).
-3. *Mouths*: never-observed, non-obstacle cells 8-adjacent to the sight cells (and, with ``within``,
-   inside that mask). Each 8-connected component of never-observed non-obstacle cells that holds a
-   mouth is one *patch*.
-4. A patch counts only when it holds at least ``min_cells`` cells and a 360-degree scan from its
+3. *Enterable unknown*: never-observed, non-obstacle cells that the robot disk could reach if every
+   never-observed cell were free (the cells off the grown obstacles, 8-connected to the robot, as the
+   planner plans through unknown space). Why: the exterior of a building, or the inside of a
+   furniture block, is never-observed space behind a wall whose depth points left a hole of a few
+   cells; through such a hole a scan sees nothing, and the robot cannot pass it. A gap wider than
+   the robot (the sliver exit) lets the robot through, so the space behind it is enterable.
+4. *Mouths*: enterable unknown cells 8-adjacent to the sight cells (and, with ``within``, inside
+   that mask). Each 8-connected component of never-observed non-obstacle cells that holds a mouth is
+   one *patch*; its cells are its enterable ones.
+5. A patch counts only when it holds at least ``min_cells`` cells and a 360-degree scan from its
    *view pose* (the reachable cell nearest its mouth) sees at least ``min_cells`` of them
    (``views.visible_counts``: rays over the robot's obstacles, never-observed cells transparent,
-   out to the sensor's range). That is the documented tolerance: unknown space that no scan from the
-   nearest reachable pose would reveal ``min_cells`` cells of (0.5 m2 by default) does not stop an
-   episode, e.g. the inside of a furniture block, or a corner a table leg hides.
+   out to the sensor's range). That is the documented tolerance: enterable unknown space that no
+   scan from the nearest reachable pose would reveal ``min_cells`` cells of (0.5 m2 by default) does
+   not stop an episode, e.g. a corner a table leg hides.
 
 The caller keeps the view poses it already drove to (``tried``); a patch whose view pose lies in it
 is reported (left), not driven to again, so every episode ends.
@@ -57,13 +63,16 @@ class Patch:
         return self.cells * CELL_M ** 2
 
 
-def reachable_poses(explored: np.ndarray, obstacle: np.ndarray, robot_rc, inflate_cells: int) -> np.ndarray:
+def reachable_poses(explored: np.ndarray, obstacle: np.ndarray, robot_rc, inflate_cells: int,
+                    through_unknown: bool = False) -> np.ndarray:
     """bool[H, W]: the seen-free cells (``explored & ~obstacle``) off ``obstacle`` grown by
     ``inflate_cells`` (the robot disk fits there), 8-connected to the robot's cell ``robot_rc``
     (row, col); the robot's own 3 x 3 cells count as free of the inflation (it stands there). All
-    False when the robot's cell is not seen free."""
+    False when the robot's cell is not seen free. ``through_unknown``: never-observed cells count as
+    free too (the planner's optimistic map)."""
     seen_free = explored & ~obstacle
-    trav = seen_free & ~dilate_square(obstacle, inflate_cells)
+    free = ~obstacle if through_unknown else seen_free
+    trav = free & ~dilate_square(obstacle, inflate_cells)
     h, w = trav.shape
     r, c = int(robot_rc[0]), int(robot_rc[1])
     if not (0 <= r < h and 0 <= c < w):
@@ -88,12 +97,14 @@ def visible_unknown(explored: np.ndarray, obstacle: np.ndarray, robot_rc, *, inf
     seen_free = explored & ~obstacle
     sight = ndimage.binary_dilation(reach, _EIGHT, iterations=sight_cells, mask=seen_free) | reach
     unknown = ~explored & ~obstacle
-    mouth = unknown & dilate_square(sight, 1)
+    enter = unknown & reachable_poses(explored, obstacle, robot_rc, inflate_cells, through_unknown=True)
+    mouth = enter & dilate_square(sight, 1)
     if within is not None:
         mouth &= within
     if not mouth.any():
         return []
     lab, n = ndimage.label(unknown, structure=_EIGHT)
+    lab[~enter] = 0   # a patch's cells: its enterable ones
     size = np.bincount(lab.ravel(), minlength=n + 1)
     ids = np.unique(lab[mouth])
     ids = ids[(ids > 0) & (size[ids] >= min_cells)]
