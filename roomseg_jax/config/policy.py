@@ -43,6 +43,15 @@ class PolicyParams:
                                  lo=0.0, lo_open=True, hi=1.0)
     view_radius_cells: float = key(3.0, "success radius of a view goal (cells; a frontier goal's is 0.5 m)",
                                    lo=0.0, lo_open=True, hi=1000.0)
+    # issue 40 (``explore/policy/reachable_unknown.py``): the map-wide stop check and a room's mouth goal
+    stop_map_check: bool = key(True, "before 'done': drive to never-observed space a scan from a reachable pose "
+                               "sees (the last fallback), else end 'unexplored space left'; false: no such check")
+    mouth_goals: bool = key(True, "before a room closes: drive to such space whose mouth touches the room (an exit "
+                            "seen as a sliver)")
+    stop_min_cells: int = key(200, "... such space counts from this many cells, and this many seen by the scan "
+                              "from its view pose (0.5 m2)", lo=0)
+    stop_sight_cells: int = key(20, "... its mouth within this many cells (1 m) of a reachable pose, through "
+                                "seen-free cells", lo=0, hi=1000)
 
     def __post_init__(self):
         check(self)

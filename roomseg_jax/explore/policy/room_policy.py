@@ -22,7 +22,9 @@ episode that ends while the robot could not reach a room says so. A frontier goa
 finds no path to (seen through a gap the robot does not fit) is followed by a trip to the reachable
 cell nearest it and a scan there (``PolicyParams.approach_unreachable``). Last, before a room closes,
 a pocket of unseen floor that only a gap narrower than the robot opens onto gets a view goal: the cell
-of the room from which a scan sees the most of it (``PolicyParams.view_goals``, ``explore/policy/views.py``). Baselines (WFD / FFD in
+of the room from which a scan sees the most of it (``PolicyParams.view_goals``, ``explore/policy/views.py``),
+and an exit seen only as a sliver a mouth goal; the last fallback before done is the map-wide stop
+check (``PolicyParams.stop_map_check``, ``explore/policy/reachable_unknown.py``, issue 40). Baselines (WFD / FFD in
 ``roomseg_jax.baselines``) implement the same protocol. The within-room goal finders are in
 ``room_goals.py``, the checks before a room is left behind (seen from outside, the stop check, the
 rooms left) in ``room_checks.py``.
@@ -38,6 +40,7 @@ import numpy as np
 
 from roomseg_jax.config import PolicyParams
 from roomseg_jax.explore.policy import frontiers as fr
+from roomseg_jax.explore.policy import reachable_unknown
 from roomseg_jax.explore.policy.room_checks import RoomChecks
 from roomseg_jax.explore.policy.room_goals import RoomGoals
 from roomseg_jax.explore.rooms import split as room_split
@@ -164,6 +167,12 @@ class RoomPolicy(RoomGoals, RoomChecks):
         self.reopened: dict[int, int] = {}
         self.left: dict[int, str] = {}
         self._unseen_anchor: np.ndarray | None = None   # the anchor whose view the last judgement failed on
+        # issue 40: the map-wide stop check (the last fallback) and the rooms' mouth goals
+        self.stop = reachable_unknown.StopCheck(shape, self.extent, inflate_cells=self.reach_inflate_cells,
+                                                sight_cells=policy_params.stop_sight_cells,
+                                                min_cells=policy_params.stop_min_cells,
+                                                range_cells=self.view_range_cells, n_rays=policy_params.view_rays,
+                                                tried_radius=frontier_params.blacklist_radius)
 
     @classmethod
     def from_config(cls, config, start_rc: Sequence[float], shape: tuple[int, int],
@@ -207,6 +216,11 @@ class RoomPolicy(RoomGoals, RoomChecks):
             goal = dataclasses.replace(goal, radius_cells=self.policy_params.view_radius_cells)
         if goal.kind == GoalKind.DONE and recompute is not None:
             goal = self._stop_check(ctx, grids.door_walls, grids.blocked, recompute)
+        if goal.kind == GoalKind.DONE and self.policy_params.stop_map_check:   # issue 40: the last fallback
+            pose = self.stop.goal(ctx.explored, ctx.obstacle, ctx.robot_rc)
+            if pose is not None:
+                goal = Goal(GoalKind.FRONTIER, pose, node=self.topo.current,
+                            radius_cells=self.policy_params.view_radius_cells)
         if goal.kind == GoalKind.FRONTIER:
             self._goal_dist = float(dist[int(goal.target_rc[0]), int(goal.target_rc[1])])
         return self._issue(goal, ctx.robot_rc)
@@ -269,7 +283,9 @@ class RoomPolicy(RoomGoals, RoomChecks):
         """(goal_rc float[2] or None, whether it is a view goal, dist): rule 2's goal in the room, in
         this order: the reachable cell nearest a frontier goal the planner found no path to
         (:meth:`_approach`), the best frontier cluster, the room's open rim (``frontiers.rim_goal``,
-        which may give ``dist`` anew), the room's last look (:meth:`_view_goal`). None while escaping."""
+        which may give ``dist`` anew), the room's last look (:meth:`_view_goal`), the room's mouth onto
+        never-observed space seen as a sliver (``reachable_unknown.StopCheck.mouth_goal``, issue 40). None
+        while escaping."""
         approaching, self._approaching = self._approaching, False
         if res.escaped:
             return None, False, dist
@@ -290,6 +306,9 @@ class RoomPolicy(RoomGoals, RoomChecks):
                                         lambda m, d: self._frontier_goal(m, d, robot), self.frontier_params)
         if goal_rc is None and self.policy_params.view_goals:
             goal_rc = self._view_goal(ctx.obstacle, grids.scan_walls, ctx.explored, region, robot)
+            viewing = goal_rc is not None
+        if goal_rc is None and self.policy_params.mouth_goals:   # issue 40 item 2: an exit seen as a sliver
+            goal_rc = self.stop.mouth_goal(ctx.explored, ctx.obstacle, robot, region, grids.scan_walls)
             viewing = goal_rc is not None
         return goal_rc, viewing, dist
 
