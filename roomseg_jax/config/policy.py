@@ -32,7 +32,7 @@ class PolicyParams:
                                      "nearest it and scan there, once (``RoomPolicy._approach``); false: only "
                                      "blacklisted")
     view_goals: bool = key(True, "before a room closes, drive to the reachable cell that sees the most "
-                           "never-observed floor of it and scan there (``explore/views.py``)")
+                           "never-observed floor of it and scan there (``explore/policy/views.py``)")
     view_min_cells: int = key(200, "... when that view reveals at least this many cells (0.5 m2)", lo=0)
     view_max_per_room: int = key(2, "... at most this many times per room", lo=0)
     view_max_pocket_cells: int = key(2000, "... into a pocket of unseen floor of at most this many cells (5 m2): "

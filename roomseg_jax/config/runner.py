@@ -29,7 +29,7 @@ class RunnerParams:
                                 lo=0)
     min_room_m2: float = key(1.0, "final label regions under this area (m2) merge into a neighbour (0: keep all)",
                              lo=0.0, hi=1e6)
-    video: bool = key(False, "write episode_<k>/replay.mp4: map, pose, doors, rooms per scan (explore/replay.py)")
+    video: bool = key(False, "write episode_<k>/replay.mp4: map, pose, doors, rooms per scan (explore/run/replay.py)")
     gt_door_range_cells: float = key(70.0, "gt doors: seen once their middle is explored and this near (cells)",
                                      lo=0.0, hi=1e6)
     compact: bool = key(True, "shrink the device batch as its episodes end (same results, less waste)")
@@ -37,7 +37,7 @@ class RunnerParams:
     size_buckets: int = key(8, "grids padded to a size ladder of this many steps per doubling (0: off), so maps "
                             "of many sizes share compiled programs; outputs identical", lo=0)
     devices: int = key(0, "local JAX devices the batch is sharded over (0: all, at most one per episode; 1: no "
-                       "sharding; explore/sharding.py); outputs identical", lo=0)
+                       "sharding; explore/run/sharding.py); outputs identical", lo=0)
 
     def __post_init__(self):
         check(self)
