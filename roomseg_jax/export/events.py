@@ -8,14 +8,17 @@ The writer (``EventLog``) appends a line per event and flushes it, so a killed r
 up to its last step; ``read_events`` reads a log back and refuses a line that is no event, naming
 the file and line.
 
-Wiring into the runner and the policy waits for the explore/ restructure (docs/pending/42-api.md lists
-where each event arises).
+A run writes one per episode: the runner opens the log in the episode's temp folder
+(``explore.run.bookkeeping.EpisodeEvents``) and hands its selector and topology map one callback;
+``explore.run.episode.finish`` adds the stop and moves the log into the episode (:meth:`EventLog.write`).
+The events are observation only: no decision reads them.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import os
 from pathlib import Path
 
 KINDS = ("room_entered", "room_closed", "door_found", "passage_cut", "goal_chosen", "fallback_fired", "stop")
@@ -60,6 +63,13 @@ class EventLog:
 
     def close(self) -> None:
         self._f.close()
+
+    def write(self, path) -> None:
+        """Closes the log and moves it to ``path`` (an episode's writer calls this for its file; the
+        log already there stays)."""
+        self.close()
+        if Path(path).resolve() != self.path.resolve():
+            os.replace(self.path, path)
 
     def __enter__(self):
         return self

@@ -164,6 +164,7 @@ class RoomPolicy(RoomGoals, RoomChecks):
         self.reopened: dict[int, int] = {}
         self.left: dict[int, str] = {}
         self._unseen_anchor: np.ndarray | None = None   # the anchor whose view the last judgement failed on
+        self.emit = self.topo.emit   # the runner's event log (``run.bookkeeping.EpisodeEvents``); observation only
 
     @classmethod
     def from_config(cls, config, start_rc: Sequence[float], shape: tuple[int, int],
@@ -282,15 +283,21 @@ class RoomPolicy(RoomGoals, RoomChecks):
             # dropped without a single move: the planner found no path to it
             goal_rc = self._approach(ctx.obstacle, grids.door_walls, missed, robot)
             self._approaching = goal_rc is not None
+            if self._approaching:
+                self.emit("fallback_fired", reason="approach unreachable", rc=goal_rc, room=self.topo.current)
         if goal_rc is None:
             goal_rc = self._frontier_goal(frontier, dist, robot)
         if goal_rc is None:
             # the rim must not run out through a door: this scan's new doors block too
             goal_rc, dist = fr.rim_goal(region, grids.blocked | grids.scan_walls, ctx.explored, dist,
                                         lambda m, d: self._frontier_goal(m, d, robot), self.frontier_params)
+            if goal_rc is not None:
+                self.emit("fallback_fired", reason="rim goal", rc=goal_rc, room=self.topo.current)
         if goal_rc is None and self.policy_params.view_goals:
             goal_rc = self._view_goal(ctx.obstacle, grids.scan_walls, ctx.explored, region, robot)
             viewing = goal_rc is not None
+            if viewing:
+                self.emit("fallback_fired", reason="view goal", rc=goal_rc, room=self.topo.current)
         return goal_rc, viewing, dist
 
     def _split_online(self, ctx: ScanContext) -> bool:

@@ -82,6 +82,8 @@ class TopologyMap:
         self._next_node = 0
         self._next_door = 0
         self._walls: tuple | None = None   # (key, mask) of the last ``door_walls`` drawing
+        # ``emit(kind, **fields)``: the runner's event log (``run.bookkeeping.EpisodeEvents``); observation only
+        self.emit: Callable[..., None] = lambda kind, **fields: None
         self.current = self.add_node(np.asarray(start_rc, np.float64), EXPLORING)
 
     # ----------------------------------------------------------------------------- queries
@@ -135,6 +137,8 @@ class TopologyMap:
         w_in, w_out = door.waypoints[inner_side], door.waypoints[1 - inner_side]
         self.graph.add_edge(inner, outer, key=k, waypoint=np.asarray(w_out, np.float64))
         self.graph.add_edge(outer, inner, key=k, waypoint=np.asarray(w_in, np.float64))
+        self.emit("door_found" if door.kind == "door" else "passage_cut", door=k, rc=door.mid,
+                  detail=dict(rooms=[inner, outer], width_m=round(float(door.width_m), 3)))
         return k
 
     def merge(self, keep: int, drop: int) -> None:
@@ -217,6 +221,8 @@ class TopologyMap:
         return res
 
     def set_explored(self, node: int) -> None:
+        if self.status(node) != EXPLORED:
+            self.emit("room_closed", room=node)
         self.graph.nodes[node]["status"] = EXPLORED
 
     def reopen(self, node: int) -> None:
@@ -228,6 +234,7 @@ class TopologyMap:
         """Makes ``node`` the exploring room (the previous exploring room must be explored already)."""
         self.graph.nodes[node]["status"] = EXPLORING
         self.current = node
+        self.emit("room_entered", room=node, rc=self.graph.nodes[node]["seed"])
 
     # ----------------------------------------------------------------------------- next room
     def route_lengths(self, robot_rc: np.ndarray, start: int | None = None) -> dict[int, tuple[float, list]]:

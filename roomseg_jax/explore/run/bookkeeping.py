@@ -6,7 +6,9 @@
 - per episode, after a rollout (:func:`record_rollout`: steps and trajectory), after its goal
   ended (:func:`record_goal_outcome`: the idle and unmoved counts that ``Episode.termination``
   bounds) and after a scan (:func:`record_scan`: the coverage series and, with ``runner.video``,
-  a replay frame).
+  a replay frame);
+- per episode, its event log (:class:`EpisodeEvents`, ``events.jsonl``): one callback its selector
+  and topology map call as rooms, doors and goals arise.
 """
 
 from __future__ import annotations
@@ -20,8 +22,11 @@ import numpy as np
 
 from roomseg_jax import compile_cache
 from roomseg_jax.explore import navigate as nv
+from roomseg_jax.explore.run import outputs as out_io
 from roomseg_jax.explore.run import replay
 from roomseg_jax.explore.run.episode import Episode
+from roomseg_jax.explore.types import MapFrame
+from roomseg_jax.export.events import Event, EventLog
 
 
 class RunMeters:
@@ -103,3 +108,31 @@ def record_scan(e: Episode, maps: dict, pose: np.ndarray, crop: tuple[int, int],
     e.record_coverage(maps["explored"])
     if video:
         replay.record(e, maps, pose, crop)
+
+
+class EpisodeEvents:
+    """One episode's event log (``export.events``) and the callback its selector and topology map get:
+    ``events(kind, rc=None, **fields)`` appends an ``Event`` stamped with the episode's steps so far,
+    ``rc`` (row, col) cells given in map metres (``frame``). The log is written live into the
+    episode's temp folder (``outputs.events_path``: a killed run leaves it there, a resumed one starts
+    it anew) and renamed with it (``episode.finish``, :meth:`write`)."""
+
+    def __init__(self, ep: Episode, frame: MapFrame, out):
+        self._ep, self._frame = ep, frame
+        self._log = EventLog(out_io.events_path(out, ep.spec.k), mode="w")
+
+    def __call__(self, kind: str, rc=None, **fields) -> None:
+        xy = None if rc is None else tuple(self._frame.to_xy(rc))
+        self._log.emit(Event(kind, step=self._ep.steps, episode=self._ep.spec.k, xy=xy, **fields))
+
+    def attach(self, selector) -> None:
+        """Hands the callback to ``selector`` and its topology map (if it has one); the start room
+        is the first room entered."""
+        selector.emit = self
+        topo = getattr(selector, "topo", None)
+        if topo is not None:
+            topo.emit = self
+            self("room_entered", room=topo.current, rc=topo.graph.nodes[topo.current]["seed"])
+
+    def write(self, path) -> None:
+        self._log.write(path)

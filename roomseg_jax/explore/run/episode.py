@@ -53,6 +53,7 @@ class Episode:
     trajectory: list = dataclasses.field(default_factory=list)  # (row, col) after every forward move
     coverage: list = dataclasses.field(default_factory=list)    # (steps, ratio, area m2) after every scan
     replay: Any = None         # ``replay.Replay`` when ``runner.video`` is on (frames after every scan)
+    events: Any = None         # ``bookkeeping.EpisodeEvents``: its events.jsonl (None: no log)
 
     def record_coverage(self, explored: np.ndarray) -> None:
         seen = int((explored & self.explorable).sum())
@@ -172,6 +173,9 @@ def finish(ep: Episode, m: dict, reason: str, info: SceneInfo, config, out: Path
                                                topo, np.asarray(ep.trajectory))
         except Exception as e:  # a picture must never lose an episode's results
             metrics["overlay_error"] = repr(e)
+    if ep.events is not None:  # the log ends on the stop, after the final rooms' cuts
+        ep.events("stop", reason=reason, detail=dict(n_rooms_found=metrics["n_rooms_found"]))
+        files["events.jsonl"] = ep.events
     if ep.replay is not None:  # the replay ends on the final rooms
         files["replay.mp4"] = ep.replay.closing(labels, topo)
     out_io.write_episode(out, ep.spec.k, files, labels, info.frame, map_free=m["free"][:rows, :cols])

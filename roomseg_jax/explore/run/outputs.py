@@ -90,6 +90,15 @@ def episode_dir(out: Path, k: int) -> Path:
     return Path(out) / f"episode_{k}"
 
 
+EVENTS = "events.jsonl"   # the episode's event log, written live into its temp folder (bookkeeping.EpisodeEvents)
+
+
+def events_path(out: Path, k: int) -> Path:
+    """Where episode ``k``'s event log is written while it runs: inside its temp folder."""
+    final = episode_dir(out, k)
+    return final.with_name(final.name + ".tmp") / EVENTS
+
+
 def episode_done(out: Path, k: int) -> bool:
     return (episode_dir(out, k) / "metrics.json").is_file()
 
@@ -108,8 +117,14 @@ def write_episode(out: Path, k: int, files: dict, labels: np.ndarray, frame: Map
                          "they must be in the same frame")
     final = episode_dir(out, k)
     tmp = final.with_name(final.name + ".tmp")
-    shutil.rmtree(tmp, ignore_errors=True)
-    tmp.mkdir(parents=True)
+    for p in tmp.iterdir() if tmp.is_dir() else ():   # a fresh temp folder but for the live event log
+        if p.name == EVENTS:
+            continue
+        if p.is_dir() and not p.is_symlink():
+            shutil.rmtree(p)
+        else:
+            p.unlink()
+    tmp.mkdir(parents=True, exist_ok=True)
     write_label_files(tmp, labels, frame)
     if map_free is not None:
         np.save(tmp / "map_free.npy", np.asarray(map_free, bool))

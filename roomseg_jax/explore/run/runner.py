@@ -157,6 +157,9 @@ class BatchRunner:
             return []
         run, meters = self.config.runner, self.meters
         eps, state, nav, scenes = self._start(todo)
+        for e in eps:   # each episode's events.jsonl: one callback for its selector and topology map
+            e.events = bk.EpisodeEvents(e, self.infos[e.spec.scene].frame, self.out)
+            e.events.attach(e.selector)
         t0 = time.perf_counter()
         results = []
         while any(not e.done for e in eps):
@@ -243,7 +246,10 @@ class BatchRunner:
         goals = {}
         for j, e in enumerate(ready):
             recompute = wf.EpisodeWavefront(ctxs[j], seeds[j], inflate, wave, distance)
-            goals[e.slot] = e.selector.select(ctxs[j], region[j], frontier[j], dist[j], recompute)
+            goals[e.slot] = g = e.selector.select(ctxs[j], region[j], frontier[j], dist[j], recompute)
+            if e.events is not None:
+                e.events("goal_chosen", room=g.node if g.node >= 0 else None, rc=g.target_rc,
+                         detail=dict(kind=g.kind.value))
             self.doors.keep(e.spec.k, e.selector.last_kept)
         return goals
 
