@@ -250,7 +250,7 @@ class MapInput:
     """A checked ``--map`` (plus ``--furniture`` / ``--gt``): what it is and the files it reads."""
 
     spec: str
-    kind: str                                     # "procedural" | "yaml" | "ipa" | "rose2"
+    kind: str                                     # "procedural" | "yaml" | "ipa" | "rose2" | "grid"
     files: dict = field(default_factory=dict)     # role -> Path (hashed into the fingerprint)
     procedural: dict | None = None                # kind, seed, clutter
     gray: object = None                           # uint8[H, W] of an ipa / rose2 map
@@ -258,6 +258,8 @@ class MapInput:
     shape: tuple | None = None                    # (H, W) cells of the scene, where known
     n_gt_rooms: int | None = None                 # rooms of --gt on the map's free space
     modifiers: dict | None = None                 # robot / seed / frames of ``PATH:robot=L...``, when given
+    grid: object = None                           # the loaded ``maps.GridMap`` of a "grid" map (rose2, bag, .npy)
+    content: str | None = None                    # sha256 of that map's cells, frame and ground truth
 
     def warnings(self) -> list[str]:
         """What works but may mislead: a ground truth of fewer than two rooms."""
@@ -285,6 +287,11 @@ def split_map_modifiers(option: str, spec: str) -> tuple[str, dict]:
     mods = map_modifiers(option, ":".join(["map", *fields[k:]]))
     mods.pop("path")
     return ":".join(fields[:k]), mods
+
+
+def _changed(mods: dict) -> dict | None:
+    """The modifiers that differ from the clean map's (the fingerprint's ``modifiers``), or None."""
+    return {k: v for k, v in mods.items() if v != {"robot": 0, "seed": 0, "frames": "gt"}[k]} or None
 
 
 def robot_grid(grid, mods: dict):
@@ -375,6 +382,39 @@ def colour_gt(option: str, path, ref, map_path):
     return int(np.unique(code[rooms]).size)
 
 
+def is_grid_spec(spec: str) -> bool:
+    """Whether ``spec`` (modifiers stripped) is a map only ``maps.load_map`` reads: ROSE2, a bag, ``.npy``."""
+    from roomseg_jax.maps import rosbag
+    bag = spec.partition(":")[0]   # BAG[:TOPIC[@TIME]]
+    return (spec.startswith("rose2:") or Path(spec).suffix.lower() == ".npy"
+            or Path(bag).suffix.lower() in rosbag.BAG_SUFFIXES or rosbag.is_bag(bag))
+
+
+def grid_input(option: str, spec: str, cap: int, gt=None, furniture=None) -> MapInput:
+    """A map of the one loader (``maps.load_map``: ROSE2 with its colour ground truth, a bag's
+    OccupancyGrid, ``.npy`` values), with the robot-map modifiers (:func:`robot_grid`); the
+    fingerprint hashes what was loaded (a ROS 2 bag is a folder)."""
+    import hashlib
+
+    import numpy as np
+
+    from roomseg_jax.maps import load_map
+    base, mods = split_map_modifiers(option, spec)
+    try:
+        grid = robot_grid(load_map(base, gt=gt, furniture=furniture, max_cells=cap), mods)
+    except (ValueError, OSError) as e:
+        raise UsageError(f"{option} {one_line(e)}") from None
+    if grid.gt is not None and not (grid.gt[grid.free] > 0).any():
+        fail("--gt", gt or base, "holds no room on the map's free space (one colour per room)")
+    h = hashlib.sha256(repr((grid.shape, grid.resolution, grid.origin_xy)).encode())
+    for a in (grid.free, grid.occupied, grid.gt):
+        h.update(b"-" if a is None else np.ascontiguousarray(a).tobytes())
+    n_rooms = None if grid.gt is None else int(np.unique(grid.gt[grid.free & (grid.gt > 0)]).size)
+    changed = _changed(mods)
+    return MapInput(spec=spec, kind="grid", files={"gt": Path(gt)} if gt else {}, shape=grid.working_shape(),
+                    n_gt_rooms=n_rooms, modifiers=changed, grid=grid, content=h.hexdigest())
+
+
 def map_input(args, cap: int, allow_extras: bool = True) -> MapInput:
     """``--map`` with ``--furniture`` / ``--gt`` (run): every file checked, nothing decoded twice."""
     spec = args.map
@@ -383,6 +423,8 @@ def map_input(args, cap: int, allow_extras: bool = True) -> MapInput:
         if furniture or gt:
             raise UsageError("--furniture / --gt do not apply to a procedural scene (it has its own rooms)")
         return MapInput(spec=spec, kind="procedural", procedural=procedural("--map", spec, args.seed))
+    if is_grid_spec(split_map_modifiers("--map", spec)[0]):
+        return grid_input("--map", spec, cap, gt, furniture)
     if Path(spec).suffix.lower() in (".yaml", ".yml"):
         if furniture:
             raise UsageError(f"--furniture {furniture}: applies to ipa PNG maps only, not to a YAML map")
@@ -406,7 +448,7 @@ def map_input(args, cap: int, allow_extras: bool = True) -> MapInput:
         files["gt"] = Path(gt)
     n_rooms = None if rooms is None else room_count(rooms, plain >= FREE_GRAY)
     plain, rooms = robot_input(plain, rooms, mods)
-    changed = {k: v for k, v in mods.items() if v != {"robot": 0, "seed": 0, "frames": "gt"}[k]} or None
+    changed = _changed(mods)
     return MapInput(spec=spec, kind="ipa", files=files, gray=plain, gt_rooms=rooms, shape=plain.shape,
                     n_gt_rooms=n_rooms, modifiers=changed)
 
@@ -504,6 +546,8 @@ def run_parts(m: MapInput, starts, seed: int, method: str) -> dict:
         map_part = {"procedural": m.procedural}
     else:
         map_part = {role: sha256_file(p) for role, p in m.files.items()}
+        if m.content is not None:   # a map read by the one loader: by what it holds
+            map_part["content"] = m.content
         if m.modifiers:
             map_part["modifiers"] = m.modifiers
     return _plain({"map": map_part, "starts": starts, "seed": seed, "method": method})

@@ -103,6 +103,11 @@ def load_map(args, checked: Checked | None = None):
         if m.kind == "procedural":
             scene = maps_io.scene_from_spec(spec, seed=args.seed)
             return scene, np.asarray(scene.room, np.int32), "free"
+        if m.kind == "grid":   # the one loader's map (ROSE2, a bag, .npy) on the working grid, as api.explore
+            g = m.grid
+            scene = g.scene(seed=args.seed, frames=(m.modifiers or {}).get("frames", "gt"))
+            gt = None if g.gt is None else np.where(np.asarray(scene.room) > 0, scene.room, 0).astype(np.int32)
+            return scene, gt, g.fill
         if m.kind == "yaml":
             scene = maps_io.load_ros(spec, args.gt, seed=args.seed)
             gt = None
@@ -134,6 +139,7 @@ def add_arguments(p):
                    help="ours = the paper's room-by-room explorer (default); wfd / ffd = frontier baselines")
     p.add_argument("--map", required=True,
                    help="ipa PNG map (modifiers PATH[:robot=0-3][:seed=N][:frames=gt|geometry]), ROS map_server YAML, "
+                        "rose2:PNG[:gt=GT], a bag BAG[:TOPIC[@TIME]], OccupancyGrid values .npy "
                         "or procedural:apartment|office[:seed=N][:clutter=X]")
     p.add_argument("--furniture", help="furnished variant of an ipa map (NAME_furnitures.png)")
     p.add_argument("--gt", help="ground truth (ipa: NAME_gt_segmentation.png); without it no scores")

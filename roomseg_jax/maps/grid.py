@@ -134,12 +134,14 @@ class GridMap:
             out[take] = out[ri[take], ci[take]]
         return out
 
-    def scene(self, seed: int = 0):
+    def scene(self, seed: int = 0, frames: str = "gt"):
         """The embedded world's ``Scene`` of this map on the working grid (``sim.maps_io.extrude``: walls,
-        furniture, door frames on the ground truth's narrow cuts); imports jax."""
+        furniture, door frames on the ground truth's narrow cuts, or with ``frames="geometry"`` at the
+        map's own gaps); imports jax."""
         from roomseg_jax.sim.maps_io import extrude
         w = self.working()
-        return extrude(w.free, w.furniture, w.gt, seed=seed, origin_m=self.origin_xy, name=self.source)
+        return extrude(w.free, w.furniture, w.gt, seed=seed, origin_m=self.origin_xy, name=self.source,
+                       frames=frames)
 
 
 def _centres_in(n_from: int, n_to: int) -> np.ndarray:
