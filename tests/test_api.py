@@ -63,7 +63,9 @@ def test_explore_result(explored):
 def test_explore_writes_a_superset_of_the_run_episode(explored, tmp_path):
     m, ep, out = explored
     episode_files = {p.name for p in (out / "episode_0").iterdir()}
-    assert episode_files - RUN_ONLY == set(RESULT_FILES) - {"rooms.geojson"}     # the writer's names
+    # the writer's names; a run's episode also has its event log, which the typed result does not carry
+    assert episode_files - RUN_ONLY - {"events.jsonl"} == set(RESULT_FILES) - {"rooms.geojson"}
+    assert "events.jsonl" in episode_files
     written = set(rs.write(ep, tmp_path / "w"))
     assert written == set(RESULT_FILES) | RUN_ONLY
     assert (np.load(tmp_path / "w" / "labels.npy") == np.load(out / "episode_0" / "labels.npy")).all()
