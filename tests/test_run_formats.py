@@ -80,12 +80,15 @@ def test_npy_and_robot_modifiers_are_checked_and_fingerprinted(maps):
     assert V.run_parts(V.map_input(_args(other), cap=10 ** 7), 1, 2, "ours") != V.run_parts(clean, 1, 2, "ours")
 
 
-@pytest.mark.parametrize("spec, names", [("rose2:{d}/missing.png", "missing.png"),
-                                         ("{d}/missing.bag", "missing.bag"),
-                                         ("rose2:{d}/saved.pgm:gt={d}/no_gt.png", "no_gt.png")])
-def test_a_bad_map_is_one_line_naming_the_file(maps, tmp_path, capsys, spec, names):
+@pytest.mark.parametrize("spec, says", [("{d}/map.bag:/nope", "no OccupancyGrid topic '/nope'; expected one of /map"),
+                                        ("{d}/bad.npy", "value 150 at row 30, col 30"),
+                                        ("rose2:{d}/saved.pgm:gt={d}/no_gt.png", "no_gt.png")])
+def test_a_bad_map_is_one_line_naming_the_problem(maps, tmp_path, capsys, spec, says):
+    bad = two_rooms().astype(np.int16)
+    bad[30, 30] = 150
+    np.save(maps["folder"] / "bad.npy", bad)
     code = _run(spec.format(d=maps["folder"]), tmp_path / "out")
     err = capsys.readouterr().err.strip()
     assert code not in (0, None)
-    assert len(err.splitlines()) == 1 and names in err and err.startswith("roomseg run: error: --map")
+    assert len(err.splitlines()) == 1 and says in err and err.startswith("roomseg run: error: --map")
     assert not (tmp_path / "out").exists()
