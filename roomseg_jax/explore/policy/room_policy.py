@@ -173,6 +173,7 @@ class RoomPolicy(RoomGoals, RoomChecks):
                                                 min_cells=policy_params.stop_min_cells,
                                                 range_cells=self.view_range_cells, n_rays=policy_params.view_rays,
                                                 tried_radius=frontier_params.blacklist_radius)
+        self.emit = self.topo.emit   # the runner's event log (``run.bookkeeping.EpisodeEvents``); observation only
 
     @classmethod
     def from_config(cls, config, start_rc: Sequence[float], shape: tuple[int, int],
@@ -221,6 +222,7 @@ class RoomPolicy(RoomGoals, RoomChecks):
             if pose is not None:
                 goal = Goal(GoalKind.FRONTIER, pose, node=self.topo.current,
                             radius_cells=self.policy_params.view_radius_cells)
+                self.emit("fallback_fired", reason="map-wide stop check", rc=pose, room=self.topo.current)
         if goal.kind == GoalKind.FRONTIER:
             self._goal_dist = float(dist[int(goal.target_rc[0]), int(goal.target_rc[1])])
         return self._issue(goal, ctx.robot_rc)
@@ -298,18 +300,26 @@ class RoomPolicy(RoomGoals, RoomChecks):
             # dropped without a single move: the planner found no path to it
             goal_rc = self._approach(ctx.obstacle, grids.door_walls, missed, robot)
             self._approaching = goal_rc is not None
+            if self._approaching:
+                self.emit("fallback_fired", reason="approach unreachable", rc=goal_rc, room=self.topo.current)
         if goal_rc is None:
             goal_rc = self._frontier_goal(frontier, dist, robot)
         if goal_rc is None:
             # the rim must not run out through a door: this scan's new doors block too
             goal_rc, dist = fr.rim_goal(region, grids.blocked | grids.scan_walls, ctx.explored, dist,
                                         lambda m, d: self._frontier_goal(m, d, robot), self.frontier_params)
+            if goal_rc is not None:
+                self.emit("fallback_fired", reason="rim goal", rc=goal_rc, room=self.topo.current)
         if goal_rc is None and self.policy_params.view_goals:
             goal_rc = self._view_goal(ctx.obstacle, grids.scan_walls, ctx.explored, region, robot)
             viewing = goal_rc is not None
+            if viewing:
+                self.emit("fallback_fired", reason="view goal", rc=goal_rc, room=self.topo.current)
         if goal_rc is None and self.policy_params.mouth_goals:   # issue 40 item 2: an exit seen as a sliver
             goal_rc = self.stop.mouth_goal(ctx.explored, ctx.obstacle, robot, region, grids.scan_walls)
             viewing = goal_rc is not None
+            if viewing:
+                self.emit("fallback_fired", reason="mouth goal", rc=goal_rc, room=self.topo.current)
         return goal_rc, viewing, dist
 
     def _split_online(self, ctx: ScanContext) -> bool:
